@@ -238,6 +238,7 @@ def _make_events(D, P, inside, side_pos):
         return X[0] * X[0] + X[1] * X[1] - P.r0 * P.r0
     ev_ball.terminal = True
     ev_ball.direction = 1.0 if inside else -1.0
+    ev_ball.kind = "ball_in" if not inside else "ball_out"
     evs.append(ev_ball)
 
     # side function matters only if the table gives different results on the two sides
@@ -246,6 +247,7 @@ def _make_events(D, P, inside, side_pos):
             return _side_val(X, D, P)
         ev_side.terminal = True
         ev_side.direction = -1.0 if side_pos else 1.0
+        ev_side.kind = "side"
         evs.append(ev_side)
 
     if D.sigma == 1:
@@ -258,6 +260,7 @@ def _make_events(D, P, inside, side_pos):
             return D.px * X[0] + D.py * X[1]
         ev_g2.terminal = True
         ev_g2.direction = -1.0 if D.s2 > 0 else 1.0
+        ev_g1.kind, ev_g2.kind = "sgn1", "sgn2"
         evs += [ev_g1, ev_g2]
 
     def _err(X):
@@ -276,6 +279,7 @@ def _make_events(D, P, inside, side_pos):
         return _err(X) + PI
     ev_eminus.terminal = True
     ev_eminus.direction = -1.0
+    ev_eplus.kind, ev_eminus.kind = "wrap+", "wrap-"
     evs += [ev_eplus, ev_eminus]
     return evs
 
@@ -344,6 +348,7 @@ def reference_simulate(cfg: dict) -> dict:
     segments = []           # (t0, t1, D, sol)
     n_events = 0            # restarts (surface events + schedule breakpoints)
     n_surface_events = 0
+    event_log = []          # (t, kind) of every restart
     aborted = False
     prev = None             # previous _Disc (None at t = 0)
     prev_inside = inside0
@@ -380,6 +385,11 @@ def reference_simulate(cfg: dict) -> dict:
 
         # ---------------- continuous flow -------------------------------------------------
         t1 = min(T, breaks[seg])
+        if t1 - t <= 1e-13:            # degenerate (event on a breakpoint / the end)
+            t = t1
+            if t1 < T:
+                n_events += 1
+            continue
         evs = _make_events(D, P, inside, side_pos)
         sol = solve_ivp(_rhs_factory(D, P), (t, t1), X, method="DOP853", rtol=rtol, atol=atol,
                         max_step=max_step, events=evs, dense_output=True)
@@ -392,8 +402,12 @@ def reference_simulate(cfg: dict) -> dict:
         if sol.status == 1:
             n_surface_events += 1
             n_events += 1
+            kinds = [ev.kind for ev, te in zip(evs, sol.t_events)
+                     if te.size and abs(te[-1] - tn) <= 1e-12 * max(1.0, tn)]
+            event_log.append((tn, "+".join(kinds) if kinds else "?"))
         elif tn < T - 1e-13:
             n_events += 1           # schedule breakpoint
+            event_log.append((tn, "break"))
         t = tn if sol.status == 1 else t1
 
     # ---------------- post-processing on the grid ------------------------------------------
@@ -460,6 +474,7 @@ def reference_simulate(cfg: dict) -> dict:
         aborted=aborted,
         # extras
         n_surface_events=n_surface_events,
+        event_log=event_log,
         peak_tau_u_sup=peak_u_sup,
         peak_tau_r_sup=peak_r_sup,
         t_end=t,

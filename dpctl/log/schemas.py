@@ -1,0 +1,85 @@
+"""JSON Schemas of the dpctl messages written to MCAP logs (embedded in every log file)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from dpctl.core.layout import LOG_FIELDS
+
+#: bumped whenever a message layout changes incompatibly; readers check it
+LOG_FORMAT_VERSION = 1
+LOG_PROFILE = "dpctl"
+
+_UNITS = {
+    "t": "simulation time, s", "x": "position x, m", "y": "position y, m",
+    "psi": "heading, rad (not wrapped)", "u_r": "relative surge velocity, m/s",
+    "v_r": "relative sway velocity, m/s", "r": "yaw rate, rad/s",
+    "u": "surge velocity over ground, m/s", "v": "sway velocity over ground, m/s",
+    "tau_u": "surge force, N", "tau_r": "yaw moment, N m",
+    "u_rd": "desired relative surge velocity, m/s", "r_d": "desired yaw rate, rad/s",
+    "sigma": "active control law (1, 2, 3)", "pos_err": "position error |r|, m",
+    "current_speed": "true current speed, m/s",
+    "current_direction": "true current direction, rad",
+}
+
+
+def state_schema() -> dict[str, Any]:
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "dpctl.State",
+        "description": "Vehicle and controller state at one log instant (flat, numeric).",
+        "type": "object",
+        "properties": {f: {"type": "number", "description": _UNITS[f]} for f in LOG_FIELDS},
+        "required": list(LOG_FIELDS),
+        "additionalProperties": False,
+    }
+
+
+def mode_schema() -> dict[str, Any]:
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "dpctl.ModeSwitch",
+        "description": "A switch of the active control law, at the exact (located) switch time.",
+        "type": "object",
+        "properties": {
+            "t": {"type": "number", "description": "switch time, s"},
+            "from": {"type": "integer", "enum": [1, 2, 3]},
+            "to": {"type": "integer", "enum": [1, 2, 3]},
+            "region": {"type": "string", "enum": ["A", "B", "G1", "G2"],
+                       "description": "region of the state at the switch"},
+            "x": {"type": "number"}, "y": {"type": "number"}, "psi": {"type": "number"},
+            "pos_err": {"type": "number", "description": "|r| at the switch, m"},
+            "located": {"type": "boolean",
+                        "description": "false when the Zeno guard applied it at a step end"},
+        },
+        "required": ["t", "from", "to", "region", "x", "y", "psi", "pos_err", "located"],
+        "additionalProperties": False,
+    }
+
+
+def flip_schema() -> dict[str, Any]:
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "dpctl.SignFlip",
+        "description": "A flip of one of gamma1's sgn() factors (a jump of u_rd).",
+        "type": "object",
+        "properties": {
+            "t": {"type": "number"},
+            "which": {"type": "string", "enum": ["heading", "dipole"],
+                      "description": "heading: sgn(r . [cos psi, sin psi]); dipole: sgn(p . r)"},
+            "from": {"type": "integer", "enum": [-1, 1]},
+            "to": {"type": "integer", "enum": [-1, 1]},
+            "x": {"type": "number"}, "y": {"type": "number"},
+            "located": {"type": "boolean"},
+        },
+        "required": ["t", "which", "from", "to", "x", "y", "located"],
+        "additionalProperties": False,
+    }
+
+
+#: topic -> (schema name, schema factory)
+DPCTL_TOPICS = {
+    "/dpctl/state": ("dpctl.State", state_schema),
+    "/dpctl/mode": ("dpctl.ModeSwitch", mode_schema),
+    "/dpctl/flip": ("dpctl.SignFlip", flip_schema),
+}

@@ -1,0 +1,88 @@
+"""Write a run to an MCAP log: JSON messages with embedded JSON Schemas, atomically."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from mcap.writer import Writer
+
+from dpctl import __version__
+from dpctl.atomic import atomic_path
+from dpctl.core import layout as L
+from dpctl.log.schemas import DPCTL_TOPICS, LOG_FORMAT_VERSION, LOG_PROFILE
+from dpctl.scenario.loader import scenario_to_yaml
+from dpctl.simulate import Trajectory
+from dpctl.verdict import Verdict
+
+
+def ns(t: float) -> int:
+    """Simulation time in seconds to integer nanoseconds (the log time base)."""
+    return int(round(t * 1e9))
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
+    """Write `traj` and its verdict to `path` (temporary name first, renamed when complete)."""
+    path = Path(path)
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile=LOG_PROFILE, library=f"dpctl {__version__}")
+        chan = {}
+        for topic, (schema_name, factory) in DPCTL_TOPICS.items():
+            sid = w.register_schema(schema_name, "jsonschema", json.dumps(factory()).encode())
+            chan[topic] = w.register_channel(topic, "json", sid)
+
+        # merge samples and events in time order so the file reads well front to back
+        messages: list[tuple[int, int, bytes]] = []
+        for row in traj.samples:
+            msg = {f: float(row[i]) for i, f in enumerate(L.LOG_FIELDS)}
+            messages.append((ns(row[L.L_T]), chan["/dpctl/state"], json.dumps(msg).encode()))
+        for ev in traj.events:
+            t = float(ev[L.E_T])
+            if ev[L.E_KIND] == L.KIND_MODE:
+                msg = {"t": t, "from": int(ev[L.E_FROM]), "to": int(ev[L.E_TO]),
+                       "region": L.REGION_NAMES[int(ev[L.E_REGION])], "x": float(ev[L.E_X]),
+                       "y": float(ev[L.E_Y]), "psi": float(ev[L.E_PSI]),
+                       "pos_err": float(ev[L.E_POS_ERR]), "located": bool(ev[L.E_LOCATED])}
+                topic = "/dpctl/mode"
+            else:
+                which = "heading" if ev[L.E_KIND] == L.KIND_FLIP_HEADING_SIGN else "dipole"
+                msg = {"t": t, "which": which, "from": int(ev[L.E_FROM]),
+                       "to": int(ev[L.E_TO]), "x": float(ev[L.E_X]), "y": float(ev[L.E_Y]),
+                       "located": bool(ev[L.E_LOCATED])}
+                topic = "/dpctl/flip"
+            messages.append((ns(t), chan[topic], json.dumps(msg).encode()))
+        messages.sort(key=lambda m: m[0])
+        for seq, (t_ns, cid, data) in enumerate(messages):
+            w.add_message(cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=seq)
+
+        w.add_attachment(0, 0, "scenario.yaml", "application/yaml",
+                         scenario_to_yaml(traj.scenario).encode())
+        w.add_metadata("dpctl", {
+            "format_version": str(LOG_FORMAT_VERSION),
+            "dpctl_version": __version__,
+            "scenario": traj.scenario.name,
+            "log_every_steps": str(int(round(
+                (traj.samples[1, L.L_T] - traj.samples[0, L.L_T]) / traj.scenario.simulation.dt_s
+            ))) if len(traj.samples) > 1 else "1",
+            "dt_s": repr(traj.scenario.simulation.dt_s),
+        })
+        w.add_metadata("dpctl.metrics", {
+            k: json.dumps(_clean(v)) for k, v in traj.metrics.items()
+        })
+        w.add_metadata("dpctl.verdict", {
+            "passed": json.dumps(verdict.passed),
+            "failed": json.dumps(verdict.failed),
+            "criteria": json.dumps(verdict.to_dict()["criteria"], default=_clean),
+            "notes": json.dumps(verdict.notes),
+        })
+        w.finish()
+    return path
