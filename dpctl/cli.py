@@ -22,8 +22,8 @@ from dpctl.scenario.loader import InputError, Problem
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
-HELP = f"""dpctl {__version__}: dynamic positioning of an underactuated marine vehicle under current,
-with the hybrid controller of Panagou & Kyriakopoulos.
+HELP = f"""dpctl {__version__}: dynamic positioning of an underactuated marine vehicle under
+current, with the hybrid controller of Panagou & Kyriakopoulos.
 
 Exit codes: 0 all criteria passed, 1 a criterion failed, 2 invalid input or usage,
 3 internal error (rerun with --debug), 130/143 interrupted (SIGINT/SIGTERM).

@@ -21,43 +21,131 @@ import numpy as np
 from numba import njit
 
 from dpctl.core.layout import (
-    C_GAMMA3_USE_K5, C_K1, C_K2, C_K3, C_K4, C_K5, C_KNOWN, C_KR, C_KU, C_M11, C_M22, C_M33,
-    C_NR, C_NRR, C_R0, C_SIGMA2_STAY_IN_A, C_VEL_FEEDBACK, C_VMAX, C_XU, C_XUU, E_FROM,
-    E_KIND, E_LOCATED, E_POS_ERR, E_PSI, E_REGION, E_T, E_TO, E_X, E_Y, KIND_FLIP_DIPOLE_SIGN,
-    KIND_FLIP_HEADING_SIGN, KIND_MODE, L_CUR_DIR, L_CUR_SPEED, L_POS_ERR, L_PSI, L_R, L_RD,
-    L_SIGMA, L_T, L_TAU_R, L_TAU_U, L_U, L_UR, L_URD, L_V, L_VR, L_X, L_Y, M_EPS_AFTER_ENTRY,
-    M_EVENTS_CAPPED, M_EVENTS_DROPPED, M_EVENTS_LOCATED, M_FINAL_ERROR, M_HEADING_END3_COUNT,
-    M_HEADING_END3_MAX, M_HEADING_END3_MEDIAN, M_HEADING_WRAPS, M_MAX_CURRENT_SPEED,
-    M_MAX_POS_ERR, M_MIN_DWELL, M_PEAK_TAU_R, M_PEAK_TAU_U, M_SGN_FLIPS, M_STATUS, M_STEPS,
-    M_SWITCHES, M_T_ENTRY, M_T_STOP, M_TIME_IN_MODE, M_TRANSITIONS, N_METRICS, P_M11, P_M22,
-    P_M23, P_M33, P_NR, P_NRR, P_NV, P_XU, P_XUU, P_YR, P_YV, P_YVV, REGION_A, REGION_B,
-    REGION_G1, REGION_G2, S_CURRENT_LINEAR, S_DT, S_EVENT_TOL, S_LOG_EVERY, S_MAX_EVENTS_PER_S,
-    S_SANITY_RADIUS, S_T_END, STATUS_LEFT_SANITY_RADIUS, STATUS_NONFINITE, STATUS_OK,
-    VEL_GROUND, VEL_RELATIVE,
+    C_GAMMA3_USE_K5,
+    C_K1,
+    C_K2,
+    C_K3,
+    C_K4,
+    C_K5,
+    C_KNOWN,
+    C_KR,
+    C_KU,
+    C_M11,
+    C_M22,
+    C_M33,
+    C_NR,
+    C_NRR,
+    C_R0,
+    C_SIGMA2_STAY_IN_A,
+    C_VEL_FEEDBACK,
+    C_VMAX,
+    C_XU,
+    C_XUU,
+    E_FROM,
+    E_KIND,
+    E_LOCATED,
+    E_POS_ERR,
+    E_PSI,
+    E_REGION,
+    E_T,
+    E_TO,
+    E_X,
+    E_Y,
+    KIND_FLIP_DIPOLE_SIGN,
+    KIND_FLIP_HEADING_SIGN,
+    KIND_MODE,
+    L_CUR_DIR,
+    L_CUR_SPEED,
+    L_POS_ERR,
+    L_PSI,
+    L_R,
+    L_RD,
+    L_SIGMA,
+    L_T,
+    L_TAU_R,
+    L_TAU_U,
+    L_U,
+    L_UR,
+    L_URD,
+    L_V,
+    L_VR,
+    L_X,
+    L_Y,
+    M_EPS_AFTER_ENTRY,
+    M_EVENTS_CAPPED,
+    M_EVENTS_DROPPED,
+    M_EVENTS_LOCATED,
+    M_FINAL_ERROR,
+    M_HEADING_END3_COUNT,
+    M_HEADING_END3_MAX,
+    M_HEADING_END3_MEDIAN,
+    M_HEADING_WRAPS,
+    M_MAX_CURRENT_SPEED,
+    M_MAX_POS_ERR,
+    M_MIN_DWELL,
+    M_PEAK_TAU_R,
+    M_PEAK_TAU_U,
+    M_SGN_FLIPS,
+    M_STATUS,
+    M_STEPS,
+    M_SWITCHES,
+    M_T_ENTRY,
+    M_T_STOP,
+    M_TIME_IN_MODE,
+    M_TRANSITIONS,
+    N_METRICS,
+    P_M11,
+    P_M22,
+    P_M23,
+    P_M33,
+    P_NR,
+    P_NRR,
+    P_NV,
+    P_XU,
+    P_XUU,
+    P_YR,
+    P_YV,
+    P_YVV,
+    REGION_A,
+    REGION_B,
+    REGION_G1,
+    REGION_G2,
+    S_CURRENT_LINEAR,
+    S_DT,
+    S_EVENT_TOL,
+    S_LOG_EVERY,
+    S_MAX_EVENTS_PER_S,
+    S_SANITY_RADIUS,
+    S_T_END,
+    STATUS_LEFT_SANITY_RADIUS,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    VEL_GROUND,
+    VEL_RELATIVE,
 )
 
 TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sgn(a: float) -> float:
     """The paper's sign: +1 for a >= 0, -1 for a < 0."""
     return 1.0 if a >= 0.0 else -1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wrap(a: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     return a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dipole_direction(x: float, y: float, phi_p: float) -> float:
     """Direction of F(r) = 2 (p.r) r - p (r.r): 2 atan2(y, x) - phi_p (lambda = 2)."""
     return 2.0 * math.atan2(y, x) - phi_p
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dipole_moment(C: np.ndarray, kcb: float, ksb: float) -> tuple[float, float, float]:
     """Dipole moment p = (px, py) and phi_p the controller uses.
 
@@ -72,7 +160,7 @@ def dipole_moment(C: np.ndarray, kcb: float, ksb: float) -> tuple[float, float, 
     return 1.0, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def side(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> float:
     """Side function s(r): known current r . vhat, unknown current -x. s >= 0 is A / G1."""
     if C[C_KNOWN] > 0.5:
@@ -80,7 +168,7 @@ def side(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> float:
     return -x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def region_of(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> int:
     """Region code A, B (outside the goal ball) or G1, G2 (inside)."""
     r0 = C[C_R0]
@@ -90,7 +178,7 @@ def region_of(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> int:
     return REGION_G1 if downstream else REGION_G2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
     """The hysteresis table of EQUATIONS.md section 3, applied until it no longer changes."""
     known = C[C_KNOWN] > 0.5
@@ -117,7 +205,7 @@ def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
     return sigma
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def heading_error_raw(
     C: np.ndarray, sigma: int, x: float, y: float, psi: float, kcb: float, ksb: float
 ) -> float:
@@ -131,13 +219,13 @@ def heading_error_raw(
     return psi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def continue_branch(raw: float, e_prev: float) -> float:
     """The heading error on the branch held since the last accepted point (continuous in time)."""
     return e_prev + wrap(raw - e_prev)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def control(
     C: np.ndarray, sigma: int, s1: float, s2: float, e_prev: float,
     x: float, y: float, psi: float, ur: float, vr: float, w: float,
@@ -204,7 +292,7 @@ def control(
     return tau_u, tau_r, urd, wd
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def plant_accelerations(
     P: np.ndarray, ur: float, vr: float, w: float, tau_u: float, tau_r: float
 ) -> tuple[float, float, float]:
@@ -221,7 +309,7 @@ def plant_accelerations(
     return f1 / m11, (m33 * f2 - m23 * f3) / det, (m22 * f3 - m23 * f2) / det
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def current_at(
     t: float, seg_t: float, v0: float, b0: float, dv: float, db: float
 ) -> tuple[float, float]:
@@ -229,24 +317,36 @@ def current_at(
     return v0 + dv * (t - seg_t), b0 + db * (t - seg_t)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def current_vector(
+    t: float, seg_t: float, v0: float, b0: float, dv: float, db: float, cb0: float, sb0: float
+) -> tuple[float, float, float]:
+    """True current speed and cos/sin of its direction at t (trig reused when constant)."""
+    vc = v0 + dv * (t - seg_t)
+    if db == 0.0:
+        return vc, cb0, sb0
+    bc = b0 + db * (t - seg_t)
+    return vc, math.cos(bc), math.sin(bc)
+
+
+@njit(cache=True, error_model="numpy")
 def closed_loop(
     P: np.ndarray, C: np.ndarray, t: float, x: float, y: float, psi: float, ur: float,
     vr: float, w: float, sigma: int, s1: float, s2: float, e_prev: float,
-    seg_t: float, v0: float, b0: float, dv: float, db: float,
+    seg_t: float, v0: float, b0: float, dv: float, db: float, cb0: float, sb0: float,
 ):
     """Right-hand side of the closed loop; also returns the commands at this point."""
-    vc, bc = current_at(t, seg_t, v0, b0, dv, db)
+    vc, cbc, sbc = current_vector(t, seg_t, v0, b0, dv, db, cb0, sb0)
     cpsi = math.cos(psi)
     spsi = math.sin(psi)
-    xd = ur * cpsi - vr * spsi + vc * math.cos(bc)
-    yd = ur * spsi + vr * cpsi + vc * math.sin(bc)
+    xd = ur * cpsi - vr * spsi + vc * cbc
+    yd = ur * spsi + vr * cpsi + vc * sbc
     ug = xd * cpsi + yd * spsi
     vg = -xd * spsi + yd * cpsi
     if C[C_KNOWN] > 0.5:
         kv = vc
-        kcb = math.cos(bc)
-        ksb = math.sin(bc)
+        kcb = cbc
+        ksb = sbc
     else:
         kv = math.nan
         kcb = math.nan
@@ -258,20 +358,22 @@ def closed_loop(
     return xd, yd, w, dur, dvr, dw, tau_u, tau_r, urd, wd, ug, vg
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4(
-    P, C, t, h, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db,
+    P, C, t, h, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db, cb0, sb0,
     k1x, k1y, k1p, k1u, k1v, k1w,
 ):
     """One classical RK4 step of length h with the discrete state frozen; k1 given."""
     h2 = 0.5 * h
     a = closed_loop(P, C, t + h2, x + h2 * k1x, y + h2 * k1y, psi + h2 * k1p, ur + h2 * k1u,
-                    vr + h2 * k1v, w + h2 * k1w, sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db)
+                    vr + h2 * k1v, w + h2 * k1w, sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db,
+                    cb0, sb0)
     b = closed_loop(P, C, t + h2, x + h2 * a[0], y + h2 * a[1], psi + h2 * a[2],
                     ur + h2 * a[3], vr + h2 * a[4], w + h2 * a[5], sigma, s1, s2, e_prev,
-                    seg_t, v0, b0, dv, db)
+                    seg_t, v0, b0, dv, db, cb0, sb0)
     c = closed_loop(P, C, t + h, x + h * b[0], y + h * b[1], psi + h * b[2], ur + h * b[3],
-                    vr + h * b[4], w + h * b[5], sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db)
+                    vr + h * b[4], w + h * b[5], sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db,
+                    cb0, sb0)
     h6 = h / 6.0
     return (
         x + h6 * (k1x + 2.0 * (a[0] + b[0]) + c[0]),
@@ -283,31 +385,34 @@ def rk4(
     )
 
 
-@njit(cache=True)
-def known_direction(C, t, seg_t, v0, b0, dv, db) -> tuple[float, float]:
+@njit(cache=True, error_model="numpy")
+def known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0) -> tuple[float, float]:
     """cos/sin of the current direction if the controller knows it, else NaN."""
     if C[C_KNOWN] > 0.5:
-        _, bc = current_at(t, seg_t, v0, b0, dv, db)
-        return math.cos(bc), math.sin(bc)
+        _, cbc, sbc = current_vector(t, seg_t, v0, b0, dv, db, cb0, sb0)
+        return cbc, sbc
     return math.nan, math.nan
 
 
-@njit(cache=True)
-def guard_changed(C, sigma, s1, s2, e_prev, x, y, psi, kcb, ksb) -> bool:
-    """True when the state has crossed a surface that the held discrete state depends on."""
+@njit(cache=True, error_model="numpy")
+def guard_changed(C, sigma, s1, s2, e_prev, x, y, psi, kcb, ksb) -> tuple[bool, float]:
+    """Has the state crossed a surface the held discrete state depends on? Also returns the
+    heading error continued on the held branch (the next e_prev when nothing changed)."""
+    e = continue_branch(heading_error_raw(C, sigma, x, y, psi, kcb, ksb), e_prev)
+    if e >= math.pi or e < -math.pi:
+        return True, e
     if next_sigma(C, sigma, region_of(C, x, y, kcb, ksb)) != sigma:
-        return True
+        return True, e
     if sigma == 1:
         if sgn(x * math.cos(psi) + y * math.sin(psi)) != s1:
-            return True
+            return True, e
         px, py, _ = dipole_moment(C, kcb, ksb)
         if sgn(px * x + py * y) != s2:
-            return True
-    e = continue_branch(heading_error_raw(C, sigma, x, y, psi, kcb, ksb), e_prev)
-    return e >= math.pi or e < -math.pi
+            return True, e
+    return False, e
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metrics):
     """Integrate one scenario. Returns (number of logged samples, number of logged events).
 
@@ -353,9 +458,11 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
         span = cur_t[1] - cur_t[0]
         dv = (cur_v[1] - cur_v[0]) / span
         db = (cur_b[1] - cur_b[0]) / span
+    cb0 = math.cos(b0)
+    sb0 = math.sin(b0)
 
     x, y, psi, ur, vr, w = y0[0], y0[1], y0[2], y0[3], y0[4], y0[5]
-    kcb, ksb = known_direction(C, 0.0, seg_t, v0, b0, dv, db)
+    kcb, ksb = known_direction(C, 0.0, seg_t, v0, b0, dv, db, cb0, sb0)
     sigma = 1 if x * x + y * y > r0 * r0 else 3
     s1 = sgn(x * math.cos(psi) + y * math.sin(psi))
     px, py, _ = dipole_moment(C, kcb, ksb)
@@ -386,7 +493,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
             if seg + 1 < n_cur and cur_t[seg + 1] < t_stop:
                 t_stop = cur_t[seg + 1]
             f = closed_loop(P, C, t, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                            seg_t, v0, b0, dv, db)
+                            seg_t, v0, b0, dv, db, cb0, sb0)
             peak_u = max(peak_u, abs(f[6]))
             peak_r = max(peak_r, abs(f[7]))
             vc_now, bc_now = current_at(t, seg_t, v0, b0, dv, db)
@@ -417,7 +524,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
                 break
             h = t_stop - t
             n1 = rk4(P, C, t, h, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                     seg_t, v0, b0, dv, db, f[0], f[1], f[2], f[3], f[4], f[5])
+                     seg_t, v0, b0, dv, db, cb0, sb0, f[0], f[1], f[2], f[3], f[4], f[5])
             metrics[M_STEPS] += 1.0
             ok = True
             for q in n1:
@@ -426,10 +533,11 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
             if not ok:
                 status = STATUS_NONFINITE
                 break
-            kcb1, ksb1 = known_direction(C, t_stop, seg_t, v0, b0, dv, db)
+            kcb1, ksb1 = known_direction(C, t_stop, seg_t, v0, b0, dv, db, cb0, sb0)
             t_new = t_stop
             located = 0.0
-            jump = guard_changed(C, sigma, s1, s2, e_prev, n1[0], n1[1], n1[2], kcb1, ksb1)
+            jump, e_cont = guard_changed(C, sigma, s1, s2, e_prev, n1[0], n1[1], n1[2],
+                                         kcb1, ksb1)
             if jump:
                 if t_stop - ring[ring_pos] >= 1.0:
                     lo = 0.0
@@ -437,18 +545,20 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
                     while hi - lo > tol:
                         mid = 0.5 * (lo + hi)
                         m = rk4(P, C, t, mid, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                                seg_t, v0, b0, dv, db, f[0], f[1], f[2], f[3], f[4], f[5])
-                        kcbm, ksbm = known_direction(C, t + mid, seg_t, v0, b0, dv, db)
+                                seg_t, v0, b0, dv, db, cb0, sb0, f[0], f[1], f[2], f[3], f[4], f[5])
+                        kcbm, ksbm = known_direction(C, t + mid, seg_t, v0, b0, dv, db,
+                                                     cb0, sb0)
                         if guard_changed(C, sigma, s1, s2, e_prev, m[0], m[1], m[2],
-                                         kcbm, ksbm):
+                                         kcbm, ksbm)[0]:
                             hi = mid
                         else:
                             lo = mid
                     if hi < h:
                         n1 = rk4(P, C, t, hi, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                                 seg_t, v0, b0, dv, db, f[0], f[1], f[2], f[3], f[4], f[5])
+                                 seg_t, v0, b0, dv, db, cb0, sb0,
+                                 f[0], f[1], f[2], f[3], f[4], f[5])
                         t_new = t + hi
-                        kcb1, ksb1 = known_direction(C, t_new, seg_t, v0, b0, dv, db)
+                        kcb1, ksb1 = known_direction(C, t_new, seg_t, v0, b0, dv, db, cb0, sb0)
                     ring[ring_pos] = t_new
                     ring_pos = (ring_pos + 1) % cap
                     located = 1.0
@@ -477,7 +587,9 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
                 else:
                     dv = 0.0
                     db = 0.0
-                kcb1, ksb1 = known_direction(C, t, seg_t, v0, b0, dv, db)
+                cb0 = math.cos(b0)
+                sb0 = math.sin(b0)
+                kcb1, ksb1 = known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0)
                 jump = True
             if jump:
                 # apply the jump at (t, state): sigma by the table, then the sgn branches
@@ -548,8 +660,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
                 sigma = new_sigma
                 e_prev = wrap(heading_error_raw(C, sigma, x, y, psi, kcb1, ksb1))
             else:
-                e_prev = continue_branch(
-                    heading_error_raw(C, sigma, x, y, psi, kcb1, ksb1), e_prev)
+                e_prev = e_cont
             if entered and pos > metrics[M_EPS_AFTER_ENTRY]:
                 metrics[M_EPS_AFTER_ENTRY] = pos
             if t >= t1:
@@ -574,7 +685,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
     return n_samples, n_events
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def simulate_batch(P, C, S, cur_offsets, cur_t, cur_v, cur_b, Y0, hbuf_len, metrics):
     """Integrate many scenarios (rows of P, C, S, Y0) without logs; fills metrics row by row.
 

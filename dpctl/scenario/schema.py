@@ -21,7 +21,7 @@ def all_schemas() -> dict[str, dict[str, Any]]:
     from dpctl.log.schemas import DPCTL_TOPICS
 
     out = {"scenario.schema.json": scenario_schema()}
-    for topic, (name, factory) in DPCTL_TOPICS.items():
+    for name, factory in DPCTL_TOPICS.values():
         out[f"{name}.schema.json"] = factory()
     try:
         from dpctl.sweep.models import sweep_schema

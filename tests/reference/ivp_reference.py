@@ -198,10 +198,7 @@ def _surfaces(X, D, P):
     xd, yd = _ground_vel(X, D)
     c, s = math.cos(psi), math.sin(psi)
     ball = (x * x + y * y - P.r0 * P.r0, 2.0 * (x * xd + y * yd))
-    if P.known:
-        side = (x * D.vhx + y * D.vhy, xd * D.vhx + yd * D.vhy)
-    else:
-        side = (-x, -xd)
+    side = (x * D.vhx + y * D.vhy, xd * D.vhx + yd * D.vhy) if P.known else (-x, -xd)
     g1 = (x * c + y * s, xd * c + yd * s + w * (-x * s + y * c))       # r.[cos psi, sin psi]
     g2 = (D.px * x + D.py * y, D.px * xd + D.py * yd)                   # p.r
     return dict(ball=ball, side=side, g1=g1, g2=g2)
@@ -212,7 +209,7 @@ def _eff_sign(vd):
     v, d = vd
     if abs(v) > _SURF_TOL or d == 0.0:
         return _sgn(v)
-    return _sgn(d) if d != 0.0 else 1.0
+    return _sgn(d)
 
 
 def _table(sigma, inside, side_pos, P):
@@ -282,6 +279,28 @@ def _make_events(D, P, inside, side_pos):
     ev_eplus.kind, ev_eminus.kind = "wrap+", "wrap-"
     evs += [ev_eplus, ev_eminus]
     return evs
+
+
+def _shifted(ev, t0, X0, delta=1e-14):
+    """Make an event function strictly on its 'from' side at the segment start.
+
+    scipy locates a root in [t_old, t_new] whenever g changes sign (g <= 0 <= g_new for an upward
+    event).  If g(t0) is exactly 0 (we restart ON the surface we just crossed, or a grazing one),
+    a quick in-and-out within the first step would be reported at t0 itself (brentq returns the
+    endpoint) and the real crossing would be lost.  The restart logic already decided on which side
+    the trajectory is (by the sign of the derivative); here the event is offset by at most
+    |g(t0)| + delta so that it starts strictly on the side it is meant to leave.
+    """
+    d = ev.direction
+    g0 = ev(t0, X0)
+    if -d * g0 >= delta:
+        return ev
+    c = g0 + d * delta
+
+    def ev2(t, X):
+        return ev(t, X) - c
+    ev2.terminal, ev2.direction, ev2.kind = ev.terminal, ev.direction, ev.kind
+    return ev2
 
 
 def _target(D, P):
@@ -359,7 +378,8 @@ def reference_simulate(cfg: dict) -> dict:
             seg += 1
         Dtmp = _Disc(P, seg, sigma)
         surf = _surfaces(X, Dtmp, P)
-        inside = _eff_sign(surf["ball"]) < 0 or (surf["ball"][0] == 0.0 and surf["ball"][1] == 0.0)
+        # G is closed (|r| <= r0): exactly on the sphere with no radial motion counts as inside
+        inside = _eff_sign(surf["ball"]) < 0 or surf["ball"] == (0.0, 0.0)
         side_pos = _eff_sign(surf["side"]) > 0
         if prev is not None and inside and not prev_inside and t_entry is None:
             t_entry = t
@@ -390,7 +410,7 @@ def reference_simulate(cfg: dict) -> dict:
             if t1 < T:
                 n_events += 1
             continue
-        evs = _make_events(D, P, inside, side_pos)
+        evs = [_shifted(ev, t, X) for ev in _make_events(D, P, inside, side_pos)]
         sol = solve_ivp(_rhs_factory(D, P), (t, t1), X, method="DOP853", rtol=rtol, atol=atol,
                         max_step=max_step, events=evs, dense_output=True)
         if sol.status < 0:
@@ -402,7 +422,7 @@ def reference_simulate(cfg: dict) -> dict:
         if sol.status == 1:
             n_surface_events += 1
             n_events += 1
-            kinds = [ev.kind for ev, te in zip(evs, sol.t_events)
+            kinds = [ev.kind for ev, te in zip(evs, sol.t_events, strict=True)
                      if te.size and abs(te[-1] - tn) <= 1e-12 * max(1.0, tn)]
             event_log.append((tn, "+".join(kinds) if kinds else "?"))
         elif tn < T - 1e-13:
@@ -418,7 +438,9 @@ def reference_simulate(cfg: dict) -> dict:
     rmax_loc = None
     peak_u = peak_r = 0.0
     peak_u_sup = peak_r_sup = 0.0
-    traj = {k: [] for k in ("t", "X", "sigma", "urd", "wd", "tau_u", "tau_r")} if cfg.get("record") else None
+    traj = None
+    if cfg.get("record"):
+        traj = {k: [] for k in ("t", "X", "sigma", "urd", "wd", "tau_u", "tau_r")}
     if segments:
         idx = np.searchsorted(starts, tg, side="right") - 1
         idx = np.clip(idx, 0, len(segments) - 1)

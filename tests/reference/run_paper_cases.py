@@ -84,7 +84,8 @@ def main(argv=None) -> int:
             f"{name:6} {_fmt(res['t_entry'], '{:8.3f}')} {_fmt(res['eps_after_entry'], '{:7.4f}')} "
             f"{res['final_error']:7.4f} {len(res['switches']):4d} {res['sgn_flips']:5d} "
             f"{res['n_events']:5d} {tim[1]:6.2f}/{tim[2]:6.2f}/{tim[3]:6.2f} "
-            f"{res['peak_tau_u']:7.3f} {res['peak_tau_r']:7.3f} {('Y' if res['aborted'] else 'n'):>2} "
+            f"{res['peak_tau_u']:7.3f} {res['peak_tau_r']:7.3f} "
+            f"{('Y' if res['aborted'] else 'n'):>2} "
             f"{wall:6.2f}")
         sw = ", ".join(f"({t:.3f},{a_}->{b})" for t, a_, b in res["switches"][:10])
         details.append(f"{name}: first switches: {sw}")
