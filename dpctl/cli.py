@@ -7,7 +7,6 @@ Exit codes: 0 every criterion passed; 1 a criterion failed; 2 invalid input or u
 from __future__ import annotations
 
 import glob
-import json
 import math
 import signal
 import sys
@@ -58,10 +57,10 @@ def err(msg: str) -> None:
 
 def is_sweep_file(path: Path) -> bool:
     """A sweep file is a YAML mapping with a top-level `sweep:` key."""
-    from dpctl.scenario.loader import parse_yaml, read_text
+    from dpctl.scenario.loader import parse_yaml_lenient, read_text
 
-    try:
-        data, _ = parse_yaml(read_text(path), str(path))
+    try:  # lenient: a sweep file with a duplicate key is still a sweep file
+        data, _, _ = parse_yaml_lenient(read_text(path), str(path))
     except InputError:
         return False
     return isinstance(data, dict) and "sweep" in data
@@ -110,6 +109,8 @@ def expand_paths(paths: list[str]) -> list[Path]:
 def _num(v: float | None, fmt: str = ".4g", unit: str = "") -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "n/a"
+    if abs(v) >= 1e4:
+        fmt = ".4g"
     return f"{v:{fmt}}{(' ' + unit) if unit else ''}"
 
 
@@ -151,19 +152,8 @@ def summary_lines(result: Any) -> list[str]:
 
 # -- commands --------------------------------------------------------------------------------
 
-@app.command()
-def run(
-    paths: Annotated[list[str], typer.Argument(help="scenario files, folders or globs")],
-    out: Annotated[Path, typer.Option("--out", help="folder for the MCAP logs")] = Path("runs"),
-    json_file: Annotated[Path | None, typer.Option(
-        "--json", help="write results (verdicts and metrics) as JSON to this file")] = None,
-    no_log: Annotated[bool, typer.Option("--no-log", help="write no MCAP logs")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per scenario")
-                     ] = False,
-) -> None:
-    """Simulate scenarios, print verdicts, write MCAP logs; exit 1 if any criterion fails."""
-    from dpctl.atomic import write_text_atomic
-    from dpctl.run import results_json, run_loaded
+def _load_for_run(paths: list[str], quiet: bool, no_log: bool) -> list[tuple[Path, Any]]:
+    """Every scenario `dpctl run` would simulate, validated; InputError lists all problems."""
     from dpctl.scenario.loader import load_scenario
 
     files = expand_paths(paths)
@@ -189,26 +179,87 @@ def run(
     names: dict[str, Path] = {}
     for f, s in scenarios:
         if s.name in names and not no_log:
-            raise InputError([Problem(str(f), 1, 1, "name",
-                                      f"scenario name '{s.name}' is also used by {names[s.name]}"
-                                      "; log files would collide, give each a unique name")])
-        names[s.name] = f
+            line, col = s._source_map.position(("name",))
+            problems.append(Problem(str(f), line, col, "name",
+                                    f"scenario name '{s.name}' is also used by {names[s.name]}"
+                                    "; log files would collide, give each a unique name"))
+        names.setdefault(s.name, f)
+    if problems:
+        raise InputError(problems)
+    return scenarios
 
-    results = []
-    for f, s in scenarios:
-        r = run_loaded(s, None if no_log else out, str(f))
-        results.append(r)
-        if quiet:
-            typer.echo(f"{'PASS' if r.passed else 'FAIL'} {s.name}"
-                       + ("" if r.passed else f" ({', '.join(r.verdict.failed)})"))
-        else:
-            typer.echo("\n".join(summary_lines(r)))
-    if json_file is not None:
-        write_text_atomic(json_file, json.dumps(results_json(results), indent=2) + "\n")
-    n_pass = sum(r.passed for r in results)
-    if len(results) > 1 or quiet:
-        typer.echo(f"{n_pass}/{len(results)} scenarios passed")
-    raise typer.Exit(EXIT_PASS if n_pass == len(results) else EXIT_FAIL)
+
+@app.command()
+def run(
+    paths: Annotated[list[str], typer.Argument(help="scenario files, folders or globs")],
+    out: Annotated[Path, typer.Option("--out", help="folder for the MCAP logs")] = Path("runs"),
+    json_file: Annotated[Path | None, typer.Option(
+        "--json", help="write results (verdicts and metrics) as JSON to this file")] = None,
+    junit_file: Annotated[Path | None, typer.Option(
+        "--junit", help="write JUnit XML to this file: a testsuite per scenario file, a "
+        "testcase per criterion (GitLab, Jenkins, GitHub test reporters)")] = None,
+    fail_fast: Annotated[bool, typer.Option(
+        "--fail-fast", help="stop at the first scenario that fails; the rest are reported "
+        "as skipped")] = False,
+    no_log: Annotated[bool, typer.Option("--no-log", help="write no MCAP logs")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per scenario")
+                     ] = False,
+) -> None:
+    """Simulate scenarios, print verdicts, write MCAP logs; exit 1 if any criterion fails.
+
+    Exit codes: 0 all criteria passed, 1 a criterion failed, 2 invalid input or usage (nothing
+    is run), 3 internal error, 130/143 interrupted (no partial output file is left).
+    On GitHub Actions (GITHUB_ACTIONS=true) failed criteria are printed as ::error annotations
+    at their line of the YAML; with GITHUB_STEP_SUMMARY set a Markdown table is appended to it.
+    """
+    import time
+
+    from dpctl import ci
+    from dpctl.run import run_loaded
+
+    try:
+        scenarios = _load_for_run(paths, quiet, no_log)
+    except InputError as exc:
+        ci.report_input_errors(exc.problems, junit_file)
+        raise
+
+    outcomes = [ci.Outcome(str(f), s) for f, s in scenarios]
+    printed: dict[str, list[str]] = {}
+    for i, o in enumerate(outcomes):
+        t0 = time.perf_counter()
+        try:
+            o.result = run_loaded(o.scenario, None if no_log else out, o.file)
+        except Exception as exc:  # one broken run must not hide the others' results
+            o.error = f"{type(exc).__name__}: {exc}"
+            o.trace = traceback.format_exc()
+            if _state["debug"]:
+                traceback.print_exc()
+            err(f"ERROR {o.name} ({o.file}): internal error: {o.error}"
+                " (rerun with --debug for details)")
+        o.time_s = time.perf_counter() - t0
+        if o.result is not None:
+            r = o.result
+            printed[o.file] = summary_lines(r)
+            if quiet:
+                typer.echo(f"{'PASS' if r.passed else 'FAIL'} {o.name}"
+                           + ("" if r.passed else f" ({', '.join(r.verdict.failed)})"))
+            else:
+                typer.echo("\n".join(printed[o.file]))
+        if fail_fast and o.status != "pass" and i + 1 < len(outcomes):
+            for rest in outcomes[i + 1:]:
+                rest.skipped = f"not run: --fail-fast stopped after {o.name} failed"
+            err(f"--fail-fast: {o.name} failed; skipping {len(outcomes) - i - 1} scenario(s)")
+            break
+    for line in ci.write_outputs(outcomes, json_file, junit_file, printed):
+        typer.echo(line)
+    n_pass = sum(o.status == "pass" for o in outcomes)
+    n_skip = sum(o.status == "skipped" for o in outcomes)
+    if len(outcomes) > 1 or quiet:
+        typer.echo(f"{n_pass}/{len(outcomes)} scenarios passed"
+                   + (f" ({n_skip} skipped)" if n_skip else ""))
+    if any(o.status == "error" for o in outcomes):
+        raise typer.Exit(EXIT_INTERNAL)
+    raise typer.Exit(EXIT_PASS if n_pass == len(outcomes) else EXIT_FAIL)
 
 
 @app.command()
@@ -261,10 +312,54 @@ def schema(
     typer.echo(dumps(schemas[key]), nl=False)
 
 
+@app.command()
+def sweep(
+    file: Annotated[Path, typer.Argument(help="sweep file (a YAML mapping with a sweep: key)")],
+    out: Annotated[Path | None, typer.Option("--out", help="folder for the results")] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", help="worker processes (default: the CPU count)")] = None,
+    backend: Annotated[str, typer.Option("--backend", help="local (process pool) or dask")
+                       ] = "local",
+    address: Annotated[str | None, typer.Option(
+        "--address", help="Dask scheduler, e.g. tcp://host:8786")] = None,
+    scheduler_file: Annotated[str | None, typer.Option(
+        "--scheduler-file", help="Dask scheduler file")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="continue a killed sweep in --out")
+                      ] = False,
+    require_pass_rate: Annotated[str | None, typer.Option(
+        "--require-pass-rate", help="exit 1 if the pass rate is below this (0.95 or 95%)")
+    ] = None,
+    log_failures: Annotated[bool, typer.Option(
+        "--log-failures", help="write an MCAP log (and a scenario file) per failing row")
+    ] = False,
+    chunk_size: Annotated[int | None, typer.Option(
+        "--chunk-size", help="rows per kernel call (default: up to 200)")] = None,
+    emit_scenario: Annotated[str | None, typer.Option(
+        "--emit-scenario", help="print the scenario file of one row (index, name or "
+        "scenario_id) and exit")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar, short summary")
+                     ] = False,
+) -> None:
+    """Run a grid or Monte Carlo sweep; print the pass rate and worst cases."""
+    from dpctl.sweep.command import sweep_command
+
+    raise typer.Exit(sweep_command(
+        file, out, workers=workers, backend=backend, address=address,
+        scheduler_file=scheduler_file, resume=resume, require_pass_rate=require_pass_rate,
+        log_failures=log_failures, chunk_size=chunk_size, emit_scenario=emit_scenario,
+        quiet=quiet, echo=typer.echo))
+
+
 # -- entry point -----------------------------------------------------------------------------
 
 def _on_sigterm(signum: int, frame: Any) -> None:
     raise SystemExit(143)
+
+
+def _is_usage_error(exc: Exception) -> bool:
+    """Click's exceptions, whichever copy of click typer uses."""
+    return any(c.__name__ == "ClickException" for c in type(exc).__mro__) and hasattr(
+        exc, "show")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -273,11 +368,18 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in args
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        app(args, standalone_mode=False)
-        code = EXIT_PASS
+        returned = app(args, standalone_mode=False)
+        code = returned if isinstance(returned, int) else EXIT_PASS
     except InputError as exc:
+        if debug:
+            traceback.print_exc()
         for p in exc.problems:
             err(f"error: {p}")
+        from dpctl.ci import on_github, problem_annotations
+
+        if on_github():
+            for line in problem_annotations(exc.problems):
+                typer.echo(line)
         code = EXIT_INPUT
     except typer.Exit as exc:
         code = exc.exit_code
@@ -286,13 +388,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         err("interrupted")
         code = 130
-    except Exception as exc:  # click usage errors carry their own exit code
-        import click
-
-        if isinstance(exc, click.exceptions.ClickException):
-            exc.show()
-            code = EXIT_INPUT if exc.exit_code == 2 else exc.exit_code
-        elif isinstance(exc, click.exceptions.Abort):
+    except Exception as exc:
+        if _is_usage_error(exc):  # click (as vendored by typer) usage errors
+            exc.show()  # type: ignore[attr-defined]
+            code = EXIT_INPUT
+        elif type(exc).__name__ == "Abort":
             err("aborted")
             code = 130
         else:
