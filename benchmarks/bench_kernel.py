@@ -38,7 +38,7 @@ def kernel_seconds(repeats: int) -> tuple[float, int]:
         t0 = time.perf_counter()
         simulate_one(inputs.plant, inputs.controller, inputs.settings, inputs.current_t,
                      inputs.current_speed, inputs.current_direction, inputs.initial_state,
-                     samples, events, hbuf, metrics)
+                     inputs.sensor_noise, samples, events, hbuf, metrics)
         return time.perf_counter() - t0
 
     once()  # compile or load from cache

@@ -22,6 +22,7 @@ class KernelInputs:
     current_speed: np.ndarray
     current_direction: np.ndarray
     initial_state: np.ndarray
+    sensor_noise: np.ndarray  # standard normal draws, one row of N_SENSOR per control sample
 
     @property
     def n_steps(self) -> int:
@@ -48,7 +49,8 @@ def current_schedule(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.nda
 def pack(scenario: Scenario) -> KernelInputs:
     """Translate a scenario into kernel inputs (degrees to radians, options to codes)."""
     v = scenario.vehicle
-    plant = np.array([getattr(v, f) for f in L.PLANT_FIELDS], dtype=float)
+    plant = np.full(L.N_PLANT, math.inf)
+    plant[: len(L.PLANT_FIELDS)] = [getattr(v, f) for f in L.PLANT_FIELDS]
 
     c = scenario.controller
     model = c.model
@@ -93,4 +95,5 @@ def pack(scenario: Scenario) -> KernelInputs:
         vc0, b0 = cur_v[0], cur_b[0]
         nu0 = (-vc0 * math.cos(b0 - psi0), -vc0 * math.sin(b0 - psi0), 0.0)
     y0 = np.array([ini.x, ini.y, psi0, *nu0], dtype=float)
-    return KernelInputs(plant, ctrl, settings, cur_t, cur_v, cur_b, y0)
+    noise = np.zeros((0, L.N_SENSOR))
+    return KernelInputs(plant, ctrl, settings, cur_t, cur_v, cur_b, y0, noise)

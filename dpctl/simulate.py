@@ -51,6 +51,11 @@ def metrics_from_vector(m: np.ndarray) -> dict[str, Any]:
         "events_located": int(m[L.M_EVENTS_LOCATED]),
         "events_capped": int(m[L.M_EVENTS_CAPPED]),
         "max_current_speed_mps": float(m[L.M_MAX_CURRENT_SPEED]),
+        "peak_tau_u_cmd": float(m[L.M_PEAK_TAU_U_CMD]),
+        "peak_tau_r_cmd": float(m[L.M_PEAK_TAU_R_CMD]),
+        "saturated_fraction_u": float(m[L.M_SAT_FRACTION_U]),
+        "saturated_fraction_r": float(m[L.M_SAT_FRACTION_R]),
+        "control_samples": int(m[L.M_CONTROL_SAMPLES]),
         "steps": int(m[L.M_STEPS]),
         "t_stop_s": float(m[L.M_T_STOP]),
         "status": L.STATUS_NAMES[status],
@@ -104,7 +109,8 @@ def simulate_inputs(
     metrics = np.zeros(L.N_METRICS)
     ns, ne = simulate_one(
         inputs.plant, inputs.controller, settings, inputs.current_t, inputs.current_speed,
-        inputs.current_direction, inputs.initial_state, samples, events, hbuf, metrics,
+        inputs.current_direction, inputs.initial_state, inputs.sensor_noise, samples, events,
+        hbuf, metrics,
     )
     return Trajectory(scenario, samples[:ns].copy(), events[:ne].copy(), metrics)
 
@@ -131,12 +137,15 @@ def simulate_packed(packed: list[KernelInputs]) -> np.ndarray:
         return metrics
     offsets = np.zeros(n + 1, dtype=np.int64)
     offsets[1:] = np.cumsum([p.current_t.size for p in packed])
+    noise_offsets = np.zeros(n + 1, dtype=np.int64)
+    noise_offsets[1:] = np.cumsum([p.sensor_noise.shape[0] for p in packed])
     simulate_batch(
         np.stack([p.plant for p in packed]), np.stack([p.controller for p in packed]),
         np.stack([p.settings for p in packed]), offsets,
         np.concatenate([p.current_t for p in packed]),
         np.concatenate([p.current_speed for p in packed]),
         np.concatenate([p.current_direction for p in packed]),
-        np.stack([p.initial_state for p in packed]), HEADING_BUFFER, metrics,
+        np.stack([p.initial_state for p in packed]), noise_offsets,
+        np.concatenate([p.sensor_noise for p in packed]), HEADING_BUFFER, metrics,
     )
     return metrics

@@ -1,16 +1,23 @@
 """The compiled hybrid-system kernel: plant, dipolar field, laws, switching logic, RK4 + events.
 
-Everything here is numba-compiled and takes flat float arrays laid out by `dpctl.core.layout`.
-One function, `simulate_one`, integrates one scenario; `simulate_batch` loops it over many
-scenarios with logging switched off, so a sweep row and a single run share every instruction.
+Everything here is numba-compiled and takes flat float arrays laid out by `dpctl.core.layout`
+(imported as `L`; its integers are compile-time constants). One function, `simulate_one`,
+integrates one scenario; `simulate_batch` loops it over many scenarios with logging switched
+off, so a sweep row and a single run share every instruction.
 
-Integration: fixed-step classical RK4 on the grid t_k = k dt. Inside a (sub-)step the discrete
-state is frozen: the mode sigma, the two held sgn() branches of gamma1 and the branch of the
-wrapped heading error. At the end of each sub-step the guards are re-tested on the new state;
-when one has changed, the crossing is bracketed by bisection on re-integration from the sub-step's
-start (to `S_EVENT_TOL` seconds), the state is advanced exactly to the crossing, the jump is
-applied there and integration goes on to the same grid point. All guards are re-read at the
-crossing, so surfaces crossed at one instant are all handled together.
+Integration: fixed-step classical RK4 on the grid t_k = k dt.
+
+Continuous-time control (the paper's setting). Inside a (sub-)step the discrete state is frozen:
+the mode sigma, the two held sgn() branches of gamma1 and the branch of the wrapped heading
+error. At the end of each sub-step the guards are re-tested on the new state; when one has
+changed, the crossing is bracketed by bisection on re-integration from the sub-step's start (to
+`S_EVENT_TOL` seconds), the state is advanced exactly to the crossing, the jump is applied there
+and integration goes on to the same grid point. All guards are re-read at the crossing, so
+surfaces crossed at one instant are all handled together.
+
+Sampled control (an option). The controller runs at sample instants j Ts on measurements (truth +
+noise + bias); its switching decisions and torques are made there and held (zero-order hold)
+while the plant integrates; actuator magnitude and rate limits apply to the held torques.
 """
 
 from __future__ import annotations
@@ -20,109 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
-from dpctl.core.layout import (
-    C_GAMMA3_USE_K5,
-    C_K1,
-    C_K2,
-    C_K3,
-    C_K4,
-    C_K5,
-    C_KNOWN,
-    C_KR,
-    C_KU,
-    C_M11,
-    C_M22,
-    C_M33,
-    C_NR,
-    C_NRR,
-    C_R0,
-    C_SIGMA2_STAY_IN_A,
-    C_VEL_FEEDBACK,
-    C_VMAX,
-    C_XU,
-    C_XUU,
-    E_FROM,
-    E_KIND,
-    E_LOCATED,
-    E_POS_ERR,
-    E_PSI,
-    E_REGION,
-    E_T,
-    E_TO,
-    E_X,
-    E_Y,
-    KIND_FLIP_DIPOLE_SIGN,
-    KIND_FLIP_HEADING_SIGN,
-    KIND_MODE,
-    L_CUR_DIR,
-    L_CUR_SPEED,
-    L_POS_ERR,
-    L_PSI,
-    L_R,
-    L_RD,
-    L_SIGMA,
-    L_T,
-    L_TAU_R,
-    L_TAU_U,
-    L_U,
-    L_UR,
-    L_URD,
-    L_V,
-    L_VR,
-    L_X,
-    L_Y,
-    M_EPS_AFTER_ENTRY,
-    M_EVENTS_CAPPED,
-    M_EVENTS_DROPPED,
-    M_EVENTS_LOCATED,
-    M_FINAL_ERROR,
-    M_HEADING_END3_COUNT,
-    M_HEADING_END3_MAX,
-    M_HEADING_END3_MEDIAN,
-    M_HEADING_WRAPS,
-    M_MAX_CURRENT_SPEED,
-    M_MAX_POS_ERR,
-    M_MIN_DWELL,
-    M_PEAK_TAU_R,
-    M_PEAK_TAU_U,
-    M_SGN_FLIPS,
-    M_STATUS,
-    M_STEPS,
-    M_SWITCHES,
-    M_T_ENTRY,
-    M_T_STOP,
-    M_TIME_IN_MODE,
-    M_TRANSITIONS,
-    N_METRICS,
-    P_M11,
-    P_M22,
-    P_M23,
-    P_M33,
-    P_NR,
-    P_NRR,
-    P_NV,
-    P_XU,
-    P_XUU,
-    P_YR,
-    P_YV,
-    P_YVV,
-    REGION_A,
-    REGION_B,
-    REGION_G1,
-    REGION_G2,
-    S_CURRENT_LINEAR,
-    S_DT,
-    S_EVENT_TOL,
-    S_LOG_EVERY,
-    S_MAX_EVENTS_PER_S,
-    S_SANITY_RADIUS,
-    S_T_END,
-    STATUS_LEFT_SANITY_RADIUS,
-    STATUS_NONFINITE,
-    STATUS_OK,
-    VEL_GROUND,
-    VEL_RELATIVE,
-)
+from dpctl.core import layout as L
 
 TWO_PI = 2.0 * math.pi
 
@@ -140,6 +45,11 @@ def wrap(a: float) -> float:
 
 
 @njit(cache=True, error_model="numpy")
+def clip(a: float, lo: float, hi: float) -> float:
+    return lo if a < lo else (hi if a > hi else a)
+
+
+@njit(cache=True, error_model="numpy")
 def dipole_direction(x: float, y: float, phi_p: float) -> float:
     """Direction of F(r) = 2 (p.r) r - p (r.r): 2 atan2(y, x) - phi_p (lambda = 2)."""
     return 2.0 * math.atan2(y, x) - phi_p
@@ -152,7 +62,7 @@ def dipole_moment(C: np.ndarray, kcb: float, ksb: float) -> tuple[float, float, 
     Known current: p = sgn(cos beta_c) vhat. Unknown: p = [1, 0]. `kcb, ksb` are cos/sin of the
     known current direction; they are NaN in unknown mode and never read there.
     """
-    if C[C_KNOWN] > 0.5:
+    if C[L.C_KNOWN] > 0.5:
         sc = sgn(kcb)
         px = sc * kcb
         py = sc * ksb
@@ -163,7 +73,7 @@ def dipole_moment(C: np.ndarray, kcb: float, ksb: float) -> tuple[float, float, 
 @njit(cache=True, error_model="numpy")
 def side(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> float:
     """Side function s(r): known current r . vhat, unknown current -x. s >= 0 is A / G1."""
-    if C[C_KNOWN] > 0.5:
+    if C[L.C_KNOWN] > 0.5:
         return x * kcb + y * ksb
     return -x
 
@@ -171,33 +81,33 @@ def side(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> float:
 @njit(cache=True, error_model="numpy")
 def region_of(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> int:
     """Region code A, B (outside the goal ball) or G1, G2 (inside)."""
-    r0 = C[C_R0]
+    r0 = C[L.C_R0]
     downstream = side(C, x, y, kcb, ksb) >= 0.0
     if x * x + y * y > r0 * r0:
-        return REGION_A if downstream else REGION_B
-    return REGION_G1 if downstream else REGION_G2
+        return L.REGION_A if downstream else L.REGION_B
+    return L.REGION_G1 if downstream else L.REGION_G2
 
 
 @njit(cache=True, error_model="numpy")
 def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
     """The hysteresis table of EQUATIONS.md section 3, applied until it no longer changes."""
-    known = C[C_KNOWN] > 0.5
+    known = C[L.C_KNOWN] > 0.5
     for _ in range(4):
         new = sigma
         if sigma == 1:
-            if region == REGION_G1:
+            if region == L.REGION_G1:
                 new = 2
-            elif region == REGION_G2:
+            elif region == L.REGION_G2:
                 new = 3
         elif sigma == 2:
-            if region == REGION_A:
-                new = 2 if C[C_SIGMA2_STAY_IN_A] > 0.5 else 1
-            elif region == REGION_B:
+            if region == L.REGION_A:
+                new = 2 if C[L.C_SIGMA2_STAY_IN_A] > 0.5 else 1
+            elif region == L.REGION_B:
                 new = 3 if known else 1
         else:
-            if region == REGION_A:
+            if region == L.REGION_A:
                 new = 1
-            elif region == REGION_B:
+            elif region == L.REGION_B:
                 new = 3 if known else 1
         if new == sigma:
             return sigma
@@ -213,7 +123,7 @@ def heading_error_raw(
     if sigma == 1:
         _, _, phi_p = dipole_moment(C, kcb, ksb)
         return psi - dipole_direction(x, y, phi_p)
-    if sigma == 2 and C[C_KNOWN] > 0.5:
+    if sigma == 2 and C[L.C_KNOWN] > 0.5:
         _, _, phi_p = dipole_moment(C, kcb, ksb)
         return psi - phi_p
     return psi
@@ -237,13 +147,13 @@ def control(
     (ug, vg), world-frame ground velocity (xd, yd). The current enters only through (kv, kcb,
     ksb), which the kernel sets to NaN unless the scenario gives the controller the current.
     """
-    known = C[C_KNOWN] > 0.5
-    vmax = C[C_VMAX]
+    known = C[L.C_KNOWN] > 0.5
+    vmax = C[L.C_VMAX]
     vn = kv if known else vmax
     e = continue_branch(heading_error_raw(C, sigma, x, y, psi, kcb, ksb), e_prev)
     if sigma == 1:
-        k1 = C[C_K1]
-        k2 = C[C_K2]
+        k1 = C[L.C_K1]
+        k2 = C[L.C_K2]
         rn2 = x * x + y * y
         rn = math.sqrt(rn2)
         urd = -k1 * s1 * rn - s2 * vn
@@ -252,30 +162,30 @@ def control(
         theta_dot = (x * yd - y * xd) / rn2
         dwd = -k2 * (w - 2.0 * theta_dot)
     elif sigma == 2:
-        k = C[C_K4]
+        k = C[L.C_K4]
         if known:
-            urd = -C[C_K3] * sgn(kcb) * vn
+            urd = -C[L.C_K3] * sgn(kcb) * vn
         else:
-            urd = C[C_K3] * vmax
+            urd = C[L.C_K3] * vmax
         wd = -k * e
         durd = 0.0
         dwd = -k * w
     else:
         if known:
             urd = 0.0
-            k = C[C_K5]
+            k = C[L.C_K5]
         else:
-            urd = -C[C_K3] * vmax
-            k = C[C_K5] if C[C_GAMMA3_USE_K5] > 0.5 else C[C_K4]
+            urd = -C[L.C_K3] * vmax
+            k = C[L.C_K5] if C[L.C_GAMMA3_USE_K5] > 0.5 else C[L.C_K4]
         wd = -k * e
         durd = 0.0
         dwd = -k * w
-    fb = int(C[C_VEL_FEEDBACK])
-    if fb == VEL_RELATIVE:
+    fb = int(C[L.C_VEL_FEEDBACK])
+    if fb == L.VEL_RELATIVE:
         uf = ur
         vf = vr
         ut = ur
-    elif fb == VEL_GROUND:
+    elif fb == L.VEL_GROUND:
         uf = ug
         vf = vg
         ut = ug
@@ -283,12 +193,13 @@ def control(
         uf = abs(ug + vmax)
         vf = abs(vg + vmax)
         ut = ug
-    alpha = -C[C_KU] * (ut - urd) + durd
-    beta = -C[C_KR] * (w - wd) + dwd
-    m11 = C[C_M11]
-    m22 = C[C_M22]
-    tau_u = m11 * alpha - m22 * vf * w - C[C_XU] * uf - C[C_XUU] * abs(uf) * uf
-    tau_r = C[C_M33] * beta - (m11 - m22) * uf * vf - C[C_NR] * w - C[C_NRR] * abs(w) * w
+    alpha = -C[L.C_KU] * (ut - urd) + durd
+    beta = -C[L.C_KR] * (w - wd) + dwd
+    m11 = C[L.C_M11]
+    m22 = C[L.C_M22]
+    tau_u = m11 * alpha - m22 * vf * w - C[L.C_XU] * uf - C[L.C_XUU] * abs(uf) * uf
+    tau_r = (C[L.C_M33] * beta - (m11 - m22) * uf * vf - C[L.C_NR] * w
+             - C[L.C_NRR] * abs(w) * w)
     return tau_u, tau_r, urd, wd
 
 
@@ -297,14 +208,14 @@ def plant_accelerations(
     P: np.ndarray, ur: float, vr: float, w: float, tau_u: float, tau_r: float
 ) -> tuple[float, float, float]:
     """d/dt (u_r, v_r, r) from M nu_r' = f (paper eq. 1; off-diagonal form of Fig. 10)."""
-    m11 = P[P_M11]
-    m22 = P[P_M22]
-    m33 = P[P_M33]
-    m23 = P[P_M23]
-    f1 = (m22 * vr + m23 * w) * w + P[P_XU] * ur + P[P_XUU] * abs(ur) * ur + tau_u
-    f2 = -m11 * ur * w + P[P_YV] * vr + P[P_YR] * w + P[P_YVV] * abs(vr) * vr
-    f3 = ((m11 - m22) * ur * vr - m23 * ur * w + P[P_NV] * vr + P[P_NR] * w
-          + P[P_NRR] * abs(w) * w + tau_r)
+    m11 = P[L.P_M11]
+    m22 = P[L.P_M22]
+    m33 = P[L.P_M33]
+    m23 = P[L.P_M23]
+    f1 = (m22 * vr + m23 * w) * w + P[L.P_XU] * ur + P[L.P_XUU] * abs(ur) * ur + tau_u
+    f2 = -m11 * ur * w + P[L.P_YV] * vr + P[L.P_YR] * w + P[L.P_YVV] * abs(vr) * vr
+    f3 = ((m11 - m22) * ur * vr - m23 * ur * w + P[L.P_NV] * vr + P[L.P_NR] * w
+          + P[L.P_NRR] * abs(w) * w + tau_r)
     det = m22 * m33 - m23 * m23
     return f1 / m11, (m33 * f2 - m23 * f3) / det, (m22 * f3 - m23 * f2) / det
 
@@ -334,8 +245,14 @@ def closed_loop(
     P: np.ndarray, C: np.ndarray, t: float, x: float, y: float, psi: float, ur: float,
     vr: float, w: float, sigma: int, s1: float, s2: float, e_prev: float,
     seg_t: float, v0: float, b0: float, dv: float, db: float, cb0: float, sb0: float,
+    held: bool, hold_u: float, hold_r: float, hold_urd: float, hold_rd: float,
 ):
-    """Right-hand side of the closed loop; also returns the commands at this point."""
+    """Right-hand side of the closed loop; also returns the torques and commands at this point.
+
+    Continuous control (`held` false): the law on the true state, saturated to the actuator
+    limits. Sampled control (`held` true): the torques held since the last control sample.
+    Returns (x', y', psi', u_r', v_r', r', tau_u, tau_r, u_rd, r_d, u, v, tau_u_cmd, tau_r_cmd).
+    """
     vc, cbc, sbc = current_vector(t, seg_t, v0, b0, dv, db, cb0, sb0)
     cpsi = math.cos(psi)
     spsi = math.sin(psi)
@@ -343,37 +260,47 @@ def closed_loop(
     yd = ur * spsi + vr * cpsi + vc * sbc
     ug = xd * cpsi + yd * spsi
     vg = -xd * spsi + yd * cpsi
-    if C[C_KNOWN] > 0.5:
-        kv = vc
-        kcb = cbc
-        ksb = sbc
+    if held:
+        cmd_u = hold_u
+        cmd_r = hold_r
+        tau_u = hold_u
+        tau_r = hold_r
+        urd = hold_urd
+        wd = hold_rd
     else:
-        kv = math.nan
-        kcb = math.nan
-        ksb = math.nan
-    tau_u, tau_r, urd, wd = control(
-        C, sigma, s1, s2, e_prev, x, y, psi, ur, vr, w, ug, vg, xd, yd, kv, kcb, ksb
-    )
+        if C[L.C_KNOWN] > 0.5:
+            kv = vc
+            kcb = cbc
+            ksb = sbc
+        else:
+            kv = math.nan
+            kcb = math.nan
+            ksb = math.nan
+        cmd_u, cmd_r, urd, wd = control(
+            C, sigma, s1, s2, e_prev, x, y, psi, ur, vr, w, ug, vg, xd, yd, kv, kcb, ksb
+        )
+        tau_u = clip(cmd_u, -P[L.P_TAU_U_MAX], P[L.P_TAU_U_MAX])
+        tau_r = clip(cmd_r, -P[L.P_TAU_R_MAX], P[L.P_TAU_R_MAX])
     dur, dvr, dw = plant_accelerations(P, ur, vr, w, tau_u, tau_r)
-    return xd, yd, w, dur, dvr, dw, tau_u, tau_r, urd, wd, ug, vg
+    return xd, yd, w, dur, dvr, dw, tau_u, tau_r, urd, wd, ug, vg, cmd_u, cmd_r
 
 
 @njit(cache=True, error_model="numpy")
 def rk4(
     P, C, t, h, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db, cb0, sb0,
-    k1x, k1y, k1p, k1u, k1v, k1w,
+    held, hu, hr, hurd, hrd, k1x, k1y, k1p, k1u, k1v, k1w,
 ):
     """One classical RK4 step of length h with the discrete state frozen; k1 given."""
     h2 = 0.5 * h
     a = closed_loop(P, C, t + h2, x + h2 * k1x, y + h2 * k1y, psi + h2 * k1p, ur + h2 * k1u,
                     vr + h2 * k1v, w + h2 * k1w, sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db,
-                    cb0, sb0)
+                    cb0, sb0, held, hu, hr, hurd, hrd)
     b = closed_loop(P, C, t + h2, x + h2 * a[0], y + h2 * a[1], psi + h2 * a[2],
                     ur + h2 * a[3], vr + h2 * a[4], w + h2 * a[5], sigma, s1, s2, e_prev,
-                    seg_t, v0, b0, dv, db, cb0, sb0)
+                    seg_t, v0, b0, dv, db, cb0, sb0, held, hu, hr, hurd, hrd)
     c = closed_loop(P, C, t + h, x + h * b[0], y + h * b[1], psi + h * b[2], ur + h * b[3],
                     vr + h * b[4], w + h * b[5], sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db,
-                    cb0, sb0)
+                    cb0, sb0, held, hu, hr, hurd, hrd)
     h6 = h / 6.0
     return (
         x + h6 * (k1x + 2.0 * (a[0] + b[0]) + c[0]),
@@ -388,7 +315,7 @@ def rk4(
 @njit(cache=True, error_model="numpy")
 def known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0) -> tuple[float, float]:
     """cos/sin of the current direction if the controller knows it, else NaN."""
-    if C[C_KNOWN] > 0.5:
+    if C[L.C_KNOWN] > 0.5:
         _, cbc, sbc = current_vector(t, seg_t, v0, b0, dv, db, cb0, sb0)
         return cbc, sbc
     return math.nan, math.nan
@@ -413,36 +340,117 @@ def guard_changed(C, sigma, s1, s2, e_prev, x, y, psi, kcb, ksb) -> tuple[bool, 
 
 
 @njit(cache=True, error_model="numpy")
-def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metrics):
+def record_event(events, D, metrics, t, kind, frm, to, region, x, y, psi, pos, timing) -> None:
+    n = int(D[L.D_N_EVENTS])
+    if n < events.shape[0]:
+        ev = events[n]
+        ev[L.E_T] = t
+        ev[L.E_KIND] = kind
+        ev[L.E_FROM] = frm
+        ev[L.E_TO] = to
+        ev[L.E_REGION] = region
+        ev[L.E_X] = x
+        ev[L.E_Y] = y
+        ev[L.E_PSI] = psi
+        ev[L.E_POS_ERR] = pos
+        ev[L.E_LOCATED] = timing
+        D[L.D_N_EVENTS] = n + 1
+    else:
+        metrics[L.M_EVENTS_DROPPED] += 1.0
+
+
+@njit(cache=True, error_model="numpy")
+def apply_jump(C, D, t, xm, ym, psim, kcb, ksb, x, y, psi, timing, continuous, events, hbuf,
+               metrics) -> None:
+    """Apply the discrete dynamics at time t: sigma by the table, then the sgn branches and the
+    heading-error branch, all read on the controller's view (xm, ym, psim) of the state.
+
+    (x, y, psi) is the true state, used for the event record and the metrics. In continuous
+    control the first switch out of sigma = 1 is the entry into B(0, r0) (then they coincide).
+    """
+    sigma = int(D[L.D_SIGMA])
+    reg = region_of(C, xm, ym, kcb, ksb)
+    new_sigma = next_sigma(C, sigma, reg)
+    pos = math.sqrt(x * x + y * y)
+    if new_sigma != sigma:
+        if continuous and sigma == 1 and D[L.D_ENTERED] == 0.0:
+            D[L.D_ENTERED] = 1.0
+            metrics[L.M_T_ENTRY] = t
+            metrics[L.M_EPS_AFTER_ENTRY] = pos
+        t_last = D[L.D_T_LAST_SWITCH]
+        if not math.isnan(t_last):
+            dwell = t - t_last
+            if math.isnan(metrics[L.M_MIN_DWELL]) or dwell < metrics[L.M_MIN_DWELL]:
+                metrics[L.M_MIN_DWELL] = dwell
+        D[L.D_T_LAST_SWITCH] = t
+        n_h = int(D[L.D_N_H])
+        if sigma == 3 and n_h < hbuf.shape[0]:
+            hbuf[n_h] = abs(wrap(psi))
+            D[L.D_N_H] = n_h + 1
+        metrics[L.M_SWITCHES] += 1.0
+        metrics[L.M_TRANSITIONS + 3 * (sigma - 1) + new_sigma - 1] += 1.0
+        record_event(events, D, metrics, t, L.KIND_MODE, sigma, new_sigma, reg, x, y, psi, pos,
+                     timing)
+    if new_sigma == 1:
+        ns1 = sgn(xm * math.cos(psim) + ym * math.sin(psim))
+        px, py, _ = dipole_moment(C, kcb, ksb)
+        ns2 = sgn(px * xm + py * ym)
+        if sigma == 1:
+            if ns1 != D[L.D_S1]:
+                metrics[L.M_SGN_FLIPS] += 1.0
+                record_event(events, D, metrics, t, L.KIND_FLIP_HEADING_SIGN, D[L.D_S1], ns1,
+                             reg, x, y, psi, pos, timing)
+            if ns2 != D[L.D_S2]:
+                metrics[L.M_SGN_FLIPS] += 1.0
+                record_event(events, D, metrics, t, L.KIND_FLIP_DIPOLE_SIGN, D[L.D_S2], ns2,
+                             reg, x, y, psi, pos, timing)
+        D[L.D_S1] = ns1
+        D[L.D_S2] = ns2
+    if continuous and new_sigma == sigma:
+        e_new = continue_branch(heading_error_raw(C, sigma, xm, ym, psim, kcb, ksb), D[L.D_E])
+        if e_new >= math.pi or e_new < -math.pi:
+            metrics[L.M_HEADING_WRAPS] += 1.0
+    D[L.D_SIGMA] = new_sigma
+    D[L.D_E] = wrap(heading_error_raw(C, new_sigma, xm, ym, psim, kcb, ksb))
+
+
+@njit(cache=True, error_model="numpy")
+def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf, metrics):
     """Integrate one scenario. Returns (number of logged samples, number of logged events).
 
     `samples` (rows x N_LOG) and `events` (rows x N_EVENT) may have zero rows (no logging);
     `hbuf` holds |psi| at the end of sigma=3 intervals (its length caps how many are kept);
     `metrics` (N_METRICS) is filled in place. The schedule (cur_t, cur_v, cur_b) gives segment
     start times (cur_t[0] = 0), speeds and directions (rad): piecewise constant, or linear
-    between rows when S[S_CURRENT_LINEAR] is 1.
+    between rows when S[S_CURRENT_LINEAR] is 1. `noise` holds standard normal draws, one row of
+    N_SENSOR per control sample (sampled control only; zero rows means no noise).
     """
-    dt = S[S_DT]
-    t_end = S[S_T_END]
-    log_every = max(int(S[S_LOG_EVERY]), 1)
-    cap = max(int(S[S_MAX_EVENTS_PER_S]), 1)
-    sanity2 = S[S_SANITY_RADIUS] ** 2
-    tol = S[S_EVENT_TOL]
-    linear = S[S_CURRENT_LINEAR] > 0.5
+    dt = S[L.S_DT]
+    t_end = S[L.S_T_END]
+    log_every = max(int(S[L.S_LOG_EVERY]), 1)
+    cap = max(int(S[L.S_MAX_EVENTS_PER_S]), 1)
+    sanity2 = S[L.S_SANITY_RADIUS] ** 2
+    tol = S[L.S_EVENT_TOL]
+    linear = S[L.S_CURRENT_LINEAR] > 0.5
+    ts = S[L.S_CONTROL_PERIOD]
+    sampled = ts > 0.0
+    continuous = not sampled
     n_cur = cur_t.shape[0]
     n_steps = int(math.ceil(t_end / dt - 1e-9))
     max_samples = samples.shape[0]
-    max_events = events.shape[0]
-    max_h = hbuf.shape[0]
-    r0 = C[C_R0]
+    r0 = C[L.C_R0]
+    rate_u = P[L.P_TAU_U_RATE]
+    rate_r = P[L.P_TAU_R_RATE]
+    max_u = P[L.P_TAU_U_MAX]
+    max_r = P[L.P_TAU_R_MAX]
 
-    for i in range(N_METRICS):
+    for i in range(L.N_METRICS):
         metrics[i] = 0.0
-    metrics[M_T_ENTRY] = math.nan
-    metrics[M_EPS_AFTER_ENTRY] = math.nan
-    metrics[M_MIN_DWELL] = math.nan
-    metrics[M_HEADING_END3_MEDIAN] = math.nan
-    metrics[M_HEADING_END3_MAX] = math.nan
+    metrics[L.M_T_ENTRY] = math.nan
+    metrics[L.M_EPS_AFTER_ENTRY] = math.nan
+    metrics[L.M_MIN_DWELL] = math.nan
+    metrics[L.M_HEADING_END3_MEDIAN] = math.nan
+    metrics[L.M_HEADING_END3_MAX] = math.nan
 
     ring = np.full(cap, -math.inf)
     ring_pos = 0
@@ -463,81 +471,154 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
 
     x, y, psi, ur, vr, w = y0[0], y0[1], y0[2], y0[3], y0[4], y0[5]
     kcb, ksb = known_direction(C, 0.0, seg_t, v0, b0, dv, db, cb0, sb0)
+    D = np.zeros(L.N_DISC)
     sigma = 1 if x * x + y * y > r0 * r0 else 3
-    s1 = sgn(x * math.cos(psi) + y * math.sin(psi))
+    D[L.D_SIGMA] = sigma
+    D[L.D_S1] = sgn(x * math.cos(psi) + y * math.sin(psi))
     px, py, _ = dipole_moment(C, kcb, ksb)
-    s2 = sgn(px * x + py * y)
-    e_prev = wrap(heading_error_raw(C, sigma, x, y, psi, kcb, ksb))
+    D[L.D_S2] = sgn(px * x + py * y)
+    D[L.D_E] = wrap(heading_error_raw(C, sigma, x, y, psi, kcb, ksb))
+    D[L.D_T_LAST_SWITCH] = math.nan
+    if sigma != 1:
+        D[L.D_ENTERED] = 1.0
+        metrics[L.M_T_ENTRY] = 0.0
+        metrics[L.M_EPS_AFTER_ENTRY] = math.sqrt(x * x + y * y)
+    s1 = D[L.D_S1]
+    s2 = D[L.D_S2]
+    e_prev = D[L.D_E]
 
-    entered = sigma != 1
-    if entered:
-        metrics[M_T_ENTRY] = 0.0
-        metrics[M_EPS_AFTER_ENTRY] = math.sqrt(x * x + y * y)
-    t_last_switch = math.nan
+    # sampled control: held commands, applied torques, last measurement
+    j_sample = 0
+    next_sample = 0.0 if sampled else math.inf
+    hold_u = 0.0
+    hold_r = 0.0
+    hold_urd = 0.0
+    hold_rd = 0.0
+    cmd_u_h = 0.0
+    cmd_r_h = 0.0
+    xm, ym, psim = x, y, psi
+    n_noise = noise.shape[0]
+
     n_samples = 0
-    n_events = 0
-    n_h = 0
-    status = STATUS_OK
+    status = L.STATUS_OK
     t = 0.0
     max_pos = math.sqrt(x * x + y * y)
     peak_u = 0.0
     peak_r = 0.0
+    peak_cu = 0.0
+    peak_cr = 0.0
     max_speed = 0.0
+    sat_u = 0.0
+    sat_r = 0.0
 
     for k in range(n_steps + 1):
         t1 = min((k + 1) * dt, t_end)
         last = k == n_steps
         while True:
-            # breakpoint of the current schedule inside this sub-step?
+            if sampled and t >= next_sample and not last:
+                # a control sample: measure, switch, command, limit, hold
+                vc_s, cbs, sbs = current_vector(t, seg_t, v0, b0, dv, db, cb0, sb0)
+                cps = math.cos(psi)
+                sps = math.sin(psi)
+                xd_t = ur * cps - vr * sps + vc_s * cbs
+                yd_t = ur * sps + vr * cps + vc_s * sbs
+                meas = np.empty(L.N_SENSOR)
+                truth = (x, y, psi, ur, vr, w, xd_t * cps + yd_t * sps, -xd_t * sps + yd_t * cps)
+                for ch in range(L.N_SENSOR):
+                    z = noise[j_sample, ch] if j_sample < n_noise else 0.0
+                    meas[ch] = (truth[ch] + S[L.S_SENSOR_STD + ch] * z
+                                + S[L.S_SENSOR_BIAS + ch])
+                xm, ym, psim = meas[0], meas[1], meas[2]
+                cpm = math.cos(psim)
+                spm = math.sin(psim)
+                xdm = meas[6] * cpm - meas[7] * spm
+                ydm = meas[6] * spm + meas[7] * cpm
+                kcs, kss = known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0)
+                apply_jump(C, D, t, xm, ym, psim, kcs, kss, x, y, psi, L.TIMING_SAMPLE, False,
+                           events, hbuf, metrics)
+                sigma = int(D[L.D_SIGMA])
+                s1 = D[L.D_S1]
+                s2 = D[L.D_S2]
+                e_prev = D[L.D_E]
+                kv = vc_s if C[L.C_KNOWN] > 0.5 else math.nan
+                cu, cr, hold_urd, hold_rd = control(
+                    C, sigma, s1, s2, e_prev, xm, ym, psim, meas[3], meas[4], meas[5], meas[6],
+                    meas[7], xdm, ydm, kv, kcs, kss)
+                cmd_u_h = cu
+                cmd_r_h = cr
+                hold_u = clip(clip(cu, hold_u - rate_u * ts, hold_u + rate_u * ts), -max_u, max_u)
+                hold_r = clip(clip(cr, hold_r - rate_r * ts, hold_r + rate_r * ts), -max_r, max_r)
+                metrics[L.M_CONTROL_SAMPLES] += 1.0
+                j_sample += 1
+                next_sample = j_sample * ts
+            # next time event inside this grid step: a current breakpoint or a control sample
             t_stop = t1
             if seg + 1 < n_cur and cur_t[seg + 1] < t_stop:
                 t_stop = cur_t[seg + 1]
+            if next_sample < t_stop:
+                t_stop = next_sample
             f = closed_loop(P, C, t, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                            seg_t, v0, b0, dv, db, cb0, sb0)
+                            seg_t, v0, b0, dv, db, cb0, sb0,
+                            sampled, hold_u, hold_r, hold_urd, hold_rd)
             peak_u = max(peak_u, abs(f[6]))
             peak_r = max(peak_r, abs(f[7]))
+            peak_cu = max(peak_cu, abs(f[12]))
+            peak_cr = max(peak_cr, abs(f[13]))
             vc_now, bc_now = current_at(t, seg_t, v0, b0, dv, db)
             max_speed = max(max_speed, abs(vc_now))
             if n_samples < max_samples and (
                 (k % log_every == 0 and t == k * dt) or (last and t >= t_end)
             ):
                 row = samples[n_samples]
-                row[L_T] = t
-                row[L_X] = x
-                row[L_Y] = y
-                row[L_PSI] = psi
-                row[L_UR] = ur
-                row[L_VR] = vr
-                row[L_R] = w
-                row[L_U] = f[10]
-                row[L_V] = f[11]
-                row[L_TAU_U] = f[6]
-                row[L_TAU_R] = f[7]
-                row[L_URD] = f[8]
-                row[L_RD] = f[9]
-                row[L_SIGMA] = sigma
-                row[L_POS_ERR] = math.sqrt(x * x + y * y)
-                row[L_CUR_SPEED] = vc_now
-                row[L_CUR_DIR] = bc_now
+                row[L.L_T] = t
+                row[L.L_X] = x
+                row[L.L_Y] = y
+                row[L.L_PSI] = psi
+                row[L.L_UR] = ur
+                row[L.L_VR] = vr
+                row[L.L_R] = w
+                row[L.L_U] = f[10]
+                row[L.L_V] = f[11]
+                row[L.L_TAU_U] = f[6]
+                row[L.L_TAU_R] = f[7]
+                row[L.L_URD] = f[8]
+                row[L.L_RD] = f[9]
+                row[L.L_SIGMA] = sigma
+                row[L.L_POS_ERR] = math.sqrt(x * x + y * y)
+                row[L.L_CUR_SPEED] = vc_now
+                row[L.L_CUR_DIR] = bc_now
+                row[L.L_TAU_U_CMD] = f[12]
+                row[L.L_TAU_R_CMD] = f[13]
+                row[L.L_X_MEAS] = xm if sampled else x
+                row[L.L_Y_MEAS] = ym if sampled else y
+                row[L.L_PSI_MEAS] = psim if sampled else psi
                 n_samples += 1
             if last or t >= t_end:
                 break
             h = t_stop - t
+            if f[6] != f[12]:
+                sat_u += h
+            if f[7] != f[13]:
+                sat_r += h
             n1 = rk4(P, C, t, h, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                     seg_t, v0, b0, dv, db, cb0, sb0, f[0], f[1], f[2], f[3], f[4], f[5])
-            metrics[M_STEPS] += 1.0
+                     seg_t, v0, b0, dv, db, cb0, sb0, sampled, hold_u, hold_r, hold_urd, hold_rd,
+                     f[0], f[1], f[2], f[3], f[4], f[5])
+            metrics[L.M_STEPS] += 1.0
             ok = True
             for q in n1:
                 if not math.isfinite(q):
                     ok = False
             if not ok:
-                status = STATUS_NONFINITE
+                status = L.STATUS_NONFINITE
                 break
-            kcb1, ksb1 = known_direction(C, t_stop, seg_t, v0, b0, dv, db, cb0, sb0)
             t_new = t_stop
-            located = 0.0
-            jump, e_cont = guard_changed(C, sigma, s1, s2, e_prev, n1[0], n1[1], n1[2],
-                                         kcb1, ksb1)
+            jump = False
+            timing = L.TIMING_LOCATED
+            e_cont = e_prev
+            kcb1, ksb1 = known_direction(C, t_stop, seg_t, v0, b0, dv, db, cb0, sb0)
+            if continuous:
+                jump, e_cont = guard_changed(C, sigma, s1, s2, e_prev, n1[0], n1[1], n1[2],
+                                             kcb1, ksb1)
             if jump:
                 if t_stop - ring[ring_pos] >= 1.0:
                     lo = 0.0
@@ -545,7 +626,8 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
                     while hi - lo > tol:
                         mid = 0.5 * (lo + hi)
                         m = rk4(P, C, t, mid, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                                seg_t, v0, b0, dv, db, cb0, sb0, f[0], f[1], f[2], f[3], f[4], f[5])
+                                seg_t, v0, b0, dv, db, cb0, sb0, False, 0.0, 0.0, 0.0, 0.0,
+                                f[0], f[1], f[2], f[3], f[4], f[5])
                         kcbm, ksbm = known_direction(C, t + mid, seg_t, v0, b0, dv, db,
                                                      cb0, sb0)
                         if guard_changed(C, sigma, s1, s2, e_prev, m[0], m[1], m[2],
@@ -555,26 +637,34 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
                             lo = mid
                     if hi < h:
                         n1 = rk4(P, C, t, hi, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                                 seg_t, v0, b0, dv, db, cb0, sb0,
+                                 seg_t, v0, b0, dv, db, cb0, sb0, False, 0.0, 0.0, 0.0, 0.0,
                                  f[0], f[1], f[2], f[3], f[4], f[5])
                         t_new = t + hi
                         kcb1, ksb1 = known_direction(C, t_new, seg_t, v0, b0, dv, db, cb0, sb0)
                     ring[ring_pos] = t_new
                     ring_pos = (ring_pos + 1) % cap
-                    located = 1.0
-                    metrics[M_EVENTS_LOCATED] += 1.0
+                    metrics[L.M_EVENTS_LOCATED] += 1.0
                 else:
-                    metrics[M_EVENTS_CAPPED] += 1.0
+                    timing = L.TIMING_STEP_END
+                    metrics[L.M_EVENTS_CAPPED] += 1.0
             # advance
-            metrics[M_TIME_IN_MODE + sigma - 1] += t_new - t
+            metrics[L.M_TIME_IN_MODE + sigma - 1] += t_new - t
+            x_old, y_old, t_old = x, y, t
             x, y, psi, ur, vr, w = n1
             t = t_new
             pos2 = x * x + y * y
             if pos2 > sanity2:
-                status = STATUS_LEFT_SANITY_RADIUS
+                status = L.STATUS_LEFT_SANITY_RADIUS
                 break
             pos = math.sqrt(pos2)
             max_pos = max(max_pos, pos)
+            if sampled and D[L.D_ENTERED] == 0.0 and pos2 <= r0 * r0:
+                # first true entry: interpolate |r|^2 linearly inside the sub-step
+                p_old = x_old * x_old + y_old * y_old
+                frac = (p_old - r0 * r0) / (p_old - pos2) if p_old > pos2 else 1.0
+                D[L.D_ENTERED] = 1.0
+                metrics[L.M_T_ENTRY] = t_old + frac * (t - t_old)
+                metrics[L.M_EPS_AFTER_ENTRY] = r0
             if seg + 1 < n_cur and t >= cur_t[seg + 1]:
                 seg += 1
                 seg_t = cur_t[seg]
@@ -590,112 +680,61 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, samples, events, hbuf, metric
                 cb0 = math.cos(b0)
                 sb0 = math.sin(b0)
                 kcb1, ksb1 = known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0)
-                jump = True
+                jump = continuous
             if jump:
-                # apply the jump at (t, state): sigma by the table, then the sgn branches
-                reg = region_of(C, x, y, kcb1, ksb1)
-                new_sigma = next_sigma(C, sigma, reg)
-                if new_sigma != sigma:
-                    if sigma == 1 and not entered:
-                        entered = True
-                        metrics[M_T_ENTRY] = t
-                        metrics[M_EPS_AFTER_ENTRY] = pos
-                    if not math.isnan(t_last_switch):
-                        dwell = t - t_last_switch
-                        if math.isnan(metrics[M_MIN_DWELL]) or dwell < metrics[M_MIN_DWELL]:
-                            metrics[M_MIN_DWELL] = dwell
-                    t_last_switch = t
-                    if sigma == 3 and n_h < max_h:
-                        hbuf[n_h] = abs(wrap(psi))
-                        n_h += 1
-                    metrics[M_SWITCHES] += 1.0
-                    metrics[M_TRANSITIONS + 3 * (sigma - 1) + new_sigma - 1] += 1.0
-                    if n_events < max_events:
-                        ev = events[n_events]
-                        ev[E_T] = t
-                        ev[E_KIND] = KIND_MODE
-                        ev[E_FROM] = sigma
-                        ev[E_TO] = new_sigma
-                        ev[E_REGION] = reg
-                        ev[E_X] = x
-                        ev[E_Y] = y
-                        ev[E_PSI] = psi
-                        ev[E_POS_ERR] = pos
-                        ev[E_LOCATED] = located
-                        n_events += 1
-                    else:
-                        metrics[M_EVENTS_DROPPED] += 1.0
-                if new_sigma == 1:
-                    ns1 = sgn(x * math.cos(psi) + y * math.sin(psi))
-                    px, py, _ = dipole_moment(C, kcb1, ksb1)
-                    ns2 = sgn(px * x + py * y)
-                    if sigma == 1:
-                        for which in range(2):
-                            changed = ns1 != s1 if which == 0 else ns2 != s2
-                            if not changed:
-                                continue
-                            metrics[M_SGN_FLIPS] += 1.0
-                            if n_events < max_events:
-                                ev = events[n_events]
-                                ev[E_T] = t
-                                ev[E_KIND] = (KIND_FLIP_HEADING_SIGN if which == 0
-                                              else KIND_FLIP_DIPOLE_SIGN)
-                                ev[E_FROM] = s1 if which == 0 else s2
-                                ev[E_TO] = ns1 if which == 0 else ns2
-                                ev[E_REGION] = reg
-                                ev[E_X] = x
-                                ev[E_Y] = y
-                                ev[E_PSI] = psi
-                                ev[E_POS_ERR] = pos
-                                ev[E_LOCATED] = located
-                                n_events += 1
-                            else:
-                                metrics[M_EVENTS_DROPPED] += 1.0
-                    s1 = ns1
-                    s2 = ns2
-                e_new = continue_branch(
-                    heading_error_raw(C, new_sigma, x, y, psi, kcb1, ksb1), e_prev)
-                if new_sigma == sigma and (e_new >= math.pi or e_new < -math.pi):
-                    metrics[M_HEADING_WRAPS] += 1.0
-                sigma = new_sigma
-                e_prev = wrap(heading_error_raw(C, sigma, x, y, psi, kcb1, ksb1))
-            else:
+                apply_jump(C, D, t, x, y, psi, kcb1, ksb1, x, y, psi, timing, True, events,
+                           hbuf, metrics)
+                sigma = int(D[L.D_SIGMA])
+                s1 = D[L.D_S1]
+                s2 = D[L.D_S2]
+                e_prev = D[L.D_E]
+            elif continuous:
                 e_prev = e_cont
-            if entered and pos > metrics[M_EPS_AFTER_ENTRY]:
-                metrics[M_EPS_AFTER_ENTRY] = pos
+            if D[L.D_ENTERED] > 0.0 and pos > metrics[L.M_EPS_AFTER_ENTRY]:
+                metrics[L.M_EPS_AFTER_ENTRY] = pos
             if t >= t1:
                 break
-        if status != STATUS_OK:
+        if status != L.STATUS_OK:
             break
 
-    if sigma == 3 and n_h < max_h and status == STATUS_OK:
+    n_h = int(D[L.D_N_H])
+    if sigma == 3 and n_h < hbuf.shape[0] and status == L.STATUS_OK:
         hbuf[n_h] = abs(wrap(psi))
         n_h += 1
-    metrics[M_HEADING_END3_COUNT] = n_h
+    metrics[L.M_HEADING_END3_COUNT] = n_h
     if n_h > 0:
-        metrics[M_HEADING_END3_MEDIAN] = np.median(hbuf[:n_h])
-        metrics[M_HEADING_END3_MAX] = np.max(hbuf[:n_h])
-    metrics[M_FINAL_ERROR] = math.sqrt(x * x + y * y)
-    metrics[M_PEAK_TAU_U] = peak_u
-    metrics[M_PEAK_TAU_R] = peak_r
-    metrics[M_STATUS] = status
-    metrics[M_T_STOP] = t
-    metrics[M_MAX_POS_ERR] = max_pos
-    metrics[M_MAX_CURRENT_SPEED] = max_speed
-    return n_samples, n_events
+        metrics[L.M_HEADING_END3_MEDIAN] = np.median(hbuf[:n_h])
+        metrics[L.M_HEADING_END3_MAX] = np.max(hbuf[:n_h])
+    metrics[L.M_FINAL_ERROR] = math.sqrt(x * x + y * y)
+    metrics[L.M_PEAK_TAU_U] = peak_u
+    metrics[L.M_PEAK_TAU_R] = peak_r
+    metrics[L.M_PEAK_TAU_U_CMD] = peak_cu
+    metrics[L.M_PEAK_TAU_R_CMD] = peak_cr
+    metrics[L.M_STATUS] = status
+    metrics[L.M_T_STOP] = t
+    metrics[L.M_MAX_POS_ERR] = max_pos
+    metrics[L.M_MAX_CURRENT_SPEED] = max_speed
+    if t > 0.0:
+        metrics[L.M_SAT_FRACTION_U] = sat_u / t
+        metrics[L.M_SAT_FRACTION_R] = sat_r / t
+    return n_samples, int(D[L.D_N_EVENTS])
 
 
 @njit(cache=True, error_model="numpy")
-def simulate_batch(P, C, S, cur_offsets, cur_t, cur_v, cur_b, Y0, hbuf_len, metrics):
+def simulate_batch(P, C, S, cur_offsets, cur_t, cur_v, cur_b, Y0, noise_offsets, noise,
+                   hbuf_len, metrics):
     """Integrate many scenarios (rows of P, C, S, Y0) without logs; fills metrics row by row.
 
-    The current schedules are concatenated: scenario i uses rows cur_offsets[i]:cur_offsets[i+1].
+    Current schedules and sensor-noise draws are concatenated: scenario i uses rows
+    cur_offsets[i]:cur_offsets[i+1] and noise_offsets[i]:noise_offsets[i+1].
     """
-    no_samples = np.empty((0, 17))
-    no_events = np.empty((0, 10))
+    no_samples = np.empty((0, L.N_LOG))
+    no_events = np.empty((0, L.N_EVENT))
     hbuf = np.empty(hbuf_len)
     for i in range(P.shape[0]):
         a = cur_offsets[i]
         b = cur_offsets[i + 1]
-        simulate_one(P[i], C[i], S[i], cur_t[a:b], cur_v[a:b], cur_b[a:b], Y0[i],
+        c = noise_offsets[i]
+        d = noise_offsets[i + 1]
+        simulate_one(P[i], C[i], S[i], cur_t[a:b], cur_v[a:b], cur_b[a:b], Y0[i], noise[c:d],
                      no_samples, no_events, hbuf, metrics[i])

@@ -8,8 +8,10 @@ scenario, `dpctl.simulate` reads the outputs back into named results.
 # --- plant parameters (the true vehicle), array P -------------------------------------------
 P_M11, P_M22, P_M33, P_M23 = 0, 1, 2, 3
 P_XU, P_XUU, P_YV, P_YVV, P_YR, P_NR, P_NRR, P_NV = 4, 5, 6, 7, 8, 9, 10, 11
-N_PLANT = 12
 PLANT_FIELDS = ("m11", "m22", "m33", "m23", "Xu", "Xuu", "Yv", "Yvv", "Yr", "Nr", "Nrr", "Nv")
+# actuators: magnitude limits (N, N m) and rate limits (N/s, N m/s); inf = none
+P_TAU_U_MAX, P_TAU_R_MAX, P_TAU_U_RATE, P_TAU_R_RATE = 12, 13, 14, 15
+N_PLANT = 16
 
 # --- controller parameters, array C (everything the controller may know) ---------------------
 # The controller's own (diagonal) model, used in the feedback linearisation (8).
@@ -30,17 +32,25 @@ S_DT, S_T_END, S_LOG_EVERY, S_MAX_EVENTS_PER_S, S_SANITY_RADIUS, S_CURRENT_LINEA
     0, 1, 2, 3, 4, 5,
 )
 S_EVENT_TOL = 6  # width (s) to which a crossing time is bracketed
-N_SETTINGS = 7
+S_CONTROL_PERIOD = 7  # 0: continuous-time control; > 0: sampled control with this period, s
+# sensor channels, in order: x, y (m), psi (rad), u_r, v_r (m/s), r (rad/s), u, v (m/s, ground)
+N_SENSOR = 8
+SENSOR_FIELDS = ("x", "y", "psi", "u_r", "v_r", "r", "u", "v")
+S_SENSOR_STD = 8  # 8 slots: white-noise standard deviation per channel
+S_SENSOR_BIAS = 16  # 8 slots: constant bias per channel
+N_SETTINGS = 24
 
 # --- logged samples, one row per log instant ------------------------------------------------
 (
     L_T, L_X, L_Y, L_PSI, L_UR, L_VR, L_R, L_U, L_V, L_TAU_U, L_TAU_R, L_URD, L_RD, L_SIGMA,
-    L_POS_ERR, L_CUR_SPEED, L_CUR_DIR,
-) = range(17)
-N_LOG = 17
+    L_POS_ERR, L_CUR_SPEED, L_CUR_DIR, L_TAU_U_CMD, L_TAU_R_CMD, L_X_MEAS, L_Y_MEAS,
+    L_PSI_MEAS,
+) = range(22)
+N_LOG = 22
 LOG_FIELDS = (
     "t", "x", "y", "psi", "u_r", "v_r", "r", "u", "v", "tau_u", "tau_r", "u_rd", "r_d",
-    "sigma", "pos_err", "current_speed", "current_direction",
+    "sigma", "pos_err", "current_speed", "current_direction", "tau_u_cmd", "tau_r_cmd",
+    "x_meas", "y_meas", "psi_meas",
 )
 
 # --- events, one row per discrete jump ------------------------------------------------------
@@ -48,6 +58,8 @@ E_T, E_KIND, E_FROM, E_TO, E_REGION, E_X, E_Y, E_PSI, E_POS_ERR, E_LOCATED = ran
 N_EVENT = 10
 EVENT_FIELDS = ("t", "kind", "from", "to", "region", "x", "y", "psi", "pos_err", "located")
 KIND_MODE, KIND_FLIP_HEADING_SIGN, KIND_FLIP_DIPOLE_SIGN = 0, 1, 2
+# E_LOCATED: how the jump's time was found
+TIMING_STEP_END, TIMING_LOCATED, TIMING_SAMPLE = 0, 1, 2
 REGION_A, REGION_B, REGION_G1, REGION_G2 = 0, 1, 2, 3
 REGION_NAMES = ("A", "B", "G1", "G2")
 
@@ -78,4 +90,13 @@ M_STEPS = 28
 M_HEADING_WRAPS = 29
 M_EVENTS_DROPPED = 30  # events that did not fit the event buffer (log only; metrics are complete)
 M_MAX_CURRENT_SPEED = 31
-N_METRICS = 32
+M_SAT_FRACTION_U = 32  # fraction of time the applied tau_u differs from the commanded one
+M_SAT_FRACTION_R = 33
+M_CONTROL_SAMPLES = 34
+M_PEAK_TAU_U_CMD = 35
+M_PEAK_TAU_R_CMD = 36
+N_METRICS = 37
+
+# --- discrete state of the hybrid system, one small array the jump logic updates ------------
+D_SIGMA, D_S1, D_S2, D_E, D_T_LAST_SWITCH, D_N_EVENTS, D_N_H, D_ENTERED = range(8)
+N_DISC = 8

@@ -20,6 +20,11 @@ _UNITS = {
     "sigma": "active control law (1, 2, 3)", "pos_err": "position error |r|, m",
     "current_speed": "true current speed, m/s",
     "current_direction": "true current direction, rad",
+    "tau_u_cmd": "surge force commanded by the controller (before actuator limits), N",
+    "tau_r_cmd": "yaw moment commanded by the controller (before actuator limits), N m",
+    "x_meas": "x as the controller measured it (sampled control with sensors), m",
+    "y_meas": "y as the controller measured it, m",
+    "psi_meas": "heading as the controller measured it, rad",
 }
 
 
