@@ -9,6 +9,7 @@ import numpy as np
 
 from dpctl.core import layout as L
 from dpctl.scenario.models import Scenario
+from dpctl.scenario.options import SENSOR_CHANNELS, SENSOR_TO_SI, GaussMarkov
 
 
 @dataclass(frozen=True)
@@ -30,20 +31,77 @@ class KernelInputs:
         return int(math.ceil(s[L.S_T_END] / s[L.S_DT] - 1e-9))
 
 
-def current_schedule(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Segment start times (s), speeds (m/s) and directions (rad) of the true current."""
+def current_schedule(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The true current as a schedule: segment start times (s), speeds (m/s), directions (rad),
+    and whether to interpolate linearly between rows (else piecewise constant)."""
     cur = scenario.current
     if cur is None:
-        return np.zeros(1), np.zeros(1), np.zeros(1)
+        return np.zeros(1), np.zeros(1), np.zeros(1), False
     beta = math.radians(cur.direction_deg)
     var = cur.variation
+    duration = scenario.simulation.duration_s
     if var.kind == "uniform_deviation":
-        n = max(1, int(math.ceil(scenario.simulation.duration_s / var.hold_s - 1e-9)))
+        n = max(1, int(math.ceil(duration / var.hold_s - 1e-9)))
         rng = np.random.default_rng(var.seed)
         dev = np.radians(rng.uniform(-var.half_width_deg, var.half_width_deg, size=n))
         t = np.arange(n, dtype=float) * var.hold_s
-        return t, np.full(n, cur.speed_mps), beta + dev
-    return np.zeros(1), np.array([cur.speed_mps]), np.array([beta])
+        return t, np.full(n, cur.speed_mps), beta + dev, False
+    if var.kind == "gauss_markov" and var.gauss_markov is not None:
+        return (*gauss_markov_current(var.gauss_markov, cur.speed_mps, beta, duration), True)
+    if var.kind == "schedule" and var.schedule is not None:
+        sch = var.schedule
+        if sch.rows is None:
+            raise ValueError(f"the current schedule file {sch.file!r} was not read; load the "
+                             "scenario with dpctl.load_scenario")
+        rows = np.array(sch.rows, dtype=float)
+        return rows[:, 0], rows[:, 1], np.radians(rows[:, 2]), sch.interpolation == "linear"
+    return np.zeros(1), np.array([cur.speed_mps]), np.array([beta]), False
+
+
+def gauss_markov_current(
+    gm: GaussMarkov, speed: float, beta: float, duration: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact discretisation of d' = -d/T + w at period gm.sample_s, started at d = 0."""
+    n = int(math.ceil(duration / gm.sample_s - 1e-9)) + 2
+    t = np.arange(n, dtype=float) * gm.sample_s
+    rng = np.random.default_rng(gm.seed)
+    z = rng.standard_normal((n, 2))
+
+    def process(tau: float, sigma: float, col: int) -> np.ndarray:
+        a = math.exp(-gm.sample_s / tau)
+        b = sigma * math.sqrt(1.0 - a * a)
+        d = np.zeros(n)
+        for i in range(1, n):
+            d[i] = a * d[i - 1] + b * z[i, col]
+        return d
+
+    speeds = np.full(n, speed)
+    if gm.speed is not None:
+        sp = gm.speed
+        hi = math.inf if sp.max_mps is None else sp.max_mps
+        speeds = np.clip(speed + process(sp.time_constant_s, sp.sigma_mps, 0), sp.min_mps, hi)
+    dirs = np.full(n, beta)
+    if gm.direction is not None:
+        dr = gm.direction
+        dev = process(dr.time_constant_s, math.radians(dr.sigma_deg), 1)
+        if dr.max_deviation_deg is not None:
+            lim = math.radians(dr.max_deviation_deg)
+            dev = np.clip(dev, -lim, lim)
+        dirs = beta + dev
+    return t, speeds, dirs
+
+
+def sensor_noise(scenario: Scenario) -> np.ndarray:
+    """Standard normal draws, one row per control sample (none without sensor noise)."""
+    sens = scenario.sensors
+    rate = scenario.controller.sample_rate_hz
+    if sens is None or rate is None:
+        return np.zeros((0, L.N_SENSOR))
+    stds = [getattr(sens.noise_std, ch) for ch in SENSOR_CHANNELS]
+    if not any(stds):
+        return np.zeros((0, L.N_SENSOR))
+    n = int(math.ceil(scenario.simulation.duration_s * rate + 1e-9)) + 1
+    return np.random.default_rng(sens.seed).standard_normal((n, L.N_SENSOR))
 
 
 def pack(scenario: Scenario) -> KernelInputs:
@@ -51,6 +109,13 @@ def pack(scenario: Scenario) -> KernelInputs:
     v = scenario.vehicle
     plant = np.full(L.N_PLANT, math.inf)
     plant[: len(L.PLANT_FIELDS)] = [getattr(v, f) for f in L.PLANT_FIELDS]
+    act = scenario.actuators
+    if act is not None:
+        for slot, value in ((L.P_TAU_U_MAX, act.tau_u_max_n), (L.P_TAU_R_MAX, act.tau_r_max_nm),
+                            (L.P_TAU_U_RATE, act.tau_u_rate_nps),
+                            (L.P_TAU_R_RATE, act.tau_r_rate_nmps)):
+            if value is not None:
+                plant[slot] = value
 
     c = scenario.controller
     model = c.model
@@ -60,7 +125,13 @@ def pack(scenario: Scenario) -> KernelInputs:
         ("m11", "m22", "m33", "Xu", "Xuu", "Nr", "Nrr"), strict=True,
     ):
         own = getattr(model, name) if model is not None else None
-        ctrl[slot] = getattr(v, name) if own is None else own
+        pct = getattr(c.model_error_pct, name) if c.model_error_pct is not None else None
+        if own is not None:
+            ctrl[slot] = own
+        elif pct is not None:
+            ctrl[slot] = getattr(v, name) * (1.0 + pct / 100.0)
+        else:
+            ctrl[slot] = getattr(v, name)
     g = c.gains
     ctrl[L.C_K1:L.C_KR + 1] = [g.k1, g.k2, g.k3, g.k4, g.k5, g.ku, g.kr]
     ctrl[L.C_R0] = c.r0_m
@@ -81,10 +152,17 @@ def pack(scenario: Scenario) -> KernelInputs:
     settings[L.S_LOG_EVERY] = max(1, round(1.0 / (sim.log_rate_hz * sim.dt_s)))
     settings[L.S_MAX_EVENTS_PER_S] = sim.max_events_per_s
     settings[L.S_SANITY_RADIUS] = sim.sanity_radius_m
-    settings[L.S_CURRENT_LINEAR] = 0.0
     settings[L.S_EVENT_TOL] = sim.event_tolerance_s
+    if c.sample_rate_hz is not None:
+        settings[L.S_CONTROL_PERIOD] = 1.0 / c.sample_rate_hz
+    if scenario.sensors is not None:
+        sens = scenario.sensors
+        for i, (ch, si) in enumerate(zip(SENSOR_CHANNELS, SENSOR_TO_SI, strict=True)):
+            settings[L.S_SENSOR_STD + i] = getattr(sens.noise_std, ch) * si
+            settings[L.S_SENSOR_BIAS + i] = getattr(sens.bias, ch) * si
 
-    cur_t, cur_v, cur_b = current_schedule(scenario)
+    cur_t, cur_v, cur_b, linear = current_schedule(scenario)
+    settings[L.S_CURRENT_LINEAR] = 1.0 if linear else 0.0
 
     ini = scenario.initial
     psi0 = math.radians(ini.psi_deg)
@@ -95,5 +173,4 @@ def pack(scenario: Scenario) -> KernelInputs:
         vc0, b0 = cur_v[0], cur_b[0]
         nu0 = (-vc0 * math.cos(b0 - psi0), -vc0 * math.sin(b0 - psi0), 0.0)
     y0 = np.array([ini.x, ini.y, psi0, *nu0], dtype=float)
-    noise = np.zeros((0, L.N_SENSOR))
-    return KernelInputs(plant, ctrl, settings, cur_t, cur_v, cur_b, y0, noise)
+    return KernelInputs(plant, ctrl, settings, cur_t, cur_v, cur_b, y0, sensor_noise(scenario))

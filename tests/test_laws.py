@@ -167,7 +167,7 @@ def test_feedback_linearisation_and_feedforward(x, y, psi, ur, vr, w, sigma, bet
     kcb, ksb = (math.cos(beta), math.sin(beta))
     e0 = K.wrap(K.heading_error_raw(c, sigma, x, y, psi, kcb, ksb))
     out = K.closed_loop(P, c, 0.0, x, y, psi, ur, vr, w, sigma, s1, s2, e0, 0.0, vc, beta,
-                        0.0, 0.0, kcb, ksb, False, 0.0, 0.0, 0.0, 0.0)
+                        0.0, 0.0, kcb, ksb, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     xd, yd, psid, urdot, vrdot, wdot, tau_u, tau_r, urd, wd, ug, vg, _, _ = out
     # d/dt of the commands along the flow, by central differences (sgn branches held)
     h = 1e-6
@@ -176,7 +176,7 @@ def test_feedback_linearisation_and_feedforward(x, y, psi, ur, vr, w, sigma, bet
         q = (x + sign * h * xd, y + sign * h * yd, psi + sign * h * psid, ur + sign * h * urdot,
              vr + sign * h * vrdot, w + sign * h * wdot)
         o = K.closed_loop(P, c, 0.0, *q, sigma, s1, s2, e0, 0.0, vc, beta, 0.0, 0.0, kcb, ksb,
-                          False, 0.0, 0.0, 0.0, 0.0)
+                          False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         return o[8], o[9]
 
     (u_p, r_p), (u_m, r_m) = cmd(1.0), cmd(-1.0)

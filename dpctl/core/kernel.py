@@ -246,6 +246,7 @@ def closed_loop(
     vr: float, w: float, sigma: int, s1: float, s2: float, e_prev: float,
     seg_t: float, v0: float, b0: float, dv: float, db: float, cb0: float, sb0: float,
     held: bool, hold_u: float, hold_r: float, hold_urd: float, hold_rd: float,
+    hold_cu: float, hold_cr: float,
 ):
     """Right-hand side of the closed loop; also returns the torques and commands at this point.
 
@@ -261,8 +262,8 @@ def closed_loop(
     ug = xd * cpsi + yd * spsi
     vg = -xd * spsi + yd * cpsi
     if held:
-        cmd_u = hold_u
-        cmd_r = hold_r
+        cmd_u = hold_cu
+        cmd_r = hold_cr
         tau_u = hold_u
         tau_r = hold_r
         urd = hold_urd
@@ -288,19 +289,19 @@ def closed_loop(
 @njit(cache=True, error_model="numpy")
 def rk4(
     P, C, t, h, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db, cb0, sb0,
-    held, hu, hr, hurd, hrd, k1x, k1y, k1p, k1u, k1v, k1w,
+    held, hu, hr, hurd, hrd, hcu, hcr, k1x, k1y, k1p, k1u, k1v, k1w,
 ):
     """One classical RK4 step of length h with the discrete state frozen; k1 given."""
     h2 = 0.5 * h
     a = closed_loop(P, C, t + h2, x + h2 * k1x, y + h2 * k1y, psi + h2 * k1p, ur + h2 * k1u,
                     vr + h2 * k1v, w + h2 * k1w, sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db,
-                    cb0, sb0, held, hu, hr, hurd, hrd)
+                    cb0, sb0, held, hu, hr, hurd, hrd, hcu, hcr)
     b = closed_loop(P, C, t + h2, x + h2 * a[0], y + h2 * a[1], psi + h2 * a[2],
                     ur + h2 * a[3], vr + h2 * a[4], w + h2 * a[5], sigma, s1, s2, e_prev,
-                    seg_t, v0, b0, dv, db, cb0, sb0, held, hu, hr, hurd, hrd)
+                    seg_t, v0, b0, dv, db, cb0, sb0, held, hu, hr, hurd, hrd, hcu, hcr)
     c = closed_loop(P, C, t + h, x + h * b[0], y + h * b[1], psi + h * b[2], ur + h * b[3],
                     vr + h * b[4], w + h * b[5], sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db,
-                    cb0, sb0, held, hu, hr, hurd, hrd)
+                    cb0, sb0, held, hu, hr, hurd, hrd, hcu, hcr)
     h6 = h / 6.0
     return (
         x + h6 * (k1x + 2.0 * (a[0] + b[0]) + c[0]),
@@ -437,6 +438,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     continuous = not sampled
     n_cur = cur_t.shape[0]
     n_steps = int(math.ceil(t_end / dt - 1e-9))
+    snap = 1e-9 * dt
     max_samples = samples.shape[0]
     r0 = C[L.C_R0]
     rate_u = P[L.P_TAU_U_RATE]
@@ -515,7 +517,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
         t1 = min((k + 1) * dt, t_end)
         last = k == n_steps
         while True:
-            if sampled and t >= next_sample and not last:
+            if sampled and t >= next_sample - snap and not last:
                 # a control sample: measure, switch, command, limit, hold
                 vc_s, cbs, sbs = current_vector(t, seg_t, v0, b0, dv, db, cb0, sb0)
                 cps = math.cos(psi)
@@ -552,14 +554,15 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                 j_sample += 1
                 next_sample = j_sample * ts
             # next time event inside this grid step: a current breakpoint or a control sample
+            # (a time event within snap of the grid point is taken at the grid point)
             t_stop = t1
-            if seg + 1 < n_cur and cur_t[seg + 1] < t_stop:
+            if seg + 1 < n_cur and cur_t[seg + 1] < t_stop - snap:
                 t_stop = cur_t[seg + 1]
-            if next_sample < t_stop:
+            if next_sample < t_stop - snap:
                 t_stop = next_sample
             f = closed_loop(P, C, t, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
                             seg_t, v0, b0, dv, db, cb0, sb0,
-                            sampled, hold_u, hold_r, hold_urd, hold_rd)
+                            sampled, hold_u, hold_r, hold_urd, hold_rd, cmd_u_h, cmd_r_h)
             peak_u = max(peak_u, abs(f[6]))
             peak_r = max(peak_r, abs(f[7]))
             peak_cu = max(peak_cu, abs(f[12]))
@@ -602,7 +605,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                 sat_r += h
             n1 = rk4(P, C, t, h, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
                      seg_t, v0, b0, dv, db, cb0, sb0, sampled, hold_u, hold_r, hold_urd, hold_rd,
-                     f[0], f[1], f[2], f[3], f[4], f[5])
+                     cmd_u_h, cmd_r_h, f[0], f[1], f[2], f[3], f[4], f[5])
             metrics[L.M_STEPS] += 1.0
             ok = True
             for q in n1:
@@ -627,7 +630,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                         mid = 0.5 * (lo + hi)
                         m = rk4(P, C, t, mid, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
                                 seg_t, v0, b0, dv, db, cb0, sb0, False, 0.0, 0.0, 0.0, 0.0,
-                                f[0], f[1], f[2], f[3], f[4], f[5])
+                                0.0, 0.0, f[0], f[1], f[2], f[3], f[4], f[5])
                         kcbm, ksbm = known_direction(C, t + mid, seg_t, v0, b0, dv, db,
                                                      cb0, sb0)
                         if guard_changed(C, sigma, s1, s2, e_prev, m[0], m[1], m[2],
@@ -638,7 +641,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                     if hi < h:
                         n1 = rk4(P, C, t, hi, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
                                  seg_t, v0, b0, dv, db, cb0, sb0, False, 0.0, 0.0, 0.0, 0.0,
-                                 f[0], f[1], f[2], f[3], f[4], f[5])
+                                 0.0, 0.0, f[0], f[1], f[2], f[3], f[4], f[5])
                         t_new = t + hi
                         kcb1, ksb1 = known_direction(C, t_new, seg_t, v0, b0, dv, db, cb0, sb0)
                     ring[ring_pos] = t_new
@@ -665,7 +668,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                 D[L.D_ENTERED] = 1.0
                 metrics[L.M_T_ENTRY] = t_old + frac * (t - t_old)
                 metrics[L.M_EPS_AFTER_ENTRY] = r0
-            if seg + 1 < n_cur and t >= cur_t[seg + 1]:
+            if seg + 1 < n_cur and t >= cur_t[seg + 1] - snap:
                 seg += 1
                 seg_t = cur_t[seg]
                 v0 = cur_v[seg]

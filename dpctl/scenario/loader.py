@@ -2,12 +2,17 @@
 
 `load_scenario(path)` returns a validated `Scenario` or raises `InputError`, whose problems each
 name the file, line, column, field path, what is wrong and how to fix it. All problems found in a
-file are reported at once.
+file are reported at once (a YAML syntax error stops the parser, so it comes alone).
+
+The format of one problem is ``file:line:col: field.path: message``; lines and columns are
+1-based and point at the key or value concerned (for a missing key: at its parent's key).
 """
 
 from __future__ import annotations
 
 import difflib
+import math
+import re
 import typing
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -17,9 +22,12 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from dpctl.scenario.models import Scenario
+from dpctl.scenario.models import RULE_ERROR, Scenario
 
 Loc = tuple[str | int, ...]
+
+#: a document that expands (through aliases) to more nodes than this is refused
+MAX_NODES = 200_000
 
 
 @dataclass(frozen=True)
@@ -34,7 +42,9 @@ class Problem:
 
     def __str__(self) -> str:
         where = f"{self.file}:{self.line}:{self.col}"
-        return f"{where}: {self.field}: {self.message}" if self.field else f"{where}: {self.message}"
+        if self.field:
+            return f"{where}: {self.field}: {self.message}"
+        return f"{where}: {self.message}"
 
 
 class InputError(Exception):
@@ -64,14 +74,28 @@ class SourceMap:
             loc = loc[:-1]
         return self.values.get((), (1, 1))
 
+    def anchor(self, loc: Loc) -> tuple[int, int]:
+        """The value at loc if the file gives it, else the key of its nearest given ancestor
+        (where a missing key would be added)."""
+        if loc in self.values:
+            return self.values[loc]
+        return self.position(loc[:-1], key=True) if loc else (1, 1)
+
+
+# -- YAML ------------------------------------------------------------------------------------
 
 def _mark(node: yaml.Node) -> tuple[int, int]:
     return node.start_mark.line + 1, node.start_mark.column + 1
 
 
-def _walk(node: yaml.Node, loc: Loc, smap: SourceMap, problems: list[Problem]) -> None:
+def _walk(node: yaml.Node, loc: Loc, smap: SourceMap, problems: list[Problem],
+          budget: list[int], stack: set[int]) -> None:
+    budget[0] -= 1
+    if budget[0] < 0 or id(node) in stack:
+        return
     smap.values[loc] = _mark(node)
     if isinstance(node, yaml.MappingNode):
+        stack.add(id(node))
         seen: dict[Any, yaml.Node] = {}
         for key_node, value_node in node.value:
             key = key_node.value if isinstance(key_node, yaml.ScalarNode) else str(key_node)
@@ -80,44 +104,127 @@ def _walk(node: yaml.Node, loc: Loc, smap: SourceMap, problems: list[Problem]) -
                 first = seen[key].start_mark.line + 1
                 problems.append(Problem(
                     smap.file, line, col, ".".join(map(str, (*loc, key))),
-                    f"duplicate key '{key}' (first given on line {first}); keep only one",
+                    f"duplicate key '{key}' (first given on line {first}); YAML would silently "
+                    "keep only the last one: delete one of them",
                 ))
-                continue
             seen[key] = key_node
+            # positions follow the value the document keeps (the last one)
             smap.keys[(*loc, key)] = _mark(key_node)
-            _walk(value_node, (*loc, key), smap, problems)
+            _walk(value_node, (*loc, key), smap, problems, budget, stack)
+        stack.discard(id(node))
     elif isinstance(node, yaml.SequenceNode):
+        stack.add(id(node))
         for i, item in enumerate(node.value):
-            _walk(item, (*loc, i), smap, problems)
+            _walk(item, (*loc, i), smap, problems, budget, stack)
+        stack.discard(id(node))
 
 
-def parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
-    """Parse YAML text into plain data plus a source map; raise InputError on bad YAML."""
+_SYNTAX_HINTS = [
+    (re.compile(r"found character '\\t'"),
+     lambda e: "a tab character: YAML indents with spaces only; replace the tab by spaces"),
+    (re.compile(r"mapping values are not allowed here"),
+     lambda e: "unexpected ':' (is this line indented deeper than its key, or a value holding "
+               "': ' that needs quotes?)"),
+    (re.compile(r"expected <block end>, but found"),
+     lambda e: "this line's indentation does not fit the lines above; indent it exactly like "
+               "its sibling keys"),
+    (re.compile(r"could not find expected ':'"),
+     lambda e: "a key without ':'" + _ctx(e, " (in the key at line {line}, col {col})")
+               + "; write key: value"),
+    (re.compile(r"expected ',' or '\]'"),
+     lambda e: "this '[' is not closed" + _at(e) + "; add ']'"),
+    (re.compile(r"expected ',' or '\}'"),
+     lambda e: "this '{' is not closed" + _at(e) + "; add '}'"),
+    (re.compile(r"found unexpected end of stream"),
+     lambda e: "this quote is not closed (the file ends inside it); add the closing quote"),
+    (re.compile(r"found undefined alias"),
+     lambda e: f"{e.problem}: an alias *name needs an anchor &name earlier in the file"),
+    (re.compile(r"but found another document"),
+     lambda e: "a second YAML document ('---'): a dpctl file holds exactly one; remove it"),
+    (re.compile(r"could not determine a constructor for the tag '([^']*)'"),
+     lambda e: f"unsupported YAML tag '{_tag(e)}': dpctl files hold plain values; remove it"),
+    (re.compile(r"found unhashable key"),
+     lambda e: "a key must be a plain word, not a list or mapping"),
+]
+
+
+def _ctx(exc: yaml.MarkedYAMLError, fmt: str) -> str:
+    m = exc.context_mark
+    return fmt.format(line=m.line + 1, col=m.column + 1) if m is not None else ""
+
+
+def _at(exc: yaml.MarkedYAMLError) -> str:
+    m = exc.problem_mark
+    return f" (the parser gave up at line {m.line + 1}, col {m.column + 1})" if m else ""
+
+
+#: errors about something left open: point at where it was opened
+_OPENED = re.compile(r"expected ',' or|found unexpected end of stream")
+
+
+def _tag(exc: yaml.MarkedYAMLError) -> str:
+    found = re.search(r"tag '([^']*)'", exc.problem or "")
+    tag = found.group(1) if found else "?"
+    return tag.replace("tag:yaml.org,2002:", "!!")
+
+
+def _yaml_problem(exc: yaml.MarkedYAMLError, file: str) -> Problem:
+    what = exc.problem or str(exc)
+    mark = exc.problem_mark or exc.context_mark
+    if exc.context_mark is not None and _OPENED.search(what):
+        mark = exc.context_mark
+    line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
+    for pattern, hint in _SYNTAX_HINTS:
+        if pattern.search(what):
+            return Problem(file, line, col, "", f"YAML syntax error: {hint(exc)}")
+    if exc.context:
+        what += f" ({exc.context}" + _ctx(exc, " at line {line}, col {col}") + ")"
+    return Problem(file, line, col, "", f"YAML syntax error: {what}")
+
+
+def parse_yaml_lenient(text: str, file: str) -> tuple[Any, SourceMap, list[Problem]]:
+    """Parse YAML text into plain data, a source map and the problems that still let the data
+    be read (duplicate keys: the last one is kept). Raise InputError on anything worse."""
     smap = SourceMap(file)
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
-        what = exc.problem or str(exc)
-        raise InputError([Problem(file, line, col, "", f"YAML syntax error: {what}")]) from None
+        raise InputError([_yaml_problem(exc, file)]) from None
     except yaml.YAMLError as exc:
         raise InputError([Problem(file, 1, 1, "", f"YAML error: {exc}")]) from None
     if node is None:
-        raise InputError([Problem(file, 1, 1, "", "the file is empty; expected a YAML mapping")])
+        raise InputError([Problem(file, 1, 1, "", "the file holds no YAML data (it is empty or "
+                                  "only comments); expected a mapping (key: value lines)")])
     problems: list[Problem] = []
-    _walk(node, (), smap, problems)
-    if problems:
-        raise InputError(problems)
+    budget = [MAX_NODES]
+    _walk(node, (), smap, problems, budget, set())
+    if budget[0] < 0:
+        raise InputError([Problem(file, 1, 1, "", f"the document expands to more than "
+                                  f"{MAX_NODES} nodes (aliases?); write it out plainly")])
     try:
         data = yaml.SafeLoader("").construct_document(node)
-    except yaml.YAMLError as exc:  # pragma: no cover - compose already validated the syntax
+    except yaml.MarkedYAMLError as exc:
+        raise InputError([_yaml_problem(exc, file)]) from None
+    except (yaml.YAMLError, RecursionError) as exc:
         raise InputError([Problem(file, 1, 1, "", f"YAML error: {exc}")]) from None
     if not isinstance(data, dict):
         line, col = _mark(node)
-        raise InputError([Problem(file, line, col, "", "expected a YAML mapping at the top level")])
+        kind = {list: "a list", str: "a single text value"}.get(type(data), "a single value")
+        raise InputError([Problem(file, line, col, "", f"expected a YAML mapping (key: value "
+                                  f"lines) at the top level, got {kind}")])
+    return data, smap, problems
+
+
+def parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
+    """Parse YAML text into plain data plus a source map; raise InputError on bad YAML or
+    duplicate keys."""
+    data, smap, problems = parse_yaml_lenient(text, file)
+    if problems:
+        raise InputError(problems)
     return data, smap
 
+
+# -- pydantic errors -> positioned problems -------------------------------------------------
 
 def _model_at(model: type[BaseModel], loc: Loc) -> type[BaseModel] | None:
     """The pydantic model class that sits at loc inside `model`, if any."""
@@ -142,70 +249,250 @@ def _first_model(annotation: Any) -> Any:
     return None
 
 
+#: the names pydantic gives the branches of a union in error locations
+_BRANCH_TAGS = {"str", "int", "float", "bool", "none", "list", "dict", "tuple", "set",
+                "literal", "any", "bytes", "json-or-python", "lax-or-strict", "chain",
+                "nullable", "union", "tagged-union", "model", "default"}
+
+
 def _clean_loc(loc: Iterable[Any]) -> Loc:
     """Drop pydantic's union-branch tags (e.g. 'function-after[...]') from an error location."""
     return tuple(p for p in loc if isinstance(p, int) or "[" not in str(p))
 
 
+def _yaml_loc(raw: Iterable[Any], smap: SourceMap, prefix: Loc,
+              model: type[BaseModel]) -> tuple[Loc, bool]:
+    """The error location as a path into the YAML document, and whether a union tag was
+    dropped (then several branches may report the same spot)."""
+    kept: list[str | int] = []
+    dropped = False
+    for part in raw:
+        here = (*prefix, *kept, part)
+        is_tag = isinstance(part, str) and here not in smap.values and (
+            "[" in part or part in _BRANCH_TAGS or (
+                part[:1].isupper() and part.isidentifier()
+                and part not in getattr(_model_at(model, tuple(kept)), "model_fields", {})))
+        if is_tag:
+            dropped = True
+            continue
+        kept.append(part)
+    return (*prefix, *kept), dropped
+
+
+def _show(v: Any) -> str:
+    """A value as YAML would write it (for 'got ...')."""
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        if math.isnan(v):
+            return ".nan"
+        if math.isinf(v):
+            return ".inf" if v > 0 else "-.inf"
+        return f"{v:g}"
+    if isinstance(v, dict):
+        return "a mapping"
+    if isinstance(v, list | tuple):
+        return "a list"
+    s = repr(v)
+    return s if len(s) <= 60 else s[:57] + "...'"
+
+
+def _choices(expected: str) -> list[str]:
+    return re.findall(r"'([^']*)'", expected)
+
+
+def _bound(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _message(err: dict[str, Any]) -> str:
+    """What is wrong, in words a scenario author reads (the value is shown as in YAML)."""
+    kind = err["type"]
+    ctx = err.get("ctx") or {}
+    value = err.get("input")
+    got = f" (got {_show(value)})"
+    if kind == RULE_ERROR:
+        return err["msg"]
+    if kind in ("model_type", "dict_type", "model_attributes_type"):
+        if value is None:
+            return "is empty; expected a mapping of keys to values"
+        return f"must be a mapping of keys to values{got}"
+    if kind == "finite_number":
+        return f"must be a finite number{got}; .nan and .inf are not allowed"
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
+              "less_than_equal": "<="}[kind]
+        bound = next(iter(ctx.values()), "?")
+        return f"must be {op} {_bound(bound)}{got}"
+    if kind in ("float_parsing", "float_type", "number_not_bool"):
+        return f"must be a number{got}" + ("; write it without quotes" if isinstance(
+            value, str) and value.strip()[:1].isdigit() else "")
+    if kind in ("int_parsing", "int_type", "int_from_float"):
+        return f"must be a whole number{got}"
+    if kind in ("bool_parsing", "bool_type"):
+        return f"must be true or false{got}"
+    if kind == "string_type":
+        return f"must be text{got}" + ("; put it in quotes" if isinstance(
+            value, int | float | bool) else "")
+    if kind == "string_too_short":
+        return "must not be empty"
+    if kind in ("list_type", "tuple_type"):
+        return f"must be a list [...]{got}"
+    if kind == "too_short" and "min_length" in ctx:
+        return f"must hold at least {ctx['min_length']} item(s)"
+    if kind == "too_long" and "max_length" in ctx:
+        return f"must hold at most {ctx['max_length']} item(s)"
+    if kind == "invalid_key":
+        return f"keys must be text{got}"
+    if kind == "literal_error":
+        options = _choices(str(ctx.get("expected", "")))
+        msg = f"must be one of {', '.join(options)}{got}"
+        guess = difflib.get_close_matches(str(value), options, n=1, cutoff=0.6) or [
+            o for o in options if isinstance(value, str) and value and o.startswith(value)][:1]
+        return msg + (f"; did you mean '{guess[0]}'?" if guess else "")
+    msg = err["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    elif msg.startswith("Input should"):
+        msg = "should" + msg[len("Input should"):]
+    if "input" in err and not isinstance(value, dict | list):
+        msg += got
+    return msg
+
+
+def error_message(err: dict[str, Any]) -> str:
+    """The words dpctl uses for one pydantic error (an item of `ValidationError.errors()`)."""
+    return _message(err)
+
+
+def _description(model: type[BaseModel], loc: Loc) -> str:
+    parent = _model_at(model, loc[:-1])
+    info = parent.model_fields.get(str(loc[-1])) if parent is not None else None
+    return f" ({info.description})" if info is not None and info.description else ""
+
+
 def validation_problems(
     exc: ValidationError, smap: SourceMap, model: type[BaseModel], prefix: Loc = ()
 ) -> list[Problem]:
-    """Turn pydantic errors into Problems positioned on the YAML nodes they concern."""
+    """Turn pydantic errors into Problems positioned on the YAML nodes they concern.
+
+    `prefix` is where the validated data sits in the document (e.g. ('sweep', 'base')).
+    """
+    errors = exc.errors(include_url=False)
+    located = []
+    for err in errors:
+        loc, branched = _yaml_loc(err["loc"], smap, prefix, model)
+        located.append((loc, branched, err))
+    # a union reports every branch; keep the branch that got furthest, merge ties
+    branched_at = {loc for loc, b, _ in located if b}
+    deeper = {pt for pt in branched_at
+              if any(len(lc) > len(pt) and lc[:len(pt)] == pt for lc, _, _ in located)}
+    unknown = {(lc[:-1], str(lc[-1])) for lc, _, e in located if e["type"] == "extra_forbidden"}
+
     problems: list[Problem] = []
-    for err in exc.errors(include_url=False):
-        loc = (*prefix, *_clean_loc(err["loc"]))
+    merged: dict[Loc, int] = {}
+    for loc, branched, err in located:
         kind = err["type"]
+        rel = loc[len(prefix):]
         field_path = ".".join(map(str, loc))
-        msg = err["msg"]
-        if msg.startswith("Value error, "):
-            msg = msg[len("Value error, "):]
+        if branched and loc in deeper:
+            continue  # a branch that failed at the top, while another branch went deeper
         if kind == "extra_forbidden":
             line, col = smap.position(loc, key=True)
-            parent = _model_at(model, _clean_loc(err["loc"])[:-1])
+            parent = _model_at(model, rel[:-1])
             choices = list(parent.model_fields) if parent else []
             guess = difflib.get_close_matches(str(loc[-1]), choices, n=1, cutoff=0.6)
             hint = f"; did you mean '{guess[0]}'?" if guess else (
                 f"; allowed keys: {', '.join(choices)}" if choices else "")
             msg = f"unknown key '{loc[-1]}'{hint}"
         elif kind == "missing":
-            line, col = smap.position(loc[:-1])
-            msg = f"missing required key '{loc[-1]}'"
+            parent_choices = _model_at(model, rel[:-1])
+            typos = [k for p, k in unknown if p == loc[:-1]]
+            if parent_choices is not None and difflib.get_close_matches(
+                    str(loc[-1]), typos, n=1, cutoff=0.6):
+                continue  # reported as "unknown key ...; did you mean '<this>'?"
+            line, col = smap.anchor(loc)
+            msg = f"missing required key '{loc[-1]}'{_description(model, rel)}"
+        elif kind == RULE_ERROR:
+            line, col = smap.anchor(loc)
+            msg = _message(err)
         else:
             line, col = smap.position(loc)
-            if "input" in err and kind not in ("model_type",) and not isinstance(
-                    err["input"], dict | list):
-                msg = f"{msg} (got {err['input']!r})"
+            msg = _message(err)
+        if branched and loc in merged:
+            p = problems[merged[loc]]
+            first = p.message.split(" (got ")[0]
+            problems[merged[loc]] = Problem(p.file, p.line, p.col, p.field,
+                                            f"{first} or {msg[len('must be '):]}"
+                                            if msg.startswith("must be ") else p.message)
+            continue
+        if branched:
+            merged[loc] = len(problems)
         problems.append(Problem(smap.file, line, col, field_path, msg))
     problems.sort(key=lambda p: (p.line, p.col))
     return problems
 
 
+# -- files -----------------------------------------------------------------------------------
+
 def read_text(path: Path) -> str:
     """Read a UTF-8 text file or raise InputError naming it."""
     try:
-        return path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError([Problem(str(path), 1, 1, "", "no such file")]) from None
     except IsADirectoryError:
         raise InputError([Problem(str(path), 1, 1, "", "is a directory, not a file")]) from None
     except UnicodeDecodeError as exc:
-        raise InputError(
-            [Problem(str(path), 1, 1, "", f"not UTF-8 text ({exc.reason})")]) from None
+        head = path.read_bytes()[:exc.start]
+        line, col = head.count(b"\n") + 1, exc.start - (head.rfind(b"\n") + 1) + 1
+        raise InputError([Problem(str(path), line, col, "", f"not UTF-8 text ({exc.reason} "
+                                  f"at byte {exc.start}); save the file as UTF-8")]) from None
     except OSError as exc:
         raise InputError([Problem(str(path), 1, 1, "", f"cannot read: {exc.strerror}")]) from None
+    return text[1:] if text.startswith("\ufeff") else text
 
 
 def scenario_from_text(text: str, file: str = "<string>") -> Scenario:
     """Validate scenario YAML text; raise InputError with positioned problems."""
-    data, smap = parse_yaml(text, file)
+    data, smap, problems = parse_yaml_lenient(text, file)
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        raise InputError(validation_problems(exc, smap, Scenario)) from None
+        problems = [*problems, *validation_problems(exc, smap, Scenario)]
+    if problems:
+        raise InputError(sorted(problems, key=lambda p: (p.line, p.col)))
+    _read_schedule_file(scenario, file, smap)
     scenario._source_text = text
     scenario._source_file = file
     scenario._source_map = smap
     return scenario
+
+
+def _read_schedule_file(scenario: Scenario, file: str, smap: SourceMap) -> None:
+    """Replace a current schedule's `file:` by the rows it holds (path relative to `file`)."""
+    from dpctl.scenario.options import read_schedule_csv
+
+    cur = scenario.current
+    sch = cur.variation.schedule if cur is not None else None
+    if sch is None or sch.file is None:
+        return
+    loc = ("current", "variation", "schedule", "file")
+    base = Path(file).parent if file != "<string>" else Path.cwd()
+    path = (base / sch.file) if not Path(sch.file).is_absolute() else Path(sch.file)
+    line, col = smap.position(loc)
+    try:
+        rows = read_schedule_csv(path)
+    except FileNotFoundError:
+        raise InputError([Problem(file, line, col, ".".join(loc),
+                                  f"no such file {str(path)!r}")]) from None
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        raise InputError([Problem(file, line, col, ".".join(loc), str(exc))]) from None
+    sch.rows = rows
+    sch.file = None
+    scenario._schedule_from_file = True
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -217,6 +504,6 @@ def load_scenario(path: str | Path) -> Scenario:
 def scenario_to_yaml(scenario: Scenario) -> str:
     """The scenario as YAML: its source text when it came from a file, else a full dump."""
     src = getattr(scenario, "_source_text", None)
-    if src:
+    if src and not getattr(scenario, "_schedule_from_file", False):
         return src
     return yaml.safe_dump(scenario.model_dump(mode="json"), sort_keys=False)

@@ -7,21 +7,184 @@ Every model rejects unknown keys. Field descriptions end up in the JSON Schema
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from collections.abc import Callable, Iterable, Iterator
+from typing import Annotated, Any, Literal
 
-from typing import Any
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError, PydanticUndefined
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
+from dpctl.scenario.options import (
+    Actuators,
+    GaussMarkov,
+    ModelErrorPct,
+    Schedule,
+    Sensors,
+)
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-Negative = Annotated[float, Field(lt=0, allow_inf_nan=False)]
-NonPositive = Annotated[float, Field(le=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Loc = tuple[str | int, ...]
+
+#: pydantic error type of the cross-field rules below (the loader shows their message as is)
+RULE_ERROR = "dpctl_rule"
+
+
+def _no_bool(v: Any) -> Any:
+    """YAML turns yes/no/on/off/true/false into booleans; pydantic would read them as 1 and 0."""
+    if isinstance(v, bool):
+        raise PydanticCustomError("number_not_bool", "must be a number, not a boolean")
+    return v
+
+
+_Num = Annotated[float, BeforeValidator(_no_bool)]
+Finite = Annotated[_Num, Field(allow_inf_nan=False)]
+Positive = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
+Negative = Annotated[_Num, Field(lt=0, allow_inf_nan=False)]
+NonPositive = Annotated[_Num, Field(le=0, allow_inf_nan=False)]
+NonNegative = Annotated[_Num, Field(ge=0, allow_inf_nan=False)]
+Int = Annotated[int, BeforeValidator(_no_bool)]
+
+
+# -- cross-field rules -------------------------------------------------------------------------
+#
+# A rule is a static method named `_rule_*` of a model; it reads the model's values by attribute
+# and yields (loc, message) for each violation, loc relative to the model (the key to point at).
+# Rules run after a successful validation, and also, best effort, when other fields of the same
+# file failed: then they read the raw input (defaults filled in) and skip any value that is
+# missing, malformed or itself in error. That way every problem of a file is reported at once.
+
+class UnusableValueError(Exception):
+    """A rule met a value it cannot judge (missing, malformed, or itself in error)."""
+
+
+def num(v: Any) -> float:
+    """A clean finite number for a rule, or UnusableValueError."""
+    if isinstance(v, bool) or not isinstance(v, int | float | str):
+        raise UnusableValueError
+    try:
+        f = float(v)
+    except ValueError:
+        raise UnusableValueError from None
+    if not math.isfinite(f):
+        raise UnusableValueError
+    return f
+
+
+def flag(v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise UnusableValueError
+    return v
+
+
+def _first_model(annotation: Any) -> type[BaseModel] | None:
+    import typing
+
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in typing.get_args(annotation):
+        found = _first_model(arg)
+        if found is not None:
+            return found
+    return None
+
+
+class RawView:
+    """Attribute access to raw (unvalidated) input, with the model's defaults filled in."""
+
+    def __init__(self, cls: type[BaseModel], data: dict[str, Any], bad: set[Loc], here: Loc = ()):
+        self._cls, self._data, self._bad, self._here = cls, data, bad, here
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        loc = (*self._here, name)
+        if any(loc[:i] in self._bad for i in range(len(loc) + 1)):
+            raise UnusableValueError
+        info = self._cls.model_fields.get(name)
+        if info is None:
+            raise AttributeError(name)
+        if name in self._data:
+            raw = self._data[name]
+        else:
+            raw = info.get_default(call_default_factory=True)
+            if raw is PydanticUndefined:
+                raise UnusableValueError
+        sub = _first_model(info.annotation)
+        if sub is not None and isinstance(raw, dict):
+            return RawView(sub, raw, self._bad, loc)
+        if sub is not None and raw is not None and not isinstance(raw, BaseModel):
+            raise UnusableValueError
+        return raw
+
+
+def _rules(cls: type[BaseModel]) -> list[Callable[[Any], Iterable[tuple[Loc, str]]]]:
+    return [getattr(cls, n) for n in dir(cls) if n.startswith("_rule_")]
+
+
+def _run_rules(cls: type[BaseModel], view: Any) -> list[tuple[Loc, str]]:
+    out: list[tuple[Loc, str]] = []
+    for rule in _rules(cls):
+        try:
+            out.extend(rule(view))
+        except UnusableValueError:
+            continue
+    return out
+
+
+def _clean_loc(loc: Iterable[Any]) -> Loc:
+    """Drop pydantic's union-branch tags (e.g. 'function-after[...]') from an error location."""
+    return tuple(p for p in loc if isinstance(p, int) or "[" not in str(p))
+
+
+def _rebuild(err: dict[str, Any]) -> dict[str, Any]:
+    """An ErrorDetails of a caught ValidationError as InitErrorDetails to raise again."""
+    d: dict[str, Any] = {"type": err["type"], "loc": err["loc"], "input": err.get("input")}
+    if "ctx" in err:
+        d["ctx"] = err["ctx"]
+    try:
+        ValidationError.from_exception_data("check", [d])
+    except Exception:  # a custom error type pydantic-core does not know: keep its message
+        d = {"type": PydanticCustomError(err["type"], "{msg}", {"msg": err["msg"]}),
+             "loc": err["loc"], "input": err.get("input")}
+    return d
+
+
+def _rule_error(loc: Loc, msg: str, data: Any) -> dict[str, Any]:
+    return {"type": PydanticCustomError(RULE_ERROR, "{msg}", {"msg": msg}), "loc": loc,
+            "input": data}
 
 
 class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_default=True)
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _apply_rules(cls, data: Any, handler: Any) -> Any:
+        try:
+            obj = handler(data)
+        except ValidationError as exc:
+            if not isinstance(data, dict) or not _rules(cls):
+                raise
+            errors = exc.errors(include_url=False)
+            bad = {_clean_loc(e["loc"]) for e in errors}
+            extra = _run_rules(cls, RawView(cls, data, bad))
+            if not extra:
+                raise
+            raise ValidationError.from_exception_data(cls.__name__, [
+                *(_rebuild(e) for e in errors), *(_rule_error(lc, m, data) for lc, m in extra)
+            ]) from None
+        extra = _run_rules(cls, obj)
+        if extra:
+            raise ValidationError.from_exception_data(
+                cls.__name__, [_rule_error(lc, m, data) for lc, m in extra])
+        return obj
 
 
 class Vehicle(Strict):
@@ -40,20 +203,21 @@ class Vehicle(Strict):
     Nrr: NonPositive = Field(-0.0089, description="quadratic yaw drag, kg m^2")
     Nv: Finite = Field(0.0, description="yaw moment from sway (Fig. 10: -6.6667e-4)")
 
-    @model_validator(mode="after")
-    def _inertia_positive_definite(self) -> Vehicle:
-        if self.m22 * self.m33 - self.m23**2 <= 0:
-            raise ValueError(
-                "the sway-yaw inertia block [[m22, m23], [m23, m33]] must be positive definite "
-                f"(m22*m33 - m23^2 = {self.m22 * self.m33 - self.m23**2:.4g}); reduce |m23|"
+    @staticmethod
+    def _rule_inertia_positive_definite(v: Any) -> Iterator[tuple[Loc, str]]:
+        m22, m33, m23 = num(v.m22), num(v.m33), num(v.m23)
+        if m22 > 0 and m33 > 0 and m22 * m33 - m23**2 <= 0:
+            yield ("m23",), (
+                "makes the sway-yaw inertia block [[m22, m23], [m23, m33]] singular or "
+                f"indefinite (m22*m33 - m23^2 = {m22 * m33 - m23**2:.4g} <= 0); use "
+                f"|m23| < {math.sqrt(m22 * m33):.4g}"
             )
-        return self
 
 
 class CurrentVariation(Strict):
     """Time variation of the current direction."""
 
-    kind: Literal["none", "uniform_deviation"] = Field(
+    kind: Literal["none", "uniform_deviation", "gauss_markov", "schedule"] = Field(
         "none",
         description="none: constant current. uniform_deviation: the direction is the nominal "
         "plus a zero-mean uniform deviation in [-half_width_deg, +half_width_deg], redrawn every "
@@ -61,7 +225,21 @@ class CurrentVariation(Strict):
     )
     half_width_deg: NonNegative = Field(45.0, description="half-width of the deviation, deg")
     hold_s: Positive = Field(0.5, description="how long each draw is held, s")
-    seed: int = Field(1, ge=0, description="seed of numpy's default_rng")
+    seed: Int = Field(1, ge=0, description="seed of numpy's default_rng")
+    gauss_markov: GaussMarkov | None = Field(
+        None, description="kind gauss_markov: first-order Gauss-Markov speed and direction")
+    schedule: Schedule | None = Field(
+        None, description="kind schedule: explicit table of times, speeds and directions")
+
+    @staticmethod
+    def _rule_kind_section(v: Any) -> Iterator[tuple[Loc, str]]:
+        for kind in ("gauss_markov", "schedule"):
+            given = getattr(v, kind) is not None
+            if v.kind == kind and not given:
+                yield ("kind",), (f"is {kind}, so a '{kind}:' section is needed beside it")
+            elif given and v.kind != kind:
+                yield (kind,), (f"is given but kind is '{v.kind}'; set kind: {kind} or remove "
+                                f"the '{kind}:' section")
 
 
 class Current(Strict):
@@ -128,28 +306,49 @@ class Controller(Strict):
         False, description="accept gains outside the paper's constraints (k3 > 1, others > 0), "
         "to study what happens when the guarantees are gone"
     )
+    sample_rate_hz: Positive | None = Field(
+        None, description="run the controller at this rate with zero-order hold (switching "
+        "decisions at sample instants) instead of in continuous time, Hz")
+    model_error_pct: ModelErrorPct | None = Field(
+        None, description="the controller's model as relative errors of the plant's, percent "
+        "(e.g. m22: +20 %)")
 
-    @model_validator(mode="after")
-    def _check(self) -> Controller:
-        if not self.knows_current and self.vmax_mps is None:
-            raise ValueError(
-                "knows_current is false, so the controller needs the bound vmax_mps "
-                "(e.g. vmax_mps: 0.1)"
+    @staticmethod
+    def _rule_model_or_error(v: Any) -> Iterator[tuple[Loc, str]]:
+        if v.model is None or v.model_error_pct is None:
+            return
+        for name in ("m11", "m22", "m33", "Xu", "Xuu", "Nr", "Nrr"):
+            if (getattr(v.model, name, None) is not None
+                    and getattr(v.model_error_pct, name, None) is not None):
+                yield ("model_error_pct", name), (
+                    f"conflicts with controller.model.{name}; give the controller's {name} "
+                    "either absolutely (model) or as a relative error (model_error_pct)")
+
+    @staticmethod
+    def _rule_vmax_needed(v: Any) -> Iterator[tuple[Loc, str]]:
+        if flag(v.knows_current) is False and v.vmax_mps is None:
+            yield ("vmax_mps",), (
+                "missing: knows_current is false, so the controller needs the bound on the "
+                "current speed; add vmax_mps (e.g. vmax_mps: 0.1) under controller"
             )
-        if not self.allow_gain_violations:
-            g = self.gains
-            bad = [n for n in ("k1", "k2", "k4", "k5", "ku", "kr") if getattr(g, n) <= 0]
-            if bad:
-                raise ValueError(
-                    f"gains {', '.join(bad)} must be > 0 (the paper's constraints); set "
-                    "allow_gain_violations: true to study a violation"
-                )
-            if g.k3 <= 1:
-                raise ValueError(
-                    f"gain k3 = {g.k3} must be > 1 (the paper's constraint); set "
-                    "allow_gain_violations: true to study a violation"
-                )
-        return self
+
+    @staticmethod
+    def _rule_gain_constraints(v: Any) -> Iterator[tuple[Loc, str]]:
+        if flag(v.allow_gain_violations):
+            return
+        gains = v.gains
+        hint = "; or set controller.allow_gain_violations: true to study a violation"
+        for n in ("k1", "k2", "k3", "k4", "k5", "ku", "kr"):
+            try:
+                k = num(getattr(gains, n))
+            except UnusableValueError:
+                continue
+            if n == "k3" and k <= 1:
+                yield ("gains", "k3"), (
+                    f"must be > 1 (the paper's constraint: gamma2/gamma3 must overcome the "
+                    f"current), got {k:g}{hint}")
+            elif n != "k3" and k <= 0:
+                yield ("gains", n), f"must be > 0 (the paper's constraint), got {k:g}{hint}"
 
 
 class RelativeVelocity(Strict):
@@ -181,7 +380,7 @@ class Simulation(Strict):
         100.0, description="rate of /dpctl/state samples in the log, Hz (capped at 1/dt_s; "
         "metrics are always computed at every step)"
     )
-    max_events_per_s: int = Field(
+    max_events_per_s: Int = Field(
         200, ge=1, description="Zeno guard: at most this many located events in any 1 s window; "
         "beyond it jumps are applied at step ends and counted as events_capped"
     )
@@ -192,15 +391,18 @@ class Simulation(Strict):
         1e-11, le=1e-9, description="width to which each crossing time is bracketed, s"
     )
 
-    @model_validator(mode="after")
-    def _step_fits(self) -> Simulation:
-        if self.dt_s >= self.duration_s:
-            raise ValueError(
-                f"dt_s ({self.dt_s}) must be smaller than duration_s ({self.duration_s})"
-            )
-        if self.duration_s / self.dt_s > 5e8:
-            raise ValueError("duration_s / dt_s exceeds 5e8 steps; use a larger dt_s")
-        return self
+    @staticmethod
+    def _rule_step_fits(v: Any) -> Iterator[tuple[Loc, str]]:
+        dt, duration = num(v.dt_s), num(v.duration_s)
+        if dt <= 0 or duration <= 0:
+            return
+        if dt >= duration:
+            yield ("dt_s",), (
+                f"the time step ({dt:g} s) must be smaller than duration_s ({duration:g} s); "
+                "use e.g. dt_s: 0.001")
+        elif duration / dt > 5e8:
+            yield ("dt_s",), (
+                f"duration_s / dt_s = {duration / dt:.3g} steps exceeds 5e8; use a larger dt_s")
 
 
 class Criteria(Strict):
@@ -227,11 +429,12 @@ class Criteria(Strict):
     max_tau_u: Positive | None = Field(None, description="peak |tau_u| at most this, N")
     max_tau_r: Positive | None = Field(None, description="peak |tau_r| at most this, N m")
 
-    @model_validator(mode="after")
-    def _one_eps(self) -> Criteria:
-        if self.eps_m is not None and self.r_eps_m is not None:
-            raise ValueError("give either eps_m or r_eps_m, not both")
-        return self
+    @staticmethod
+    def _rule_one_eps(v: Any) -> Iterator[tuple[Loc, str]]:
+        if v.eps_m is not None and v.r_eps_m is not None:
+            yield ("r_eps_m",), (
+                "conflicts with eps_m (eps = r0 + r_eps_m); give either eps_m or r_eps_m, "
+                "not both")
 
 
 class Scenario(Strict):
@@ -245,31 +448,65 @@ class Scenario(Strict):
     initial: Initial
     simulation: Simulation
     criteria: Criteria = Field(default_factory=Criteria)
+    actuators: Actuators | None = Field(None, description="thruster limits (default: none)")
+    sensors: Sensors | None = Field(
+        None, description="measurement noise and bias (default: perfect measurements)")
 
     # where the scenario came from (set by the loader; not part of the file format)
     _source_text: str | None = PrivateAttr(None)
     _source_file: str | None = PrivateAttr(None)
     _source_map: Any = PrivateAttr(None)
+    _schedule_from_file: bool = PrivateAttr(False)
 
     @field_validator("name")
     @classmethod
     def _safe_name(cls, v: str) -> str:
         if any(c in v for c in '/\\:*?"<>|') or v.strip() != v:
-            raise ValueError("name must not contain path separators or : * ? \" < > |")
+            raise ValueError(
+                "must not contain / \\ : * ? \" < > | nor start or end with a space (it names "
+                "the log file)")
         return v
 
-    @model_validator(mode="after")
-    def _check(self) -> Scenario:
-        if self.controller.knows_current and self.current is None:
-            raise ValueError(
-                "controller.knows_current is true but the scenario has no current section; "
-                "add current: {speed_mps: ..., direction_deg: ...} or set knows_current: false"
-            )
-        r0 = self.controller.r0_m
-        eps = self.criteria.eps_m
-        if eps is not None and eps < r0:
-            raise ValueError(f"criteria.eps_m ({eps}) must be at least controller.r0_m ({r0})")
-        return self
+    @staticmethod
+    def _rule_known_current_given(v: Any) -> Iterator[tuple[Loc, str]]:
+        if flag(v.controller.knows_current) and v.current is None:
+            yield ("controller", "knows_current"), (
+                "is true but the scenario has no current section; add "
+                "current: {speed_mps: ..., direction_deg: ...} or set knows_current: false")
+
+    @staticmethod
+    def _rule_sampling_needed(v: Any) -> Iterator[tuple[Loc, str]]:
+        rate = v.controller.sample_rate_hz
+        if rate is None:
+            if v.sensors is not None:
+                yield ("sensors",), (
+                    "needs sampled control: noise is drawn at each control sample; add "
+                    "controller.sample_rate_hz (e.g. 50)")
+            act = v.actuators
+            if act is not None and (act.tau_u_rate_nps is not None
+                                    or act.tau_r_rate_nmps is not None):
+                yield ("actuators",), (
+                    "rate limits act between control samples; add controller.sample_rate_hz "
+                    "(e.g. 50)")
+            return
+        try:
+            period, dt = 1.0 / num(rate), num(v.simulation.dt_s)
+        except (UnusableValueError, ZeroDivisionError):
+            return
+        if period < dt * (1 - 1e-9):
+            yield ("controller", "sample_rate_hz"), (
+                f"the control period 1/{num(rate):g} s is shorter than simulation.dt_s "
+                f"({dt:g} s); lower the rate or the step")
+
+    @staticmethod
+    def _rule_eps_covers_ball(v: Any) -> Iterator[tuple[Loc, str]]:
+        if v.criteria.eps_m is None:
+            return
+        eps, r0 = num(v.criteria.eps_m), num(v.controller.r0_m)
+        if 0 < eps < r0:
+            yield ("criteria", "eps_m"), (
+                f"must be at least controller.r0_m ({r0:g} m), got {eps:g} m: eps bounds |r| "
+                "after entering the goal ball B(0, r0)")
 
     # -- derived values the rest of dpctl uses ------------------------------------------
     @property

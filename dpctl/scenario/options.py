@@ -1,0 +1,218 @@
+"""Scenario options beyond the paper: actuator limits, sensors, model error, realistic currents.
+
+Every option here is off by default, and a scenario that leaves them off simulates exactly as
+the paper's setting (bit for bit).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+from pydantic_core import PydanticCustomError
+
+
+def _no_bool(v: Any) -> Any:
+    if isinstance(v, bool):
+        raise PydanticCustomError("number_not_bool", "must be a number, not a boolean")
+    return v
+
+
+_Num = Annotated[float, BeforeValidator(_no_bool)]
+Finite = Annotated[_Num, Field(allow_inf_nan=False)]
+Positive = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
+NonNegative = Annotated[_Num, Field(ge=0, allow_inf_nan=False)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True)
+
+
+# -- actuators --------------------------------------------------------------------------------
+
+class Actuators(_Strict):
+    """Thruster limits. Magnitude limits saturate the commanded torques; rate limits bound how
+    fast the applied torques change between control samples (they need
+    controller.sample_rate_hz). The log carries both the commanded and the applied torques."""
+
+    tau_u_max_n: Positive | None = Field(None, description="|tau_u| limit, N")
+    tau_r_max_nm: Positive | None = Field(None, description="|tau_r| limit, N m")
+    tau_u_rate_nps: Positive | None = Field(None, description="|d tau_u / dt| limit, N/s")
+    tau_r_rate_nmps: Positive | None = Field(None, description="|d tau_r / dt| limit, N m/s")
+
+    @property
+    def has_rate_limit(self) -> bool:
+        return self.tau_u_rate_nps is not None or self.tau_r_rate_nmps is not None
+
+
+# -- sensors ----------------------------------------------------------------------------------
+
+class SensorNoise(_Strict):
+    """White-noise standard deviation per measured channel (drawn at each control sample)."""
+
+    x_m: NonNegative = 0.0
+    y_m: NonNegative = 0.0
+    psi_deg: NonNegative = 0.0
+    u_r_mps: NonNegative = 0.0
+    v_r_mps: NonNegative = 0.0
+    r_degps: NonNegative = 0.0
+    u_mps: NonNegative = Field(0.0, description="surge velocity over ground (body frame)")
+    v_mps: NonNegative = Field(0.0, description="sway velocity over ground (body frame)")
+
+
+class SensorBias(_Strict):
+    """Constant bias per measured channel."""
+
+    x_m: Finite = 0.0
+    y_m: Finite = 0.0
+    psi_deg: Finite = 0.0
+    u_r_mps: Finite = 0.0
+    v_r_mps: Finite = 0.0
+    r_degps: Finite = 0.0
+    u_mps: Finite = 0.0
+    v_mps: Finite = 0.0
+
+
+#: sensor channel names in kernel order (dpctl.core.layout.SENSOR_FIELDS), and SI factors
+SENSOR_CHANNELS = ("x_m", "y_m", "psi_deg", "u_r_mps", "v_r_mps", "r_degps", "u_mps", "v_mps")
+SENSOR_TO_SI = (1.0, 1.0, math.pi / 180, 1.0, 1.0, math.pi / 180, 1.0, 1.0)
+
+
+class Sensors(_Strict):
+    """Measurements = truth + white noise + constant bias, seen by the controller only (the
+    verdict is judged on the true state). Needs controller.sample_rate_hz: noise is drawn once
+    per control sample."""
+
+    noise_std: SensorNoise = Field(default_factory=SensorNoise)
+    bias: SensorBias = Field(default_factory=SensorBias)
+    seed: int = Field(0, ge=0, description="seed of numpy's default_rng for the noise")
+
+
+# -- model error ------------------------------------------------------------------------------
+
+_PCT = re.compile(r"^\s*([+-]?\d+(?:\.\d*)?(?:[eE][+-]?\d+)?)\s*%?\s*$")
+
+
+def _percent(v: Any) -> Any:
+    """Accept 20, -15.5, '+20 %' or '20%' as percentages."""
+    if isinstance(v, bool):
+        raise PydanticCustomError("number_not_bool", "must be a number, not a boolean")
+    if isinstance(v, str):
+        m = _PCT.match(v)
+        if not m:
+            raise PydanticCustomError(
+                "percent", "must be a percentage such as 20, -15 or '+20 %'")
+        return float(m.group(1))
+    return v
+
+
+Percent = Annotated[float, BeforeValidator(_percent), Field(gt=-100, allow_inf_nan=False)]
+
+
+class ModelErrorPct(_Strict):
+    """Relative error of the controller's model against the plant, in percent: the controller
+    uses plant_value * (1 + pct / 100). E.g. m22: +20 % (or 20)."""
+
+    m11: Percent | None = None
+    m22: Percent | None = None
+    m33: Percent | None = None
+    Xu: Percent | None = None
+    Xuu: Percent | None = None
+    Nr: Percent | None = None
+    Nrr: Percent | None = None
+
+
+# -- currents ---------------------------------------------------------------------------------
+
+class GaussMarkovSpeed(_Strict):
+    """First-order Gauss-Markov deviation of the speed from current.speed_mps."""
+
+    time_constant_s: Positive = Field(description="correlation time T, s")
+    sigma_mps: NonNegative = Field(description="stationary standard deviation, m/s")
+    min_mps: NonNegative = Field(0.0, description="lower limit of the speed, m/s")
+    max_mps: Positive | None = Field(None, description="upper limit of the speed, m/s")
+
+
+class GaussMarkovDirection(_Strict):
+    """First-order Gauss-Markov deviation of the direction from current.direction_deg."""
+
+    time_constant_s: Positive = Field(description="correlation time T, s")
+    sigma_deg: NonNegative = Field(description="stationary standard deviation, deg")
+    max_deviation_deg: Positive | None = Field(
+        None, description="limit on |deviation| from the nominal direction, deg")
+
+
+class GaussMarkov(_Strict):
+    """Slowly varying current as marine simulators model it: d' = -d / T + w, sampled exactly
+    every sample_s seconds (starting at the nominal value) and interpolated linearly."""
+
+    speed: GaussMarkovSpeed | None = None
+    direction: GaussMarkovDirection | None = None
+    sample_s: Positive = Field(0.1, description="sampling period of the process, s")
+    seed: int = Field(0, ge=0, description="seed of numpy's default_rng")
+
+
+class Schedule(_Strict):
+    """An explicit current schedule: rows of [t_s, speed_mps, direction_deg], inline or from a
+    CSV file (header t_s,speed_mps,direction_deg; path relative to the scenario file)."""
+
+    interpolation: Literal["hold", "linear"] = Field(
+        "hold", description="hold: piecewise constant from each row on; linear: interpolate")
+    rows: list[tuple[Finite, NonNegative, Finite]] | None = Field(
+        None, description="[[t_s, speed_mps, direction_deg], ...], first t_s = 0, increasing")
+    file: str | None = Field(None, description="CSV file with the rows instead")
+
+    @model_validator(mode="after")
+    def _check(self) -> Schedule:
+        if (self.rows is None) == (self.file is None):
+            raise ValueError("give the schedule either as rows or as a file, not both")
+        if self.rows is not None:
+            check_schedule_rows(self.rows)
+        return self
+
+
+def check_schedule_rows(rows: list[tuple[float, float, float]]) -> None:
+    if not rows:
+        raise ValueError("the schedule has no rows")
+    if rows[0][0] != 0.0:
+        raise ValueError(f"the schedule must start at t_s = 0 (first row has {rows[0][0]})")
+    for (t0, *_), (t1, *_) in zip(rows, rows[1:], strict=False):
+        if t1 <= t0:
+            raise ValueError(f"schedule times must increase (t_s {t1} follows {t0})")
+
+
+def read_schedule_csv(path: Path) -> list[tuple[float, float, float]]:
+    """Rows of a schedule CSV; raises ValueError naming the line that is wrong."""
+    text = path.read_text(encoding="utf-8")
+    reader = csv.reader(io.StringIO(text))
+    rows: list[tuple[float, float, float]] = []
+    for lineno, rec in enumerate(reader, 1):
+        if not rec or all(not c.strip() for c in rec) or rec[0].lstrip().startswith("#"):
+            continue
+        if lineno == 1 and not _is_number(rec[0]):
+            continue  # header
+        if len(rec) != 3:
+            raise ValueError(f"{path}:{lineno}: expected 3 columns t_s,speed_mps,direction_deg,"
+                             f" got {len(rec)}")
+        try:
+            t, v, d = (float(c) for c in rec)
+        except ValueError:
+            raise ValueError(f"{path}:{lineno}: not a number in {rec}") from None
+        if not all(math.isfinite(q) for q in (t, v, d)) or v < 0:
+            raise ValueError(f"{path}:{lineno}: need finite numbers and speed >= 0, got {rec}")
+        rows.append((t, v, d))
+    check_schedule_rows(rows)
+    return rows
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
