@@ -168,7 +168,7 @@ def test_feedback_linearisation_and_feedforward(x, y, psi, ur, vr, w, sigma, bet
     e0 = K.wrap(K.heading_error_raw(c, sigma, x, y, psi, kcb, ksb))
     out = K.closed_loop(P, c, 0.0, x, y, psi, ur, vr, w, sigma, s1, s2, e0, 0.0, vc, beta,
                         0.0, 0.0, kcb, ksb, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    xd, yd, psid, urdot, vrdot, wdot, tau_u, tau_r, urd, wd, ug, vg, _, _ = out
+    xd, yd, psid, urdot, vrdot, wdot, tau_u, tau_r, urd, wd, ug, vg, _, _, _, _ = out
     # d/dt of the commands along the flow, by central differences (sgn branches held)
     h = 1e-6
 

@@ -137,12 +137,13 @@ def continue_branch(raw: float, e_prev: float) -> float:
 
 @njit(cache=True, error_model="numpy")
 def control(
-    C: np.ndarray, sigma: int, s1: float, s2: float, e_prev: float,
+    C: np.ndarray, sigma: int, s1: float, s2: float, e: float,
     x: float, y: float, psi: float, ur: float, vr: float, w: float,
     ug: float, vg: float, xd: float, yd: float, kv: float, kcb: float, ksb: float,
 ) -> tuple[float, float, float, float]:
     """Kinematic law gamma_sigma plus the dynamic level (8)-(9): returns tau_u, tau_r, u_rd, r_d.
 
+    `e` is the active law's heading error (psi minus its target, on the held branch).
     Measured inputs only: pose, relative velocities (ur, vr, w), body-frame ground velocities
     (ug, vg), world-frame ground velocity (xd, yd). The current enters only through (kv, kcb,
     ksb), which the kernel sets to NaN unless the scenario gives the controller the current.
@@ -150,7 +151,6 @@ def control(
     known = C[L.C_KNOWN] > 0.5
     vmax = C[L.C_VMAX]
     vn = kv if known else vmax
-    e = continue_branch(heading_error_raw(C, sigma, x, y, psi, kcb, ksb), e_prev)
     if sigma == 1:
         k1 = C[L.C_K1]
         k2 = C[L.C_K2]
@@ -252,7 +252,8 @@ def closed_loop(
 
     Continuous control (`held` false): the law on the true state, saturated to the actuator
     limits. Sampled control (`held` true): the torques held since the last control sample.
-    Returns (x', y', psi', u_r', v_r', r', tau_u, tau_r, u_rd, r_d, u, v, tau_u_cmd, tau_r_cmd).
+    Returns (x', y', psi', u_r', v_r', r', tau_u, tau_r, u_rd, r_d, u, v, tau_u_cmd, tau_r_cmd,
+    e, r . [cos psi, sin psi]) where e is the heading error continued on the held branch.
     """
     vc, cbc, sbc = current_vector(t, seg_t, v0, b0, dv, db, cb0, sb0)
     cpsi = math.cos(psi)
@@ -268,6 +269,7 @@ def closed_loop(
         tau_r = hold_r
         urd = hold_urd
         wd = hold_rd
+        e = e_prev
     else:
         if C[L.C_KNOWN] > 0.5:
             kv = vc
@@ -277,13 +279,15 @@ def closed_loop(
             kv = math.nan
             kcb = math.nan
             ksb = math.nan
+        e = continue_branch(heading_error_raw(C, sigma, x, y, psi, kcb, ksb), e_prev)
         cmd_u, cmd_r, urd, wd = control(
-            C, sigma, s1, s2, e_prev, x, y, psi, ur, vr, w, ug, vg, xd, yd, kv, kcb, ksb
+            C, sigma, s1, s2, e, x, y, psi, ur, vr, w, ug, vg, xd, yd, kv, kcb, ksb
         )
         tau_u = clip(cmd_u, -P[L.P_TAU_U_MAX], P[L.P_TAU_U_MAX])
         tau_r = clip(cmd_r, -P[L.P_TAU_R_MAX], P[L.P_TAU_R_MAX])
     dur, dvr, dw = plant_accelerations(P, ur, vr, w, tau_u, tau_r)
-    return xd, yd, w, dur, dvr, dw, tau_u, tau_r, urd, wd, ug, vg, cmd_u, cmd_r
+    return (xd, yd, w, dur, dvr, dw, tau_u, tau_r, urd, wd, ug, vg, cmd_u, cmd_r, e,
+            x * cpsi + y * spsi)
 
 
 @njit(cache=True, error_model="numpy")
@@ -338,6 +342,22 @@ def guard_changed(C, sigma, s1, s2, e_prev, x, y, psi, kcb, ksb) -> tuple[bool, 
         if sgn(px * x + py * y) != s2:
             return True, e
     return False, e
+
+
+@njit(cache=True, error_model="numpy")
+def jump_pending(C, sigma, s1, s2, x, y, e, rh, kcb, ksb) -> bool:
+    """guard_changed, from what closed_loop already computed at the point (e and r . h)."""
+    if e >= math.pi or e < -math.pi:
+        return True
+    if next_sigma(C, sigma, region_of(C, x, y, kcb, ksb)) != sigma:
+        return True
+    if sigma == 1:
+        if sgn(rh) != s1:
+            return True
+        px, py, _ = dipole_moment(C, kcb, ksb)
+        if sgn(px * x + py * y) != s2:
+            return True
+    return False
 
 
 @njit(cache=True, error_model="numpy")
@@ -501,6 +521,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     xm, ym, psim = x, y, psi
     n_noise = noise.shape[0]
 
+    f_ok = False
     n_samples = 0
     status = L.STATUS_OK
     t = 0.0
@@ -553,6 +574,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                 metrics[L.M_CONTROL_SAMPLES] += 1.0
                 j_sample += 1
                 next_sample = j_sample * ts
+                f_ok = False
             # next time event inside this grid step: a current breakpoint or a control sample
             # (a time event within snap of the grid point is taken at the grid point)
             t_stop = t1
@@ -560,9 +582,11 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                 t_stop = cur_t[seg + 1]
             if next_sample < t_stop - snap:
                 t_stop = next_sample
-            f = closed_loop(P, C, t, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                            seg_t, v0, b0, dv, db, cb0, sb0,
-                            sampled, hold_u, hold_r, hold_urd, hold_rd, cmd_u_h, cmd_r_h)
+            if not f_ok:
+                f = closed_loop(P, C, t, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
+                                seg_t, v0, b0, dv, db, cb0, sb0,
+                                sampled, hold_u, hold_r, hold_urd, hold_rd, cmd_u_h, cmd_r_h)
+                f_ok = True
             peak_u = max(peak_u, abs(f[6]))
             peak_r = max(peak_r, abs(f[7]))
             peak_cu = max(peak_cu, abs(f[12]))
@@ -615,13 +639,16 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                 status = L.STATUS_NONFINITE
                 break
             t_new = t_stop
-            jump = False
             timing = L.TIMING_LOCATED
-            e_cont = e_prev
+            # the end point's evaluation serves the guards and, if nothing jumps, as the next
+            # sub-step's first RK4 stage
+            f1 = closed_loop(P, C, t_stop, n1[0], n1[1], n1[2], n1[3], n1[4], n1[5], sigma,
+                             s1, s2, e_prev, seg_t, v0, b0, dv, db, cb0, sb0,
+                             sampled, hold_u, hold_r, hold_urd, hold_rd, cmd_u_h, cmd_r_h)
+            e_cont = f1[14]
             kcb1, ksb1 = known_direction(C, t_stop, seg_t, v0, b0, dv, db, cb0, sb0)
-            if continuous:
-                jump, e_cont = guard_changed(C, sigma, s1, s2, e_prev, n1[0], n1[1], n1[2],
-                                             kcb1, ksb1)
+            jump = continuous and jump_pending(C, sigma, s1, s2, n1[0], n1[1], e_cont, f1[15],
+                                               kcb1, ksb1)
             if jump:
                 if t_stop - ring[ring_pos] >= 1.0:
                     lo = 0.0
@@ -651,6 +678,10 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                     timing = L.TIMING_STEP_END
                     metrics[L.M_EVENTS_CAPPED] += 1.0
             # advance
+            if jump:
+                f_ok = False
+            else:
+                f = f1
             metrics[L.M_TIME_IN_MODE + sigma - 1] += t_new - t
             x_old, y_old, t_old = x, y, t
             x, y, psi, ur, vr, w = n1
@@ -684,6 +715,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                 sb0 = math.sin(b0)
                 kcb1, ksb1 = known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0)
                 jump = continuous
+                f_ok = False
             if jump:
                 apply_jump(C, D, t, x, y, psi, kcb1, ksb1, x, y, psi, timing, True, events,
                            hbuf, metrics)
