@@ -21,11 +21,13 @@ from dpctl.scenario.loader import InputError, Problem
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
-HELP = f"""dpctl {__version__}: dynamic positioning of an underactuated marine vehicle under
-current, with the hybrid controller of Panagou & Kyriakopoulos.
+HELP = f"""dpctl {__version__}: dynamic positioning of an underactuated marine
+vehicle under current, with the hybrid controller of Panagou & Kyriakopoulos.
 
-Exit codes: 0 all criteria passed, 1 a criterion failed, 2 invalid input or usage,
-3 internal error (rerun with --debug), 130/143 interrupted (SIGINT/SIGTERM).
+Exit codes:
+
+0 all criteria passed; 1 a criterion failed; 2 invalid input or usage;
+3 internal error (rerun with --debug); 130/143 interrupted (SIGINT/SIGTERM).
 """
 
 app = typer.Typer(help=HELP, no_args_is_help=True, add_completion=False,
@@ -207,10 +209,13 @@ def run(
 ) -> None:
     """Simulate scenarios, print verdicts, write MCAP logs; exit 1 if any criterion fails.
 
-    Exit codes: 0 all criteria passed, 1 a criterion failed, 2 invalid input or usage (nothing
-    is run), 3 internal error, 130/143 interrupted (no partial output file is left).
-    On GitHub Actions (GITHUB_ACTIONS=true) failed criteria are printed as ::error annotations
-    at their line of the YAML; with GITHUB_STEP_SUMMARY set a Markdown table is appended to it.
+    Exit codes: 0 all criteria passed, 1 a criterion failed,
+    2 invalid input or usage (nothing is run), 3 internal error,
+    130/143 interrupted (no partial output file is left).
+
+    On GitHub Actions (GITHUB_ACTIONS=true) failed criteria are printed
+    as ::error annotations at their line of the YAML; with GITHUB_STEP_SUMMARY
+    set, a Markdown table of the verdicts is appended to that file.
     """
     import time
 
@@ -218,6 +223,10 @@ def run(
     from dpctl.run import run_loaded
 
     try:
+        for opt, target in (("--junit", junit_file), ("--json", json_file)):
+            if target is not None and target.is_dir():
+                raise InputError([Problem(str(target), 1, 1, opt,
+                                          "is a folder; give the file to write")])
         scenarios = _load_for_run(paths, quiet, no_log)
     except InputError as exc:
         ci.report_input_errors(exc.problems, junit_file)
@@ -348,6 +357,27 @@ def sweep(
         scheduler_file=scheduler_file, resume=resume, require_pass_rate=require_pass_rate,
         log_failures=log_failures, chunk_size=chunk_size, emit_scenario=emit_scenario,
         quiet=quiet, echo=typer.echo))
+
+
+@app.command()
+def report(
+    paths: Annotated[list[str], typer.Argument(
+        help="MCAP logs, folders of logs, globs, or sweep output folders (with results.parquet)")],
+    out: Annotated[Path, typer.Option("--out", help="folder for the report pages and figures")
+                   ] = Path("report"),
+    fmt: Annotated[str, typer.Option(
+        "--format", help="md, html, json, or several comma-separated (md and html have figures)")
+    ] = "md,html",
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per log")] = False,
+) -> None:
+    """Recompute verdicts from MCAP logs; write Markdown/HTML/JSON reports with figures.
+
+    Exit 0 if every recomputed verdict passes and agrees with the run, 1 if one fails or
+    disagrees, 2 for a bad or unreadable log.
+    """
+    from dpctl.report.build import run_report
+
+    raise typer.Exit(run_report(paths, out, fmt, quiet=quiet, echo=typer.echo).exit_code)
 
 
 # -- entry point -----------------------------------------------------------------------------

@@ -226,17 +226,44 @@ def parse_yaml(text: str, file: str) -> tuple[Any, SourceMap]:
 
 # -- pydantic errors -> positioned problems -------------------------------------------------
 
+def _branches(annotation: Any) -> list[Any]:
+    """The alternatives of an annotation: Optional/Union arms, Annotated unwrapped."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        return _branches(typing.get_args(annotation)[0])
+    if origin is typing.Union or type(annotation).__name__ == "UnionType":
+        return [b for a in typing.get_args(annotation) for b in _branches(a)
+                if b is not type(None)]
+    return [annotation]
+
+
+def _descend(annotation: Any, part: str | int) -> Any:
+    """The annotation of `part` inside a value of type `annotation` (a field of a model, a
+    key of a dict, an item of a list), or None."""
+    for b in _branches(annotation):
+        if isinstance(b, type) and issubclass(b, BaseModel):
+            info = b.model_fields.get(str(part))
+            if info is not None:
+                return info.annotation
+        origin = typing.get_origin(b)
+        args = typing.get_args(b)
+        if origin is dict and len(args) == 2:
+            return args[1]
+        if origin in (list, tuple, set, frozenset) and args and isinstance(part, int):
+            return args[0] if origin is not tuple or len(args) == 2 and args[1] is ... else (
+                args[part] if part < len(args) else None)
+    return None
+
+
 def _model_at(model: type[BaseModel], loc: Loc) -> type[BaseModel] | None:
     """The pydantic model class that sits at loc inside `model`, if any."""
     current: Any = model
     for part in loc:
-        if not (isinstance(current, type) and issubclass(current, BaseModel)):
+        current = _descend(current, part)
+        if current is None:
             return None
-        info = current.model_fields.get(str(part))
-        if info is None:
-            return None
-        current = _first_model(info.annotation)
-    return current if isinstance(current, type) and issubclass(current, BaseModel) else None
+    models = [b for b in _branches(current) if isinstance(b, type) and issubclass(b, BaseModel)]
+    return models[0] if models else None
 
 
 def _first_model(annotation: Any) -> Any:

@@ -1,0 +1,391 @@
+"""What `dpctl run` gives a CI system: JUnit XML, a GitHub step summary and annotations.
+
+- JUnit (``--junit FILE``): one ``<testsuite>`` per scenario file, one ``<testcase>`` per
+  criterion; a failed criterion is a ``<failure>`` whose message gives measured value vs limit.
+  The structure is the one GitLab (``artifacts:reports:junit``) and Jenkins (``junit`` step)
+  read. Invalid input gives one ``<error>`` test case per problem, an internal error one
+  ``<error>`` per scenario, and scenarios not run after ``--fail-fast`` one ``<skipped>``.
+- GitHub Actions: with ``GITHUB_STEP_SUMMARY`` set a Markdown table is appended to that file;
+  with ``GITHUB_ACTIONS=true`` every failed criterion and every input problem is printed as an
+  ``::error file=...,line=...::`` workflow command pointing at its line of the YAML file.
+
+Files are written atomically (`dpctl.atomic`): a reader never sees a half-written one.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import os
+import re
+import socket
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dpctl import __version__
+from dpctl.atomic import write_text_atomic
+from dpctl.scenario.loader import Problem
+
+#: units of the criteria's measured values and limits
+UNITS = {"finite": "s", "enter_within_s": "s", "eps_m": "m", "heading_tol_deg": "deg",
+         "min_dwell_s": "s", "max_tau_u": "N", "max_tau_r": "N m"}
+#: how the measured value must compare with the limit for a criterion to pass
+RELATION = {"min_dwell_s": ">="}
+
+
+@dataclass
+class Outcome:
+    """One scenario file of a run: its result, or why it has none."""
+
+    file: str
+    scenario: Any  # dpctl.scenario.models.Scenario
+    result: Any = None  # dpctl.run.RunResult
+    error: str | None = None  # internal error, one line
+    trace: str | None = None  # its traceback
+    skipped: str | None = None  # why it was not run
+    time_s: float = 0.0
+
+    @property
+    def name(self) -> str:
+        return str(self.scenario.name)
+
+    @property
+    def status(self) -> str:
+        if self.error is not None:
+            return "error"
+        if self.result is None:
+            return "skipped"
+        return "pass" if self.result.passed else "fail"
+
+
+# -- positions -------------------------------------------------------------------------------
+
+def criterion_position(scenario: Any, name: str) -> tuple[int, int]:
+    """Line and column of a criterion in the scenario's YAML: its key under `criteria:`, else
+    the `criteria:` key (the criterion took its default), else line 1."""
+    smap = getattr(scenario, "_source_map", None)
+    if smap is None:
+        return 1, 1
+    keys = [name, "r_eps_m"] if name == "eps_m" else [name]
+    for k in keys:
+        if ("criteria", k) in smap.keys:
+            return smap.keys[("criteria", k)]
+    return smap.keys.get(("criteria",), (1, 1))
+
+
+def _relpath(file: str) -> str:
+    """A path relative to the workspace (what GitHub and GitLab link), when it is inside it."""
+    p = Path(file)
+    root = Path(os.environ.get("GITHUB_WORKSPACE") or os.environ.get("CI_PROJECT_DIR")
+                or os.getcwd())
+    try:
+        return p.resolve().relative_to(root.resolve()).as_posix()
+    except ValueError:
+        return p.as_posix()
+
+
+# -- wording ---------------------------------------------------------------------------------
+
+def _fmt(v: Any) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+def measured_vs_limit(c: Any) -> str:
+    """'measured 0.35 m, limit <= 0.3 m' for a CriterionResult."""
+    unit = UNITS.get(c.name, "")
+    u = f" {unit}" if unit else ""
+    rel = RELATION.get(c.name, "<=")
+    measured = "n/a" if c.value is None else f"{_fmt(c.value)}{u}"
+    return f"measured {measured}, limit {rel} {_fmt(c.limit)}{u}"
+
+
+def failure_message(c: Any) -> str:
+    """'eps_m: measured 0.35 m, limit <= 0.3 m' (the criterion's own words go below it)."""
+    return f"{c.name}: {measured_vs_limit(c)}"
+
+
+# -- JUnit -----------------------------------------------------------------------------------
+
+_XML_BAD = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
+
+
+def _x(s: Any) -> str:
+    """Text safe for XML 1.0 (control characters dropped)."""
+    return _XML_BAD.sub("", str(s))
+
+
+def _classname(file: str) -> str:
+    """scenarios/paper/fig4.yaml -> scenarios.paper.fig4 (Jenkins: package and class)."""
+    rel = _relpath(file)
+    stem = rel.rsplit(".", 1)[0] if rel.endswith((".yaml", ".yml")) else rel
+    return re.sub(r"[/\\]+", ".", stem).strip(".") or "dpctl"
+
+
+def _suite(parent: ET.Element, name: str, file: str, tests: int, failures: int, errors: int,
+           skipped: int, time_s: float, timestamp: str) -> ET.Element:
+    cls = _classname(file)
+    return ET.SubElement(parent, "testsuite", {
+        "name": _x(name), "tests": str(tests), "failures": str(failures),
+        "errors": str(errors), "skipped": str(skipped), "time": f"{time_s:.3f}",
+        "timestamp": timestamp, "hostname": _x(socket.gethostname() or "localhost"),
+        "id": str(len(parent.findall("testsuite"))),
+        "package": _x(cls.rsplit(".", 1)[0] if "." in cls else "dpctl"),
+        "file": _x(_relpath(file)),
+    })
+
+
+def _close_suite(suite: ET.Element, out: str = "") -> None:
+    """The children Jenkins' schema wants after the test cases (present even when empty)."""
+    ET.SubElement(suite, "system-out").text = _x(out)
+    ET.SubElement(suite, "system-err").text = ""
+
+
+def _case(suite: ET.Element, name: str, classname: str, file: str, line: int,
+          time_s: float = 0.0) -> ET.Element:
+    return ET.SubElement(suite, "testcase", {
+        "name": _x(name), "classname": _x(classname), "file": _x(_relpath(file)),
+        "line": str(line), "time": f"{time_s:.3f}",
+    })
+
+
+def _props(suite: ET.Element, items: Mapping[str, Any]) -> None:
+    props = ET.SubElement(suite, "properties")
+    for k, v in items.items():
+        if v is not None:
+            ET.SubElement(props, "property", {"name": _x(k), "value": _x(v)})
+
+
+def _serialise(root: ET.Element) -> str:
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(
+        root, encoding="unicode") + "\n"
+
+
+def _totals(root: ET.Element) -> None:
+    for attr in ("tests", "failures", "errors", "skipped"):
+        root.set(attr, str(sum(int(s.get(attr, "0")) for s in root.iter("testsuite"))))
+    root.set("time", f"{sum(float(s.get('time', '0')) for s in root.iter('testsuite')):.3f}")
+
+
+def _now() -> str:
+    return _dt.datetime.now().replace(microsecond=0).isoformat()
+
+
+def junit_xml(outcomes: Iterable[Outcome], summary: Mapping[str, list[str]] | None = None,
+              timestamp: str | None = None) -> str:
+    """The JUnit document of a run. `summary` maps a file to the lines printed for it (kept
+    as the suite's system-out)."""
+    ts = timestamp or _now()
+    root = ET.Element("testsuites", {"name": "dpctl"})
+    for o in outcomes:
+        cls = _classname(o.file)
+        if o.result is not None:
+            crit = o.result.verdict.criteria
+            fails = sum(not c.passed for c in crit)
+            suite = _suite(root, o.name, o.file, len(crit), fails, 0, 0, o.time_s, ts)
+            _props(suite, {"dpctl_version": __version__, "file": _relpath(o.file),
+                           "log": o.result.log, "passed": str(o.result.passed).lower()})
+            for c in crit:
+                line, _ = criterion_position(o.scenario, c.name)
+                case = _case(suite, c.name, cls, o.file, line)
+                if not c.passed:
+                    f = ET.SubElement(case, "failure", {
+                        "message": _x(failure_message(c)), "type": "CriterionFailed"})
+                    f.text = _x(
+                        f"{c.message}\nmeasured: {_fmt(c.value)}\nlimit: {_fmt(c.limit)}\n"
+                        f"unit: {UNITS.get(c.name, '')}\nat: {_relpath(o.file)}:{line}\n")
+        else:
+            bad = o.error is not None
+            suite = _suite(root, o.name, o.file, 1, 0, int(bad), int(not bad), o.time_s, ts)
+            _props(suite, {"dpctl_version": __version__, "file": _relpath(o.file)})
+            case = _case(suite, "run", cls, o.file, 1, o.time_s)
+            if bad:
+                e = ET.SubElement(case, "error", {"message": _x(f"internal error: {o.error}"),
+                                                  "type": "InternalError"})
+                e.text = _x(o.trace or o.error)
+            else:
+                ET.SubElement(case, "skipped", {"message": _x(o.skipped or "not run")})
+        notes = list(o.result.verdict.notes) if o.result is not None else []
+        out_lines = list((summary or {}).get(o.file, [])) or [f"note: {n}" for n in notes]
+        _close_suite(suite, "\n".join(out_lines) + "\n" if out_lines else "")
+    _totals(root)
+    return _serialise(root)
+
+
+def junit_input_errors(problems: Iterable[Problem], timestamp: str | None = None) -> str:
+    """The JUnit document of a run stopped by invalid input: per file one suite, per problem
+    one test case with an <error>."""
+    ts = timestamp or _now()
+    root = ET.Element("testsuites", {"name": "dpctl"})
+    by_file: dict[str, list[Problem]] = {}
+    for p in problems:
+        by_file.setdefault(p.file, []).append(p)
+    for file, probs in by_file.items():
+        suite = _suite(root, f"{_relpath(file)} (invalid input)", file, len(probs), 0,
+                       len(probs), 0, 0.0, ts)
+        _props(suite, {"dpctl_version": __version__, "file": _relpath(file)})
+        for p in probs:
+            case = _case(suite, f"{p.field or 'file'} (line {p.line}, col {p.col})",
+                         _classname(file), file, p.line)
+            e = ET.SubElement(case, "error", {"message": _x(p.message), "type": "InvalidInput"})
+            e.text = _x(str(p))
+        _close_suite(suite)
+    _totals(root)
+    return _serialise(root)
+
+
+# -- GitHub Actions --------------------------------------------------------------------------
+
+def _esc_data(s: str) -> str:
+    return s.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
+
+
+def _esc_prop(s: str) -> str:
+    return _esc_data(s).replace(":", "%3A").replace(",", "%2C")
+
+
+def workflow_command(kind: str, message: str, file: str | None = None, line: int | None = None,
+                     col: int | None = None, title: str | None = None) -> str:
+    """`::error file=...,line=...,col=...,title=...::message` (values escaped)."""
+    props = []
+    if file is not None:
+        props.append(f"file={_esc_prop(_relpath(file))}")
+    if line is not None:
+        props.append(f"line={line}")
+    if col is not None:
+        props.append(f"col={col}")
+    if title is not None:
+        props.append(f"title={_esc_prop(title)}")
+    return f"::{kind} {','.join(props)}::{_esc_data(message)}" if props else \
+        f"::{kind}::{_esc_data(message)}"
+
+
+def run_annotations(outcomes: Iterable[Outcome]) -> list[str]:
+    """::error lines for failed criteria and internal errors, ::warning for verdict notes."""
+    out = []
+    for o in outcomes:
+        if o.error is not None:
+            out.append(workflow_command("error", f"internal error: {o.error}", o.file, 1,
+                                        title=f"dpctl {o.name}: internal error"))
+        if o.result is None:
+            continue
+        for c in o.result.verdict.criteria:
+            if not c.passed:
+                line, col = criterion_position(o.scenario, c.name)
+                out.append(workflow_command(
+                    "error", f"{failure_message(c)}\n{c.message}", o.file, line, col,
+                    title=f"dpctl {o.name}: {c.name} failed"))
+        for n in o.result.verdict.notes:
+            out.append(workflow_command("warning", n, o.file, 1, title=f"dpctl {o.name}"))
+    return out
+
+
+def problem_annotations(problems: Iterable[Problem]) -> list[str]:
+    return [workflow_command("error", f"{p.field}: {p.message}" if p.field else p.message,
+                             p.file, p.line, p.col, title="dpctl: invalid input")
+            for p in problems]
+
+
+def _md(s: Any) -> str:
+    return str(s).replace("|", "\\|").replace("\n", " ")
+
+
+def step_summary(outcomes: list[Outcome]) -> str:
+    """Markdown for GITHUB_STEP_SUMMARY: one row per scenario, failures with measured vs limit."""
+    n_pass = sum(o.status == "pass" for o in outcomes)
+    icon = {"pass": "✅ pass", "fail": "❌ fail", "error": "💥 error", "skipped": "⏭ skipped"}
+    lines = [f"### dpctl run: {n_pass}/{len(outcomes)} scenarios passed", "",
+             "| result | scenario | file | criteria | failed: measured vs limit |",
+             "|---|---|---|---|---|"]
+    for o in outcomes:
+        if o.result is not None:
+            crit = o.result.verdict.criteria
+            ok = f"{sum(c.passed for c in crit)}/{len(crit)} passed"
+            bad = "<br>".join(f"`{c.name}` {measured_vs_limit(c)}" for c in crit if not c.passed)
+        else:
+            ok = "-"
+            bad = o.error or o.skipped or ""
+        line = f"| {icon[o.status]} | {_md(o.name)} | `{_md(_relpath(o.file))}` | {ok} | "
+        lines.append(line + f"{_md(bad) if o.result is None else bad} |")
+    return "\n".join(lines) + "\n\n"
+
+
+def input_step_summary(problems: list[Problem]) -> str:
+    lines = [f"### dpctl: invalid input ({len(problems)} problem(s))", "",
+             "| where | field | problem |", "|---|---|---|"]
+    lines += [f"| `{_md(_relpath(p.file))}:{p.line}:{p.col}` | {_md(p.field)} | {_md(p.message)}"
+              " |" for p in problems]
+    return "\n".join(lines) + "\n\n"
+
+
+def append_step_summary(markdown: str, env: Mapping[str, str] | None = None) -> bool:
+    """Append to the file GITHUB_STEP_SUMMARY names (GitHub's runner owns it; append only)."""
+    env = os.environ if env is None else env
+    target = env.get("GITHUB_STEP_SUMMARY")
+    if not target:
+        return False
+    with open(target, "a", encoding="utf-8") as fh:
+        fh.write(markdown)
+    return True
+
+
+def on_github(env: Mapping[str, str] | None = None) -> bool:
+    env = os.environ if env is None else env
+    return env.get("GITHUB_ACTIONS", "").lower() == "true"
+
+
+# -- the end of a run ------------------------------------------------------------------------
+
+def write_outputs(outcomes: list[Outcome], json_file: Path | None, junit_file: Path | None,
+                  summary: Mapping[str, list[str]] | None = None) -> list[str]:
+    """Write --json and --junit (atomically), append the step summary; return the workflow
+    commands to print (none unless on GitHub Actions)."""
+    import json
+
+    if json_file is not None:
+        write_text_atomic(json_file, json.dumps(results_document(outcomes), indent=2) + "\n")
+    if junit_file is not None:
+        write_text_atomic(junit_file, junit_xml(outcomes, summary))
+    try:
+        append_step_summary(step_summary(outcomes))
+    except OSError as exc:  # the runner's file; a run's verdict must not depend on it
+        import sys
+
+        print(f"warning: cannot append to GITHUB_STEP_SUMMARY: {exc}", file=sys.stderr)
+    return run_annotations(outcomes) if on_github() else []
+
+
+def results_document(outcomes: list[Outcome]) -> dict[str, Any]:
+    """`dpctl run --json`: `dpctl.run.results_json`, plus scenarios that errored or were
+    skipped (keys `errors`, `skipped`, present only when non-empty)."""
+    from dpctl.run import results_json
+
+    doc = results_json([o.result for o in outcomes if o.result is not None])
+    errors = [{"scenario": o.name, "file": o.file, "error": o.error}
+              for o in outcomes if o.error is not None]
+    skipped = [{"scenario": o.name, "file": o.file, "reason": o.skipped}
+               for o in outcomes if o.status == "skipped"]
+    if errors:
+        doc["errors"] = errors
+        doc["passed"] = False
+    if skipped:
+        doc["skipped"] = skipped
+        doc["passed"] = False
+    return doc
+
+
+def report_input_errors(problems: list[Problem], junit_file: Path | None) -> None:
+    """A run stopped by invalid input: JUnit with the problems, and the step summary (best
+    effort: the problems themselves are what the caller reports)."""
+    import contextlib
+
+    with contextlib.suppress(OSError):
+        if junit_file is not None and not junit_file.is_dir():
+            write_text_atomic(junit_file, junit_input_errors(problems))
+    with contextlib.suppress(OSError):
+        append_step_summary(input_step_summary(problems))

@@ -1,0 +1,1 @@
+# defect: an empty file

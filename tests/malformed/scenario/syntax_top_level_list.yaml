@@ -1,0 +1,3 @@
+# defect: a list at the top level
+- name: case
+- name: other

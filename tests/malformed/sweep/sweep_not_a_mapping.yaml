@@ -1,0 +1,3 @@
+# defect: sweep holds a list
+sweep:
+  - name: cases

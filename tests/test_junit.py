@@ -1,0 +1,155 @@
+"""`dpctl run --junit`: the XML GitLab (artifacts:reports:junit) and Jenkins (junit step) read.
+
+No JUnit XSD ships with any installed package, so the structure both consumers rely on is
+checked by hand after parsing the file back:
+- Jenkins (JUnit plugin, the junit-10.xsd "testsuites" form): <testsuites> holding <testsuite>
+  elements with name, tests, failures, errors, time, timestamp, hostname, id, package; children
+  in the order <properties>, <testcase>*, <system-out>, <system-err>; each <testcase> with name,
+  classname, time; a <failure>/<error> with message and type, <skipped> with a message.
+- GitLab: testsuite > testcase with name, classname, file, time; the status follows from a
+  <failure>, <error> or <skipped> child; failure text shown from the element's text.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from dpctl.ci import junit_input_errors
+from dpctl.cli import main
+from dpctl.scenario.loader import Problem
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG4 = (ROOT / "scenarios" / "paper" / "fig4.yaml").read_text()
+SUITE_ATTRS = {"name", "tests", "failures", "errors", "skipped", "time", "timestamp",
+               "hostname", "id", "package"}
+
+
+def _line_of(text: str, key: str) -> int:
+    return next(i for i, ln in enumerate(text.splitlines(), 1) if ln.strip().startswith(key))
+
+
+@pytest.fixture(scope="module")
+def junit_run(tmp_path_factory) -> dict:
+    """One run of three files: one passes, one fails eps_m, one has no criteria section."""
+    d = tmp_path_factory.mktemp("junit")
+    failing = FIG4.replace("name: fig4", "name: tight").replace("eps_m: 0.2", "eps_m: 0.16")
+    defaults = FIG4.replace("name: fig4", "name: defaults").split("criteria:")[0]
+    files = {"a_pass.yaml": FIG4, "b_fail.yaml": failing, "c_defaults.yaml": defaults}
+    for name, text in files.items():
+        (d / name).write_text(text)
+    xml_path = d / "out" / "results.xml"
+    code = main(["run", str(d), "--junit", str(xml_path), "--no-log", "--quiet"])
+    return {"dir": d, "code": code, "xml": xml_path, "files": files,
+            "root": ET.parse(xml_path).getroot()}
+
+
+def _check_jenkins_gitlab_structure(root: ET.Element) -> None:
+    assert root.tag == "testsuites"
+    suites = root.findall("testsuite")
+    assert suites
+    for s in suites:
+        assert set(s.attrib) >= SUITE_ATTRS, set(s.attrib)
+        dt.datetime.fromisoformat(s.get("timestamp"))
+        assert float(s.get("time")) >= 0
+        tags = [c.tag for c in s]
+        assert tags[0] == "properties" and tags[-2:] == ["system-out", "system-err"]
+        assert set(tags[1:-2]) == {"testcase"}
+        cases = s.findall("testcase")
+        assert int(s.get("tests")) == len(cases)
+        for attr, child in (("failures", "failure"), ("errors", "error"),
+                            ("skipped", "skipped")):
+            assert int(s.get(attr)) == sum(c.find(child) is not None for c in cases)
+        for c in cases:
+            assert c.get("name") and c.get("classname") and c.get("file")
+            assert float(c.get("time")) >= 0 and int(c.get("line")) >= 1
+            outcomes = [x for x in c if x.tag in ("failure", "error", "skipped")]
+            assert len(outcomes) <= 1
+            for x in outcomes:
+                assert x.get("message")
+                if x.tag != "skipped":
+                    assert x.get("type") and x.text
+    for attr in ("tests", "failures", "errors", "skipped"):
+        assert int(root.get(attr)) == sum(int(s.get(attr)) for s in suites)
+
+
+def test_exit_code_and_one_suite_per_file(junit_run: dict) -> None:
+    assert junit_run["code"] == 1
+    root = junit_run["root"]
+    _check_jenkins_gitlab_structure(root)
+    suites = root.findall("testsuite")
+    assert [s.get("name") for s in suites] == ["fig4", "tight", "defaults"]
+    assert [Path(s.get("file")).name for s in suites] == list(junit_run["files"])
+    assert int(root.get("failures")) == 1 and int(root.get("errors")) == 0
+
+
+def test_one_testcase_per_criterion(junit_run: dict) -> None:
+    suites = {s.get("name"): s for s in junit_run["root"].findall("testsuite")}
+    names = [c.get("name") for c in suites["fig4"].findall("testcase")]
+    assert names == ["finite", "enter_within_s", "eps_m", "heading_tol_deg", "min_dwell_s"]
+    # no criteria section: the defaults (finite, entry by the duration, eps = 2 r0, dwell)
+    names = [c.get("name") for c in suites["defaults"].findall("testcase")]
+    assert names == ["finite", "enter_within_s", "eps_m", "min_dwell_s"]
+    classnames = {c.get("classname") for c in suites["fig4"].findall("testcase")}
+    assert len(classnames) == 1 and classnames.pop().endswith("a_pass")
+
+
+def test_failure_shows_measured_value_vs_limit_at_the_criterion_line(junit_run: dict) -> None:
+    suite = next(s for s in junit_run["root"].findall("testsuite") if s.get("name") == "tight")
+    assert (suite.get("tests"), suite.get("failures")) == ("5", "1")
+    failed = [c for c in suite.findall("testcase") if c.find("failure") is not None]
+    assert [c.get("name") for c in failed] == ["eps_m"]
+    f = failed[0].find("failure")
+    assert f.get("type") == "CriterionFailed"
+    m = re.fullmatch(r"eps_m: measured ([0-9.]+) m, limit <= 0\.16 m", f.get("message"))
+    assert m and float(m.group(1)) > 0.16
+    assert "measured: " in f.text and "limit: 0.16" in f.text
+    text = junit_run["files"]["b_fail.yaml"]
+    assert int(failed[0].get("line")) == _line_of(text, "eps_m:")
+
+
+def test_passing_cases_have_no_outcome_element_and_keep_the_summary(junit_run: dict) -> None:
+    suite = next(s for s in junit_run["root"].findall("testsuite") if s.get("name") == "fig4")
+    assert all(len(list(c)) == 0 for c in suite.findall("testcase"))
+    assert "PASS fig4" in suite.find("system-out").text
+    props = {p.get("name"): p.get("value") for p in suite.find("properties")}
+    assert props["passed"] == "true" and props["file"].endswith("a_pass.yaml")
+
+
+def test_default_criteria_point_at_the_criteria_key_or_line_1(junit_run: dict) -> None:
+    suites = {s.get("name"): s for s in junit_run["root"].findall("testsuite")}
+    text = junit_run["files"]["a_pass.yaml"]
+    lines = {c.get("name"): int(c.get("line")) for c in suites["fig4"].findall("testcase")}
+    assert lines["finite"] == _line_of(text, "criteria:")  # not written: the criteria: key
+    assert lines["heading_tol_deg"] == _line_of(text, "heading_tol_deg:")
+    lines = {c.get("name"): int(c.get("line")) for c in suites["defaults"].findall("testcase")}
+    assert set(lines.values()) == {1}  # no criteria: section at all
+
+
+def test_invalid_input_gives_error_testcases_and_exit_2(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(FIG4.replace("k3: 2", "k3: 0.5").replace("dt_s: 0.001", "dt_s: 0.001\n"
+                                                             "  dt: 1"))
+    xml_path = tmp_path / "r.xml"
+    assert main(["run", str(bad), "--junit", str(xml_path), "--no-log"]) == 2
+    root = ET.parse(xml_path).getroot()
+    _check_jenkins_gitlab_structure(root)
+    (suite,) = root.findall("testsuite")
+    errors = [c.find("error") for c in suite.findall("testcase")]
+    assert len(errors) == 2 and int(root.get("errors")) == 2
+    assert all(e.get("type") == "InvalidInput" for e in errors)
+    assert "must be > 1" in errors[0].get("message")
+    assert "unknown key 'dt'" in errors[1].get("message")
+
+
+def test_text_is_escaped_and_control_characters_dropped() -> None:
+    p = Problem("we<ird>&.yaml", 3, 4, "a.b", 'bad "value" <x> & \x07bell\x00')
+    xml = junit_input_errors([p])
+    root = ET.fromstring(xml.encode())
+    e = root.find("testsuite/testcase/error")
+    assert e.get("message") == 'bad "value" <x> & bell'
+    assert root.find("testsuite/testcase").get("file").endswith("we<ird>&.yaml")
