@@ -212,3 +212,22 @@ def test_known_current_commands_do_depend_on_the_current() -> None:
     o1 = call_control(c, 2, 1, 1, state, (0.0, 0.0), kv=0.1, kb=0.3)
     o2 = call_control(c, 2, 1, 1, state, (0.0, 0.0), kv=0.1, kb=2.0)
     assert o1 != o2
+
+
+@pytest.mark.parametrize("mode", [L.VEL_RELATIVE, L.VEL_GROUND, L.VEL_WORST_CASE])
+def test_velocity_feedback_options_hand_worked(mode: int) -> None:
+    c = ctrl(False, C_VEL_FEEDBACK=float(mode))
+    x, y, psi, ur, vr, w, ug, vg = 0.05, 0.02, 0.3, 0.11, -0.04, 0.2, 0.07, 0.03
+    e = K.wrap(psi)
+    tau_u, tau_r, urd, wd = K.control(c, 3, 1.0, 1.0, e, x, y, psi, ur, vr, w, ug, vg, 0.0, 0.0,
+                                      math.nan, math.nan, math.nan)
+    m11, m22, m33 = c[L.C_M11], c[L.C_M22], c[L.C_M33]
+    Xu, Xuu, Nr, Nrr = c[L.C_XU], c[L.C_XUU], c[L.C_NR], c[L.C_NRR]
+    vmax = c[L.C_VMAX]
+    # (8) compensation velocities, and the velocity in (9)'s tracking error
+    uf, vf, ut = {L.VEL_RELATIVE: (ur, vr, ur), L.VEL_GROUND: (ug, vg, ug),
+                  L.VEL_WORST_CASE: (abs(ug + vmax), abs(vg + vmax), ur)}[mode]
+    alpha = -c[L.C_KU] * (ut - urd)
+    beta = -c[L.C_KR] * (w - wd) - c[L.C_K4] * w
+    assert tau_u == pytest.approx(m11 * alpha - m22 * vf * w - Xu * uf - Xuu * abs(uf) * uf)
+    assert tau_r == pytest.approx(m33 * beta - (m11 - m22) * uf * vf - Nr * w - Nrr * abs(w) * w)

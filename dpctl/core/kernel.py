@@ -189,10 +189,10 @@ def control(
         uf = ug
         vf = vg
         ut = ug
-    else:
+    else:  # the paper's footnote: worst-case relative velocities in (8) only
         uf = abs(ug + vmax)
         vf = abs(vg + vmax)
-        ut = ug
+        ut = ur
     alpha = -C[L.C_KU] * (ut - urd) + durd
     beta = -C[L.C_KR] * (w - wd) + dwd
     m11 = C[L.C_M11]
