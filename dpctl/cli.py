@@ -372,8 +372,7 @@ def report(
 ) -> None:
     """Recompute verdicts from MCAP logs; write Markdown/HTML/JSON reports with figures.
 
-    Exit 0 if every recomputed verdict passes and agrees with the run, 1 if one fails or
-    disagrees, 2 for a bad or unreadable log.
+    Exit 0 all pass and agree with the run, 1 a failure or disagreement, 2 a bad log.
     """
     from dpctl.report.build import run_report
 

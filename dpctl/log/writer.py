@@ -12,6 +12,7 @@ from mcap.writer import Writer
 from dpctl import __version__
 from dpctl.atomic import atomic_path
 from dpctl.core import layout as L
+from dpctl.log.foxglove import foxglove_records
 from dpctl.log.schemas import DPCTL_TOPICS, LOG_FORMAT_VERSION, LOG_PROFILE
 from dpctl.scenario.loader import scenario_to_yaml
 from dpctl.simulate import Trajectory
@@ -33,7 +34,7 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
     """Write `traj` and its verdict to `path` (temporary name first, renamed when complete)."""
     path = Path(path)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        w = Writer(fh)
+        w = Writer(fh, enable_data_crcs=True)
         w.start(profile=LOG_PROFILE, library=f"dpctl {__version__}")
         chan = {}
         for topic, (schema_name, factory) in DPCTL_TOPICS.items():
@@ -60,6 +61,7 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
                        "located": bool(ev[L.E_LOCATED])}
                 topic = "/dpctl/flip"
             messages.append((ns(t), chan[topic], json.dumps(msg).encode()))
+        messages.extend(foxglove_records(w, traj, verdict))
         messages.sort(key=lambda m: m[0])
         for seq, (t_ns, cid, data) in enumerate(messages):
             w.add_message(cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=seq)

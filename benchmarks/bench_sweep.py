@@ -1,0 +1,90 @@
+"""Sweep throughput: 10,000 fig7-like scenarios of 40 s at 1 kHz (random current direction and
+start pose), with every worker and with one.
+
+    python benchmarks/bench_sweep.py            # all CPUs, then 1 worker
+    python benchmarks/bench_sweep.py --n 2000 --skip-one
+
+Prints wall time, scenarios/s and scenario-steps/s (kernel steps actually integrated per wall
+second, summed over scenarios). Target on the 2-core machine: >= 8 M scenario-steps/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SWEEP = """\
+sweep:
+  name: bench
+  base: {base}
+  combine: random
+  samples: {n}
+  seed: 2024
+  vary:
+    current.direction_deg: {{distribution: {{uniform: [0, 360]}}}}
+    initial.x: {{distribution: {{uniform: [-2.0, 2.0]}}}}
+    initial.y: {{distribution: {{uniform: [-2.0, 2.0]}}}}
+    initial.psi_deg: {{distribution: {{uniform: [-180, 180]}}}}
+"""
+
+
+def one(sweep_file: Path, out: Path, workers: int, chunk: int | None) -> dict[str, float]:
+    from dpctl.sweep.engine import run_sweep
+    from dpctl.sweep.models import load_sweep
+
+    t0 = time.perf_counter()
+    sweep = load_sweep(sweep_file)
+    t_load = time.perf_counter() - t0
+    res = run_sweep(sweep, out, workers=workers, chunk_size=chunk, progress=True, worst=0)
+    wall = time.perf_counter() - t0
+    steps = int(sum(res.table["steps"].to_pylist()))
+    return {"workers": workers, "rows": res.n_rows, "wall": wall, "load": t_load,
+            "run": res.seconds, "steps": steps, "passed": res.n_passed}
+
+
+def show(r: dict[str, float]) -> None:
+    print(f"  workers {r['workers']:>2}: {r['rows']:,} scenarios in {r['wall']:.1f} s "
+          f"(load+expand {r['load']:.1f} s) -> {r['rows'] / r['wall']:.1f} scenarios/s, "
+          f"{r['steps'] / r['wall'] / 1e6:.2f} M scenario-steps/s "
+          f"({r['steps']:,} steps; {r['passed']:,} passed)", flush=True)
+
+
+def main() -> int:
+    from dpctl.sweep.engine import default_workers
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=10_000, help="scenarios (default 10,000)")
+    ap.add_argument("--workers", type=int, default=default_workers())
+    ap.add_argument("--chunk-size", type=int, default=None)
+    ap.add_argument("--skip-one", action="store_true", help="skip the 1-worker run")
+    args = ap.parse_args()
+
+    tmp = Path(tempfile.mkdtemp(prefix="dpctl-bench-sweep-"))
+    try:
+        f = tmp / "bench.yaml"
+        f.write_text(SWEEP.format(base=ROOT / "scenarios" / "paper" / "fig7.yaml", n=args.n))
+        print(f"bench_sweep: {args.n:,} fig7-like scenarios, 40 s at 1 kHz "
+              f"({args.n * 40_000 / 1e6:.0f} M nominal steps)", flush=True)
+        results = [one(f, tmp / "all", args.workers, args.chunk_size)]
+        show(results[0])
+        if not args.skip_one and args.workers != 1:
+            results.append(one(f, tmp / "one", 1, args.chunk_size))
+            show(results[1])
+            print(f"  scaling: {results[1]['wall'] / results[0]['wall']:.2f}x with "
+                  f"{args.workers} workers")
+        best = results[0]["steps"] / results[0]["wall"]
+        print(f"target >= 8 M scenario-steps/s: {'met' if best >= 8e6 else 'NOT met'} "
+              f"({best / 1e6:.2f} M)")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

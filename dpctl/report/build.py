@@ -1,0 +1,224 @@
+"""The driver of `dpctl report`: find the logs, recheck each, write the pages, pick the exit code.
+
+Exit codes: 0 every recomputed verdict passes (and agrees with the run); 1 one fails or
+disagrees with what the run stored; 2 bad input (raised as InputError before anything is
+written).
+"""
+
+from __future__ import annotations
+
+import glob
+import re
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from dpctl.scenario.loader import InputError, Problem
+
+FORMATS = ("md", "html", "json")
+DEFAULT_FORMATS = "md,html"
+#: show the progress bar on a non-TTY stderr from this many logs on
+PROGRESS_MIN_LOGS = 10
+
+
+def natural_key(p: Path) -> list[Any]:
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", str(p))]
+
+
+def parse_formats(text: str) -> list[str]:
+    """'md,html' -> ['md', 'html']; InputError on anything else."""
+    out = []
+    for part in (p.strip().lower() for p in text.split(",")):
+        if part not in FORMATS:
+            raise InputError([Problem("--format", 1, 1, "", f"unknown format '{part}'; choose "
+                                      f"from {', '.join(FORMATS)} (comma-separated)")])
+        if part not in out:
+            out.append(part)
+    return out
+
+
+@dataclass
+class Inputs:
+    logs: list[Path] = field(default_factory=list)
+    sweeps: list[Path] = field(default_factory=list)
+
+
+def discover(paths: list[str]) -> Inputs:
+    """Logs given as files, folders (searched for *.mcap) or globs; sweep output folders (those
+    holding results.parquet)."""
+    found = Inputs()
+    problems: list[Problem] = []
+    for raw in paths:
+        p = Path(raw)
+        if p.is_dir():
+            if (p / "results.parquet").is_file():
+                found.sweeps.append(p)
+                continue
+            logs = sorted((q for q in p.rglob("*.mcap") if not q.name.startswith(".")),
+                          key=natural_key)
+            if not logs:
+                problems.append(Problem(raw, 1, 1, "", "folder holds no *.mcap log (nor a "
+                                        "sweep's results.parquet)"))
+            found.logs.extend(logs)
+        elif p.exists():
+            found.logs.append(p)
+        elif any(c in raw for c in "*?["):
+            matches = sorted((Path(m) for m in glob.glob(raw, recursive=True)), key=natural_key)
+            if not matches:
+                problems.append(Problem(raw, 1, 1, "", "pattern matches no file"))
+            found.logs.extend(m for m in matches if m.is_file())
+        else:
+            problems.append(Problem(raw, 1, 1, "", "no such file or folder"))
+    if problems:
+        raise InputError(problems)
+    seen: set[Path] = set()
+    unique = []
+    for p in found.logs:
+        if p.resolve() not in seen:
+            seen.add(p.resolve())
+            unique.append(p)
+    found.logs = unique
+    return found
+
+
+class Progress:
+    """`[3/40] name` on stderr: rewritten in place on a terminal, one line each otherwise."""
+
+    def __init__(self, total: int, stream: TextIO | None = None, force: bool | None = None):
+        self.stream = stream if stream is not None else sys.stderr
+        self.total = total
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.enabled = force if force is not None else (
+            total > 1 and (self.tty or total >= PROGRESS_MIN_LOGS))
+        self._shown = False
+        self.t0 = time.perf_counter()
+
+    def step(self, i: int, label: str) -> None:
+        if not self.enabled:
+            return
+        width = 24
+        done = int(width * i / max(self.total, 1))
+        bar = "#" * done + "." * (width - done)
+        text = f"[{bar}] {i}/{self.total} {label}"
+        if self.tty:
+            self.stream.write("\r\033[K" + text)
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+        self._shown = True
+
+    def clear(self) -> None:
+        if self.enabled and self.tty and self._shown:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+
+    def done(self) -> None:
+        if self.enabled and self._shown:
+            self.clear()
+            self.stream.write(f"{self.total} log(s) in {time.perf_counter() - self.t0:.1f} s\n")
+            self.stream.flush()
+
+
+def _section_ids(rechecks: list[Any]) -> list[str]:
+    ids: list[str] = []
+    for rc in rechecks:
+        base = rc.scenario.name
+        if base in ids or any(r.scenario.name == base for r in rechecks if r is not rc):
+            base = f"{rc.scenario.name}-{rc.log.path.stem}"
+        sid, k = base, 2
+        while sid in ids:
+            sid, k = f"{base}-{k}", k + 1
+        ids.append(sid)
+    return ids
+
+
+@dataclass
+class ReportResult:
+    sections: list[Any]
+    files: list[Path]
+    exit_code: int
+
+
+def run_report(
+    paths: list[str], out_dir: Path, formats: str = DEFAULT_FORMATS, quiet: bool = False,
+    echo: Callable[[str], None] = print, progress_stream: TextIO | None = None,
+    progress: bool | None = None,
+) -> ReportResult:
+    """Everything `dpctl report` does. Raises InputError for bad input before writing."""
+    from dpctl.atomic import write_text_atomic
+    from dpctl.log.reader import read_log
+    from dpctl.report import render
+    from dpctl.report.recompute import recheck
+
+    fmts = parse_formats(formats)
+    inputs = discover(paths)
+    files: list[Path] = []
+    code = 0
+    for sweep_dir in inputs.sweeps:
+        try:
+            from dpctl.sweep.report import sweep_report
+        except ImportError:
+            raise InputError([Problem(str(sweep_dir), 1, 1, "", "a sweep output folder, but "
+                                      "this dpctl has no sweep reports (dpctl.sweep.report)")]
+                             ) from None
+        sub = out_dir if not inputs.logs and len(inputs.sweeps) == 1 else out_dir / sweep_dir.name
+        for line in sweep_report(sweep_dir, sub, ",".join(fmts)):
+            echo(line)
+    if not inputs.logs:
+        return ReportResult([], files, code)
+
+    bar = Progress(len(inputs.logs), progress_stream, progress)
+    logs = []
+    problems: list[Problem] = []
+    for i, p in enumerate(inputs.logs, 1):
+        bar.step(i - 1, f"reading {p.name}")
+        try:
+            logs.append(read_log(p))
+        except InputError as exc:
+            problems.extend(exc.problems)
+    if problems:
+        bar.clear()
+        raise InputError(problems)
+    rechecks = [recheck(log) for log in logs]
+    sections = [render.Section(sid, rc) for sid, rc in zip(_section_ids(rechecks), rechecks,
+                                                           strict=True)]
+    want_pages = any(f in fmts for f in ("md", "html"))
+    overlay = None
+    if want_pages:
+        from dpctl.report import plots
+
+        fig_dir = out_dir / "figures"
+        for i, sec in enumerate(sections, 1):
+            bar.step(i - 1, f"plotting {sec.id}")
+            sec.figures = plots.write_figures(sec.recheck.log, fig_dir, sec.id)
+            files += [p for d in sec.figures.values() for p in d.values()]
+            bar.step(i, sec.id)
+        if len(sections) > 1:
+            overlay = plots.save_figure(
+                plots.overlay_figure([(s.id, s.recheck.log) for s in sections]), fig_dir,
+                "overlay-error")
+            files += list(overlay.values())
+    bar.done()
+    for sec in sections:
+        for line in render.terminal_lines(sec.recheck, quiet=quiet):
+            echo(line)
+    if "md" in fmts:
+        files.append(write_text_atomic(out_dir / "report.md",
+                                       render.markdown_page(sections, out_dir, overlay)))
+    if "html" in fmts:
+        files.append(write_text_atomic(out_dir / "report.html",
+                                       render.html_page(sections, overlay)))
+    if "json" in fmts:
+        files.append(write_text_atomic(out_dir / "report.json", render.json_text(sections)))
+    n_pass = sum(s.recheck.passed for s in sections)
+    if len(sections) > 1 or quiet:
+        echo(f"{n_pass}/{len(sections)} logs pass (recomputed)")
+    if not quiet:
+        pages = [str(f) for f in files if f.name.startswith("report.")]
+        if pages:
+            echo(f"report: {', '.join(pages)}")
+    code = 0 if n_pass == len(sections) else 1
+    return ReportResult(sections, files, code)

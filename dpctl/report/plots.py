@@ -1,0 +1,426 @@
+"""Paper-style figures of a logged run (matplotlib, Agg backend; PNG and SVG).
+
+Only the report imports this module: neither the numerical core nor `dpctl run` needs matplotlib.
+
+Figures (one function each, returning a matplotlib Figure):
+
+- `path_figure`: the path in the x-y plane, coloured by mode, with the goal ball B(0, r0), the eps
+  ring, the start pose, heading arrows along the path, the switch points and the current's
+  direction; the right panel zooms on the goal.
+- `error_figure`: the position error e(t) = |r| with r0 and eps (the paper's figures (c)).
+- `states_figure`: x, y, psi, u_r, v_r, r against time with mode shading (figures (a)).
+- `modes_figure`: the mode timeline sigma(t).
+- `torques_figure`: tau_u and tau_r with mode shading.
+- `overlay_figure`: e(t) of several logs.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Circle, Patch, Wedge  # noqa: E402
+
+from dpctl.atomic import atomic_path  # noqa: E402
+from dpctl.core import layout as L  # noqa: E402
+from dpctl.log.reader import LogData  # noqa: E402
+
+MODE_COLORS = {1: "#0072B2", 2: "#E69F00", 3: "#009E73"}
+MODE_LABELS = {1: "σ=1  γ1 (approach)", 2: "σ=2  γ2", 3: "σ=3  γ3 (hold ψ)"}
+BALL_COLOR = "#555555"
+EPS_COLOR = "#D55E00"
+CURRENT_COLOR = "#56B4E9"
+#: at most this many points per plotted line (min/max envelope beyond it)
+MAX_POINTS = 4000
+KINDS = ("path", "error", "states", "modes", "torques")
+
+plt.rcParams.update({
+    "figure.dpi": 100, "savefig.dpi": 110, "font.size": 10, "axes.grid": True,
+    "grid.alpha": 0.3, "axes.spines.top": False, "axes.spines.right": False,
+    "legend.framealpha": 0.85, "legend.fontsize": 8.5, "svg.hashsalt": "dpctl",
+})
+
+
+# -- helpers ---------------------------------------------------------------------------------
+
+def mode_intervals(log: LogData) -> list[tuple[float, float, int]]:
+    """(start, end, sigma) of every interval between switches, from the exact switch times."""
+    S = log.samples
+    out = []
+    t0, sig = float(S[0, L.L_T]), int(S[0, L.L_SIGMA])
+    for ev in log.modes:
+        out.append((t0, float(ev[0]), sig))
+        t0, sig = float(ev[0]), int(ev[2])
+    out.append((t0, float(S[-1, L.L_T]), sig))
+    return out
+
+
+def envelope(t: np.ndarray, *ys: np.ndarray, limit: int = MAX_POINTS) -> tuple[np.ndarray, ...]:
+    """Decimate for plotting, keeping each bucket's min and max of the first signal."""
+    n = len(t)
+    if n <= limit:
+        return (t, *ys)
+    buckets = limit // 2
+    edges = np.linspace(0, n, buckets + 1).astype(int)
+    idx = []
+    y0 = ys[0]
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        if b <= a:
+            continue
+        seg = y0[a:b]
+        i, j = a + int(np.argmin(seg)), a + int(np.argmax(seg))
+        idx.extend(sorted({i, j}))
+    idx_a = np.unique(np.array([0, *idx, n - 1]))
+    return (t[idx_a], *(y[idx_a] for y in ys))
+
+
+def shade_modes(ax: Any, intervals: list[tuple[float, float, int]], alpha: float = 0.13) -> None:
+    """Mode shading behind a time axis (one collection per mode, so thousands of switches are
+    cheap)."""
+    for sig in (1, 2, 3):
+        spans = [(a, b - a) for a, b, s in intervals if s == sig and b > a]
+        if spans:
+            ax.broken_barh(spans, (0, 1), transform=ax.get_xaxis_transform(),
+                           facecolors=MODE_COLORS[sig], alpha=alpha, linewidth=0, zorder=0)
+
+
+def mode_legend_handles(present: set[int]) -> list[Any]:
+    return [Patch(facecolor=MODE_COLORS[s], alpha=0.5, label=MODE_LABELS[s])
+            for s in (1, 2, 3) if s in present]
+
+
+def _title(log: LogData, what: str) -> str:
+    return f"{log.scenario.name}: {what}"
+
+
+def save_figure(fig: Figure, out_dir: str | Path, stem: str) -> dict[str, Path]:
+    """Write `stem.png` and `stem.svg` into out_dir atomically; close the figure."""
+    out_dir = Path(out_dir)
+    paths = {}
+    for fmt, meta in (("png", {"Software": None}), ("svg", {"Date": None})):
+        final = out_dir / f"{stem}.{fmt}"
+        with atomic_path(final) as tmp:
+            fig.savefig(tmp, format=fmt, bbox_inches="tight", metadata=meta)
+        paths[fmt] = final
+    plt.close(fig)
+    return paths
+
+
+# -- the figures -----------------------------------------------------------------------------
+
+def _path_points(log: LogData, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+    """x, y of the samples inside [t0, t1] plus the exact switch points at both ends."""
+    S = log.samples
+    t = S[:, L.L_T]
+    sel = (t >= t0) & (t <= t1)
+    xs, ys = list(S[sel, L.L_X]), list(S[sel, L.L_Y])
+    ev = log.modes
+    if len(ev):
+        at0 = ev[ev[:, 0] == t0]
+        at1 = ev[ev[:, 0] == t1]
+        if len(at0):
+            xs.insert(0, at0[0, 4])
+            ys.insert(0, at0[0, 5])
+        if len(at1):
+            xs.append(at1[0, 4])
+            ys.append(at1[0, 5])
+    return np.array(xs), np.array(ys)
+
+
+def _draw_path(ax: Any, log: LogData, arrows: int, zoom: bool) -> None:
+    s = log.scenario
+    r0, eps = s.controller.r0_m, s.eps_m
+    ax.add_patch(Circle((0, 0), r0, facecolor=BALL_COLOR, alpha=0.18, edgecolor=BALL_COLOR,
+                        linewidth=1.2, zorder=1))
+    ax.add_patch(Circle((0, 0), eps, fill=False, edgecolor=EPS_COLOR, linestyle="--",
+                        linewidth=1.2, zorder=1))
+    ax.plot([0], [0], marker="+", color=BALL_COLOR, markersize=8, zorder=2)
+    segs, colors = [], []
+    for a, b, sig in mode_intervals(log):
+        x, y = _path_points(log, a, b)
+        if len(x) > 2 * MAX_POINTS:
+            step = len(x) // MAX_POINTS
+            keep = np.r_[np.arange(0, len(x) - 1, step), len(x) - 1]
+            x, y = x[keep], y[keep]
+        if len(x) >= 2:
+            pts = np.column_stack([x, y])
+            segs.append(pts)
+            colors.append(MODE_COLORS[sig])
+    ax.add_collection(LineCollection(segs, colors=colors, linewidths=1.6, zorder=3))
+    if len(log.modes):
+        ax.plot(log.modes[:, 4], log.modes[:, 5], linestyle="none", marker="o", markersize=3,
+                markerfacecolor="white", markeredgecolor="black", markeredgewidth=0.7, zorder=4)
+    S = log.samples
+    x, y, psi, sig = S[:, L.L_X], S[:, L.L_Y], S[:, L.L_PSI], S[:, L.L_SIGMA]
+    lim = 1.6 * eps
+    idx = np.flatnonzero((np.abs(x) <= lim) & (np.abs(y) <= lim)) if zoom else np.arange(len(S))
+    if len(idx) > 1 and arrows:
+        # equally spaced along the arc length, so slow stretches do not crowd the arrows
+        step = np.hypot(np.diff(x[idx]), np.diff(y[idx]))
+        arc = np.r_[0.0, np.cumsum(step)]
+        marks = np.linspace(0, arc[-1], arrows + 1)[:-1] + 0.5 * arc[-1] / arrows
+        pick = idx[np.unique(np.searchsorted(arc, marks).clip(0, len(idx) - 1))]
+        size = (lim if zoom else max(np.ptp(x), np.ptp(y), 2 * eps)) * 0.05
+        ax.quiver(x[pick], y[pick], size * np.cos(psi[pick]), size * np.sin(psi[pick]),
+                  color=[MODE_COLORS[int(k)] for k in sig[pick]], angles="xy",
+                  scale_units="xy", scale=1, width=0.005, headwidth=3.5, headlength=4,
+                  headaxislength=3.5, zorder=5)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def _current_panel(ax: Any, log: LogData) -> None:
+    """The current's direction (and its deviation range) as an arrow in a small panel."""
+    s = log.scenario
+    cur = s.current
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.3, 1.3)
+    ax.set_ylim(-1.3, 1.3)
+    ax.axis("off")
+    if cur is None or cur.speed_mps == 0:
+        ax.set_title("calm water (no current)", fontsize=8.5)
+        return
+    b = math.radians(cur.direction_deg)
+    ax.add_patch(Circle((0, 0), 1.0, fill=False, edgecolor="#cccccc", linewidth=0.8))
+    if cur.variation.kind == "uniform_deviation" and cur.variation.half_width_deg > 0:
+        hw = cur.variation.half_width_deg
+        ax.add_patch(Wedge((0, 0), 1.0, cur.direction_deg - hw, cur.direction_deg + hw,
+                           facecolor=CURRENT_COLOR, alpha=0.25, linewidth=0))
+    ax.annotate("", xy=(math.cos(b), math.sin(b)), xytext=(-0.8 * math.cos(b),
+                                                             -0.8 * math.sin(b)),
+                arrowprops={"arrowstyle": "-|>", "color": CURRENT_COLOR, "lw": 2.5,
+                            "mutation_scale": 18})
+    known = "known" if s.controller.knows_current else "unknown to\nthe controller"
+    dev = ""
+    if cur.variation.kind == "uniform_deviation":
+        dev = f" ± {cur.variation.half_width_deg:g}°"
+    ax.set_title(f"current {cur.speed_mps:g} m/s\nβc = {cur.direction_deg:g}°{dev}\n({known})",
+                 fontsize=8.5)
+
+
+def path_figure(log: LogData) -> Figure:
+    """The x-y path coloured by mode, goal ball, eps ring, start pose, headings, current."""
+    s = log.scenario
+    S = log.samples
+    eps = s.eps_m
+    fig = plt.figure(figsize=(12.5, 5.4))
+    gs = fig.add_gridspec(2, 3, width_ratios=[1.3, 1, 0.42], height_ratios=[1.5, 1])
+    ax = fig.add_subplot(gs[:, 0])
+    az = fig.add_subplot(gs[:, 1])
+    side_top = fig.add_subplot(gs[0, 2])
+    side_bottom = fig.add_subplot(gs[1, 2])
+    _draw_path(ax, log, arrows=16, zoom=False)
+    x0, y0, p0 = S[0, L.L_X], S[0, L.L_Y], S[0, L.L_PSI]
+    xs = np.r_[S[:, L.L_X], -eps, eps]
+    ys = np.r_[S[:, L.L_Y], -eps, eps]
+    span = max(np.ptp(xs), np.ptp(ys))
+    ax.plot([x0], [y0], marker="s", color="black", markersize=6, zorder=6)
+    ax.annotate("", xy=(x0 + 0.12 * span * math.cos(p0), y0 + 0.12 * span * math.sin(p0)),
+                xytext=(x0, y0), arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.5},
+                zorder=6)
+    ax.annotate(f"start ({x0:g}, {y0:g}), ψ0 = {math.degrees(p0):.0f}°", (x0, y0),
+                textcoords="offset points", xytext=(6, -14), fontsize=8.5)
+    pad = 0.08 * span
+    ax.set_xlim(xs.min() - pad, xs.max() + pad)
+    ax.set_ylim(ys.min() - pad, ys.max() + pad)
+    ax.set_title(_title(log, "path in the x-y plane"))
+
+    _draw_path(az, log, arrows=16, zoom=True)
+    lim = 1.6 * eps
+    az.set_xlim(-lim, lim)
+    az.set_ylim(-lim, lim)
+    az.set_title(f"near the goal (|x|, |y| ≤ {lim:.2g} m)")
+
+    present = {int(v) for v in np.unique(S[:, L.L_SIGMA])} | {int(v) for v in log.modes[:, 2]}
+    handles = [*mode_legend_handles(present),
+               Patch(facecolor=BALL_COLOR, alpha=0.3, edgecolor=BALL_COLOR,
+                     label=f"B(0, r0), r0 = {s.controller.r0_m:g} m"),
+               Line2D([], [], color=EPS_COLOR, linestyle="--", label=f"ε = {eps:g} m"),
+               Line2D([], [], linestyle="none", marker="o", markerfacecolor="white",
+                      markeredgecolor="black", label="mode switch"),
+               Line2D([], [], linestyle="none", marker="s", color="black", label="start"),
+               Line2D([], [], linestyle="none", marker=r"$\rightarrow$", color="grey",
+                      markersize=12, label="heading ψ")]
+    side_top.axis("off")
+    side_top.legend(handles=handles, loc="upper left", borderaxespad=0)
+    _current_panel(side_bottom, log)
+    fig.tight_layout()
+    return fig
+
+
+def error_figure(log: LogData) -> Figure:
+    """Position error e(t) = |r| with r0, eps and the entry time (the paper's figures (c))."""
+    s = log.scenario
+    S = log.samples
+    r0, eps = s.controller.r0_m, s.eps_m
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    iv = mode_intervals(log)
+    shade_modes(ax, iv)
+    t, e = envelope(S[:, L.L_T], S[:, L.L_POS_ERR])
+    ax.plot(t, e, color="black", linewidth=1.2, label="e(t) = |r|")
+    ax.axhline(r0, color=BALL_COLOR, linewidth=1.2, label=f"r0 = {r0:g} m")
+    ax.axhline(eps, color=EPS_COLOR, linestyle="--", linewidth=1.2, label=f"ε = {eps:g} m")
+    entry = log.modes[log.modes[:, 1] == 1, 0] if len(log.modes) else np.zeros(0)
+    if int(S[0, L.L_SIGMA]) == 1 and len(entry):
+        ax.axvline(entry[0], color="grey", linestyle=":", linewidth=1.2,
+                   label=f"entry t = {entry[0]:.3f} s")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("position error |r| [m]")
+    ax.set_xlim(S[0, L.L_T], S[-1, L.L_T])
+    ax.set_ylim(bottom=0)
+    ax.set_title(_title(log, "position error"))
+    present = {sg for _, _, sg in iv}
+    h, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=h + mode_legend_handles(present), loc="upper center",
+              bbox_to_anchor=(0.5, -0.16), ncol=4, borderaxespad=0, frameon=False)
+    inset = ax.inset_axes([0.56, 0.42, 0.42, 0.52])
+    after = S[:, L.L_T] >= (entry[0] if len(entry) else S[0, L.L_T])
+    if after.any():
+        ti, ei = envelope(S[after, L.L_T], S[after, L.L_POS_ERR])
+        shade_modes(inset, [(a, b, sg) for a, b, sg in iv if b >= ti[0]])
+        inset.plot(ti, ei, color="black", linewidth=0.9)
+        inset.axhline(r0, color=BALL_COLOR, linewidth=1)
+        inset.axhline(eps, color=EPS_COLOR, linestyle="--", linewidth=1)
+        inset.set_xlim(ti[0], ti[-1])
+        inset.set_ylim(0, 1.15 * max(eps, float(ei.max())))
+        inset.set_title("after entry", fontsize=8, pad=2)
+        inset.tick_params(labelsize=7)
+    fig.tight_layout()
+    return fig
+
+
+STATE_PANELS = (
+    ("x", "x [m]", 1.0, None), ("y", "y [m]", 1.0, None),
+    ("psi", "ψ [deg]", 180 / math.pi, None), ("u_r", "u_r [m/s]", 1.0, "u_rd"),
+    ("v_r", "v_r [m/s]", 1.0, None), ("r", "r [deg/s]", 180 / math.pi, "r_d"),
+)
+
+
+def states_figure(log: LogData) -> Figure:
+    """The six states against time with mode shading (the paper's figures (a))."""
+    S = log.samples
+    fig, axes = plt.subplots(3, 2, figsize=(11, 7.2), sharex=True)
+    iv = mode_intervals(log)
+    t = S[:, L.L_T]
+    for ax, (name, label, scale, ref) in zip(axes.flat, STATE_PANELS, strict=True):
+        shade_modes(ax, iv)
+        tt, yy = envelope(t, S[:, L.LOG_FIELDS.index(name)] * scale)
+        ax.plot(tt, yy, color="black", linewidth=1.0, label=label.split(" ")[0])
+        if ref is not None:
+            tr, yr = envelope(t, S[:, L.LOG_FIELDS.index(ref)] * scale)
+            ax.plot(tr, yr, color="#CC79A7", linewidth=0.9, linestyle="--",
+                    label=f"{ref} (desired)")
+            ax.legend(loc="upper right")
+        ax.set_ylabel(label)
+        ax.set_xlim(t[0], t[-1])
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    present = {sg for _, _, sg in iv}
+    fig.legend(handles=mode_legend_handles(present), loc="upper center", ncol=3,
+               bbox_to_anchor=(0.5, 1.0), frameon=False)
+    fig.suptitle(_title(log, "states"), y=1.04)
+    fig.tight_layout()
+    return fig
+
+
+def modes_figure(log: LogData) -> Figure:
+    """The mode timeline sigma(t) with every switch."""
+    S = log.samples
+    iv = mode_intervals(log)
+    fig, ax = plt.subplots(figsize=(9, 2.8))
+    for a, b, sg in iv:
+        ax.broken_barh([(a, max(b - a, 0))], (sg - 0.35, 0.7), facecolors=MODE_COLORS[sg],
+                       alpha=0.85, linewidth=0)
+    ts = [iv[0][0]] + [b for _, b, _ in iv]
+    ss = [sg for _, _, sg in iv] + [iv[-1][2]]
+    ax.step(ts, ss, where="post", color="black", linewidth=0.7)
+    ax.set_yticks([1, 2, 3], [MODE_LABELS[k] for k in (1, 2, 3)])
+    ax.set_ylim(0.5, 3.5)
+    ax.set_xlim(S[0, L.L_T], S[-1, L.L_T])
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("mode σ")
+    n = len(log.modes)
+    dwell = np.diff(log.modes[:, 0]).min() if n > 1 else None
+    extra = f", shortest dwell {dwell:.3g} s" if dwell is not None else ""
+    ax.set_title(_title(log, f"mode timeline ({n} switches{extra})"))
+    ax.grid(axis="y", alpha=0)
+    fig.tight_layout()
+    return fig
+
+
+def torques_figure(log: LogData) -> Figure:
+    """tau_u and tau_r against time with mode shading and the peaks."""
+    S = log.samples
+    iv = mode_intervals(log)
+    t = S[:, L.L_T]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    stored = log.stored_metrics
+    for ax, (name, label, key) in zip(axes, (("tau_u", "τ_u [N]", "peak_tau_u"),
+                                             ("tau_r", "τ_r [N m]", "peak_tau_r")), strict=True):
+        shade_modes(ax, iv)
+        tt, yy = envelope(t, S[:, L.LOG_FIELDS.index(name)])
+        ax.plot(tt, yy, color="black", linewidth=0.9)
+        peak = stored.get(key)
+        if isinstance(peak, int | float):
+            ax.axhline(peak, color="grey", linestyle=":", linewidth=1,
+                       label=f"peak |{label.split(' ')[0]}| in the run: {peak:.3g}")
+            ax.axhline(-peak, color="grey", linestyle=":", linewidth=1)
+            ax.legend(loc="upper right")
+        ax.set_ylabel(label)
+        ax.set_xlim(t[0], t[-1])
+    axes[-1].set_xlabel("t [s]")
+    present = {sg for _, _, sg in iv}
+    fig.legend(handles=mode_legend_handles(present), loc="upper center", ncol=3,
+               bbox_to_anchor=(0.5, 1.0), frameon=False)
+    fig.suptitle(_title(log, "control inputs"), y=1.05)
+    fig.tight_layout()
+    return fig
+
+
+def overlay_figure(logs: list[tuple[str, LogData]]) -> Figure:
+    """e(t) of several logs on one axis, with each distinct r0 and eps."""
+    fig, ax = plt.subplots(figsize=(9, 4))
+    cmap = plt.get_cmap("tab10")
+    bounds: dict[tuple[float, float], None] = {}
+    for k, (label, log) in enumerate(logs):
+        S = log.samples
+        t, e = envelope(S[:, L.L_T], S[:, L.L_POS_ERR])
+        ax.plot(t, e, color=cmap(k % 10), linewidth=1.1, label=label)
+        bounds[(log.scenario.controller.r0_m, log.scenario.eps_m)] = None
+    for r0, eps in bounds:
+        ax.axhline(r0, color=BALL_COLOR, linewidth=1)
+        ax.axhline(eps, color=EPS_COLOR, linestyle="--", linewidth=1)
+    if len(bounds) == 1:
+        r0, eps = next(iter(bounds))
+        ax.plot([], [], color=BALL_COLOR, label=f"r0 = {r0:g} m")
+        ax.plot([], [], color=EPS_COLOR, linestyle="--", label=f"ε = {eps:g} m")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("position error |r| [m]")
+    ax.set_ylim(bottom=0)
+    ax.set_title(f"position error of {len(logs)} runs")
+    ax.legend(loc="upper right", ncol=2 if len(logs) > 6 else 1)
+    fig.tight_layout()
+    return fig
+
+
+FIGURES = {
+    "path": path_figure, "error": error_figure, "states": states_figure,
+    "modes": modes_figure, "torques": torques_figure,
+}
+
+
+def write_figures(log: LogData, out_dir: str | Path, prefix: str) -> dict[str, dict[str, Path]]:
+    """Every figure of one log as `<prefix>-<kind>.png/.svg`; kind -> {"png", "svg"} paths."""
+    return {kind: save_figure(make(log), out_dir, f"{prefix}-{kind}")
+            for kind, make in FIGURES.items()}

@@ -1,0 +1,404 @@
+"""Text forms of a report: terminal lines, a Markdown page, a self-contained HTML page, JSON.
+
+Each takes `Section`s (one per log: its `Recheck` and the figures written for it). None of this
+imports matplotlib; the figures are files by the time they get here.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dpctl import __version__
+from dpctl.report.recompute import Recheck
+
+STATUS_WORDS = {
+    "agree": "agrees", "limited": "agrees (the log's value is a lower bound or estimate)",
+    "unconfirmed": "UNCONFIRMED (log too coarse)", "mismatch": "MISMATCH",
+    "new": "MISMATCH (not judged at run time)", "missing": "MISMATCH (not judged from the log)",
+}
+METRIC_WORDS = {
+    "equal": "equal", "close": "equal (float rounding)", "lower": "lower bound",
+    "approx": "estimate",
+    "mismatch": "MISMATCH", "n/a": "not in the log",
+}
+UNITS = {
+    "t_entry_s": "s", "eps_after_entry_m": "m", "final_error_m": "m", "max_error_m": "m",
+    "min_dwell_s": "s", "heading_end_sigma3_median_rad": "rad",
+    "heading_end_sigma3_max_rad": "rad", "peak_tau_u": "N", "peak_tau_r": "N m",
+    "max_current_speed_mps": "m/s", "t_stop_s": "s", "time_in_mode_s": "s",
+}
+CRITERION_UNITS = {
+    "finite": "s", "enter_within_s": "s", "eps_m": "m", "heading_tol_deg": "deg",
+    "min_dwell_s": "s", "max_tau_u": "N", "max_tau_r": "N m",
+}
+FIGURE_CAPTIONS = {
+    "path": "Path in the x-y plane, coloured by mode, with the goal ball B(0, r0), the ε ring, "
+            "the start pose, heading arrows and the current's direction; right: near the goal.",
+    "error": "Position error e(t) = |r| with r0 and ε (as the paper's figures (c)).",
+    "states": "The six states x, y, ψ, u_r, v_r, r against time, shaded by mode (as the "
+              "paper's figures (a)); dashed: the desired u_rd and r_d.",
+    "modes": "Mode timeline σ(t).",
+    "torques": "Control inputs τ_u and τ_r, shaded by mode.",
+}
+
+
+@dataclass
+class Section:
+    """One log's part of a report."""
+
+    id: str
+    recheck: Recheck
+    figures: dict[str, dict[str, Path]] = field(default_factory=dict)  # kind -> fmt -> path
+
+    @property
+    def name(self) -> str:
+        return self.recheck.scenario.name
+
+
+def num(v: Any, unit: str = "", digits: int = 4) -> str:
+    if v is None or isinstance(v, str):
+        return "n/a" if v is None else v
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {num(x, '', digits)}" for k, x in v.items()) or "none"
+    if isinstance(v, int):
+        return f"{v}{' ' + unit if unit else ''}"
+    if not math.isfinite(v):
+        return "n/a"
+    return f"{v:.{digits}g}{' ' + unit if unit else ''}"
+
+
+def verdict_word(rc: Recheck) -> str:
+    return "PASS" if rc.passed else "FAIL"
+
+
+def agreement_text(rc: Recheck) -> str:
+    if rc.mismatches:
+        return f"DISAGREES with the run ({', '.join(rc.mismatches)})"
+    if not rc.agrees:
+        return "cannot confirm every criterion (log too coarse)"
+    stored = "PASS" if rc.stored_passed else "FAIL"
+    if all(c.status == "agree" for c in rc.criterion_checks):
+        return f"agrees exactly with the verdict stored at run time ({stored})"
+    return (f"agrees with the verdict stored at run time ({stored}); some values from the log "
+            "are lower bounds")
+
+
+def _current_text(rc: Recheck) -> str:
+    s = rc.scenario
+    c = s.controller
+    what = ("known" if c.knows_current else f"unknown (vmax {c.vmax_mps:g} m/s)") + " current"
+    cur = s.current
+    if cur is not None:
+        what += f", Vc {cur.speed_mps:g} m/s at {cur.direction_deg:g} deg"
+        if cur.variation.kind != "none":
+            what += f" +- {cur.variation.half_width_deg:g} deg"
+    return what
+
+
+def rate_text(rc: Recheck) -> str:
+    log = rc.log
+    if log.full_rate:
+        return f"full-rate log ({log.log_rate_hz:g} Hz, every step)"
+    return f"decimated log ({log.log_rate_hz:g} Hz, every {log.log_every_steps} steps)"
+
+
+# -- terminal --------------------------------------------------------------------------------
+
+def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
+    """What `dpctl report` prints for one log."""
+    s = rc.scenario
+    log = rc.log
+    if quiet:
+        extra = "" if rc.passed else f" ({', '.join(rc.verdict.failed + rc.mismatches)})"
+        return [f"{verdict_word(rc)} {s.name}{extra}  [{log.path}]"]
+    m = rc.metrics
+    kinds = {c.name: c.status for c in rc.metric_checks}
+
+    def b(key: str) -> str:
+        return {"lower": " (lower bound)", "approx": " (estimate)"}.get(kinds.get(key, ""), "")
+
+    writer = log.info.get("dpctl_version", "?")
+    lines = [f"{s.name}  ({log.path}; written by dpctl {writer}; {rate_text(rc)})",
+             f"  scenario: {s.description or s.name}; {_current_text(rc)}; "
+             f"{s.simulation.duration_s:g} s"]
+    trans = ", ".join(f"{k}: {n}" for k, n in m["transitions"].items()) or "none"
+    tim = m["time_in_mode_s"]
+    head = m["heading_end_sigma3_median_rad"]
+    lines += [
+        f"  entry {num(m['t_entry_s'], 's')}{b('t_entry_s')} | eps after entry "
+        f"{num(m['eps_after_entry_m'], 'm')}{b('eps_after_entry_m')} | final error "
+        f"{num(m['final_error_m'], 'm')}",
+        f"  switches {m['switches']} ({trans}) | min dwell {num(m['min_dwell_s'], 's')} | "
+        f"time in sigma 1/2/3: {tim['1']:.2f}/{tim['2']:.2f}/{tim['3']:.2f} s",
+        f"  heading at end of sigma=3 (median of {m['sigma3_intervals']}) "
+        f"{num(None if head is None else math.degrees(head), 'deg', 3)} | sgn flips "
+        f"{m['sgn_flips']} | peak tau_u {num(m['peak_tau_u'], 'N', 3)}, tau_r "
+        f"{num(m['peak_tau_r'], 'N m', 3)} (from samples)",
+    ]
+    for c in rc.criterion_checks:
+        unit = CRITERION_UNITS.get(c.name, "")
+        run = ("n/a" if c.stored_passed is None else
+               f"{num(c.stored_value, unit)} {'PASS' if c.stored_passed else 'FAIL'}")
+        lines.append(f"  {'PASS' if c.passed else 'FAIL'} {c.name:<16} log {num(c.value, unit)}"
+                     f" | run {run} | {STATUS_WORDS[c.status]}")
+    n_eq = sum(c.status in ("equal", "close") for c in rc.metric_checks)
+    lower = [c.name for c in rc.metric_checks if c.status in ("lower", "approx")]
+    bad = [c.name for c in rc.metric_checks if c.status == "mismatch"]
+    lines.append(f"  metrics vs run: {n_eq} equal"
+                 + (f", bounds or estimates: {', '.join(lower)}" if lower else "")
+                 + (f", MISMATCH: {', '.join(bad)}" if bad else ""))
+    lines += [f"  note: {n}" for n in rc.verdict.notes]
+    lines += [f"  log: {n}" for n in rc.notes]
+    lines.append(f"{verdict_word(rc)} {s.name} (recomputed from the log; {agreement_text(rc)})")
+    return lines
+
+
+# -- JSON ------------------------------------------------------------------------------------
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_clean(x) for x in v]
+    return v
+
+
+def result_json(rc: Recheck) -> dict[str, Any]:
+    """One log's entry: the fields of `dpctl run --json`, plus what the run stored and how the
+    two compare."""
+    d = rc.verdict.to_dict()
+    log = rc.log
+    return _clean({
+        "scenario": rc.scenario.name,
+        "file": f"{log.path}#scenario.yaml",
+        "passed": rc.passed,
+        "criteria": d["criteria"],
+        "notes": d["notes"],
+        "metrics": rc.metrics,
+        "log": str(log.path),
+        "stored": {
+            "passed": bool(log.stored_verdict.get("passed")),
+            "criteria": log.stored_verdict.get("criteria", []),
+            "notes": log.stored_verdict.get("notes", []),
+            "metrics": log.stored_metrics,
+        },
+        "agrees": rc.agrees,
+        "mismatches": rc.mismatches,
+        "full_rate": log.full_rate,
+        "log_rate_hz": log.log_rate_hz,
+        "criterion_checks": [asdict(c) for c in rc.criterion_checks],
+        "metric_checks": [asdict(c) for c in rc.metric_checks],
+        "report_notes": rc.notes,
+        "written_by": log.info.get("dpctl_version"),
+    })
+
+
+def json_document(sections: list[Section]) -> dict[str, Any]:
+    """The document `dpctl report --format json` writes (the shape of `dpctl run --json`)."""
+    return {
+        "dpctl_version": __version__,
+        "passed": all(s.recheck.passed for s in sections),
+        "results": [result_json(s.recheck) for s in sections],
+    }
+
+
+def json_text(sections: list[Section]) -> str:
+    return json.dumps(json_document(sections), indent=2) + "\n"
+
+
+# -- Markdown --------------------------------------------------------------------------------
+
+def _md_cell(v: Any) -> str:
+    return str(v).replace("|", "\\|").replace("\n", " ")
+
+
+def _md_table(head: list[str], rows: list[list[Any]]) -> list[str]:
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    out += ["| " + " | ".join(_md_cell(c) for c in r) + " |" for r in rows]
+    return out + [""]
+
+
+def criteria_rows(rc: Recheck) -> list[list[str]]:
+    rows = []
+    for c in rc.criterion_checks:
+        unit = CRITERION_UNITS.get(c.name, "")
+        run = ("n/a" if c.stored_passed is None else
+               f"{num(c.stored_value, unit)} ({'PASS' if c.stored_passed else 'FAIL'})")
+        rows.append([c.name, num(c.limit, unit), run,
+                     f"{num(c.value, unit)} ({'PASS' if c.passed else 'FAIL'})",
+                     STATUS_WORDS[c.status]])
+    return rows
+
+
+def metric_rows(rc: Recheck) -> list[list[str]]:
+    rows = []
+    for c in rc.metric_checks:
+        unit = UNITS.get(c.name, "")
+        rows.append([c.name, num(c.stored, unit), num(c.recomputed, unit), c.kind,
+                     METRIC_WORDS[c.status] + (f": {c.note}" if c.note and c.status not in (
+                         "equal", "n/a") else "")])
+    return rows
+
+
+CRIT_HEAD = ["criterion", "limit", "run (stored)", "from the log", "agreement"]
+METRIC_HEAD = ["metric", "run (stored)", "from the log", "kind", "agreement"]
+
+
+def _rel(p: Path, base: Path) -> str:
+    try:
+        return p.resolve().relative_to(base.resolve()).as_posix()
+    except ValueError:
+        return p.resolve().as_posix()
+
+
+def summary_rows(sections: list[Section]) -> list[list[str]]:
+    rows = []
+    for sec in sections:
+        rc = sec.recheck
+        m = rc.metrics
+        rows.append([sec.id, verdict_word(rc), "yes" if rc.agrees else "NO",
+                     num(m["t_entry_s"], "s"), num(m["eps_after_entry_m"], "m"),
+                     str(m["switches"]), "full" if rc.log.full_rate else
+                     f"{rc.log.log_rate_hz:g} Hz"])
+    return rows
+
+
+SUMMARY_HEAD = ["run", "verdict", "agrees with run", "entry", "eps after entry", "switches",
+                "log rate"]
+
+
+def markdown_page(sections: list[Section], out_dir: Path,
+                  overlay: dict[str, Path] | None = None) -> str:
+    """The report as Markdown; figure links are relative to `out_dir`."""
+    ok = sum(s.recheck.passed for s in sections)
+    lines = ["# dpctl report", "",
+             f"{len(sections)} log(s), {ok} pass (verdicts recomputed from the logged samples "
+             f"by dpctl {__version__}).", ""]
+    if len(sections) > 1:
+        lines += _md_table(SUMMARY_HEAD, summary_rows(sections))
+    if overlay:
+        lines += [f"![position error of every run]({_rel(overlay['png'], out_dir)})", "",
+                  "Position error e(t) of every run.", ""]
+    for sec in sections:
+        rc = sec.recheck
+        s = rc.scenario
+        lines += [f"## {sec.id}: {verdict_word(rc)}", ""]
+        if s.description:
+            lines += [f"*{s.description}*", ""]
+        lines += [f"- log: `{rc.log.path}` (written by dpctl "
+                  f"{rc.log.info.get('dpctl_version', '?')}; {rate_text(rc)})",
+                  f"- scenario `{s.name}`: {_current_text(rc)}; "
+                  f"{s.simulation.duration_s:g} s, r0 = {s.controller.r0_m:g} m, "
+                  f"ε = {s.eps_m:g} m",
+                  f"- verdict recomputed from the log: **{verdict_word(rc)}**, "
+                  f"{agreement_text(rc)}", ""]
+        lines += ["### Criteria", ""] + _md_table(CRIT_HEAD, criteria_rows(rc))
+        notes = rc.verdict.notes + rc.notes
+        if notes:
+            lines += [f"- {n}" for n in notes] + [""]
+        lines += ["### Figures", ""]
+        for kind, paths in sec.figures.items():
+            lines += [f"![{kind}]({_rel(paths['png'], out_dir)})", "",
+                      f"{FIGURE_CAPTIONS.get(kind, kind)} ([SVG]({_rel(paths['svg'], out_dir)}))",
+                      ""]
+        lines += ["### Metrics", ""] + _md_table(METRIC_HEAD, metric_rows(rc))
+        lines += ["<details><summary>scenario.yaml (attached to the log)</summary>", "",
+                  "```yaml", rc.log.scenario_text.rstrip("\n"), "```", "", "</details>", ""]
+    return "\n".join(lines)
+
+
+# -- HTML ------------------------------------------------------------------------------------
+
+CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; max-width: 1180px;
+       margin: 2em auto; padding: 0 1em; color: #222; line-height: 1.45; }
+h1, h2, h3 { line-height: 1.2; } h2 { border-bottom: 1px solid #ddd; padding-bottom: .2em; }
+table { border-collapse: collapse; margin: .6em 0 1.2em; font-size: 0.92em; }
+th, td { border: 1px solid #ddd; padding: .25em .6em; text-align: left; vertical-align: top; }
+th { background: #f4f4f4; }
+.pass { color: #1a7f37; font-weight: 600; } .fail { color: #cf222e; font-weight: 600; }
+.bad { background: #ffebe9; } figure { margin: 1em 0 1.6em; }
+figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
+figcaption { font-size: .9em; color: #555; } pre { background: #f6f8fa; padding: .8em;
+overflow-x: auto; } code { font-size: .92em; }
+"""
+
+
+def _h(v: Any) -> str:
+    return html.escape(str(v), quote=True)
+
+
+def _html_table(head: list[str], rows: list[list[Any]]) -> str:
+    out = ["<table><thead><tr>" + "".join(f"<th>{_h(c)}</th>" for c in head) + "</tr></thead>",
+           "<tbody>"]
+    for r in rows:
+        bad = any(("MISMATCH" in str(c) or "UNCONFIRMED" in str(c)) for c in r)
+        cells = []
+        for c in r:
+            cls = ' class="pass"' if str(c).endswith("(PASS)") or c == "PASS" else (
+                ' class="fail"' if str(c).endswith("(FAIL)") or c == "FAIL" else "")
+            cells.append(f"<td{cls}>{_h(c)}</td>")
+        row_cls = ' class="bad"' if bad else ""
+        out.append(f"<tr{row_cls}>" + "".join(cells) + "</tr>")
+    return "\n".join(out + ["</tbody></table>"])
+
+
+def _img(path: Path, alt: str) -> str:
+    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
+    return f'<img alt="{_h(alt)}" src="data:image/png;base64,{data}">'
+
+
+def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -> str:
+    """The report as one self-contained HTML page (figures embedded as PNG data)."""
+    ok = sum(s.recheck.passed for s in sections)
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+             '<meta name="viewport" content="width=device-width, initial-scale=1">',
+             "<title>dpctl report</title>", f"<style>{CSS}</style></head><body>",
+             "<h1>dpctl report</h1>",
+             f"<p>{len(sections)} log(s), {ok} pass (verdicts recomputed from the logged samples "
+             f"by dpctl {_h(__version__)}).</p>"]
+    if len(sections) > 1:
+        parts.append(_html_table(SUMMARY_HEAD, summary_rows(sections)))
+    if overlay:
+        parts.append(f"<figure>{_img(overlay['png'], 'position error of every run')}"
+                     "<figcaption>Position error e(t) of every run.</figcaption></figure>")
+    for sec in sections:
+        rc = sec.recheck
+        s = rc.scenario
+        word = verdict_word(rc)
+        parts.append(f'<h2 id="{_h(sec.id)}">{_h(sec.id)}: <span class="{word.lower()}">'
+                     f"{word}</span></h2>")
+        if s.description:
+            parts.append(f"<p><em>{_h(s.description)}</em></p>")
+        parts.append(
+            "<ul>"
+            f"<li>log: <code>{_h(rc.log.path)}</code> (written by dpctl "
+            f"{_h(rc.log.info.get('dpctl_version', '?'))}; {_h(rate_text(rc))})</li>"
+            f"<li>scenario <code>{_h(s.name)}</code>: {_h(_current_text(rc))}; "
+            f"{s.simulation.duration_s:g} s, r0 = {s.controller.r0_m:g} m, "
+            f"ε = {s.eps_m:g} m</li>"
+            f"<li>verdict recomputed from the log: <strong>{word}</strong>, "
+            f"{_h(agreement_text(rc))}</li></ul>")
+        parts += ["<h3>Criteria</h3>", _html_table(CRIT_HEAD, criteria_rows(rc))]
+        notes = rc.verdict.notes + rc.notes
+        if notes:
+            parts.append("<ul>" + "".join(f"<li>{_h(n)}</li>" for n in notes) + "</ul>")
+        parts.append("<h3>Figures</h3>")
+        for kind, paths in sec.figures.items():
+            parts.append(f"<figure>{_img(paths['png'], kind)}<figcaption>"
+                         f"{_h(FIGURE_CAPTIONS.get(kind, kind))}</figcaption></figure>")
+        parts += ["<h3>Metrics</h3>", _html_table(METRIC_HEAD, metric_rows(rc))]
+        parts.append("<details><summary>scenario.yaml (attached to the log)</summary>"
+                     f"<pre><code>{_h(rc.log.scenario_text)}</code></pre></details>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"

@@ -1,0 +1,99 @@
+"""`dpctl sweep`: the command's logic (dpctl/cli.py only parses the options)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from dpctl.scenario.loader import InputError, Problem
+
+EXIT_PASS, EXIT_FAIL = 0, 1
+
+
+def parse_rate(text: str | None) -> float | None:
+    """0.95, 95% -> 0.95; None -> None."""
+    if text is None:
+        return None
+    raw = text.strip()
+    try:
+        v = float(raw[:-1]) / 100 if raw.endswith("%") else float(raw)
+    except ValueError:
+        v = math.nan
+    if not 0 <= v <= 1:
+        raise InputError([Problem("--require-pass-rate", 1, 1, "", (
+            f"expected a fraction in [0, 1] or a percentage like 95% (got {text!r})"))])
+    return v
+
+
+def _num(v: Any, fmt: str = ".4g") -> str:
+    return "n/a" if v is None else f"{v:{fmt}}"
+
+
+def worst_lines(recs: list[dict[str, Any]], axes: list[str], replay_dir: Path) -> list[str]:
+    lines = []
+    for r in recs:
+        vals = " ".join(f"{a}={r[a]}" for a in axes)
+        what = ("failed: " + ", ".join(r["failed"])) if r["failed"] else "passed"
+        lines.append(f"  {'PASS' if r['passed'] else 'FAIL'} {r['name']}  {vals}")
+        lines.append(f"       {what} | eps {_num(r['eps_after_entry_m'])} m (limit "
+                     f"{r['eps_limit_m']:g}) | entry {_num(r['t_entry_s'], '.3f')} s | final "
+                     f"error {_num(r['final_error_m'])} m")
+        lines.append(f"       replay: dpctl run {replay_dir / (r['name'] + '.yaml')}")
+    return lines
+
+
+def sweep_command(
+    file: Path, out: Path | None, *, workers: int | None, backend: str, address: str | None,
+    scheduler_file: str | None, resume: bool, require_pass_rate: str | None,
+    log_failures: bool, chunk_size: int | None, emit_scenario: str | None, quiet: bool,
+    echo: Callable[[str], None] = print,
+) -> int:
+    """Run the sweep command; return the exit code (InputError for bad input)."""
+    from dpctl.sweep.models import load_sweep
+
+    rate_required = parse_rate(require_pass_rate)
+    sweep = load_sweep(file)
+    if emit_scenario is not None:
+        from dpctl.sweep.engine import replay_header, scenario_yaml
+
+        row = sweep.find(emit_scenario)
+        if row is None:
+            raise InputError([Problem("--emit-scenario", 1, 1, "", (
+                f"no row '{emit_scenario}' in sweep {sweep.name} ({len(sweep.rows)} rows: "
+                "give an index, a row name or a scenario_id)"))])
+        rec = {"index": row.index, "scenario_id": row.scenario_id, **row.values}
+        echo(scenario_yaml(row.scenario_json, replay_header(sweep.name, rec, sweep.axes))
+             .rstrip("\n"))
+        return EXIT_PASS
+    if out is None:
+        raise InputError([Problem("--out", 1, 1, "", "give the results folder: --out DIR")])
+
+    from dpctl.sweep.engine import run_sweep
+
+    res = run_sweep(sweep, out, workers=workers, backend=backend, address=address,
+                    scheduler_file=scheduler_file, resume=resume, chunk_size=chunk_size,
+                    log_failures=log_failures, progress=not quiet)
+    sec = res.seconds
+    speed = (f"; {res.rows_run / sec:.1f} scenarios/s, {res.steps_run / sec / 1e6:.2f} M "
+             f"steps/s" if res.rows_run and sec > 0 else "")
+    resumed = res.n_rows - res.rows_run
+    echo(f"{sweep.name}: {res.n_passed}/{res.n_rows} scenarios passed "
+         f"({100 * res.pass_rate:.1f}%) in {sec:.1f} s ({res.backend}, {res.workers} worker"
+         f"{'s' if res.workers != 1 else ''}"
+         f"{speed}{f'; {resumed} rows resumed' if resumed else ''})")
+    if res.worst and not quiet:
+        n_fail = res.n_rows - res.n_passed
+        what = f"worst cases ({n_fail} failing)" if n_fail else "closest to failing (none failed)"
+        echo(f"{what}, {len(res.worst)} of {res.n_rows}:")
+        for line in worst_lines(res.worst, sweep.axes, out / "replay"):
+            echo(line)
+    echo(f"results: {out / 'results.parquet'}  (report: dpctl report {out})")
+    if log_failures and res.n_passed < res.n_rows:
+        echo(f"failure logs: {out / 'failures'}")
+    if rate_required is not None and res.pass_rate < rate_required:
+        echo(f"FAIL pass rate {100 * res.pass_rate:.1f}% is below the required "
+             f"{100 * rate_required:.1f}%")
+        return EXIT_FAIL
+    return EXIT_PASS

@@ -1,0 +1,267 @@
+"""Reading MCAP logs back: a faithful round trip, and a clear exit-2 error for every bad file."""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+from dpctl.cli import main
+from dpctl.core import layout as L
+from dpctl.log import writer as log_writer
+from dpctl.log.reader import MAGIC, read_log
+from dpctl.scenario.loader import InputError, load_scenario
+from dpctl.simulate import simulate
+from dpctl.verdict import evaluate
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper"
+
+
+@pytest.fixture(scope="module")
+def run8():
+    s = load_scenario(PAPER / "fig8.yaml")
+    traj = simulate(s)
+    return traj, evaluate(s, traj.metrics)
+
+
+@pytest.fixture(scope="module")
+def good_log(tmp_path_factory, run8) -> Path:
+    traj, verdict = run8
+    return log_writer.write_log(tmp_path_factory.mktemp("logs") / "fig8.mcap", traj, verdict)
+
+
+def report_error(path: Path, capsys, tmp_path: Path) -> str:
+    """Run `dpctl report` on a bad file: exit 2, one line on stderr, no traceback."""
+    code = main(["report", str(path), "--out", str(tmp_path / "report")])
+    cap = capsys.readouterr()
+    assert code == 2, cap
+    assert "Traceback" not in cap.err + cap.out
+    lines = [ln for ln in cap.err.splitlines() if ln.strip()]
+    assert len(lines) == 1, lines
+    assert lines[0].startswith(f"error: {path}:")
+    assert not (tmp_path / "report").exists(), "nothing may be written for a bad input"
+    return lines[0]
+
+
+# -- round trip -------------------------------------------------------------------------------
+
+def test_log_reads_back_exactly(good_log: Path, run8) -> None:
+    traj, verdict = run8
+    log = read_log(good_log)
+    n = len(L.LOG_FIELDS)
+    assert np.array_equal(log.samples, traj.samples[:, :n])
+    ev = traj.mode_switches
+    assert np.array_equal(log.modes[:, 0], ev[:, L.E_T])
+    assert np.array_equal(log.modes[:, 1:3], ev[:, [L.E_FROM, L.E_TO]])
+    assert np.array_equal(log.modes[:, 4:8], ev[:, [L.E_X, L.E_Y, L.E_PSI, L.E_POS_ERR]])
+    assert log.scenario.model_dump() == traj.scenario.model_dump()
+    assert log.stored_metrics["switches"] == traj.metrics["switches"]
+    assert log.stored_metrics["t_entry_s"] == traj.metrics["t_entry_s"]
+    assert log.stored_verdict["passed"] is verdict.passed
+    assert [c["name"] for c in log.stored_verdict["criteria"]] == [c.name for c in
+                                                                   verdict.criteria]
+    assert log.log_every_steps == 10 and not log.full_rate
+    assert math.isclose(log.log_rate_hz, 100.0)
+    assert log.topics["/dpctl/state"] == len(traj.samples)
+    assert log.has_foxglove_topics
+
+
+def test_full_rate_flag(tmp_path: Path) -> None:
+    s = load_scenario(PAPER / "fig4.yaml")
+    traj = simulate(s, log_every=1)
+    log = read_log(log_writer.write_log(tmp_path / "f.mcap", traj, evaluate(s, traj.metrics)))
+    assert log.full_rate and log.log_every_steps == 1
+    assert len(log.samples) == round(s.simulation.duration_s / s.simulation.dt_s) + 1
+
+
+# -- bad files ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("where", ["in-magic", "after-magic", "in-header", "first-chunk",
+                                   "middle", "before-summary", "in-footer", "end-magic",
+                                   "last-byte"])
+def test_truncated_log_is_a_clear_error(where: str, good_log: Path, tmp_path: Path,
+                                        capsys) -> None:
+    data = good_log.read_bytes()
+    with open(good_log, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    chunk0 = summary.chunk_indexes[0]
+    footer_start = len(data) - len(MAGIC) - 29
+    cut = {
+        "in-magic": 5, "after-magic": 8, "in-header": 20,
+        "first-chunk": chunk0.chunk_start_offset + chunk0.chunk_length // 2,
+        "middle": len(data) // 2, "before-summary": footer_start - 200,
+        "in-footer": footer_start + 10, "end-magic": len(data) - 3,
+        "last-byte": len(data) - 1,
+    }[where]
+    bad = tmp_path / "cut.mcap"
+    bad.write_bytes(data[:cut])
+    line = report_error(bad, capsys, tmp_path)
+    assert "truncated" in line or "unfinished" in line or "corrupted" in line
+
+
+def test_unfinished_log_is_a_clear_error(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "unfinished.mcap"
+    with open(bad, "wb") as fh:  # a writer that was killed: no summary, no footer
+        w = Writer(fh)
+        w.start(profile="dpctl", library="test")
+        sid = w.register_schema("dpctl.State", "jsonschema", b"{}")
+        cid = w.register_channel("/dpctl/state", "json", sid)
+        for k in range(50):
+            w.add_message(cid, log_time=k, publish_time=k, data=b'{"t": 0}')
+        fh.flush()
+    line = report_error(bad, capsys, tmp_path)
+    assert "unfinished" in line or "truncated" in line
+
+
+@pytest.mark.parametrize("which", [0, -1])
+def test_flipped_bytes_in_a_compressed_chunk(which: int, good_log: Path, tmp_path: Path,
+                                             capsys) -> None:
+    data = bytearray(good_log.read_bytes())
+    with open(good_log, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    ch = summary.chunk_indexes[which]
+    assert ch.compression == "zstd"
+    # flip bytes well inside the compressed records of the chunk
+    mid = ch.chunk_start_offset + ch.chunk_length - ch.compressed_size // 2
+    for k in range(4):
+        data[mid + k] ^= 0xFF
+    bad = tmp_path / "flipped.mcap"
+    bad.write_bytes(bytes(data))
+    line = report_error(bad, capsys, tmp_path)
+    assert "corrupted" in line
+
+
+@pytest.mark.parametrize("target", [b"dpctl 0", b"dpctl.verdict", b"scenario.yaml"])
+def test_flipped_byte_in_header_metadata_or_attachment(target: bytes, good_log: Path,
+                                                      tmp_path: Path, capsys) -> None:
+    """Outside the chunks, the data section CRC covers every byte (the stored verdict too)."""
+    data = bytearray(good_log.read_bytes())
+    at = data.index(target) + len(target) + 12
+    data[at] ^= 0x01
+    bad = tmp_path / "meta.mcap"
+    bad.write_bytes(bytes(data))
+    assert "corrupted" in report_error(bad, capsys, tmp_path)
+
+
+def test_flipped_byte_in_the_summary(good_log: Path, tmp_path: Path, capsys) -> None:
+    data = bytearray(good_log.read_bytes())
+    summary_start = struct.unpack_from("<Q", data, len(data) - len(MAGIC) - 20)[0]
+    data[summary_start + 12] ^= 0x01
+    bad = tmp_path / "summary.mcap"
+    bad.write_bytes(bytes(data))
+    assert "corrupted" in report_error(bad, capsys, tmp_path)
+
+
+def test_message_count_disagreeing_with_the_summary(good_log: Path, tmp_path: Path,
+                                                    capsys) -> None:
+    """A summary that claims more messages than the file holds (CRCs made consistent)."""
+    data = bytearray(good_log.read_bytes())
+    foot = len(data) - len(MAGIC) - 29
+    summary_start = struct.unpack_from("<Q", data, foot + 9)[0]
+    pos = summary_start
+    while pos < foot:
+        op, length = struct.unpack_from("<BQ", data, pos)
+        if op == 0x0B:  # Statistics: message_count is its first field
+            n = struct.unpack_from("<Q", data, pos + 9)[0]
+            struct.pack_into("<Q", data, pos + 9, n + 7)
+            break
+        pos += 9 + length
+    else:
+        pytest.fail("no statistics record")
+    struct.pack_into("<I", data, foot + 25, zlib.crc32(bytes(data[summary_start:foot + 25])))
+    bad = tmp_path / "counts.mcap"
+    bad.write_bytes(bytes(data))
+    line = report_error(bad, capsys, tmp_path)
+    assert "summary counts" in line and f"{n + 7} messages" in line
+
+
+def test_empty_file(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "empty.mcap"
+    bad.write_bytes(b"")
+    assert "empty file" in report_error(bad, capsys, tmp_path)
+
+
+def test_not_an_mcap_file(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "scenario.mcap"
+    bad.write_text((PAPER / "fig8.yaml").read_text())
+    assert "not an MCAP file" in report_error(bad, capsys, tmp_path)
+
+
+def test_mcap_without_dpctl_topics(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "other.mcap"
+    with open(bad, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="", library="someone else")
+        sid = w.register_schema("foo.Bar", "jsonschema", b'{"type": "object"}')
+        cid = w.register_channel("/foo", "json", sid)
+        w.add_message(cid, log_time=1, publish_time=1, data=b"{}")
+        w.finish()
+    line = report_error(bad, capsys, tmp_path)
+    assert "not a dpctl log" in line and "/foo" in line
+
+
+@pytest.mark.parametrize("version, words", [(2, "upgrade dpctl"), (0, "rerun the scenario")])
+def test_other_log_format_version(version: int, words: str, run8, tmp_path: Path, capsys,
+                                  monkeypatch) -> None:
+    monkeypatch.setattr(log_writer, "LOG_FORMAT_VERSION", version)
+    bad = log_writer.write_log(tmp_path / "v.mcap", *run8)
+    line = report_error(bad, capsys, tmp_path)
+    assert f"log format {version}" in line and words in line
+
+
+def test_different_state_schema(run8, tmp_path: Path, capsys, monkeypatch) -> None:
+    from dpctl.log import schemas
+
+    def other_state():
+        s = schemas.state_schema()
+        s["properties"]["thrust"] = {"type": "number"}
+        return s
+
+    topics = dict(schemas.DPCTL_TOPICS)
+    topics["/dpctl/state"] = ("dpctl.State", other_state)
+    monkeypatch.setattr(log_writer, "DPCTL_TOPICS", topics)
+    bad = log_writer.write_log(tmp_path / "s.mcap", *run8)
+    line = report_error(bad, capsys, tmp_path)
+    assert "different message schema" in line and "thrust" in line
+
+
+def test_missing_path_and_folder_without_logs(tmp_path: Path, capsys) -> None:
+    assert main(["report", str(tmp_path / "nope.mcap")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    (tmp_path / "empty").mkdir()
+    assert main(["report", str(tmp_path / "empty")]) == 2
+    assert "holds no *.mcap" in capsys.readouterr().err
+
+
+def test_every_bad_file_is_named(good_log: Path, tmp_path: Path, capsys) -> None:
+    a = tmp_path / "a.mcap"
+    a.write_bytes(b"")
+    b = tmp_path / "b.mcap"
+    b.write_bytes(good_log.read_bytes()[:1000])
+    code = main(["report", str(good_log), str(a), str(b), "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.splitlines()
+    assert code == 2
+    assert len(err) == 2 and str(a) in err[0] and str(b) in err[1]
+
+
+def test_read_log_raises_input_error(tmp_path: Path) -> None:
+    bad = tmp_path / "x.mcap"
+    bad.write_bytes(MAGIC + b"\x01" * 3)
+    with pytest.raises(InputError) as exc:
+        read_log(bad)
+    (p,) = exc.value.problems
+    assert p.file == str(bad) and "truncated" in p.message
+
+
+def test_stored_metrics_are_json(good_log: Path) -> None:
+    log = read_log(good_log)
+    json.dumps(log.stored_metrics, allow_nan=False)
+    json.dumps(log.stored_verdict, allow_nan=False)

@@ -1,0 +1,63 @@
+"""The Dask backend against a LocalCluster: the same table as the process pool."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from dpctl.cli import main
+from dpctl.sweep.engine import run_sweep, tables_equal
+from dpctl.sweep.models import load_sweep
+
+distributed = pytest.importorskip("distributed")
+
+SWEEP = """\
+sweep:
+  name: dask
+  base:
+    current: {speed_mps: 0.1, direction_deg: 160}
+    controller: {knows_current: false, vmax_mps: 0.1}
+    initial: {x: -1.0, y: -0.5}
+    simulation: {duration_s: 5}
+    criteria: {enter_within_s: 5, eps_m: 0.2}
+  combine: random
+  samples: 40
+  seed: 3
+  vary:
+    current.direction_deg: {distribution: {uniform: [0, 360]}}
+    current.speed_mps: {distribution: {choice: [0.05, 0.1, 0.15]}}
+    initial.x: {distribution: {uniform: [-1.5, 1.5]}}
+"""
+
+
+def test_dask_and_process_pool_give_identical_tables(tmp_path: Path, capsys) -> None:
+    f = tmp_path / "dask.yaml"
+    f.write_text(SWEEP)
+    pool = run_sweep(load_sweep(f), tmp_path / "pool", workers=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        code = main(["sweep", str(f), "--out", str(tmp_path / "dask"), "--backend", "dask",
+                     "--address", cluster.scheduler_address, "--chunk-size", "7", "--quiet"])
+        assert code == 0, capsys.readouterr().err
+        assert "(dask, " in capsys.readouterr().out
+        # and with an existing client, resuming a half-finished folder
+        import pyarrow.parquet as pq
+
+        (tmp_path / "dask" / "chunks" / "chunk-000002.parquet").unlink()
+        with distributed.Client(cluster) as client:
+            res = run_sweep(load_sweep(f), tmp_path / "dask", backend="dask", client=client,
+                            resume=True, progress=False)
+        assert res.rows_run == 7
+    assert tables_equal(pq.read_table(tmp_path / "dask" / "results.parquet"), pool.table)
+    assert tables_equal(res.table, pool.table)
+
+
+def test_dask_errors_are_input_errors(tmp_path: Path, capsys, monkeypatch) -> None:
+    monkeypatch.setenv("DPCTL_DASK_TIMEOUT", "1s")
+    f = tmp_path / "dask.yaml"
+    f.write_text(SWEEP)
+    code = main(["sweep", str(f), "--out", str(tmp_path / "o"), "--backend", "dask",
+                 "--address", "tcp://127.0.0.1:1", "--quiet"])
+    assert code == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err

@@ -1,0 +1,94 @@
+"""Kill a sweep hard part-way, --resume it, and get exactly the uninterrupted table."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+
+from dpctl.sweep.engine import run_sweep, tables_equal
+from dpctl.sweep.models import load_sweep
+
+SWEEP = """\
+sweep:
+  name: kill
+  base:
+    current: {speed_mps: 0.1, direction_deg: 160}
+    controller: {knows_current: false, vmax_mps: 0.1}
+    initial: {x: -1.0, y: -0.5}
+    simulation: {duration_s: 8}
+    criteria: {enter_within_s: 8, eps_m: 0.2}
+  vary:
+    current.direction_deg: {range: {start: 0, stop: 355, step: 5}}
+    initial.x: {values: [-1.0, 1.0, 0.5]}
+"""
+CLI = [sys.executable, "-c", "import sys; from dpctl.cli import main; sys.exit(main())"]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has exited
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below pid (Linux /proc)."""
+    parent: dict[int, int] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            with contextlib.suppress(OSError, ValueError, IndexError):
+                parent[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        kids = [c for c, pp in parent.items() if pp == p]
+        out += kids
+        todo += kids
+    return out
+
+
+def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path: Path) -> None:
+    f = tmp_path / "kill.yaml"
+    f.write_text(SWEEP)
+    out = tmp_path / "out"
+    cmd = [*CLI, "sweep", str(f), "--out", str(out), "--workers", "2", "--chunk-size", "4",
+           "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    chunks = out / "chunks"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if chunks.is_dir() and len(list(chunks.glob("chunk-*.parquet"))) >= 4:
+            break
+        time.sleep(0.01)
+    assert proc.poll() is None, "the sweep finished before it could be killed"
+    family = descendants(proc.pid)
+    assert family, "no worker processes"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done_at_kill = len(list(chunks.glob("chunk-*.parquet")))
+    assert 4 <= done_at_kill < 54
+    assert not (out / "results.parquet").exists()
+
+    # the sweep's worker processes notice that it is gone and exit (no orphans)
+    t0 = time.monotonic()
+    while any(_alive(p) for p in family) and time.monotonic() - t0 < 10:
+        time.sleep(0.1)
+    assert not [p for p in family if _alive(p)]
+
+    res = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "rows resumed" in res.stdout
+    resumed = pq.read_table(out / "results.parquet")
+
+    ref = run_sweep(load_sweep(f), tmp_path / "ref", workers=1, chunk_size=4, progress=False)
+    assert resumed.num_rows == 216
+    assert resumed["index"].to_pylist() == list(range(216))  # no lost, no duplicated rows
+    assert tables_equal(resumed, ref.table)
