@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import glob
 import math
+import os
 import signal
 import sys
 import traceback
@@ -433,5 +434,17 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
+def entry() -> None:
+    """The `dpctl` console script: `main`, then exit without the interpreter's teardown.
+
+    Every output is closed (and atomically renamed) before `main` returns; skipping the
+    teardown of numba's and LLVM's objects saves about a quarter of a second per command.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

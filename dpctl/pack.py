@@ -109,6 +109,11 @@ def pack(scenario: Scenario) -> KernelInputs:
     v = scenario.vehicle
     plant = np.full(L.N_PLANT, math.inf)
     plant[: len(L.PLANT_FIELDS)] = [getattr(v, f) for f in L.PLANT_FIELDS]
+    det = v.m22 * v.m33 - v.m23 * v.m23
+    plant[L.P_INV_M11] = 1.0 / v.m11
+    plant[L.P_I22] = v.m33 / det  # the inverse's (v_r, v_r) entry
+    plant[L.P_I23] = v.m23 / det
+    plant[L.P_I33] = v.m22 / det  # the inverse's (r, r) entry
     act = scenario.actuators
     if act is not None:
         for slot, value in ((L.P_TAU_U_MAX, act.tau_u_max_n), (L.P_TAU_R_MAX, act.tau_r_max_nm),

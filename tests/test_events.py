@@ -3,7 +3,6 @@ surfaces crossed at one instant are all handled."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np

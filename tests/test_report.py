@@ -108,20 +108,32 @@ def test_tampered_verdict_is_flagged(tmp_path: Path, capsys) -> None:
 
 
 def test_unconfirmed_when_a_lower_bound_cannot_show_a_fail(tmp_path: Path) -> None:
-    """A torque limit the run broke only just after a jump cannot be confirmed from samples."""
-    s = load_scenario(PAPER / "fig8.yaml")
-    traj = simulate(s)
-    log_peak = abs(traj.column("tau_r")).max()
-    assert traj.metrics["peak_tau_r"] > log_peak  # this run peaks right after a switch
-    text = (PAPER / "fig8.yaml").read_text().replace(
-        "  min_dwell_s: 0.05", f"  min_dwell_s: 0.05\n  max_tau_r: {float(log_peak) * 1.001!r}")
-    s2 = scenario_from_text(text, "tau.yaml")
+    """An eps limit the run broke between two logged samples cannot be confirmed from them."""
+    text = (PAPER / "fig8.yaml").read_text().replace("log_rate_hz: 100", "log_rate_hz: 2")
+    traj = simulate(scenario_from_text(text))
+    t, pos = traj.column("t"), traj.column("pos_err")
+    logged = max(float(pos[t >= traj.metrics["t_entry_s"]].max()), 0.15)
+    assert traj.metrics["eps_after_entry_m"] > logged  # the maximum falls between samples
+    limit = 0.5 * (logged + traj.metrics["eps_after_entry_m"])
+    s2 = scenario_from_text(text.replace("eps_m: 0.2", f"eps_m: {limit!r}"), "eps.yaml")
     t2 = simulate(s2)
-    path = write_log(tmp_path / "tau.mcap", t2, evaluate(s2, t2.metrics))
+    path = write_log(tmp_path / "eps.mcap", t2, evaluate(s2, t2.metrics))
     rc = recheck(read_log(path))
-    (c,) = [c for c in rc.criterion_checks if c.name == "max_tau_r"]
+    (c,) = [c for c in rc.criterion_checks if c.name == "eps_m"]
     assert c.stored_passed is False and c.status == "unconfirmed" and not c.passed
     assert not rc.passed and not rc.mismatches
+
+
+def test_full_rate_log_reproduces_peak_torques_after_jumps(tmp_path: Path) -> None:
+    """The kernel's peaks often fall just after a jump: the mode/flip records carry them."""
+    s = load_scenario(PAPER / "fig8.yaml")
+    traj = simulate(s, log_every=1)
+    assert traj.metrics["peak_tau_r"] > abs(traj.column("tau_r")).max()  # peak at a jump
+    path = write_log(tmp_path / "fig8.mcap", traj, evaluate(s, traj.metrics))
+    rc = recheck(read_log(path))
+    for key in ("peak_tau_u", "peak_tau_r"):
+        (mc,) = [m for m in rc.metric_checks if m.name == key]
+        assert mc.recomputed == traj.metrics[key]
 
 
 def test_failing_run_exits_1(tmp_path: Path, capsys) -> None:

@@ -30,32 +30,33 @@ from numba import njit
 from dpctl.core import layout as L
 
 TWO_PI = 2.0 * math.pi
+INV_TWO_PI = 1.0 / TWO_PI
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def sgn(a: float) -> float:
     """The paper's sign: +1 for a >= 0, -1 for a < 0."""
     return 1.0 if a >= 0.0 else -1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def wrap(a: float) -> float:
     """Wrap an angle to [-pi, pi)."""
-    return a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
+    return a - TWO_PI * math.floor((a + math.pi) * INV_TWO_PI)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def clip(a: float, lo: float, hi: float) -> float:
     return lo if a < lo else (hi if a > hi else a)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def dipole_direction(x: float, y: float, phi_p: float) -> float:
     """Direction of F(r) = 2 (p.r) r - p (r.r): 2 atan2(y, x) - phi_p (lambda = 2)."""
     return 2.0 * math.atan2(y, x) - phi_p
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def dipole_moment(C: np.ndarray, kcb: float, ksb: float) -> tuple[float, float, float]:
     """Dipole moment p = (px, py) and phi_p the controller uses.
 
@@ -70,7 +71,7 @@ def dipole_moment(C: np.ndarray, kcb: float, ksb: float) -> tuple[float, float, 
     return 1.0, 0.0, 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def side(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> float:
     """Side function s(r): known current r . vhat, unknown current -x. s >= 0 is A / G1."""
     if C[L.C_KNOWN] > 0.5:
@@ -78,7 +79,7 @@ def side(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> float:
     return -x
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def region_of(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> int:
     """Region code A, B (outside the goal ball) or G1, G2 (inside)."""
     r0 = C[L.C_R0]
@@ -88,7 +89,7 @@ def region_of(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> int:
     return L.REGION_G1 if downstream else L.REGION_G2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
     """The hysteresis table of EQUATIONS.md section 3, applied until it no longer changes."""
     known = C[L.C_KNOWN] > 0.5
@@ -115,7 +116,7 @@ def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
     return sigma
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def heading_error_raw(
     C: np.ndarray, sigma: int, x: float, y: float, psi: float, kcb: float, ksb: float
 ) -> float:
@@ -129,13 +130,13 @@ def heading_error_raw(
     return psi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def continue_branch(raw: float, e_prev: float) -> float:
     """The heading error on the branch held since the last accepted point (continuous in time)."""
     return e_prev + wrap(raw - e_prev)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def control(
     C: np.ndarray, sigma: int, s1: float, s2: float, e: float,
     x: float, y: float, psi: float, ur: float, vr: float, w: float,
@@ -156,10 +157,11 @@ def control(
         k2 = C[L.C_K2]
         rn2 = x * x + y * y
         rn = math.sqrt(rn2)
+        inv_rn2 = 1.0 / rn2
         urd = -k1 * s1 * rn - s2 * vn
         wd = -k2 * e
-        durd = -k1 * s1 * (x * xd + y * yd) / rn
-        theta_dot = (x * yd - y * xd) / rn2
+        durd = -k1 * s1 * (x * xd + y * yd) * (rn * inv_rn2)
+        theta_dot = (x * yd - y * xd) * inv_rn2
         dwd = -k2 * (w - 2.0 * theta_dot)
     elif sigma == 2:
         k = C[L.C_K4]
@@ -203,21 +205,20 @@ def control(
     return tau_u, tau_r, urd, wd
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def plant_accelerations(
     P: np.ndarray, ur: float, vr: float, w: float, tau_u: float, tau_r: float
 ) -> tuple[float, float, float]:
     """d/dt (u_r, v_r, r) from M nu_r' = f (paper eq. 1; off-diagonal form of Fig. 10)."""
     m11 = P[L.P_M11]
     m22 = P[L.P_M22]
-    m33 = P[L.P_M33]
     m23 = P[L.P_M23]
     f1 = (m22 * vr + m23 * w) * w + P[L.P_XU] * ur + P[L.P_XUU] * abs(ur) * ur + tau_u
     f2 = -m11 * ur * w + P[L.P_YV] * vr + P[L.P_YR] * w + P[L.P_YVV] * abs(vr) * vr
     f3 = ((m11 - m22) * ur * vr - m23 * ur * w + P[L.P_NV] * vr + P[L.P_NR] * w
           + P[L.P_NRR] * abs(w) * w + tau_r)
-    det = m22 * m33 - m23 * m23
-    return f1 / m11, (m33 * f2 - m23 * f3) / det, (m22 * f3 - m23 * f2) / det
+    return (f1 * P[L.P_INV_M11], P[L.P_I22] * f2 - P[L.P_I23] * f3,
+            P[L.P_I33] * f3 - P[L.P_I23] * f2)
 
 
 @njit(cache=True, error_model="numpy")
@@ -228,7 +229,7 @@ def current_at(
     return v0 + dv * (t - seg_t), b0 + db * (t - seg_t)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def current_vector(
     t: float, seg_t: float, v0: float, b0: float, dv: float, db: float, cb0: float, sb0: float
 ) -> tuple[float, float, float]:
@@ -240,7 +241,7 @@ def current_vector(
     return vc, math.cos(bc), math.sin(bc)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def closed_loop(
     P: np.ndarray, C: np.ndarray, t: float, x: float, y: float, psi: float, ur: float,
     vr: float, w: float, sigma: int, s1: float, s2: float, e_prev: float,
@@ -344,7 +345,7 @@ def guard_changed(C, sigma, s1, s2, e_prev, x, y, psi, kcb, ksb) -> tuple[bool, 
     return False, e
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def jump_pending(C, sigma, s1, s2, x, y, e, rh, kcb, ksb) -> bool:
     """guard_changed, from what closed_loop already computed at the point (e and r . h)."""
     if e >= math.pi or e < -math.pi:
@@ -522,6 +523,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     n_noise = noise.shape[0]
 
     f_ok = False
+    ev_filled = 0
     n_samples = 0
     status = L.STATUS_OK
     t = 0.0
@@ -587,6 +589,14 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                                 seg_t, v0, b0, dv, db, cb0, sb0,
                                 sampled, hold_u, hold_r, hold_urd, hold_rd, cmd_u_h, cmd_r_h)
                 f_ok = True
+                # the torques just after the jumps of this instant go into their event rows
+                n_ev = min(int(D[L.D_N_EVENTS]), events.shape[0])
+                for i_ev in range(ev_filled, n_ev):
+                    events[i_ev, L.E_TAU_U] = f[6]
+                    events[i_ev, L.E_TAU_R] = f[7]
+                    events[i_ev, L.E_TAU_U_CMD] = f[12]
+                    events[i_ev, L.E_TAU_R_CMD] = f[13]
+                ev_filled = n_ev
             peak_u = max(peak_u, abs(f[6]))
             peak_r = max(peak_r, abs(f[7]))
             peak_cu = max(peak_cu, abs(f[12]))

@@ -11,7 +11,10 @@ P_XU, P_XUU, P_YV, P_YVV, P_YR, P_NR, P_NRR, P_NV = 4, 5, 6, 7, 8, 9, 10, 11
 PLANT_FIELDS = ("m11", "m22", "m33", "m23", "Xu", "Xuu", "Yv", "Yvv", "Yr", "Nr", "Nrr", "Nv")
 # actuators: magnitude limits (N, N m) and rate limits (N/s, N m/s); inf = none
 P_TAU_U_MAX, P_TAU_R_MAX, P_TAU_U_RATE, P_TAU_R_RATE = 12, 13, 14, 15
-N_PLANT = 16
+# derived by dpctl.pack (so the kernel multiplies instead of dividing): 1/m11 and the inverse
+# of the sway-yaw inertia block [[m22, m23], [m23, m33]] = [[I22, -I23], [-I23, I33]]
+P_INV_M11, P_I22, P_I23, P_I33 = 16, 17, 18, 19
+N_PLANT = 20
 
 # --- controller parameters, array C (everything the controller may know) ---------------------
 # The controller's own (diagonal) model, used in the feedback linearisation (8).
@@ -54,9 +57,14 @@ LOG_FIELDS = (
 )
 
 # --- events, one row per discrete jump ------------------------------------------------------
-E_T, E_KIND, E_FROM, E_TO, E_REGION, E_X, E_Y, E_PSI, E_POS_ERR, E_LOCATED = range(10)
-N_EVENT = 10
-EVENT_FIELDS = ("t", "kind", "from", "to", "region", "x", "y", "psi", "pos_err", "located")
+(
+    E_T, E_KIND, E_FROM, E_TO, E_REGION, E_X, E_Y, E_PSI, E_POS_ERR, E_LOCATED, E_TAU_U, E_TAU_R,
+    E_TAU_U_CMD, E_TAU_R_CMD,
+) = range(14)
+N_EVENT = 14
+#: the torques are those just after the jump (applied, and commanded)
+EVENT_FIELDS = ("t", "kind", "from", "to", "region", "x", "y", "psi", "pos_err", "located",
+                "tau_u", "tau_r", "tau_u_cmd", "tau_r_cmd")
 KIND_MODE, KIND_FLIP_HEADING_SIGN, KIND_FLIP_DIPOLE_SIGN = 0, 1, 2
 # E_LOCATED: how the jump's time was found
 TIMING_STEP_END, TIMING_LOCATED, TIMING_SAMPLE = 0, 1, 2

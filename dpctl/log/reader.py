@@ -32,9 +32,11 @@ MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_LEN = 1 + 8 + 8 + 8 + 4  # opcode, length, summary_start, summary_offset_start, crc
 
 #: columns of `LogData.modes`
-MODE_FIELDS = ("t", "from", "to", "region", "x", "y", "psi", "pos_err", "located")
+MODE_FIELDS = ("t", "from", "to", "region", "x", "y", "psi", "pos_err", "located", "tau_u",
+               "tau_r", "tau_u_cmd", "tau_r_cmd")
 #: columns of `LogData.flips` (which: 1 heading sgn, 2 dipole sgn, as layout.KIND_*)
-FLIP_FIELDS = ("t", "which", "from", "to", "x", "y", "located")
+FLIP_FIELDS = ("t", "which", "from", "to", "x", "y", "located", "tau_u", "tau_r", "tau_u_cmd",
+               "tau_r_cmd")
 
 
 @dataclass

@@ -28,6 +28,14 @@ _UNITS = {
 }
 
 
+_TORQUES = {
+    "tau_u": {"type": "number", "description": "applied surge force just after the jump, N"},
+    "tau_r": {"type": "number", "description": "applied yaw moment just after the jump, N m"},
+    "tau_u_cmd": {"type": "number", "description": "commanded surge force just after, N"},
+    "tau_r_cmd": {"type": "number", "description": "commanded yaw moment just after, N m"},
+}
+
+
 def state_schema() -> dict[str, Any]:
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -55,9 +63,12 @@ def mode_schema() -> dict[str, Any]:
             "x": {"type": "number"}, "y": {"type": "number"}, "psi": {"type": "number"},
             "pos_err": {"type": "number", "description": "|r| at the switch, m"},
             "located": {"type": "boolean",
-                        "description": "false when the Zeno guard applied it at a step end"},
+                        "description": "true: located on the switching surface; false: applied "
+                        "at a step end (Zeno guard) or at a control sample (sampled control)"},
+            **_TORQUES,
         },
-        "required": ["t", "from", "to", "region", "x", "y", "psi", "pos_err", "located"],
+        "required": ["t", "from", "to", "region", "x", "y", "psi", "pos_err", "located",
+                     *_TORQUES],
         "additionalProperties": False,
     }
 
@@ -76,8 +87,9 @@ def flip_schema() -> dict[str, Any]:
             "to": {"type": "integer", "enum": [-1, 1]},
             "x": {"type": "number"}, "y": {"type": "number"},
             "located": {"type": "boolean"},
+            **_TORQUES,
         },
-        "required": ["t", "which", "from", "to", "x", "y", "located"],
+        "required": ["t", "which", "from", "to", "x", "y", "located", *_TORQUES],
         "additionalProperties": False,
     }
 

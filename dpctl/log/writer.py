@@ -18,6 +18,8 @@ from dpctl.scenario.loader import scenario_to_yaml
 from dpctl.simulate import Trajectory
 from dpctl.verdict import Verdict
 
+_STATE_JSON = "{" + ", ".join(f'"{f}": %r' for f in L.LOG_FIELDS) + "}"
+
 
 def ns(t: float) -> int:
     """Simulation time in seconds to integer nanoseconds (the log time base)."""
@@ -28,6 +30,11 @@ def _clean(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return None
     return v
+
+
+def _torques(ev: Any) -> dict[str, float]:
+    return {"tau_u": float(ev[L.E_TAU_U]), "tau_r": float(ev[L.E_TAU_R]),
+            "tau_u_cmd": float(ev[L.E_TAU_U_CMD]), "tau_r_cmd": float(ev[L.E_TAU_R_CMD])}
 
 
 def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
@@ -43,22 +50,29 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
 
         # merge samples and events in time order so the file reads well front to back
         messages: list[tuple[int, int, bytes]] = []
-        for row in traj.samples:
-            msg = {f: float(row[i]) for i, f in enumerate(L.LOG_FIELDS)}
-            messages.append((ns(row[L.L_T]), chan["/dpctl/state"], json.dumps(msg).encode()))
+        state = chan["/dpctl/state"]
+        rows = traj.samples.tolist()
+        if all(math.isfinite(v) for row in rows for v in row):
+            for row in rows:  # repr of a finite float is valid JSON: a template is 3x faster
+                messages.append((ns(row[L.L_T]), state, (_STATE_JSON % tuple(row)).encode()))
+        else:
+            for row in rows:
+                msg = {f: _clean(float(v)) for f, v in zip(L.LOG_FIELDS, row, strict=True)}
+                messages.append((ns(row[L.L_T]), state, json.dumps(msg).encode()))
         for ev in traj.events:
             t = float(ev[L.E_T])
             if ev[L.E_KIND] == L.KIND_MODE:
                 msg = {"t": t, "from": int(ev[L.E_FROM]), "to": int(ev[L.E_TO]),
                        "region": L.REGION_NAMES[int(ev[L.E_REGION])], "x": float(ev[L.E_X]),
                        "y": float(ev[L.E_Y]), "psi": float(ev[L.E_PSI]),
-                       "pos_err": float(ev[L.E_POS_ERR]), "located": bool(ev[L.E_LOCATED])}
+                       "pos_err": float(ev[L.E_POS_ERR]),
+                       "located": bool(ev[L.E_LOCATED] == L.TIMING_LOCATED), **_torques(ev)}
                 topic = "/dpctl/mode"
             else:
                 which = "heading" if ev[L.E_KIND] == L.KIND_FLIP_HEADING_SIGN else "dipole"
                 msg = {"t": t, "which": which, "from": int(ev[L.E_FROM]),
                        "to": int(ev[L.E_TO]), "x": float(ev[L.E_X]), "y": float(ev[L.E_Y]),
-                       "located": bool(ev[L.E_LOCATED])}
+                       "located": bool(ev[L.E_LOCATED] == L.TIMING_LOCATED), **_torques(ev)}
                 topic = "/dpctl/flip"
             messages.append((ns(t), chan[topic], json.dumps(msg).encode()))
         messages.extend(foxglove_records(w, traj, verdict))

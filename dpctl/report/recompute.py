@@ -9,11 +9,10 @@ the kernel does, and says how far the log can take it:
   switches, transitions, dwell, time in each mode, heading at the end of sigma=3, flips, final
   error).
 - bound: a maximum over points, of which the log holds only some: a lower bound, equal to the
-  kernel's value when the log is full-rate (eps after entry, max error) unless the maximum falls
-  on an instant the log does not hold (a heading-wrap or current-breakpoint jump).
-- sampled: the peak torques (and current speed) are also evaluated by the kernel just after each
-  jump, at the jump's instant; the log holds neither that state's velocities nor its torque, so
-  even a full-rate log gives only a lower bound.
+  kernel's value when the log is full-rate (eps after entry, max error, peak torques: the mode
+  and flip records carry the torques just after each jump) unless the maximum falls on an
+  instant the log does not hold (a heading-wrap or current-breakpoint jump).
+- sampled: values the log can only bound, even at full rate.
 - unavailable: not in the log at all (heading wraps, RK4 step count).
 
 `recheck(log)` compares all of this with what the run stored and re-judges the criteria with
@@ -29,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from dpctl.core import layout as L
-from dpctl.log.reader import LogData
+from dpctl.log.reader import FLIP_FIELDS, MODE_FIELDS, LogData
 from dpctl.verdict import CriterionResult, Verdict, evaluate
 
 TWO_PI = 2.0 * math.pi
@@ -248,15 +247,17 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
     m["heading_wraps"] = 0 if sampled else None
     kinds["heading_wraps"] = EXACT if sampled else UNAVAILABLE
 
-    # peaks: in continuous control the kernel also takes them just after each jump, at the
-    # jump's instant, which no log holds; sampled control jumps only at sample instants, where
-    # the log (at full rate) holds the torque after the jump
+    # peaks: the kernel takes them at every step and just after each jump; the samples hold
+    # the former (all of them at full rate), the mode and flip records the latter
     peaks = {"peak_tau_u": "tau_u", "peak_tau_r": "tau_r", "peak_tau_u_cmd": "tau_u_cmd",
              "peak_tau_r_cmd": "tau_r_cmd"}
     for key, col in peaks.items():
-        if col in L.LOG_FIELDS:
-            m[key] = float(np.abs(S[:, L.LOG_FIELDS.index(col)]).max())
-            kinds[key] = BOUND if sampled else SAMPLED
+        vals = [float(np.abs(S[:, L.LOG_FIELDS.index(col)]).max())]
+        for arr, fields in ((modes, MODE_FIELDS), (flips, FLIP_FIELDS)):
+            if len(arr):
+                vals.append(float(np.abs(arr[:, fields.index(col)]).max()))
+        m[key] = max(vals)
+        kinds[key] = BOUND
     m["max_current_speed_mps"] = float(np.abs(S[:, L.L_CUR_SPEED]).max())
     kinds["max_current_speed_mps"] = BOUND
     # time with the applied torque differing from the commanded one, from the samples
@@ -411,9 +412,7 @@ def recheck(log: LogData) -> Recheck:
     notes: list[str] = []
     sampled = getattr(log.scenario.controller, "sample_rate_hz", None) is not None
     if log.full_rate:
-        notes.append("full-rate log (every integration step): metrics recomputed exactly"
-                     + ("" if sampled else ", except the peak torques (lower bounds: the "
-                        "torque just after each jump, at the jump's instant, is not logged)"))
+        notes.append("full-rate log (every integration step): metrics recomputed exactly")
     else:
         entry = ("the entry time is interpolated between samples" if sampled
                  else "the entry time is exact")
