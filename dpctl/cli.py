@@ -122,14 +122,9 @@ def summary_lines(result: Any) -> list[str]:
     s = result.scenario
     m = result.trajectory.metrics
     v = result.verdict
-    cur = s.current
-    what = ("known" if s.controller.knows_current else
-            f"unknown (vmax {s.controller.vmax_mps:g} m/s)") + " current"
-    if cur is not None:
-        what += f", Vc {cur.speed_mps:g} m/s at {cur.direction_deg:g} deg"
-        if cur.variation.kind != "none":
-            what += f" +- {cur.variation.half_width_deg:g} deg"
-    lines = [f"{s.name}  ({result.file or '<inline>'}; {what}; {s.simulation.duration_s:g} s)"]
+    from dpctl.scenario.describe import describe
+
+    lines = [f"{s.name}  ({result.file or '<inline>'}; {describe(s)})"]
     trans = ", ".join(f"{k}: {n}" for k, n in m["transitions"].items()) or "none"
     tim = m["time_in_mode_s"]
     head = m["heading_end_sigma3_median_rad"]

@@ -377,7 +377,7 @@ def record_event(events, D, metrics, t, kind, frm, to, region, x, y, psi, pos, t
         ev[L.E_POS_ERR] = pos
         ev[L.E_LOCATED] = timing
         D[L.D_N_EVENTS] = n + 1
-    else:
+    elif events.shape[0] > 0:  # a full event log (none at all: a sweep row, nothing dropped)
         metrics[L.M_EVENTS_DROPPED] += 1.0
 
 
@@ -436,7 +436,7 @@ def apply_jump(C, D, t, xm, ym, psim, kcb, ksb, x, y, psi, timing, continuous, e
     D[L.D_E] = wrap(heading_error_raw(C, new_sigma, xm, ym, psim, kcb, ksb))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf, metrics):
     """Integrate one scenario. Returns (number of logged samples, number of logged events).
 
@@ -765,7 +765,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     return n_samples, int(D[L.D_N_EVENTS])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def simulate_batch(P, C, S, cur_offsets, cur_t, cur_v, cur_b, Y0, noise_offsets, noise,
                    hbuf_len, metrics):
     """Integrate many scenarios (rows of P, C, S, Y0) without logs; fills metrics row by row.

@@ -92,15 +92,9 @@ def agreement_text(rc: Recheck) -> str:
 
 
 def _current_text(rc: Recheck) -> str:
-    s = rc.scenario
-    c = s.controller
-    what = ("known" if c.knows_current else f"unknown (vmax {c.vmax_mps:g} m/s)") + " current"
-    cur = s.current
-    if cur is not None:
-        what += f", Vc {cur.speed_mps:g} m/s at {cur.direction_deg:g} deg"
-        if cur.variation.kind != "none":
-            what += f" +- {cur.variation.half_width_deg:g} deg"
-    return what
+    from dpctl.scenario.describe import describe_current, describe_options
+
+    return "; ".join([describe_current(rc.scenario), *describe_options(rc.scenario)])
 
 
 def rate_text(rc: Recheck) -> str:

@@ -6,6 +6,7 @@ Every model rejects unknown keys. Field descriptions end up in the JSON Schema
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Iterable, Iterator
 from typing import Annotated, Any, Literal
@@ -124,6 +125,7 @@ class RawView:
         return raw
 
 
+@functools.cache
 def _rules(cls: type[BaseModel]) -> list[Callable[[Any], Iterable[tuple[Loc, str]]]]:
     return [getattr(cls, n) for n in dir(cls) if n.startswith("_rule_")]
 
