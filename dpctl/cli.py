@@ -6,7 +6,6 @@ Exit codes: 0 every criterion passed; 1 a criterion failed; 2 invalid input or u
 
 from __future__ import annotations
 
-import glob
 import math
 import os
 import signal
@@ -69,42 +68,11 @@ def is_sweep_file(path: Path) -> bool:
     return isinstance(data, dict) and "sweep" in data
 
 
-def natural_key(p: Path) -> list[Any]:
-    """Sort key that puts fig9 before fig10."""
-    import re
-
-    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", str(p))]
-
-
 def expand_paths(paths: list[str]) -> list[Path]:
-    """Files as given; folders searched recursively for *.yaml / *.yml; globs expanded."""
-    out: list[Path] = []
-    problems: list[Problem] = []
-    for raw in paths:
-        p = Path(raw)
-        if p.is_dir():
-            found = sorted({*p.rglob("*.yaml"), *p.rglob("*.yml")}, key=natural_key)
-            if not found:
-                problems.append(Problem(raw, 1, 1, "", "folder holds no *.yaml or *.yml file"))
-            out.extend(found)
-        elif p.exists():
-            out.append(p)
-        elif any(c in raw for c in "*?["):
-            matches = sorted(Path(m) for m in glob.glob(raw, recursive=True))
-            if not matches:
-                problems.append(Problem(raw, 1, 1, "", "pattern matches no file"))
-            out.extend(m for m in matches if m.is_file())
-        else:
-            problems.append(Problem(raw, 1, 1, "", "no such file or folder"))
-    if problems:
-        raise InputError(problems)
-    seen: set[Path] = set()
-    unique = []
-    for p in out:
-        if p.resolve() not in seen:
-            seen.add(p.resolve())
-            unique.append(p)
-    return unique
+    """Scenario and sweep files: as given, folders searched for *.yaml / *.yml, globs."""
+    from dpctl.paths import expand_paths as expand
+
+    return expand(paths, ("*.yaml", "*.yml"), "*.yaml or *.yml file")
 
 
 # -- output ----------------------------------------------------------------------------------

@@ -7,8 +7,6 @@ written).
 
 from __future__ import annotations
 
-import glob
-import re
 import sys
 import time
 from collections.abc import Callable
@@ -16,16 +14,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from dpctl.paths import expand_paths
 from dpctl.scenario.loader import InputError, Problem
 
 FORMATS = ("md", "html", "json")
 DEFAULT_FORMATS = "md,html"
 #: show the progress bar on a non-TTY stderr from this many logs on
 PROGRESS_MIN_LOGS = 10
-
-
-def natural_key(p: Path) -> list[Any]:
-    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", str(p))]
 
 
 def parse_formats(text: str) -> list[str]:
@@ -49,39 +44,10 @@ class Inputs:
 def discover(paths: list[str]) -> Inputs:
     """Logs given as files, folders (searched for *.mcap) or globs; sweep output folders (those
     holding results.parquet)."""
-    found = Inputs()
-    problems: list[Problem] = []
-    for raw in paths:
-        p = Path(raw)
-        if p.is_dir():
-            if (p / "results.parquet").is_file():
-                found.sweeps.append(p)
-                continue
-            logs = sorted((q for q in p.rglob("*.mcap") if not q.name.startswith(".")),
-                          key=natural_key)
-            if not logs:
-                problems.append(Problem(raw, 1, 1, "", "folder holds no *.mcap log (nor a "
-                                        "sweep's results.parquet)"))
-            found.logs.extend(logs)
-        elif p.exists():
-            found.logs.append(p)
-        elif any(c in raw for c in "*?["):
-            matches = sorted((Path(m) for m in glob.glob(raw, recursive=True)), key=natural_key)
-            if not matches:
-                problems.append(Problem(raw, 1, 1, "", "pattern matches no file"))
-            found.logs.extend(m for m in matches if m.is_file())
-        else:
-            problems.append(Problem(raw, 1, 1, "", "no such file or folder"))
-    if problems:
-        raise InputError(problems)
-    seen: set[Path] = set()
-    unique = []
-    for p in found.logs:
-        if p.resolve() not in seen:
-            seen.add(p.resolve())
-            unique.append(p)
-    found.logs = unique
-    return found
+    found = expand_paths(paths, ("*.mcap",), "*.mcap log (nor a sweep's results.parquet)",
+                         claim_dir=lambda p: (p / "results.parquet").is_file())
+    return Inputs(logs=[p for p in found if not p.is_dir()],
+                  sweeps=[p for p in found if p.is_dir()])
 
 
 class Progress:

@@ -266,16 +266,6 @@ def _model_at(model: type[BaseModel], loc: Loc) -> type[BaseModel] | None:
     return models[0] if models else None
 
 
-def _first_model(annotation: Any) -> Any:
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
-    for arg in typing.get_args(annotation):
-        found = _first_model(arg)
-        if found is not None:
-            return found
-    return None
-
-
 #: the names pydantic gives the branches of a union in error locations
 _BRANCH_TAGS = {"str", "int", "float", "bool", "none", "list", "dict", "tuple", "set",
                 "literal", "any", "bytes", "json-or-python", "lax-or-strict", "chain",

@@ -9,11 +9,10 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Iterable, Iterator
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
 from pydantic import (
     BaseModel,
-    BeforeValidator,
     ConfigDict,
     Field,
     PrivateAttr,
@@ -30,27 +29,12 @@ from dpctl.scenario.options import (
     Schedule,
     Sensors,
 )
+from dpctl.scenario.types import Finite, Int, NonNegative, NonPositive, Positive
 
 Loc = tuple[str | int, ...]
 
 #: pydantic error type of the cross-field rules below (the loader shows their message as is)
 RULE_ERROR = "dpctl_rule"
-
-
-def _no_bool(v: Any) -> Any:
-    """YAML turns yes/no/on/off/true/false into booleans; pydantic would read them as 1 and 0."""
-    if isinstance(v, bool):
-        raise PydanticCustomError("number_not_bool", "must be a number, not a boolean")
-    return v
-
-
-_Num = Annotated[float, BeforeValidator(_no_bool)]
-Finite = Annotated[_Num, Field(allow_inf_nan=False)]
-Positive = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
-Negative = Annotated[_Num, Field(lt=0, allow_inf_nan=False)]
-NonPositive = Annotated[_Num, Field(le=0, allow_inf_nan=False)]
-NonNegative = Annotated[_Num, Field(ge=0, allow_inf_nan=False)]
-Int = Annotated[int, BeforeValidator(_no_bool)]
 
 
 # -- cross-field rules -------------------------------------------------------------------------
@@ -84,13 +68,14 @@ def flag(v: Any) -> bool:
     return v
 
 
-def _first_model(annotation: Any) -> type[BaseModel] | None:
+def first_model(annotation: Any) -> type[BaseModel] | None:
+    """The pydantic model class inside an annotation (e.g. `Current | None`), if any."""
     import typing
 
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
         return annotation
     for arg in typing.get_args(annotation):
-        found = _first_model(arg)
+        found = first_model(arg)
         if found is not None:
             return found
     return None
@@ -117,7 +102,7 @@ class RawView:
             raw = info.get_default(call_default_factory=True)
             if raw is PydanticUndefined:
                 raise UnusableValueError
-        sub = _first_model(info.annotation)
+        sub = first_model(info.annotation)
         if sub is not None and isinstance(raw, dict):
             return RawView(sub, raw, self._bad, loc)
         if sub is not None and raw is not None and not isinstance(raw, BaseModel):

@@ -16,17 +16,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 from pydantic_core import PydanticCustomError
 
-
-def _no_bool(v: Any) -> Any:
-    if isinstance(v, bool):
-        raise PydanticCustomError("number_not_bool", "must be a number, not a boolean")
-    return v
-
-
-_Num = Annotated[float, BeforeValidator(_no_bool)]
-Finite = Annotated[_Num, Field(allow_inf_nan=False)]
-Positive = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[_Num, Field(ge=0, allow_inf_nan=False)]
+from dpctl.scenario.types import Finite, NonNegative, Positive, no_bool
 
 
 class _Strict(BaseModel):
@@ -100,8 +90,7 @@ _PCT = re.compile(r"^\s*([+-]?\d+(?:\.\d*)?(?:[eE][+-]?\d+)?)\s*%?\s*$")
 
 def _percent(v: Any) -> Any:
     """Accept 20, -15.5, '+20 %' or '20%' as percentages."""
-    if isinstance(v, bool):
-        raise PydanticCustomError("number_not_bool", "must be a number, not a boolean")
+    no_bool(v)
     if isinstance(v, str):
         m = _PCT.match(v)
         if not m:

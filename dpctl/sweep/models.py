@@ -26,7 +26,8 @@ from dpctl.scenario.loader import (
     read_text,
     validation_problems,
 )
-from dpctl.scenario.models import Criteria, Finite, Scenario
+from dpctl.scenario.models import Criteria, Scenario, first_model
+from dpctl.scenario.types import Finite
 
 #: metrics the robustness maps can show ("pass": the pass rate)
 MAP_METRICS = ("eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m", "switches",
@@ -239,25 +240,12 @@ class Sweep:
 
 # -- paths -----------------------------------------------------------------------------------
 
-def _first_model(annotation: Any) -> Any:
-    """The pydantic model class inside an annotation (e.g. `Current | None`), if any."""
-    import typing
-
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
-    for arg in typing.get_args(annotation):
-        found = _first_model(arg)
-        if found is not None:
-            return found
-    return None
-
-
 def _model_fields(model: type[BaseModel], prefix: str = "") -> list[str]:
     out = []
     for name, info in model.model_fields.items():
         path = f"{prefix}{name}"
         out.append(path)
-        sub = _first_model(info.annotation)
+        sub = first_model(info.annotation)
         if sub is not None:
             out.extend(_model_fields(sub, path + "."))
     return out
@@ -287,7 +275,7 @@ def check_path(path: str) -> str | None:
             hint = (f"; did you mean '{guess[0]}'?" if guess else
                     f"; {'under ' + here + ' ' if here else ''}the keys are {keys}")
             return f"unknown scenario path '{path}'{hint}"
-        model = _first_model(info.annotation)
+        model = first_model(info.annotation)
     return None
 
 
