@@ -124,16 +124,18 @@ def test_pose_and_tf_follow_the_state(run10) -> None:
     traj, _, msgs, _ = run10
     S = traj.samples
     poses, tfs = msgs["/vehicle/pose"], msgs["/tf"]
-    assert len(poses) == len(tfs) == len(S)  # a 100 Hz log: a pose per state sample
-    for i in (0, len(S) // 3, len(S) - 1):
-        t_ns, p = poses[i]
+    idx = [i for i in range(len(S)) if i % 2 == 0 or i == len(S) - 1]  # 100 Hz log, 50 Hz poses
+    assert len(poses) == len(tfs) == len(idx)
+    for k in (0, len(idx) // 3, len(idx) - 1):
+        i = idx[k]
+        t_ns, p = poses[k]
         assert t_ns == fx.log_time_ns(S[i, L.L_T])
         assert p["frame_id"] == "map"
         assert p["pose"]["position"] == {"x": S[i, L.L_X], "y": S[i, L.L_Y], "z": 0.0}
         q = p["pose"]["orientation"]
         assert math.isclose(2 * math.atan2(q["z"], q["w"]), math.remainder(S[i, L.L_PSI],
                             2 * math.pi), abs_tol=1e-12)
-        _, tf = tfs[i]
+        _, tf = tfs[k]
         assert (tf["parent_frame_id"], tf["child_frame_id"]) == ("map", "base_link")
         assert tf["translation"] == p["pose"]["position"]
         assert tf["rotation"] == q
@@ -197,11 +199,11 @@ def test_state_stays_flat_and_numeric(run10) -> None:
     assert all(p["type"] == "number" for p in props.values())
 
 
-def test_full_rate_log_keeps_poses_at_100_hz(tmp_path: Path) -> None:
+def test_full_rate_log_keeps_poses_at_50_hz(tmp_path: Path) -> None:
     s = load_scenario(PAPER / "fig4.yaml")
     traj = simulate(s, log_every=1)
     msgs = fx.foxglove_messages(traj, evaluate(s, traj.metrics))
     poses = [t for t, topic, _ in msgs if topic == "/vehicle/pose"]
     assert len(traj.samples) == 20001
-    assert len(poses) == 2001 == len([1 for _, topic, _ in msgs if topic == "/tf"])
+    assert len(poses) == 1001 == len([1 for _, topic, _ in msgs if topic == "/tf"])
     assert poses[-1] == fx.log_time_ns(traj.samples[-1, L.L_T])

@@ -4,7 +4,7 @@ Every log carries, beside the dpctl topics (flat and numeric, for PlotJuggler):
 
 | topic | schema | what |
 |---|---|---|
-| /vehicle/pose | foxglove.PoseInFrame | pose in frame `map` at each state sample (<= 100 Hz) |
+| /vehicle/pose | foxglove.PoseInFrame | pose in frame `map` at each state sample (<= 50 Hz) |
 | /tf | foxglove.FrameTransform | map -> base_link, with every /vehicle/pose |
 | /vehicle/path | foxglove.PosesInFrame | the trail so far (decimated), every `path_period` s |
 | /goal | foxglove.SceneUpdate | the goal disc B(0, r0), the eps ring, the current arrow |
@@ -34,7 +34,7 @@ DEBUG, INFO, WARNING, ERROR = 1, 2, 3, 4
 PATH_MAX_POSES = 500
 PATH_MAX_MESSAGES = 100
 #: /vehicle/pose and /tf at most this often (a full-rate log keeps every step on /dpctl/state)
-POSE_MAX_RATE_HZ = 100.0
+POSE_MAX_RATE_HZ = 50.0
 
 SIGMA_NAMES = {1: "gamma1 (approach)", 2: "gamma2", 3: "gamma3 (hold heading)"}
 
