@@ -6,7 +6,6 @@ Exit codes: 0 every criterion passed; 1 a criterion failed; 2 invalid input or u
 
 from __future__ import annotations
 
-import math
 import os
 import signal
 import sys
@@ -77,36 +76,14 @@ def expand_paths(paths: list[str]) -> list[Path]:
 
 # -- output ----------------------------------------------------------------------------------
 
-def _num(v: float | None, fmt: str = ".4g", unit: str = "") -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "n/a"
-    if abs(v) >= 1e4:
-        fmt = ".4g"
-    return f"{v:{fmt}}{(' ' + unit) if unit else ''}"
-
-
 def summary_lines(result: Any) -> list[str]:
     """Human summary of one run."""
     s = result.scenario
     m = result.trajectory.metrics
     v = result.verdict
-    from dpctl.scenario.describe import describe
+    from dpctl.summary import describe, metric_lines
 
-    lines = [f"{s.name}  ({result.file or '<inline>'}; {describe(s)})"]
-    trans = ", ".join(f"{k}: {n}" for k, n in m["transitions"].items()) or "none"
-    tim = m["time_in_mode_s"]
-    head = m["heading_end_sigma3_median_rad"]
-    lines += [
-        f"  entry {_num(m['t_entry_s'], '.3f', 's')} | eps after entry "
-        f"{_num(m['eps_after_entry_m'], '.4f', 'm')} | final error "
-        f"{_num(m['final_error_m'], '.4f', 'm')}",
-        f"  switches {m['switches']} ({trans}) | min dwell {_num(m['min_dwell_s'], '.3f', 's')}"
-        f" | time in sigma 1/2/3: {tim['1']:.2f}/{tim['2']:.2f}/{tim['3']:.2f} s",
-        f"  heading at end of sigma=3 (median of {m['sigma3_intervals']}) "
-        f"{_num(None if head is None else math.degrees(head), '.3g', 'deg')} | sgn flips "
-        f"{m['sgn_flips']} | peak tau_u {m['peak_tau_u']:.3g} N, tau_r {m['peak_tau_r']:.3g} N m"
-        f" | events capped {m['events_capped']}",
-    ]
+    lines = [f"{s.name}  ({result.file or '<inline>'}; {describe(s)})", *metric_lines(m)]
     for c in v.criteria:
         lines.append(f"  {'PASS' if c.passed else 'FAIL'} {c.name:<16} {c.message}")
     lines += [f"  note: {n}" for n in v.notes]

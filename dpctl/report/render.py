@@ -16,6 +16,7 @@ from typing import Any
 
 from dpctl import __version__
 from dpctl.report.recompute import Recheck
+from dpctl.summary import metric_lines
 
 STATUS_WORDS = {
     "agree": "agrees", "limited": "agrees (the log's value is a lower bound or estimate)",
@@ -92,7 +93,7 @@ def agreement_text(rc: Recheck) -> str:
 
 
 def _current_text(rc: Recheck) -> str:
-    from dpctl.scenario.describe import describe_current, describe_options
+    from dpctl.summary import describe_current, describe_options
 
     return "; ".join([describe_current(rc.scenario), *describe_options(rc.scenario)])
 
@@ -123,20 +124,7 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
     lines = [f"{s.name}  ({log.path}; written by dpctl {writer}; {rate_text(rc)})",
              f"  scenario: {s.description or s.name}; {_current_text(rc)}; "
              f"{s.simulation.duration_s:g} s"]
-    trans = ", ".join(f"{k}: {n}" for k, n in m["transitions"].items()) or "none"
-    tim = m["time_in_mode_s"]
-    head = m["heading_end_sigma3_median_rad"]
-    lines += [
-        f"  entry {num(m['t_entry_s'], 's')}{b('t_entry_s')} | eps after entry "
-        f"{num(m['eps_after_entry_m'], 'm')}{b('eps_after_entry_m')} | final error "
-        f"{num(m['final_error_m'], 'm')}",
-        f"  switches {m['switches']} ({trans}) | min dwell {num(m['min_dwell_s'], 's')} | "
-        f"time in sigma 1/2/3: {tim['1']:.2f}/{tim['2']:.2f}/{tim['3']:.2f} s",
-        f"  heading at end of sigma=3 (median of {m['sigma3_intervals']}) "
-        f"{num(None if head is None else math.degrees(head), 'deg', 3)} | sgn flips "
-        f"{m['sgn_flips']} | peak tau_u {num(m['peak_tau_u'], 'N', 3)}, tau_r "
-        f"{num(m['peak_tau_r'], 'N m', 3)} (from samples)",
-    ]
+    lines += metric_lines(m, b)
     for c in rc.criterion_checks:
         unit = CRITERION_UNITS.get(c.name, "")
         run = ("n/a" if c.stored_passed is None else

@@ -1,6 +1,11 @@
-"""One-line human descriptions of a scenario's set-up (shared by `run` and `report`)."""
+"""Human summaries shared by `dpctl run` and `dpctl report`: a scenario's set-up in a line,
+a run's metrics in three."""
 
 from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
 
 from dpctl.scenario.models import Scenario
 
@@ -56,3 +61,32 @@ def describe(s: Scenario) -> str:
     """Current, knowledge, options and horizon in one line."""
     return "; ".join([describe_current(s), *describe_options(s),
                       f"{s.simulation.duration_s:g} s"])
+
+
+def _num(v: float | None, fmt: str, unit: str) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    if abs(v) >= 1e4:
+        fmt = ".4g"
+    return f"{v:{fmt}} {unit}"
+
+
+def metric_lines(m: dict[str, Any], mark: Callable[[str], str] = lambda key: "") -> list[str]:
+    """Entry, eps, switches, dwell, modes, heading, flips and peaks; `mark(metric)` may append a
+    qualifier such as ' (lower bound)'."""
+    trans = ", ".join(f"{k}: {n}" for k, n in m["transitions"].items()) or "none"
+    tim = m["time_in_mode_s"]
+    head = m["heading_end_sigma3_median_rad"]
+    capped = m.get("events_capped")
+    return [
+        f"  entry {_num(m['t_entry_s'], '.3f', 's')}{mark('t_entry_s')} | eps after entry "
+        f"{_num(m['eps_after_entry_m'], '.4f', 'm')}{mark('eps_after_entry_m')} | final error "
+        f"{_num(m['final_error_m'], '.4f', 'm')}",
+        f"  switches {m['switches']} ({trans}) | min dwell {_num(m['min_dwell_s'], '.3f', 's')}"
+        f" | time in sigma 1/2/3: {tim['1']:.2f}/{tim['2']:.2f}/{tim['3']:.2f} s",
+        f"  heading at end of sigma=3 (median of {m['sigma3_intervals']}) "
+        f"{_num(None if head is None else math.degrees(head), '.3g', 'deg')} | sgn flips "
+        f"{m['sgn_flips']} | peak tau_u {_num(m['peak_tau_u'], '.3g', 'N')}{mark('peak_tau_u')}"
+        f", tau_r {_num(m['peak_tau_r'], '.3g', 'N m')}{mark('peak_tau_r')}"
+        + ("" if capped is None else f" | events capped {capped}"),
+    ]
