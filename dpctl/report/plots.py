@@ -10,7 +10,8 @@ Figures (one function each, returning a matplotlib Figure):
 - `error_figure`: the position error e(t) = |r| with r0 and eps (the paper's figures (c)).
 - `states_figure`: x, y, psi, u_r, v_r, r against time with mode shading (figures (a)).
 - `modes_figure`: the mode timeline sigma(t).
-- `torques_figure`: tau_u and tau_r with mode shading.
+- `torques_figure`: tau_u and tau_r with mode shading (commanded and applied when actuator
+  limits acted).
 - `overlay_figure`: e(t) of several logs.
 """
 
@@ -369,13 +370,20 @@ def torques_figure(log: LogData) -> Figure:
     for ax, (name, label, key) in zip(axes, (("tau_u", "τ_u [N]", "peak_tau_u"),
                                              ("tau_r", "τ_r [N m]", "peak_tau_r")), strict=True):
         shade_modes(ax, iv)
-        tt, yy = envelope(t, S[:, L.LOG_FIELDS.index(name)])
-        ax.plot(tt, yy, color="black", linewidth=0.9)
+        applied = S[:, L.LOG_FIELDS.index(name)]
+        commanded = S[:, L.LOG_FIELDS.index(name + "_cmd")]
+        if not np.array_equal(applied, commanded):  # actuator limits acted: show both
+            tc, yc = envelope(t, commanded)
+            ax.plot(tc, yc, color="tab:red", linewidth=0.8, linestyle="--", label="commanded")
+        tt, yy = envelope(t, applied)
+        ax.plot(tt, yy, color="black", linewidth=0.9,
+                label="applied" if not np.array_equal(applied, commanded) else None)
         peak = stored.get(key)
         if isinstance(peak, int | float):
             ax.axhline(peak, color="grey", linestyle=":", linewidth=1,
                        label=f"peak |{label.split(' ')[0]}| in the run: {peak:.3g}")
             ax.axhline(-peak, color="grey", linestyle=":", linewidth=1)
+        if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper right")
         ax.set_ylabel(label)
         ax.set_xlim(t[0], t[-1])
