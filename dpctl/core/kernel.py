@@ -328,21 +328,12 @@ def known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0) -> tuple[float, float
 
 
 @njit(cache=True, error_model="numpy")
-def guard_changed(C, sigma, s1, s2, e_prev, x, y, psi, kcb, ksb) -> tuple[bool, float]:
-    """Has the state crossed a surface the held discrete state depends on? Also returns the
-    heading error continued on the held branch (the next e_prev when nothing changed)."""
+def guard_changed(C, sigma, s1, s2, e_prev, x, y, psi, kcb, ksb) -> bool:
+    """Has the state crossed a surface the held discrete state depends on? (The bisection's
+    test; at step ends `jump_pending` asks the same from the end point's evaluation.)"""
     e = continue_branch(heading_error_raw(C, sigma, x, y, psi, kcb, ksb), e_prev)
-    if e >= math.pi or e < -math.pi:
-        return True, e
-    if next_sigma(C, sigma, region_of(C, x, y, kcb, ksb)) != sigma:
-        return True, e
-    if sigma == 1:
-        if sgn(x * math.cos(psi) + y * math.sin(psi)) != s1:
-            return True, e
-        px, py, _ = dipole_moment(C, kcb, ksb)
-        if sgn(px * x + py * y) != s2:
-            return True, e
-    return False, e
+    return jump_pending(C, sigma, s1, s2, x, y, e, x * math.cos(psi) + y * math.sin(psi),
+                        kcb, ksb)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -671,7 +662,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                         kcbm, ksbm = known_direction(C, t + mid, seg_t, v0, b0, dv, db,
                                                      cb0, sb0)
                         if guard_changed(C, sigma, s1, s2, e_prev, m[0], m[1], m[2],
-                                         kcbm, ksbm)[0]:
+                                         kcbm, ksbm):
                             hi = mid
                         else:
                             lo = mid
