@@ -51,6 +51,7 @@ def metrics_from_vector(m: np.ndarray) -> dict[str, Any]:
         "events_located": int(m[L.M_EVENTS_LOCATED]),
         "events_capped": int(m[L.M_EVENTS_CAPPED]),
         "max_current_speed_mps": float(m[L.M_MAX_CURRENT_SPEED]),
+        "current_exceeds_vmax": bool(m[L.M_CURRENT_ABOVE_BOUND]),
         "peak_tau_u_cmd": float(m[L.M_PEAK_TAU_U_CMD]),
         "peak_tau_r_cmd": float(m[L.M_PEAK_TAU_R_CMD]),
         "saturated_fraction_u": float(m[L.M_SAT_FRACTION_U]),

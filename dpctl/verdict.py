@@ -58,7 +58,7 @@ def guarantee_notes(scenario: Scenario, metrics: dict[str, Any]) -> list[str]:
         notes.append(f"gains {', '.join(bad)} <= 0: outside the paper's constraints")
     if not c.knows_current and c.vmax_mps is not None:
         peak = metrics.get("max_current_speed_mps") or 0.0
-        if peak > c.vmax_mps * (1 + 1e-12):
+        if metrics.get("current_exceeds_vmax") or peak > c.vmax_mps * (1 + 1e-12):
             notes.append(f"the current ({peak:.4g} m/s) exceeds the controller's bound vmax_mps "
                          f"= {c.vmax_mps:g}: the guarantees are void (a stall near |r| = "
                          "(Vc - Vn) / k1 is expected)")

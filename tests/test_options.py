@@ -217,6 +217,8 @@ def test_linear_schedule_interpolates() -> None:
     t, v = traj.column("t"), traj.column("current_speed")
     assert v[np.searchsorted(t, 5.0)] == pytest.approx(0.05)
     assert traj.metrics["max_current_speed_mps"] == pytest.approx(0.2)
+    assert traj.metrics["current_exceeds_vmax"] is True
+    assert run(FIG7)[1].metrics["current_exceeds_vmax"] is False
     s = scenario_from_text(text)
     v = evaluate(s, traj.metrics)
     assert any("exceeds the controller's bound" in n for n in v.notes)

@@ -750,6 +750,8 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     metrics[L.M_T_STOP] = t
     metrics[L.M_MAX_POS_ERR] = max_pos
     metrics[L.M_MAX_CURRENT_SPEED] = max_speed
+    if C[L.C_KNOWN] < 0.5 and max_speed > C[L.C_VMAX] * (1.0 + 1e-12):
+        metrics[L.M_CURRENT_ABOVE_BOUND] = 1.0
     if t > 0.0:
         metrics[L.M_SAT_FRACTION_U] = sat_u / t
         metrics[L.M_SAT_FRACTION_R] = sat_r / t

@@ -103,7 +103,8 @@ M_SAT_FRACTION_R = 33
 M_CONTROL_SAMPLES = 34
 M_PEAK_TAU_U_CMD = 35
 M_PEAK_TAU_R_CMD = 36
-N_METRICS = 37
+M_CURRENT_ABOVE_BOUND = 37  # 1.0: an unknown-current controller met a current above its vmax
+N_METRICS = 38
 
 # --- discrete state of the hybrid system, one small array the jump logic updates ------------
 D_SIGMA, D_S1, D_S2, D_E, D_T_LAST_SWITCH, D_N_EVENTS, D_N_H, D_ENTERED = range(8)

@@ -260,6 +260,10 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
         kinds[key] = BOUND
     m["max_current_speed_mps"] = float(np.abs(S[:, L.L_CUR_SPEED]).max())
     kinds["max_current_speed_mps"] = BOUND
+    ctrl = log.scenario.controller
+    m["current_exceeds_vmax"] = bool(not ctrl.knows_current and ctrl.vmax_mps is not None
+                                     and m["max_current_speed_mps"] > ctrl.vmax_mps * (1 + 1e-12))
+    kinds["current_exceeds_vmax"] = APPROX
     # time with the applied torque differing from the commanded one, from the samples
     t = S[:, L.L_T]
     for key, a, b in (("saturated_fraction_u", "tau_u", "tau_u_cmd"),
