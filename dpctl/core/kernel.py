@@ -229,6 +229,20 @@ def current_at(
     return v0 + dv * (t - seg_t), b0 + db * (t - seg_t)
 
 
+@njit(cache=True, error_model="numpy")
+def schedule_segment(cur_t, cur_v, cur_b, seg: int, linear: bool):
+    """Segment `seg` of the current schedule: (start time, speed, direction, d speed/dt,
+    d direction/dt, cos and sin of the direction at its start)."""
+    dv = 0.0
+    db = 0.0
+    if linear and seg + 1 < cur_t.shape[0]:
+        span = cur_t[seg + 1] - cur_t[seg]
+        dv = (cur_v[seg + 1] - cur_v[seg]) / span
+        db = (cur_b[seg + 1] - cur_b[seg]) / span
+    b0 = cur_b[seg]
+    return cur_t[seg], cur_v[seg], b0, dv, db, math.cos(b0), math.sin(b0)
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def current_vector(
     t: float, seg_t: float, v0: float, b0: float, dv: float, db: float, cb0: float, sb0: float
@@ -471,17 +485,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
 
     # current schedule segment
     seg = 0
-    seg_t = cur_t[0]
-    v0 = cur_v[0]
-    b0 = cur_b[0]
-    dv = 0.0
-    db = 0.0
-    if linear and n_cur > 1:
-        span = cur_t[1] - cur_t[0]
-        dv = (cur_v[1] - cur_v[0]) / span
-        db = (cur_b[1] - cur_b[0]) / span
-    cb0 = math.cos(b0)
-    sb0 = math.sin(b0)
+    seg_t, v0, b0, dv, db, cb0, sb0 = schedule_segment(cur_t, cur_v, cur_b, seg, linear)
 
     x, y, psi, ur, vr, w = y0[0], y0[1], y0[2], y0[3], y0[4], y0[5]
     kcb, ksb = known_direction(C, 0.0, seg_t, v0, b0, dv, db, cb0, sb0)
@@ -702,18 +706,8 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                 metrics[L.M_EPS_AFTER_ENTRY] = r0
             if seg + 1 < n_cur and t >= cur_t[seg + 1] - snap:
                 seg += 1
-                seg_t = cur_t[seg]
-                v0 = cur_v[seg]
-                b0 = cur_b[seg]
-                if linear and seg + 1 < n_cur:
-                    span = cur_t[seg + 1] - cur_t[seg]
-                    dv = (cur_v[seg + 1] - cur_v[seg]) / span
-                    db = (cur_b[seg + 1] - cur_b[seg]) / span
-                else:
-                    dv = 0.0
-                    db = 0.0
-                cb0 = math.cos(b0)
-                sb0 = math.sin(b0)
+                seg_t, v0, b0, dv, db, cb0, sb0 = schedule_segment(cur_t, cur_v, cur_b, seg,
+                                                                   linear)
                 kcb1, ksb1 = known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0)
                 jump = continuous
                 f_ok = False

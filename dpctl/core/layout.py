@@ -38,7 +38,6 @@ S_EVENT_TOL = 6  # width (s) to which a crossing time is bracketed
 S_CONTROL_PERIOD = 7  # 0: continuous-time control; > 0: sampled control with this period, s
 # sensor channels, in order: x, y (m), psi (rad), u_r, v_r (m/s), r (rad/s), u, v (m/s, ground)
 N_SENSOR = 8
-SENSOR_FIELDS = ("x", "y", "psi", "u_r", "v_r", "r", "u", "v")
 S_SENSOR_STD = 8  # 8 slots: white-noise standard deviation per channel
 S_SENSOR_BIAS = 16  # 8 slots: constant bias per channel
 N_SETTINGS = 24

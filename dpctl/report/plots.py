@@ -100,6 +100,17 @@ def mode_legend_handles(present: set[int]) -> list[Any]:
             for s in (1, 2, 3) if s in present]
 
 
+def _with_mode_legend(fig: Figure, log: LogData, iv: list[tuple[float, float, int]],
+                      what: str, title_y: float) -> Figure:
+    """Finish a figure of time panels: one legend of the modes present on top, the title."""
+    present = {sg for _, _, sg in iv}
+    fig.legend(handles=mode_legend_handles(present), loc="upper center", ncol=3,
+               bbox_to_anchor=(0.5, 1.0), frameon=False)
+    fig.suptitle(_title(log, what), y=title_y)
+    fig.tight_layout()
+    return fig
+
+
 def _title(log: LogData, what: str) -> str:
     return f"{log.scenario.name}: {what}"
 
@@ -327,12 +338,7 @@ def states_figure(log: LogData) -> Figure:
         ax.set_xlim(t[0], t[-1])
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    present = {sg for _, _, sg in iv}
-    fig.legend(handles=mode_legend_handles(present), loc="upper center", ncol=3,
-               bbox_to_anchor=(0.5, 1.0), frameon=False)
-    fig.suptitle(_title(log, "states"), y=1.04)
-    fig.tight_layout()
-    return fig
+    return _with_mode_legend(fig, log, iv, "states", 1.04)
 
 
 def modes_figure(log: LogData) -> Figure:
@@ -388,12 +394,7 @@ def torques_figure(log: LogData) -> Figure:
         ax.set_ylabel(label)
         ax.set_xlim(t[0], t[-1])
     axes[-1].set_xlabel("t [s]")
-    present = {sg for _, _, sg in iv}
-    fig.legend(handles=mode_legend_handles(present), loc="upper center", ncol=3,
-               bbox_to_anchor=(0.5, 1.0), frameon=False)
-    fig.suptitle(_title(log, "control inputs"), y=1.05)
-    fig.tight_layout()
-    return fig
+    return _with_mode_legend(fig, log, iv, "control inputs", 1.05)
 
 
 def overlay_figure(logs: list[tuple[str, LogData]]) -> Figure:

@@ -35,10 +35,6 @@ class Actuators(_Strict):
     tau_u_rate_nps: Positive | None = Field(None, description="|d tau_u / dt| limit, N/s")
     tau_r_rate_nmps: Positive | None = Field(None, description="|d tau_r / dt| limit, N m/s")
 
-    @property
-    def has_rate_limit(self) -> bool:
-        return self.tau_u_rate_nps is not None or self.tau_r_rate_nmps is not None
-
 
 # -- sensors ----------------------------------------------------------------------------------
 
@@ -68,7 +64,7 @@ class SensorBias(_Strict):
     v_mps: Finite = 0.0
 
 
-#: sensor channel names in kernel order (dpctl.core.layout.SENSOR_FIELDS), and SI factors
+#: sensor channel names in kernel order (see dpctl.core.layout, S_SENSOR_STD), and SI factors
 SENSOR_CHANNELS = ("x_m", "y_m", "psi_deg", "u_r_mps", "v_r_mps", "r_degps", "u_mps", "v_mps")
 SENSOR_TO_SI = (1.0, 1.0, math.pi / 180, 1.0, 1.0, math.pi / 180, 1.0, 1.0)
 
