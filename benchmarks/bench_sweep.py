@@ -56,7 +56,7 @@ def show(r: dict[str, float]) -> None:
 
 
 def main() -> int:
-    from dpctl.sweep.engine import default_workers
+    from dpctl.sweep.backends import default_workers
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=10_000, help="scenarios (default 10,000)")

@@ -20,7 +20,7 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "Scenario": "dpctl.scenario.models",
-    "InputError": "dpctl.scenario.loader",
+    "InputError": "dpctl.errors",
     "load_scenario": "dpctl.scenario.loader",
     "scenario_from_text": "dpctl.scenario.loader",
     "pack": "dpctl.pack",

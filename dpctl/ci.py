@@ -27,7 +27,7 @@ from typing import Any
 
 from dpctl import __version__
 from dpctl.atomic import write_text_atomic
-from dpctl.scenario.loader import Problem
+from dpctl.errors import Problem
 
 #: units of the criteria's measured values and limits
 UNITS = {"finite": "s", "enter_within_s": "s", "eps_m": "m", "heading_tol_deg": "deg",

@@ -16,7 +16,7 @@ from typing import Annotated, Any
 import typer
 
 from dpctl import __version__
-from dpctl.scenario.loader import InputError, Problem
+from dpctl.errors import InputError, Problem
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 

@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from dpctl.scenario.loader import InputError, Problem
+from dpctl.errors import InputError, Problem
 
 
 def natural_key(p: Path) -> list[Any]:

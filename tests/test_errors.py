@@ -14,7 +14,8 @@ import pytest
 import yaml
 
 from dpctl.cli import main
-from dpctl.scenario.loader import InputError, load_scenario, scenario_from_text
+from dpctl.errors import InputError
+from dpctl.scenario.loader import load_scenario, scenario_from_text
 from dpctl.scenario.models import Scenario
 
 HERE = Path(__file__).resolve().parent

@@ -21,7 +21,7 @@ import pytest
 
 from dpctl.ci import junit_input_errors
 from dpctl.cli import main
-from dpctl.scenario.loader import Problem
+from dpctl.errors import Problem
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG4 = (ROOT / "scenarios" / "paper" / "fig4.yaml").read_text()

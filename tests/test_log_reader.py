@@ -15,9 +15,10 @@ from mcap.writer import Writer
 
 from dpctl.cli import main
 from dpctl.core import layout as L
+from dpctl.errors import InputError
 from dpctl.log import writer as log_writer
 from dpctl.log.reader import MAGIC, read_log
-from dpctl.scenario.loader import InputError, load_scenario
+from dpctl.scenario.loader import load_scenario
 from dpctl.simulate import simulate
 from dpctl.verdict import evaluate
 

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from dpctl.core import layout as L
+from dpctl.errors import InputError
 from dpctl.pack import pack
-from dpctl.scenario.loader import InputError, load_scenario, scenario_from_text
+from dpctl.scenario.loader import load_scenario, scenario_from_text
 from dpctl.simulate import simulate
 from dpctl.verdict import evaluate
 

@@ -7,8 +7,9 @@ from pathlib import Path
 import pytest
 
 from dpctl.cli import main
-from dpctl.sweep.engine import run_sweep, tables_equal
+from dpctl.sweep.engine import run_sweep
 from dpctl.sweep.models import load_sweep
+from dpctl.sweep.store import tables_equal
 
 distributed = pytest.importorskip("distributed")
 

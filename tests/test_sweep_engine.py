@@ -13,11 +13,13 @@ import pytest
 
 from dpctl.cli import main
 from dpctl.core import layout as L
+from dpctl.errors import InputError
 from dpctl.run import run_scenario
-from dpctl.scenario.loader import InputError
 from dpctl.simulate import simulate
-from dpctl.sweep.engine import Progress, run_sweep, tables_equal
+from dpctl.sweep.engine import run_sweep
 from dpctl.sweep.models import load_sweep
+from dpctl.sweep.progress import Progress
+from dpctl.sweep.store import tables_equal
 
 #: the one slot that describes the log buffer, not the run (a batch keeps no event log)
 LOG_ONLY = [L.M_EVENTS_DROPPED]

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
-from dpctl.sweep.engine import run_sweep, tables_equal
+from dpctl.sweep.engine import run_sweep
 from dpctl.sweep.models import load_sweep
+from dpctl.sweep.store import tables_equal
 
 SWEEP = """\
 sweep:

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from dpctl.cli import main
-from dpctl.scenario.loader import InputError
+from dpctl.errors import InputError
 from dpctl.sweep.expand import range_values
 from dpctl.sweep.models import Range, load_sweep, sweep_from_text, sweep_schema
 

@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 
 from dpctl.core import layout as L
+from dpctl.errors import InputError, Problem
 from dpctl.log.schemas import DPCTL_TOPICS, LOG_FORMAT_VERSION
-from dpctl.scenario.loader import InputError, Problem
 from dpctl.scenario.models import Scenario
 
 MAGIC = b"\x89MCAP0\r\n"

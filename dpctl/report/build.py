@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from dpctl.errors import InputError, Problem
 from dpctl.paths import expand_paths
-from dpctl.scenario.loader import InputError, Problem
 
 FORMATS = ("md", "html", "json")
 DEFAULT_FORMATS = "md,html"

@@ -22,37 +22,13 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from dpctl.errors import InputError, Problem
 from dpctl.scenario.models import RULE_ERROR, Scenario
 
 Loc = tuple[str | int, ...]
 
 #: a document that expands (through aliases) to more nodes than this is refused
 MAX_NODES = 200_000
-
-
-@dataclass(frozen=True)
-class Problem:
-    """One thing wrong with an input file."""
-
-    file: str
-    line: int
-    col: int
-    field: str
-    message: str
-
-    def __str__(self) -> str:
-        where = f"{self.file}:{self.line}:{self.col}"
-        if self.field:
-            return f"{where}: {self.field}: {self.message}"
-        return f"{where}: {self.message}"
-
-
-class InputError(Exception):
-    """Invalid input: one or more problems, each with file:line:col."""
-
-    def __init__(self, problems: list[Problem]):
-        self.problems = problems
-        super().__init__("\n".join(str(p) for p in problems))
 
 
 @dataclass

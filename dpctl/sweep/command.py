@@ -7,7 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from dpctl.scenario.loader import InputError, Problem
+from dpctl.errors import InputError, Problem
 
 EXIT_PASS, EXIT_FAIL = 0, 1
 
@@ -56,7 +56,7 @@ def sweep_command(
     rate_required = parse_rate(require_pass_rate)
     sweep = load_sweep(file)
     if emit_scenario is not None:
-        from dpctl.sweep.engine import replay_header, scenario_yaml
+        from dpctl.sweep.replay import replay_header, scenario_yaml
 
         row = sweep.find(emit_scenario)
         if row is None:

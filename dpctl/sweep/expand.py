@@ -17,7 +17,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from dpctl.scenario.loader import InputError, Problem
+from dpctl.errors import InputError, Problem
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.models import MAX_ROWS, Axis, Range, Row, Sweep
 

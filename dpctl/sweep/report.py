@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from dpctl.scenario.loader import InputError, Problem
+from dpctl.errors import InputError, Problem
 
 METRIC_LABELS = {
     "eps_after_entry_m": "eps (max |r| after entry), m",
@@ -271,7 +271,7 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     import matplotlib.pyplot as plt
 
     from dpctl.atomic import write_text_atomic
-    from dpctl.sweep.engine import worst_rows, write_replays
+    from dpctl.sweep.replay import worst_rows, write_replays
 
     fmts = []
     for part in fmt.split(","):

@@ -1,0 +1,65 @@
+"""Replay files: the scenario of a sweep row as a plain scenario YAML that `dpctl run` replays bit
+for bit, for the worst rows (OUT/replay) and failing rows (OUT/failures)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from dpctl.scenario.models import Scenario
+
+
+def scenario_yaml(scenario_json: str, header: str = "") -> str:
+    """A row's scenario as a scenario file (`dpctl run` replays it bit for bit)."""
+    import yaml
+
+    data = Scenario.model_validate_json(scenario_json).model_dump(mode="json")
+    return header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+
+
+def replay_header(sweep_name: str, rec: dict[str, Any], axes: list[str]) -> str:
+    vals = ", ".join(f"{a} = {rec.get(a)}" for a in axes)
+    return (f"# Row {rec['index']} of sweep {sweep_name} (scenario_id {rec['scenario_id']}).\n"
+            f"# Varied: {vals}\n# Replay: dpctl run <this file>\n")
+
+
+def worst_rows(table: Any, k: int) -> list[dict[str, Any]]:
+    """The k worst rows: failing first, then most failed criteria, then largest eps / limit
+    (never entered counts as infinitely bad), then largest final error."""
+    if k <= 0 or table.num_rows == 0:
+        return []
+    cols = ["index", "name", "scenario_id", "passed", "failed", "eps_after_entry_m",
+            "eps_limit_m", "t_entry_s", "final_error_m", "diverged"]
+    rows = table.select(cols).to_pylist()
+
+    def key(r: dict[str, Any]) -> tuple[Any, ...]:
+        eps = r["eps_after_entry_m"]
+        ratio = math.inf if eps is None else eps / r["eps_limit_m"]
+        return (r["passed"], not r["diverged"], -len(r["failed"]), -ratio,
+                -(r["final_error_m"] or 0.0), r["index"])
+
+    picked = sorted(rows, key=key)[:k]
+    idx = {r["index"] for r in picked}
+    full = {r["index"]: r for r in table.filter(_index_mask(table, idx)).to_pylist()}
+    return [full[r["index"]] for r in picked]
+
+
+def _index_mask(table: Any, idx: set[int]) -> Any:
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    return pc.is_in(table["index"], value_set=pa.array(sorted(idx), pa.int64()))
+
+
+def write_replays(out: Path, sweep_name: str, recs: list[dict[str, Any]], axes: list[str],
+                  folder: str = "replay") -> list[Path]:
+    from dpctl.atomic import write_text_atomic
+
+    paths = []
+    for rec in recs:
+        p = out / folder / f"{rec['name']}.yaml"
+        write_text_atomic(p, scenario_yaml(rec["scenario_json"],
+                                           replay_header(sweep_name, rec, axes)))
+        paths.append(p)
+    return paths
