@@ -286,9 +286,17 @@ def run_annotations(outcomes: Iterable[Outcome]) -> list[str]:
 
 
 def problem_annotations(problems: Iterable[Problem]) -> list[str]:
-    return [workflow_command("error", f"{p.field}: {p.message}" if p.field else p.message,
-                             p.file, p.line, p.col, title="dpctl: invalid input")
-            for p in problems]
+    """::error lines for input problems; only a problem in a file names it (and its line only
+    when it has one): a command-line problem is an annotation of the run, not of a file."""
+    out = []
+    for p in problems:
+        if p.file is None:
+            out.append(workflow_command("error", str(p), title="dpctl: invalid usage"))
+            continue
+        msg = f"{p.field}: {p.message}" if p.field else p.message
+        line, col = (p.line, p.col) if p.positioned else (None, None)
+        out.append(workflow_command("error", msg, p.file, line, col, title="dpctl: invalid input"))
+    return out
 
 
 def _md(s: Any) -> str:
@@ -315,11 +323,17 @@ def step_summary(outcomes: list[Outcome]) -> str:
     return "\n".join(lines) + "\n\n"
 
 
+def _where_md(p: Problem) -> str:
+    if p.file is None:
+        return "command line"
+    rel = _md(_relpath(p.file))
+    return f"`{rel}:{p.line}:{p.col}`" if p.positioned else f"`{rel}`"
+
+
 def input_step_summary(problems: list[Problem]) -> str:
     lines = [f"### dpctl: invalid input ({len(problems)} problem(s))", "",
              "| where | field | problem |", "|---|---|---|"]
-    lines += [f"| `{_md(_relpath(p.file))}:{p.line}:{p.col}` | {_md(p.field)} | {_md(p.message)}"
-              " |" for p in problems]
+    lines += [f"| {_where_md(p)} | {_md(p.field)} | {_md(p.message)} |" for p in problems]
     return "\n".join(lines) + "\n\n"
 
 

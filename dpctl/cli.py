@@ -7,11 +7,12 @@ Exit codes: 0 every criterion passed; 1 a criterion failed; 2 invalid input or u
 from __future__ import annotations
 
 import os
+import re
 import signal
 import sys
 import traceback
 from pathlib import Path
-from typing import Annotated, Any
+from typing import IO, Annotated, Any, Literal
 
 import typer
 
@@ -29,8 +30,11 @@ Exit codes:
 3 internal error (rerun with --debug); 130/143 interrupted (SIGINT/SIGTERM).
 """
 
-app = typer.Typer(help=HELP, no_args_is_help=True, add_completion=False,
+app = typer.Typer(help=HELP, no_args_is_help=True, add_completion=True,
                   pretty_exceptions_enable=False)
+
+#: the metavar of a boolean flag: it takes no value, so the help shows none
+FLAG = ""
 
 _state: dict[str, Any] = {"debug": False}
 
@@ -43,15 +47,54 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _main(
-    debug: Annotated[bool, typer.Option("--debug", help="show tracebacks of errors")] = False,
+    debug: Annotated[bool, typer.Option("--debug", help="show tracebacks of errors",
+                                        metavar=FLAG)] = False,
     version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
-                                          help="print the version and exit")] = False,
+                                          help="print the version and exit", metavar=FLAG)
+                       ] = False,
 ) -> None:
     _state["debug"] = debug
 
 
+# -- terminal output ---------------------------------------------------------------------------
+
+_VERDICT = re.compile(r"^(\s*)(PASS|FAIL|ERROR)\b")
+_COLOURS = {"PASS": "green", "FAIL": "red", "ERROR": "red"}
+
+
+def use_colour(stream: IO[str], env: Any = None) -> bool:
+    """Colour on a terminal, off when `stream` is not a TTY or NO_COLOR is set (no-color.org)."""
+    env = os.environ if env is None else env
+    if env.get("NO_COLOR"):
+        return False
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
+
+
+def paint(line: str, stream: IO[str]) -> str:
+    """`line` with a leading PASS / FAIL / ERROR in colour when `stream` takes colour."""
+    if not use_colour(stream):
+        return line
+    return _VERDICT.sub(lambda m: m[1] + typer.style(m[2], fg=_COLOURS[m[2]], bold=True), line)
+
+
+def echo(line: str) -> None:
+    """Print one line of results to stdout (verdict words coloured on a terminal)."""
+    typer.echo(paint(line, sys.stdout))
+
+
 def err(msg: str) -> None:
     typer.echo(msg, err=True)
+
+
+def err_problem(text: str) -> None:
+    """Print `error: text` to stderr (`error:` in red on a terminal)."""
+    label = "error:"
+    if use_colour(sys.stderr):
+        label = typer.style(label, fg="red", bold=True)
+    typer.echo(f"{label} {text}", err=True)
 
 
 # -- input discovery -------------------------------------------------------------------------
@@ -106,8 +149,8 @@ def _load_for_run(paths: list[str], quiet: bool, no_log: bool) -> list[tuple[Pat
     for f in files:
         if is_sweep_file(f):
             if f.resolve() in explicit:
-                problems.append(Problem(str(f), 1, 1, "sweep",
-                                        "this is a sweep file; run it with `dpctl sweep`"))
+                problems.append(Problem.in_file(
+                    str(f), "this is a sweep file; run it with `dpctl sweep`"))
             elif not quiet:
                 err(f"skipping sweep file {f} (run it with `dpctl sweep`)")
             continue
@@ -118,7 +161,7 @@ def _load_for_run(paths: list[str], quiet: bool, no_log: bool) -> list[tuple[Pat
     if problems:
         raise InputError(problems)
     if not scenarios:
-        raise InputError([Problem(" ".join(paths), 1, 1, "", "no scenario to run")])
+        raise InputError([Problem.usage("", f"no scenario to run in {' '.join(paths)}")])
     names: dict[str, Path] = {}
     for f, s in scenarios:
         if s.name in names and not no_log:
@@ -134,19 +177,24 @@ def _load_for_run(paths: list[str], quiet: bool, no_log: bool) -> list[tuple[Pat
 
 @app.command()
 def run(
-    paths: Annotated[list[str], typer.Argument(help="scenario files, folders or globs")],
-    out: Annotated[Path, typer.Option("--out", help="folder for the MCAP logs")] = Path("runs"),
+    paths: Annotated[list[str], typer.Argument(help="scenario files, folders or globs",
+                                               metavar="PATH...")],
+    out: Annotated[Path, typer.Option("--out", help="folder for the MCAP logs", metavar="DIR")
+                   ] = Path("runs"),
     json_file: Annotated[Path | None, typer.Option(
-        "--json", help="write results (verdicts and metrics) as JSON to this file")] = None,
+        "--json", help="write results (verdicts and metrics) as JSON to this file",
+        metavar="FILE")] = None,
     junit_file: Annotated[Path | None, typer.Option(
         "--junit", help="write JUnit XML to this file: a testsuite per scenario file, a "
-        "testcase per criterion (GitLab, Jenkins, GitHub test reporters)")] = None,
+        "testcase per criterion (GitLab, Jenkins, GitHub test reporters)", metavar="FILE"
+    )] = None,
     fail_fast: Annotated[bool, typer.Option(
         "--fail-fast", help="stop at the first scenario that fails; the rest are reported "
-        "as skipped")] = False,
-    no_log: Annotated[bool, typer.Option("--no-log", help="write no MCAP logs")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per scenario")
-                     ] = False,
+        "as skipped", metavar=FLAG)] = False,
+    no_log: Annotated[bool, typer.Option("--no-log", help="write no MCAP logs", metavar=FLAG)
+                      ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per scenario",
+                                        metavar=FLAG)] = False,
 ) -> None:
     """Simulate scenarios, print verdicts, write MCAP logs; exit 1 if any criterion fails.
 
@@ -166,8 +214,8 @@ def run(
     try:
         for opt, target in (("--junit", junit_file), ("--json", json_file)):
             if target is not None and target.is_dir():
-                raise InputError([Problem(str(target), 1, 1, opt,
-                                          "is a folder; give the file to write")])
+                raise InputError([Problem.usage(
+                    opt, f"{target} is a folder; give the file to write")])
         scenarios = _load_for_run(paths, quiet, no_log)
     except InputError as exc:
         ci.report_input_errors(exc.problems, junit_file)
@@ -184,17 +232,18 @@ def run(
             o.trace = traceback.format_exc()
             if _state["debug"]:
                 traceback.print_exc()
-            err(f"ERROR {o.name} ({o.file}): internal error: {o.error}"
-                " (rerun with --debug for details)")
+            err(paint(f"ERROR {o.name} ({o.file}): internal error: {o.error}"
+                      " (rerun with --debug for details)", sys.stderr))
         o.time_s = time.perf_counter() - t0
         if o.result is not None:
             r = o.result
             printed[o.file] = summary_lines(r)
             if quiet:
-                typer.echo(f"{'PASS' if r.passed else 'FAIL'} {o.name}"
-                           + ("" if r.passed else f" ({', '.join(r.verdict.failed)})"))
+                echo(f"{'PASS' if r.passed else 'FAIL'} {o.name}"
+                     + ("" if r.passed else f" ({', '.join(r.verdict.failed)})"))
             else:
-                typer.echo("\n".join(printed[o.file]))
+                for line in printed[o.file]:
+                    echo(line)
         if fail_fast and o.status != "pass" and i + 1 < len(outcomes):
             for rest in outcomes[i + 1:]:
                 rest.skipped = f"not run: --fail-fast stopped after {o.name} failed"
@@ -214,7 +263,8 @@ def run(
 
 @app.command()
 def validate(
-    paths: Annotated[list[str], typer.Argument(help="scenario or sweep files, folders, globs")],
+    paths: Annotated[list[str], typer.Argument(help="scenario or sweep files, folders, globs",
+                                               metavar="PATH...")],
 ) -> None:
     """Check scenario and sweep files; report every problem at once; exit 0 or 2."""
     from dpctl.scenario.loader import load_scenario
@@ -241,11 +291,11 @@ def validate(
 @app.command()
 def schema(
     write: Annotated[Path | None, typer.Option(
-        "--write", help="write every schema (scenario, sweep, log messages) into this folder")
-    ] = None,
+        "--write", help="write every schema (scenario, sweep, log messages) into this folder",
+        metavar="DIR")] = None,
     which: Annotated[str, typer.Option(
-        "--which", help="which schema to print: scenario, sweep, or a message name")
-    ] = "scenario",
+        "--which", help="which schema to print: scenario, sweep, or a log message "
+        "(dpctl.State, dpctl.ModeSwitch, dpctl.SignFlip)", metavar="NAME")] = "scenario",
 ) -> None:
     """Print the JSON Schema of scenario files (or write all schemas to a folder)."""
     from dpctl.scenario.schema import all_schemas, dumps, write_schemas
@@ -257,38 +307,42 @@ def schema(
     schemas = all_schemas()
     key = f"{which}.schema.json"
     if key not in schemas:
-        raise InputError([Problem("--which", 1, 1, "", f"unknown schema '{which}'; choose "
+        raise InputError([Problem.usage("--which", f"got an unknown schema '{which}'; choose "
                                   f"from {', '.join(k[:-12] for k in schemas)}")])
     typer.echo(dumps(schemas[key]), nl=False)
 
 
 @app.command()
 def sweep(
-    file: Annotated[Path, typer.Argument(help="sweep file (a YAML mapping with a sweep: key)")],
-    out: Annotated[Path | None, typer.Option("--out", help="folder for the results")] = None,
+    file: Annotated[Path, typer.Argument(help="sweep file (a YAML mapping with a sweep: key)",
+                                         metavar="FILE")],
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="folder for the results (required, except with --emit-scenario)",
+        metavar="DIR")] = None,
     workers: Annotated[int | None, typer.Option(
-        "--workers", help="worker processes (default: the CPU count)")] = None,
-    backend: Annotated[str, typer.Option("--backend", help="local (process pool) or dask")
-                       ] = "local",
+        "--workers", help="worker processes (default: the CPU count)", metavar="N")] = None,
+    backend: Annotated[Literal["local", "dask"], typer.Option(
+        "--backend", help="local: a process pool; dask: a Dask cluster (--address, "
+        "--scheduler-file, or a new LocalCluster)")] = "local",
     address: Annotated[str | None, typer.Option(
-        "--address", help="Dask scheduler, e.g. tcp://host:8786")] = None,
+        "--address", help="Dask scheduler, e.g. tcp://host:8786", metavar="URL")] = None,
     scheduler_file: Annotated[str | None, typer.Option(
-        "--scheduler-file", help="Dask scheduler file")] = None,
-    resume: Annotated[bool, typer.Option("--resume", help="continue a killed sweep in --out")
-                      ] = False,
+        "--scheduler-file", help="Dask scheduler file", metavar="FILE")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="continue a killed sweep in --out",
+                                         metavar=FLAG)] = False,
     require_pass_rate: Annotated[str | None, typer.Option(
-        "--require-pass-rate", help="exit 1 if the pass rate is below this (0.95 or 95%)")
-    ] = None,
+        "--require-pass-rate", help="exit 1 if the pass rate is below this (0.95 or 95%)",
+        metavar="RATE")] = None,
     log_failures: Annotated[bool, typer.Option(
-        "--log-failures", help="write an MCAP log (and a scenario file) per failing row")
-    ] = False,
+        "--log-failures", help="write an MCAP log (and a scenario file) per failing row",
+        metavar=FLAG)] = False,
     chunk_size: Annotated[int | None, typer.Option(
-        "--chunk-size", help="rows per kernel call (default: up to 200)")] = None,
+        "--chunk-size", help="rows per kernel call (default: up to 200)", metavar="N")] = None,
     emit_scenario: Annotated[str | None, typer.Option(
         "--emit-scenario", help="print the scenario file of one row (index, name or "
-        "scenario_id) and exit")] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar, short summary")
-                     ] = False,
+        "scenario_id) and exit", metavar="ROW")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar, short summary",
+                                        metavar=FLAG)] = False,
 ) -> None:
     """Run a grid or Monte Carlo sweep; print the pass rate and worst cases."""
     from dpctl.sweep.command import sweep_command
@@ -297,19 +351,21 @@ def sweep(
         file, out, workers=workers, backend=backend, address=address,
         scheduler_file=scheduler_file, resume=resume, require_pass_rate=require_pass_rate,
         log_failures=log_failures, chunk_size=chunk_size, emit_scenario=emit_scenario,
-        quiet=quiet, echo=typer.echo))
+        quiet=quiet, echo=echo))
 
 
 @app.command()
 def report(
     paths: Annotated[list[str], typer.Argument(
-        help="MCAP logs, folders of logs, globs, or sweep output folders (with results.parquet)")],
-    out: Annotated[Path, typer.Option("--out", help="folder for the report pages and figures")
-                   ] = Path("report"),
+        help="MCAP logs, folders of logs, globs, or sweep output folders (with results.parquet)",
+        metavar="PATH...")],
+    out: Annotated[Path, typer.Option("--out", help="folder for the report pages and figures",
+                                      metavar="DIR")] = Path("report"),
     fmt: Annotated[str, typer.Option(
-        "--format", help="md, html, json, or several comma-separated (md and html have figures)")
-    ] = "md,html",
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per log")] = False,
+        "--format", help="md, html, json, or several comma-separated (md and html have figures)",
+        metavar="md|html|json[,...]")] = "md,html",
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per log",
+                                        metavar=FLAG)] = False,
 ) -> None:
     """Recompute verdicts from MCAP logs; write Markdown/HTML/JSON reports with figures.
 
@@ -317,7 +373,7 @@ def report(
     """
     from dpctl.report.build import run_report
 
-    raise typer.Exit(run_report(paths, out, fmt, quiet=quiet, echo=typer.echo).exit_code)
+    raise typer.Exit(run_report(paths, out, fmt, quiet=quiet, echo=echo).exit_code)
 
 
 # -- entry point -----------------------------------------------------------------------------
@@ -332,24 +388,60 @@ def _is_usage_error(exc: Exception) -> bool:
         exc, "show")
 
 
+def usage_problem(exc: Any) -> Problem:
+    """A click usage error as a command-line Problem (``--out is required``)."""
+    param = getattr(exc, "param", None)
+    if type(exc).__name__ == "MissingParameter" and param is not None:
+        opts = [o for o in getattr(param, "opts", []) if o.startswith("-")]
+        name = max(opts, key=len) if opts else (param.metavar or str(param.name).upper())
+        return Problem.usage(name, "is required")
+    message = str(exc.format_message()).rstrip(".")
+    return Problem.usage("", message[:1].lower() + message[1:])
+
+
+def report_problems(problems: list[Problem], hint: str | None = None) -> None:
+    """`error: ...` lines on stderr, and on GitHub Actions their ::error annotations."""
+    for p in problems:
+        err_problem(str(p))
+    if hint:
+        err(hint)
+    from dpctl.ci import on_github, problem_annotations
+
+    if on_github():
+        for line in problem_annotations(problems):
+            typer.echo(line)
+
+
+def _plain_help(cmd: Any) -> Any:
+    """Help shows no value for a boolean flag (--help, --install-completion included) and no
+    Python type for a list of paths (its metavar, PATH..., says it)."""
+    for sub in [cmd, *getattr(cmd, "commands", {}).values()]:
+        ctx = cmd.context_class(sub, info_name=sub.name)
+        for p in [*sub.params, sub.get_help_option(ctx)]:
+            if p is not None and getattr(p, "is_flag", False) and p.metavar is None:
+                p.metavar = FLAG
+            elif p is not None and p.param_type_name == "argument" and p.nargs != 1:
+                p.display_type_rich = lambda ctx: None
+    return cmd
+
+
+def command() -> Any:
+    """The click command of `app`, as `main` runs it."""
+    return _plain_help(typer.main.get_command(app))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: map errors to exit codes, never show a traceback unless --debug."""
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        returned = app(args, standalone_mode=False)
+        returned = command()(args, standalone_mode=False, prog_name="dpctl")
         code = returned if isinstance(returned, int) else EXIT_PASS
     except InputError as exc:
         if debug:
             traceback.print_exc()
-        for p in exc.problems:
-            err(f"error: {p}")
-        from dpctl.ci import on_github, problem_annotations
-
-        if on_github():
-            for line in problem_annotations(exc.problems):
-                typer.echo(line)
+        report_problems(exc.problems)
         code = EXIT_INPUT
     except typer.Exit as exc:
         code = exc.exit_code
@@ -359,19 +451,28 @@ def main(argv: list[str] | None = None) -> int:
         err("interrupted")
         code = 130
     except Exception as exc:
-        if _is_usage_error(exc):  # click (as vendored by typer) usage errors
-            exc.show()  # type: ignore[attr-defined]
-            code = EXIT_INPUT
-        elif type(exc).__name__ == "Abort":
-            err("aborted")
-            code = 130
-        else:
-            if debug:
-                traceback.print_exc()
-            err(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)")
-            code = EXIT_INTERNAL
+        code = _other_error(exc, debug)
     sys.stdout.flush()
     return code
+
+
+def _other_error(exc: Exception, debug: bool) -> int:
+    """Exit code (and message) of an exception that is not an InputError."""
+    if type(exc).__name__ == "NoArgsIsHelpError":
+        exc.show()  # type: ignore[attr-defined]
+        return EXIT_INPUT
+    if _is_usage_error(exc):  # click (as vendored by typer) usage errors
+        ctx = getattr(exc, "ctx", None)
+        hint = f"try '{ctx.command_path} --help'" if ctx is not None else None
+        report_problems([usage_problem(exc)], hint)
+        return EXIT_INPUT
+    if type(exc).__name__ == "Abort":
+        err("aborted")
+        return 130
+    if debug:
+        traceback.print_exc()
+    err(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)")
+    return EXIT_INTERNAL
 
 
 def entry() -> None:

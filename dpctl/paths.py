@@ -34,17 +34,17 @@ def expand_paths(
             found = sorted({q for pat in patterns for q in p.rglob(pat)
                             if not q.name.startswith(".")}, key=natural_key)
             if not found:
-                problems.append(Problem(raw, 1, 1, "", f"folder holds no {what}"))
+                problems.append(Problem.in_file(raw, f"folder holds no {what}"))
             out.extend(found)
         elif p.exists():
             out.append(p)
         elif any(c in raw for c in "*?["):
             matches = sorted((Path(m) for m in glob.glob(raw, recursive=True)), key=natural_key)
             if not matches:
-                problems.append(Problem(raw, 1, 1, "", "pattern matches no file"))
+                problems.append(Problem.in_file(raw, "pattern matches no file"))
             out.extend(m for m in matches if m.is_file())
         else:
-            problems.append(Problem(raw, 1, 1, "", "no such file or folder"))
+            problems.append(Problem.in_file(raw, "no such file or folder"))
     if problems:
         raise InputError(problems)
     seen: set[Path] = set()

@@ -54,6 +54,44 @@ def test_dask_and_process_pool_give_identical_tables(tmp_path: Path, capsys) -> 
     assert tables_equal(res.table, pool.table)
 
 
+def _free_port() -> int:
+    """A TCP port nothing listens on (bound, then released)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_failed_connection_writes_nothing_and_the_retry_works(tmp_path: Path, capsys,
+                                                              monkeypatch) -> None:
+    monkeypatch.setenv("DPCTL_DASK_TIMEOUT", "1s")
+    f = tmp_path / "dask.yaml"
+    f.write_text(SWEEP)
+    out = tmp_path / "o"
+    dead = f"tcp://127.0.0.1:{_free_port()}"
+    code = main(["sweep", str(f), "--out", str(out), "--backend", "dask", "--address", dead,
+                 "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"error: --address {dead} is unreachable: cannot reach the Dask scheduler" in err
+    assert f"{dead}:1:1" not in err
+    assert not out.exists()  # nothing written: the retry below is not refused
+    out.mkdir()  # an empty folder the user made stays empty too
+    assert main(["sweep", str(f), "--out", str(out), "--backend", "dask", "--address", dead,
+                 "--quiet"]) == 2
+    assert list(out.iterdir()) == []
+    capsys.readouterr()
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        code = main(["sweep", str(f), "--out", str(out), "--backend", "dask",
+                     "--address", cluster.scheduler_address, "--quiet"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "/40 scenarios passed" in captured.out
+    assert (out / "results.parquet").exists()
+
+
 def test_dask_errors_are_input_errors(tmp_path: Path, capsys, monkeypatch) -> None:
     monkeypatch.setenv("DPCTL_DASK_TIMEOUT", "1s")
     f = tmp_path / "dask.yaml"

@@ -95,7 +95,7 @@ class LogData:
 
 
 def _bad(path: Path, message: str) -> InputError:
-    return InputError([Problem(str(path), 1, 1, "", message)])
+    return InputError([Problem.in_file(str(path), message)])
 
 
 def _describe(exc: BaseException) -> str:

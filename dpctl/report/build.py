@@ -28,7 +28,7 @@ def parse_formats(text: str) -> list[str]:
     out = []
     for part in (p.strip().lower() for p in text.split(",")):
         if part not in FORMATS:
-            raise InputError([Problem("--format", 1, 1, "", f"unknown format '{part}'; choose "
+            raise InputError([Problem.usage("--format", f"has an unknown format '{part}'; choose "
                                       f"from {', '.join(FORMATS)} (comma-separated)")])
         if part not in out:
             out.append(part)
@@ -127,7 +127,7 @@ def run_report(
         try:
             from dpctl.sweep.report import sweep_report
         except ImportError:
-            raise InputError([Problem(str(sweep_dir), 1, 1, "", "a sweep output folder, but "
+            raise InputError([Problem.in_file(str(sweep_dir), "a sweep output folder, but "
                                       "this dpctl has no sweep reports (dpctl.sweep.report)")]
                              ) from None
         sub = out_dir if not inputs.logs and len(inputs.sweeps) == 1 else out_dir / sweep_dir.name

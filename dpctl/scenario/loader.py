@@ -435,16 +435,16 @@ def read_text(path: Path) -> str:
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise InputError([Problem(str(path), 1, 1, "", "no such file")]) from None
+        raise InputError([Problem.in_file(str(path), "no such file")]) from None
     except IsADirectoryError:
-        raise InputError([Problem(str(path), 1, 1, "", "is a directory, not a file")]) from None
+        raise InputError([Problem.in_file(str(path), "is a directory, not a file")]) from None
     except UnicodeDecodeError as exc:
         head = path.read_bytes()[:exc.start]
         line, col = head.count(b"\n") + 1, exc.start - (head.rfind(b"\n") + 1) + 1
         raise InputError([Problem(str(path), line, col, "", f"not UTF-8 text ({exc.reason} "
                                   f"at byte {exc.start}); save the file as UTF-8")]) from None
     except OSError as exc:
-        raise InputError([Problem(str(path), 1, 1, "", f"cannot read: {exc.strerror}")]) from None
+        raise InputError([Problem.in_file(str(path), f"cannot read: {exc.strerror}")]) from None
     return text[1:] if text.startswith("\ufeff") else text
 
 

@@ -102,20 +102,21 @@ def dask_client(address: str | None, scheduler_file: str | None, workers: int) -
     try:
         import distributed
     except ImportError:
-        raise InputError([Problem("--backend", 1, 1, "", "the dask backend needs the dask "
-                                  "extra: pip install 'dpctl[dask]'")]) from None
+        raise InputError([Problem.usage("--backend", "dask needs the dask "
+                                        "extra: pip install 'dpctl[dask]'")]) from None
     if address and scheduler_file:
-        raise InputError([Problem("--address", 1, 1, "", "give --address or --scheduler-file, "
-                                  "not both")])
+        raise InputError([Problem.usage("--address", "and --scheduler-file exclude each "
+                                        "other; give one")])
     timeout = os.environ.get("DPCTL_DASK_TIMEOUT", "20s")
     try:
         if address:
             return distributed.Client(address, timeout=timeout), None
         if scheduler_file:
             return distributed.Client(scheduler_file=scheduler_file, timeout=timeout), None
-    except (OSError, TimeoutError) as exc:
-        raise InputError([Problem(address or scheduler_file or "", 1, 1, "",
-                                  f"cannot reach the Dask scheduler: {exc}")]) from None
+    except (OSError, TimeoutError, ValueError) as exc:
+        opt, what = ("--address", address) if address else ("--scheduler-file", scheduler_file)
+        raise InputError([Problem.usage(opt, f"{what} is unreachable: cannot reach the Dask "
+                                        f"scheduler ({exc})")]) from None
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        dashboard_address=None)
     return distributed.Client(cluster), cluster

@@ -22,8 +22,8 @@ def parse_rate(text: str | None) -> float | None:
     except ValueError:
         v = math.nan
     if not 0 <= v <= 1:
-        raise InputError([Problem("--require-pass-rate", 1, 1, "", (
-            f"expected a fraction in [0, 1] or a percentage like 95% (got {text!r})"))])
+        raise InputError([Problem.usage("--require-pass-rate", (
+            f"expects a fraction in [0, 1] or a percentage like 95% (got {text!r})"))])
     return v
 
 
@@ -60,15 +60,16 @@ def sweep_command(
 
         row = sweep.find(emit_scenario)
         if row is None:
-            raise InputError([Problem("--emit-scenario", 1, 1, "", (
-                f"no row '{emit_scenario}' in sweep {sweep.name} ({len(sweep.rows)} rows: "
+            raise InputError([Problem.usage("--emit-scenario", (
+                f"names no row '{emit_scenario}' in sweep {sweep.name} ({len(sweep.rows)} rows: "
                 "give an index, a row name or a scenario_id)"))])
         rec = {"index": row.index, "scenario_id": row.scenario_id, **row.values}
         echo(scenario_yaml(row.scenario_json, replay_header(sweep.name, rec, sweep.axes))
              .rstrip("\n"))
         return EXIT_PASS
     if out is None:
-        raise InputError([Problem("--out", 1, 1, "", "give the results folder: --out DIR")])
+        raise InputError([Problem.usage("--out", "is required: give the results folder, "
+                                        "--out DIR")])
 
     from dpctl.sweep.engine import run_sweep
 

@@ -89,21 +89,21 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
         try:
             meta = json.loads(meta_path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
-            raise InputError([Problem(str(meta_path), 1, 1, "", "unreadable sweep.json; "
+            raise InputError([Problem.in_file(str(meta_path), "unreadable sweep.json; "
                                       "choose another --out")]) from None
         if not resume:
-            raise InputError([Problem(str(out), 1, 1, "--out", "already holds a sweep; pass "
+            raise InputError([Problem.usage("--out", f"{out} already holds a sweep; pass "
                                       "--resume to continue it, or choose another --out")])
         if meta.get("fingerprint") != sweep.fingerprint:
-            raise InputError([Problem(str(out), 1, 1, "--resume", (
-                f"holds a different sweep ('{meta.get('name')}', {meta.get('rows')} rows, "
+            raise InputError([Problem.usage("--out", (
+                f"{out} holds a different sweep ('{meta.get('name')}', {meta.get('rows')} rows, "
                 f"fingerprint {meta.get('fingerprint')}; this one: '{sweep.name}', "
                 f"{len(sweep.rows)} rows, {sweep.fingerprint}); choose another --out"))])
         return int(meta["chunk_size"])
     if out.exists() and not out.is_dir():
-        raise InputError([Problem(str(out), 1, 1, "--out", "exists and is not a folder")])
+        raise InputError([Problem.usage("--out", f"{out} exists and is not a folder")])
     if out.exists() and any(out.iterdir()):
-        raise InputError([Problem(str(out), 1, 1, "--out", "is not empty and holds no sweep;"
+        raise InputError([Problem.usage("--out", f"{out} is not empty and holds no sweep;"
                                   " choose a new or empty folder")])
     cs = chunk_size or chunk_size_for(len(sweep.rows), workers)
     import yaml
@@ -129,20 +129,45 @@ def run_sweep(
     chunk_size: int | None = None, log_failures: bool = False, progress: bool = True,
     worst: int | None = None, client: Any = None, stream: Any = None,
 ) -> SweepOutcome:
-    """Run (or resume) a sweep into out_dir. See the module docstring for the layout."""
-    import pyarrow.parquet as pq
+    """Run (or resume) a sweep into out_dir. See the module docstring for the layout.
 
+    With ``backend="dask"`` and no `client`, the scheduler (`address`, `scheduler_file`, or a
+    new LocalCluster) is connected to before anything is written: a scheduler that cannot be
+    reached leaves `out_dir` untouched, so the same command with the right address works.
+    """
     out = Path(out_dir)
     n_workers = workers if workers is not None else default_workers()
     if n_workers < 1:
-        raise InputError([Problem("--workers", 1, 1, "", "must be at least 1")])
+        raise InputError([Problem.usage("--workers", "must be at least 1")])
     if chunk_size is not None and chunk_size < 1:
-        raise InputError([Problem("--chunk-size", 1, 1, "", "must be at least 1")])
+        raise InputError([Problem.usage("--chunk-size", "must be at least 1")])
     if backend not in ("local", "dask"):
-        raise InputError([Problem("--backend", 1, 1, "", f"unknown backend '{backend}'; "
-                                  "choose local or dask")])
+        raise InputError([Problem.usage("--backend", f"got an unknown backend '{backend}'; "
+                                        "choose local or dask")])
     t0 = time.perf_counter()
-    cs = _prepare_out(sweep, out, resume, chunk_size, n_workers)
+    own_client = cluster = None
+    if backend == "dask" and client is None:
+        own_client, cluster = dask_client(address, scheduler_file, n_workers)
+        client = own_client
+    try:
+        cs = _prepare_out(sweep, out, resume, chunk_size, n_workers)
+        return _run_prepared(sweep, out, cs, n_workers, backend, client, log_failures,
+                             progress, worst, stream, t0)
+    finally:
+        if own_client is not None:
+            with contextlib.suppress(Exception):
+                own_client.close()
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close()
+
+
+def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str, client: Any,
+                  log_failures: bool, progress: bool, worst: int | None, stream: Any,
+                  t0: float) -> SweepOutcome:
+    """The body of `run_sweep` once the out dir is ready (and the Dask client connected)."""
+    import pyarrow.parquet as pq
+
     schema, json_axes = table_schema(sweep)
     store = Store(out, schema)
     store.clean_temporaries()
@@ -159,13 +184,9 @@ def run_sweep(
 
     prog = Progress(sweep.name, n, done_rows, done_pass, enabled=progress, stream=stream)
     tasks = make_tasks(sweep, cs, todo, log_failures)
-    own_client = cluster = None
     if not tasks:
         results: Iterator[ChunkResult] = iter(())
     elif backend == "dask":
-        if client is None:
-            own_client, cluster = dask_client(address, scheduler_file, n_workers)
-            client = own_client
         results = run_dask(tasks, json_axes, client, sweep.fingerprint[:10])
     elif n_workers == 1 or len(tasks) == 1:
         results = run_inline(tasks, json_axes)
@@ -176,9 +197,9 @@ def run_sweep(
     try:
         for res in results:
             if res.dpctl_version != __version__:
-                raise InputError([Problem("--backend", 1, 1, "", (
-                    f"a worker runs dpctl {res.dpctl_version}, this is {__version__}; install "
-                    "the same version everywhere"))])
+                raise InputError([Problem.usage("--backend", (
+                    f"dask: a worker runs dpctl {res.dpctl_version}, this is {__version__}; "
+                    "install the same version everywhere"))])
             for name, blob in res.logs.items():  # logs first: a chunk file implies its logs
                 _write_bytes_atomic(out / "failures" / f"{name}.mcap", blob)
             if res.logs:
@@ -191,12 +212,6 @@ def run_sweep(
     finally:
         if isinstance(results, Iterator) and hasattr(results, "close"):
             results.close()
-        if own_client is not None:
-            with contextlib.suppress(Exception):
-                own_client.close()
-        if cluster is not None:
-            with contextlib.suppress(Exception):
-                cluster.close()
         prog.close()
 
     table = store.merge(n_chunks)

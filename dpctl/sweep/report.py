@@ -37,17 +37,17 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
 
     path = sweep_dir / "results.parquet"
     if not path.exists():
-        raise InputError([Problem(str(sweep_dir), 1, 1, "", (
+        raise InputError([Problem.in_file(str(sweep_dir), (
             "holds no results.parquet (not a finished sweep; finish it with dpctl sweep FILE "
             "--out DIR --resume)"))])
     try:
         table = pq.read_table(path)
     except Exception as exc:
-        raise InputError([Problem(str(path), 1, 1, "", f"unreadable Parquet file: {exc}")]
+        raise InputError([Problem.in_file(str(path), f"unreadable Parquet file: {exc}")]
                          ) from None
     raw = (table.schema.metadata or {}).get(b"dpctl.sweep")
     if raw is None:
-        raise InputError([Problem(str(path), 1, 1, "", "not a dpctl sweep table")])
+        raise InputError([Problem.in_file(str(path), "not a dpctl sweep table")])
     meta = json.loads(raw)
     spec = ReportSpec()
     defn = sweep_dir / "sweep.yaml"
@@ -277,7 +277,7 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     for part in fmt.split(","):
         f = {"markdown": "md", "htm": "html"}.get(part.strip().lower(), part.strip().lower())
         if f not in ("md", "html", "json"):
-            raise InputError([Problem("--format", 1, 1, "", f"unknown format '{part}' for a "
+            raise InputError([Problem.usage("--format", f"has an unknown format '{part}' for a "
                                       "sweep report; choose md, html, json or several, "
                                       "comma-separated")])
         if f not in fmts:

@@ -1,0 +1,148 @@
+"""The command line as a user meets it: usage errors without fake file positions, flag help,
+shell completion, and colour on a terminal only."""
+
+from __future__ import annotations
+
+import os
+import pty
+import select
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from dpctl.cli import main, paint, use_colour
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEP = ROOT / "scenarios" / "sweeps" / "ci-small.yaml"
+
+SHORT = """name: short
+current: {speed_mps: 0.1, direction_deg: 30}
+controller:
+  knows_current: true
+initial: {x: -1.0, y: -0.5}
+simulation: {duration_s: 2}
+criteria: {enter_within_s: 1}
+"""
+
+
+def _help(capsys, *args: str) -> str:
+    os.environ.setdefault("COLUMNS", "120")
+    assert main([*args, "--help"]) == 0
+    return capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["sweep", str(SWEEP)], "error: --out is required"),
+    (["run", "--fail-fast", "true"], "error: true: no such file or folder"),
+    (["sweep", str(SWEEP), "--out", "o", "--workers", "0"], "error: --workers must be at least 1"),
+    (["sweep", str(SWEEP), "--out", "o", "--backend", "spark"], "'local', 'dask'"),
+    (["sweep"], "error: FILE is required"),
+    (["schema", "--which", "nope"], "error: --which got an unknown schema 'nope'"),
+])
+def test_usage_errors_name_no_file_position(args, expected, capsys, tmp_path,
+                                            monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert expected in err
+    assert ":1:1" not in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_usage_error_annotation_names_no_file(capsys, monkeypatch) -> None:
+    monkeypatch.setenv("GITHUB_ACTIONS", "true")
+    assert main(["sweep", str(SWEEP)]) == 2
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out == ["::error title=dpctl%3A invalid usage::--out is required: give the results "
+                   "folder, --out DIR"]
+
+
+def test_file_problem_annotation_keeps_its_position(capsys, monkeypatch, tmp_path) -> None:
+    monkeypatch.setenv("GITHUB_ACTIONS", "true")
+    f = tmp_path / "bad.yaml"
+    f.write_text(SHORT.replace("duration_s: 2", "duration_s: -2"))
+    assert main(["validate", str(f)]) == 2
+    out = capsys.readouterr().out
+    assert "::error file=" in out and ",line=6,col=" in out
+
+
+def test_help_lists_choices_flags_and_required(capsys) -> None:
+    sweep = _help(capsys, "sweep")
+    assert "<local|dask>" in sweep
+    assert "required, except with --emit-scenario" in sweep
+    assert "* " in sweep and "FILE" in sweep  # the required argument is starred
+    for cmd in ("run", "sweep", "validate", "report", "schema"):
+        text = _help(capsys, cmd)
+        assert "<bool>" not in text and "list[str]" not in text, cmd
+    run = _help(capsys, "run")
+    assert "--fail-fast" in run and "--no-fail-fast" not in run
+    assert "--install-completion" in _help(capsys)
+
+
+def test_shell_completion_completes_commands_and_choices() -> None:
+    def complete(words: str, cword: int) -> list[str]:
+        env = {**os.environ, "_DPCTL_COMPLETE": "complete_bash", "COMP_WORDS": words,
+               "COMP_CWORD": str(cword), "PYTHONPATH": str(ROOT)}
+        proc = subprocess.run([sys.executable, "-m", "dpctl.cli"], env=env, capture_output=True,
+                              text=True, timeout=60)
+        return proc.stdout.split()
+
+    assert complete("dpctl sw", 1) == ["sweep"]
+    assert complete("dpctl sweep f.yaml --backend ", 4) == ["local", "dask"]
+
+
+def test_colour_only_on_a_terminal_without_no_color() -> None:
+    master, slave = pty.openpty()
+    with os.fdopen(slave, "w") as tty:
+        assert use_colour(tty, {})
+        assert not use_colour(tty, {"NO_COLOR": "1"})
+        assert "\x1b[" in paint("PASS fig7", tty) and "\x1b[" in paint("  FAIL eps_m", tty)
+        assert paint("fig7 PASSED", tty) == "fig7 PASSED"
+    os.close(master)
+    with open(os.devnull, "w") as null:
+        assert not use_colour(null, {}) and paint("FAIL x", null) == "FAIL x"
+
+
+def _run_on_pty(args: list[str], env: dict[str, str]) -> str:
+    """Run `dpctl args` with stdout and stderr on a pseudo-terminal; what it printed."""
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "dpctl.cli", *args], stdout=slave,
+                            stderr=slave, env={**os.environ, "PYTHONPATH": str(ROOT), **env})
+    os.close(slave)
+    chunks = []
+    while True:
+        ready, _, _ = select.select([master], [], [], 120)
+        if not ready:
+            proc.kill()
+            break
+        try:
+            data = os.read(master, 65536)
+        except OSError:  # the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    proc.wait(timeout=120)
+    os.close(master)
+    return b"".join(chunks).decode()
+
+
+def test_run_colours_verdicts_and_errors_on_a_tty(tmp_path: Path) -> None:
+    f = tmp_path / "short.yaml"
+    f.write_text(SHORT)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(SHORT.replace("duration_s: 2", "duration_s: -2"))
+    env = {"NO_COLOR": "", "TERM": "xterm"}
+    out = _run_on_pty(["run", str(f), "--no-log"], env)
+    assert "\x1b[31m\x1b[1mFAIL\x1b[0m short" in out or "\x1b[1m\x1b[31mFAIL" in out, out
+    assert "\x1b[32m" in out  # a criterion that passed (finite), in green
+    err = _run_on_pty(["validate", str(bad)], env)
+    assert "\x1b[" in err and "error:" in err
+    plain = _run_on_pty(["validate", str(bad)], {"NO_COLOR": "1"})
+    assert "error:" in plain and "\x1b[" not in plain
+    piped = subprocess.run([sys.executable, "-m", "dpctl.cli", "run", str(f), "--no-log"],
+                           capture_output=True, text=True, env={**os.environ, "PYTHONPATH":
+                                                                str(ROOT)}, timeout=120)
+    assert "FAIL short" in piped.stdout and "\x1b[" not in piped.stdout + piped.stderr
