@@ -67,7 +67,13 @@ class Problem:
 
 
 class InputError(Exception):
-    """Invalid input: one or more problems (see `Problem`)."""
+    """Invalid input: one or more problems (see `Problem`).
+
+    Parameters
+    ----------
+    problems : list of Problem
+        Every problem found, in file order; ``str(exc)`` lists them one per line.
+    """
 
     def __init__(self, problems: list[Problem]):
         self.problems = problems

@@ -105,7 +105,18 @@ def sensor_noise(scenario: Scenario) -> np.ndarray:
 
 
 def pack(scenario: Scenario) -> KernelInputs:
-    """Translate a scenario into kernel inputs (degrees to radians, options to codes)."""
+    """Translate a scenario into kernel inputs (degrees to radians, options to codes).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+
+    Returns
+    -------
+    KernelInputs
+        The flat arrays the compiled kernel takes (slots: `dpctl.core.layout`).
+    """
     v = scenario.vehicle
     plant = np.full(L.N_PLANT, math.inf)
     plant[: len(L.PLANT_FIELDS)] = [getattr(v, f) for f in L.PLANT_FIELDS]

@@ -16,7 +16,18 @@ from dpctl.verdict import Verdict, evaluate
 
 @dataclass
 class RunResult:
-    """A finished run: what was simulated, how it went, where its log is."""
+    """A finished run: what was simulated, how it went, where its log is.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    file : str or None
+        The scenario file (None for a scenario built in Python).
+    trajectory : Trajectory
+    verdict : Verdict
+    log : Path or None
+        The MCAP log written (None: no log).
+    """
 
     scenario: Scenario
     file: str | None
@@ -45,7 +56,20 @@ class RunResult:
 def run_loaded(
     scenario: Scenario, out_dir: str | Path | None = "runs", file: str | None = None
 ) -> RunResult:
-    """Simulate and judge a validated scenario; write its log into out_dir (None: no log)."""
+    """Simulate and judge a validated scenario; write its log into `out_dir`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    out_dir : str or Path or None
+        Folder for ``<scenario name>.mcap``; None writes no log.
+    file : str, optional
+        The file the scenario came from (reported in the results).
+
+    Returns
+    -------
+    RunResult
+    """
     traj = simulate(scenario)
     verdict = evaluate(scenario, traj.metrics)
     log = None
@@ -55,7 +79,25 @@ def run_loaded(
 
 
 def run_scenario(path: str | Path, out_dir: str | Path | None = "runs") -> RunResult:
-    """Load, simulate, judge and log one scenario file."""
+    """Load, simulate, judge and log one scenario file (what `dpctl run FILE` does).
+
+    Parameters
+    ----------
+    path : str or Path
+        A scenario file.
+    out_dir : str or Path or None
+        Folder for the MCAP log; None writes none.
+
+    Returns
+    -------
+    RunResult
+        ``.passed``, ``.verdict``, ``.trajectory``, ``.log``.
+
+    Raises
+    ------
+    InputError
+        The file is invalid.
+    """
     scenario = load_scenario(path)
     return run_loaded(scenario, out_dir, str(path))
 

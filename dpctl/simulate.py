@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -12,6 +11,12 @@ from dpctl.core import layout as L
 from dpctl.core.kernel import simulate_batch, simulate_one
 from dpctl.pack import KernelInputs, pack
 from dpctl.scenario.models import Scenario
+from dpctl.trajectory import Metrics, Trajectory, metrics_frame
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+__all__ = ["Trajectory", "metrics_from_vector", "simulate", "simulate_many", "simulate_packed"]
 
 #: how many |psi| values at the end of sigma=3 intervals the kernel keeps for the median
 HEADING_BUFFER = 100_000
@@ -20,7 +25,18 @@ EVENT_CAPACITY = 200_000
 
 
 def metrics_from_vector(m: np.ndarray) -> dict[str, Any]:
-    """Name the kernel's metrics vector. NaN becomes None (e.g. never entered the ball)."""
+    """Name the kernel's metrics vector. NaN becomes None (e.g. never entered the ball).
+
+    Parameters
+    ----------
+    m : numpy.ndarray, shape (38,)
+        A metrics vector of the kernel (`dpctl.core.layout`, ``M_*`` slots).
+
+    Returns
+    -------
+    dict
+        Metric name -> value; units and meanings in `dpctl.units.METRICS`.
+    """
 
     def num(i: int) -> float | None:
         v = float(m[i])
@@ -64,42 +80,27 @@ def metrics_from_vector(m: np.ndarray) -> dict[str, Any]:
     }
 
 
-@dataclass
-class Trajectory:
-    """A simulated run: logged samples, every discrete event, and the metrics of every step.
-
-    `samples` has one row per log instant, columns `layout.LOG_FIELDS`; `events` one row per
-    jump, columns `layout.EVENT_FIELDS` (kind 0: mode switch, 1/2: gamma1 sgn flips).
-    """
-
-    scenario: Scenario
-    samples: np.ndarray
-    events: np.ndarray
-    metrics_vector: np.ndarray
-    metrics: dict[str, Any] = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.metrics = metrics_from_vector(self.metrics_vector)
-
-    def column(self, name: str) -> np.ndarray:
-        """One logged signal by name, e.g. `traj.column("x")`."""
-        return self.samples[:, L.LOG_FIELDS.index(name)]
-
-    @property
-    def mode_switches(self) -> np.ndarray:
-        """Rows of `events` that are mode switches."""
-        return self.events[self.events[:, L.E_KIND] == L.KIND_MODE]
-
-    @property
-    def diverged(self) -> bool:
-        return bool(self.metrics["diverged"])
-
-
 def simulate_inputs(
     inputs: KernelInputs, scenario: Scenario, log_every: int | None = None,
     event_capacity: int = EVENT_CAPACITY,
 ) -> Trajectory:
-    """Run the kernel on packed inputs (the scenario is carried along for the results)."""
+    """Run the kernel on packed inputs (the scenario is carried along for the results).
+
+    Parameters
+    ----------
+    inputs : KernelInputs
+        ``dpctl.pack(scenario)``.
+    scenario : Scenario
+        The scenario `inputs` were packed from.
+    log_every : int, optional
+        Log decimation override (1: every step).
+    event_capacity : int
+        Rows of the event log (metrics never depend on it).
+
+    Returns
+    -------
+    Trajectory
+    """
     settings = inputs.settings.copy()
     if log_every is not None:
         settings[L.S_LOG_EVERY] = max(1, int(log_every))
@@ -117,21 +118,75 @@ def simulate_inputs(
 
 
 def simulate(scenario: Scenario, log_every: int | None = None) -> Trajectory:
-    """Simulate one scenario. `log_every` overrides the log decimation (1 = every step)."""
+    """Simulate one scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario (`dpctl.load_scenario`, `dpctl.scenario_from_text`).
+    log_every : int, optional
+        Log every n-th integration step (1: every step); default: as the scenario's
+        ``simulation.log_rate_hz`` says. The metrics never depend on it: they are computed at every
+        step.
+
+    Returns
+    -------
+    Trajectory
+        Samples (``traj["x"]``, ``traj.t``, ``traj.to_pandas()``), events
+        (``traj.to_pandas("events")``) and metrics (``traj.metrics``, with units).
+
+    Examples
+    --------
+    >>> traj = dpctl.simulate(dpctl.load_scenario("scenarios/paper/fig7.yaml"))  # doctest: +SKIP
+    >>> traj.metrics["t_entry_s"]                                                # doctest: +SKIP
+    """
     return simulate_inputs(pack(scenario), scenario, log_every=log_every)
 
 
-def simulate_many(scenarios: list[Scenario]) -> np.ndarray:
-    """Metrics vectors (rows) of many scenarios in one kernel call, without logs.
+def simulate_many(scenarios: list[Scenario], *, as_frame: bool = False
+                  ) -> list[Metrics] | pd.DataFrame:
+    """The metrics of many scenarios, computed in one kernel call, without logs.
 
     Bit for bit the metrics `simulate` computes for each scenario alone.
+
+    Parameters
+    ----------
+    scenarios : list of Scenario
+        Validated scenarios.
+    as_frame : bool, default False
+        False: a list of `Metrics` (one per scenario, in order). True: a pandas DataFrame,
+        one row per scenario: ``name``, then one named column per flat metric
+        (``t_entry_s``, ..., ``transitions_1_2``, ``time_in_mode_s_1``, ...); units in
+        ``df.attrs["units"]``.
+
+    Returns
+    -------
+    list of Metrics or pandas.DataFrame
+
+    See Also
+    --------
+    simulate_packed : the raw metrics vectors, for the sweep engine.
     """
-    packed = [pack(s) for s in scenarios]
-    return simulate_packed(packed)
+    vectors = simulate_packed([pack(s) for s in scenarios])
+    rows = [Metrics(metrics_from_vector(m)) for m in vectors]
+    if as_frame:
+        return metrics_frame(rows, [s.name for s in scenarios])
+    return rows
 
 
 def simulate_packed(packed: list[KernelInputs]) -> np.ndarray:
-    """Metrics vectors of already packed scenarios (one batch call into the kernel)."""
+    """Metrics vectors of already packed scenarios (one batch call into the kernel).
+
+    Parameters
+    ----------
+    packed : list of KernelInputs
+        ``[dpctl.pack(s) for s in scenarios]``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (len(packed), 38)
+        One metrics vector per scenario (name them with `metrics_from_vector`).
+    """
     n = len(packed)
     metrics = np.zeros((n, L.N_METRICS))
     if n == 0:

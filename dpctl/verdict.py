@@ -16,7 +16,18 @@ from dpctl.scenario.models import Scenario
 
 @dataclass(frozen=True)
 class CriterionResult:
-    """One criterion: measured value against its limit."""
+    """One criterion: measured value against its limit.
+
+    Attributes
+    ----------
+    name : str
+        The criterion (``eps_m``, ``enter_within_s``, ...).
+    passed : bool
+    value, limit : float or None
+        Measured value and limit, in the criterion's unit (None: undefined or unlimited).
+    message : str
+        The verdict in words.
+    """
 
     name: str
     passed: bool
@@ -27,7 +38,15 @@ class CriterionResult:
 
 @dataclass
 class Verdict:
-    """All criteria of one run, plus notes on why the paper's guarantees may not apply."""
+    """All criteria of one run, plus notes on why the paper's guarantees may not apply.
+
+    Attributes
+    ----------
+    passed : bool
+        True when every criterion passed.
+    criteria : list of CriterionResult
+    notes : list of str
+    """
 
     passed: bool
     criteria: list[CriterionResult]
@@ -74,7 +93,21 @@ def _fmt(v: float | None, unit: str) -> str:
 
 
 def evaluate(scenario: Scenario, metrics: dict[str, Any]) -> Verdict:
-    """Judge a run's metrics against the scenario's criteria."""
+    """Judge a run's metrics against the scenario's criteria.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario that was simulated (its ``criteria`` are the limits).
+    metrics : dict
+        ``Trajectory.metrics`` of its run.
+
+    Returns
+    -------
+    Verdict
+        Every criterion with measured value and limit, and the notes on when the paper's
+        guarantees do not apply.
+    """
     crit = scenario.criteria
     results: list[CriterionResult] = []
 

@@ -267,7 +267,7 @@ def test_report_modules_do_not_import_matplotlib_until_plotting() -> None:
 
 
 def test_heading_buffer_matches_the_kernel_front_end() -> None:
-    from dpctl import simulate as sim
     from dpctl.report import recompute
+    from dpctl.simulate import HEADING_BUFFER
 
-    assert recompute.HEADING_BUFFER == sim.HEADING_BUFFER
+    assert recompute.HEADING_BUFFER == HEADING_BUFFER

@@ -5,27 +5,14 @@ from __future__ import annotations
 from typing import Any
 
 from dpctl.core.layout import LOG_FIELDS
+from dpctl.units import SAMPLES
 
 #: bumped whenever a message layout changes incompatibly; readers check it
 LOG_FORMAT_VERSION = 1
 LOG_PROFILE = "dpctl"
 
-_UNITS = {
-    "t": "simulation time, s", "x": "position x, m", "y": "position y, m",
-    "psi": "heading, rad (not wrapped)", "u_r": "relative surge velocity, m/s",
-    "v_r": "relative sway velocity, m/s", "r": "yaw rate, rad/s",
-    "u": "surge velocity over ground, m/s", "v": "sway velocity over ground, m/s",
-    "tau_u": "surge force, N", "tau_r": "yaw moment, N m",
-    "u_rd": "desired relative surge velocity, m/s", "r_d": "desired yaw rate, rad/s",
-    "sigma": "active control law (1, 2, 3)", "pos_err": "position error |r|, m",
-    "current_speed": "true current speed, m/s",
-    "current_direction": "true current direction, rad",
-    "tau_u_cmd": "surge force commanded by the controller (before actuator limits), N",
-    "tau_r_cmd": "yaw moment commanded by the controller (before actuator limits), N m",
-    "x_meas": "x as the controller measured it (sampled control with sensors), m",
-    "y_meas": "y as the controller measured it, m",
-    "psi_meas": "heading as the controller measured it, rad",
-}
+#: field -> "meaning, unit" (the table is `dpctl.units.SAMPLES`)
+_UNITS = {f: f"{d}, {u}" if u else d for f, (u, d) in SAMPLES.items()}
 
 
 _TORQUES = {

@@ -38,7 +38,22 @@ def _torques(ev: Any) -> dict[str, float]:
 
 
 def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
-    """Write `traj` and its verdict to `path` (temporary name first, renamed when complete)."""
+    """Write `traj` and its verdict to an MCAP log.
+
+    Parameters
+    ----------
+    path : str or Path
+        The log file; written under a temporary name first and renamed when complete.
+    traj : Trajectory
+        ``dpctl.simulate(scenario)``.
+    verdict : Verdict
+        ``dpctl.evaluate(scenario, traj.metrics)``.
+
+    Returns
+    -------
+    Path
+        The log written.
+    """
     path = Path(path)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         w = Writer(fh, enable_data_crcs=True)

@@ -449,7 +449,24 @@ def read_text(path: Path) -> str:
 
 
 def scenario_from_text(text: str, file: str = "<string>") -> Scenario:
-    """Validate scenario YAML text; raise InputError with positioned problems."""
+    """Validate scenario YAML text.
+
+    Parameters
+    ----------
+    text : str
+        The YAML of one scenario file.
+    file : str
+        Name to report problems under (and the folder a schedule `file:` is relative to).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    InputError
+        Every problem of the text at once, each with line, column and field.
+    """
     data, smap, problems = parse_yaml_lenient(text, file)
     try:
         scenario = Scenario.model_validate(data)
@@ -489,7 +506,23 @@ def _read_schedule_file(scenario: Scenario, file: str, smap: SourceMap) -> None:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate a scenario file."""
+    """Load and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A scenario YAML file (angles in degrees, SI units; see ``schemas/scenario.schema.json``).
+
+    Returns
+    -------
+    Scenario
+        The validated scenario (defaults filled in).
+
+    Raises
+    ------
+    InputError
+        Every problem of the file at once, each as ``file:line:col: field: message``.
+    """
     p = Path(path)
     return scenario_from_text(read_text(p), str(p))
 

@@ -425,7 +425,12 @@ class Criteria(Strict):
 
 
 class Scenario(Strict):
-    """A dpctl scenario: one vehicle, one current, one controller, one start, one horizon."""
+    """A dpctl scenario: one vehicle, one current, one controller, one start, one horizon.
+
+    Load one with `dpctl.load_scenario` (a YAML file) or `dpctl.scenario_from_text`; every
+    section is a model of its own, every field is described in the JSON Schema
+    (``dpctl schema``). Angles are degrees here (``*_deg``), radians everywhere else.
+    """
 
     name: str = Field(min_length=1, description="short identifier, used for log file names")
     description: str = ""

@@ -1,0 +1,111 @@
+"""Units and meanings of every named result: logged samples, events, metrics.
+
+One table per kind of result, read by the Python API (`dpctl.Trajectory`, its DataFrames'
+``attrs``), the log message schemas and the sweep table's Parquet field metadata. A unit is
+a plain SI string (``"m"``, ``"m/s"``, ``"N m"``); ``""`` means a count, flag or label, ``"1"``
+a dimensionless fraction.
+"""
+
+from __future__ import annotations
+
+from dpctl.core.layout import EVENT_FIELDS, LOG_FIELDS
+
+#: logged signal -> (unit, meaning); the columns of `Trajectory.samples`, in order
+SAMPLES: dict[str, tuple[str, str]] = {
+    "t": ("s", "simulation time"),
+    "x": ("m", "position x"),
+    "y": ("m", "position y"),
+    "psi": ("rad", "heading (not wrapped)"),
+    "u_r": ("m/s", "relative surge velocity"),
+    "v_r": ("m/s", "relative sway velocity"),
+    "r": ("rad/s", "yaw rate"),
+    "u": ("m/s", "surge velocity over ground"),
+    "v": ("m/s", "sway velocity over ground"),
+    "tau_u": ("N", "surge force"),
+    "tau_r": ("N m", "yaw moment"),
+    "u_rd": ("m/s", "desired relative surge velocity"),
+    "r_d": ("rad/s", "desired yaw rate"),
+    "sigma": ("", "active control law (1, 2, 3)"),
+    "pos_err": ("m", "position error |r|"),
+    "current_speed": ("m/s", "true current speed"),
+    "current_direction": ("rad", "true current direction"),
+    "tau_u_cmd": ("N", "surge force commanded by the controller (before actuator limits)"),
+    "tau_r_cmd": ("N m", "yaw moment commanded by the controller (before actuator limits)"),
+    "x_meas": ("m", "x as the controller measured it (sampled control with sensors)"),
+    "y_meas": ("m", "y as the controller measured it"),
+    "psi_meas": ("rad", "heading as the controller measured it"),
+}
+
+#: event column -> (unit, meaning); the columns of `Trajectory.events`, in order
+EVENTS: dict[str, tuple[str, str]] = {
+    "t": ("s", "time of the jump"),
+    "kind": ("", "0: mode switch, 1: heading sgn flip, 2: dipole sgn flip"),
+    "from": ("", "mode (1, 2, 3) or sgn value (-1, 1) before the jump"),
+    "to": ("", "mode (1, 2, 3) or sgn value (-1, 1) after the jump"),
+    "region": ("", "region of the state at a mode switch: 0 A, 1 B, 2 G1, 3 G2"),
+    "x": ("m", "position x at the jump"),
+    "y": ("m", "position y at the jump"),
+    "psi": ("rad", "heading at the jump"),
+    "pos_err": ("m", "position error |r| at the jump"),
+    "located": ("", "timing: 0 at a step end (Zeno guard), 1 located on the switching "
+                    "surface, 2 at a control sample"),
+    "tau_u": ("N", "applied surge force just after the jump"),
+    "tau_r": ("N m", "applied yaw moment just after the jump"),
+    "tau_u_cmd": ("N", "commanded surge force just after the jump"),
+    "tau_r_cmd": ("N m", "commanded yaw moment just after the jump"),
+}
+
+#: metric -> (unit, meaning); the keys of `Trajectory.metrics`
+METRICS: dict[str, tuple[str, str]] = {
+    "t_entry_s": ("s", "first entry into the ball B(0, r0); None if never"),
+    "eps_after_entry_m": ("m", "largest position error after the first entry"),
+    "final_error_m": ("m", "position error at the end"),
+    "max_error_m": ("m", "largest position error"),
+    "switches": ("", "number of mode switches"),
+    "transitions": ("", "number of switches per transition 'a->b' (only those that occur)"),
+    "min_dwell_s": ("s", "shortest time between two switches; None if fewer than two"),
+    "time_in_mode_s": ("s", "time spent in each mode '1', '2', '3'"),
+    "heading_end_sigma3_median_rad": ("rad", "median |heading| at the end of sigma=3 intervals"),
+    "heading_end_sigma3_max_rad": ("rad", "largest |heading| at the end of sigma=3 intervals"),
+    "sigma3_intervals": ("", "number of sigma=3 intervals"),
+    "sgn_flips": ("", "number of gamma1 sgn flips"),
+    "heading_wraps": ("", "number of heading wraps"),
+    "peak_tau_u": ("N", "largest applied |tau_u|"),
+    "peak_tau_r": ("N m", "largest applied |tau_r|"),
+    "events_located": ("", "jumps whose time was located on the switching surface"),
+    "events_capped": ("", "jumps applied at a step end by the Zeno guard"),
+    "max_current_speed_mps": ("m/s", "largest true current speed"),
+    "current_exceeds_vmax": ("", "an unknown-current controller met a current above its vmax"),
+    "peak_tau_u_cmd": ("N", "largest commanded |tau_u|"),
+    "peak_tau_r_cmd": ("N m", "largest commanded |tau_r|"),
+    "saturated_fraction_u": ("1", "fraction of time the applied tau_u differs from the command"),
+    "saturated_fraction_r": ("1", "fraction of time the applied tau_r differs from the command"),
+    "control_samples": ("", "number of control samples (sampled control)"),
+    "steps": ("", "integration steps"),
+    "t_stop_s": ("s", "time the run stopped"),
+    "status": ("", "ok, non-finite state, or left the sanity radius"),
+    "diverged": ("", "the run stopped early (status is not ok)"),
+}
+
+#: mode-switch transitions, in the order of the flat metric columns
+TRANSITIONS = ("1->2", "1->3", "2->1", "2->3", "3->1", "3->2")
+
+assert tuple(SAMPLES) == LOG_FIELDS and tuple(EVENTS) == EVENT_FIELDS
+
+
+def unit(table: dict[str, tuple[str, str]], name: str) -> str:
+    """The unit of `name` in one of the tables above ('' if it has none)."""
+    return table[name][0]
+
+
+def flat_metric_units() -> dict[str, str]:
+    """Unit of every flat metric column (`dpctl.trajectory.flat_metrics`)."""
+    out: dict[str, str] = {}
+    for k, (u, _) in METRICS.items():
+        if k == "transitions":
+            out.update({f"transitions_{t.replace('->', '_')}": "" for t in TRANSITIONS})
+        elif k == "time_in_mode_s":
+            out.update({f"time_in_mode_s_{s}": u for s in ("1", "2", "3")})
+        else:
+            out[k] = u
+    return out
