@@ -1,9 +1,11 @@
 """What `dpctl run` gives a CI system: JUnit XML, a GitHub step summary and annotations.
 
 - JUnit (``--junit FILE``): one ``<testsuite>`` per scenario file, one ``<testcase>`` per
-  criterion; a failed criterion is a ``<failure>`` whose message gives measured value vs limit.
-  The structure is the one GitLab (``artifacts:reports:junit``) and Jenkins (``junit`` step)
-  read. Invalid input gives one ``<error>`` test case per problem, an internal error one
+  criterion; a failed criterion is a ``<failure>`` whose message gives measured value vs limit
+  and whose text ends ``at: FILE:LINE``. Valid against Jenkins' xunit ``junit-10.xsd`` (a copy
+  is in tests/junit/), read by GitLab (``artifacts:reports:junit``) and Jenkins' ``junit``
+  step; test times are the scenario's wall time, shared equally by its criteria.
+  Invalid input gives one ``<error>`` test case per problem, an internal error one
   ``<error>`` per scenario, and scenarios not run after ``--fail-fast`` one ``<skipped>``.
 - GitHub Actions: with ``GITHUB_STEP_SUMMARY`` set a Markdown table is appended to that file;
   with ``GITHUB_ACTIONS=true`` every failed criterion and every input problem is printed as an
@@ -119,24 +121,36 @@ def _x(s: Any) -> str:
     return _XML_BAD.sub("", str(s))
 
 
-def _classname(file: str) -> str:
+def _classname(file: str | None) -> str:
     """scenarios/paper/fig4.yaml -> scenarios.paper.fig4 (Jenkins: package and class)."""
+    if file is None:
+        return "dpctl"
     rel = _relpath(file)
     stem = rel.rsplit(".", 1)[0] if rel.endswith((".yaml", ".yml")) else rel
     return re.sub(r"[/\\]+", ".", stem).strip(".") or "dpctl"
 
 
-def _suite(parent: ET.Element, name: str, file: str, tests: int, failures: int, errors: int,
-           skipped: int, time_s: float, timestamp: str) -> ET.Element:
+def _time(seconds: float) -> str:
+    """A JUnit time: seconds with 3 decimals, no exponent (Surefire's pattern)."""
+    return f"{max(0.0, seconds):.3f}"
+
+
+def _suite(parent: ET.Element, name: str, file: str | None, counts: tuple[int, int, int, int],
+           time_s: float, timestamp: str) -> ET.Element:
+    """A <testsuite>; `counts` is (tests, failures, errors, skipped). The file is named once,
+    by the `file` attribute (not again as a property or on every test case)."""
     cls = _classname(file)
-    return ET.SubElement(parent, "testsuite", {
+    tests, failures, errors, skipped = counts
+    attrs = {
         "name": _x(name), "tests": str(tests), "failures": str(failures),
-        "errors": str(errors), "skipped": str(skipped), "time": f"{time_s:.3f}",
+        "errors": str(errors), "skipped": str(skipped), "time": _time(time_s),
         "timestamp": timestamp, "hostname": _x(socket.gethostname() or "localhost"),
         "id": str(len(parent.findall("testsuite"))),
         "package": _x(cls.rsplit(".", 1)[0] if "." in cls else "dpctl"),
-        "file": _x(_relpath(file)),
-    })
+    }
+    if file is not None:
+        attrs["file"] = _x(_relpath(file))
+    return ET.SubElement(parent, "testsuite", attrs)
 
 
 def _close_suite(suite: ET.Element, out: str = "") -> None:
@@ -145,12 +159,11 @@ def _close_suite(suite: ET.Element, out: str = "") -> None:
     ET.SubElement(suite, "system-err").text = ""
 
 
-def _case(suite: ET.Element, name: str, classname: str, file: str, line: int,
-          time_s: float = 0.0) -> ET.Element:
+def _case(suite: ET.Element, name: str, classname: str, time_s: float) -> ET.Element:
+    """A <testcase> with only the attributes Jenkins' junit-10.xsd allows (name, classname,
+    time); where in the file it points is in its failure text."""
     return ET.SubElement(suite, "testcase", {
-        "name": _x(name), "classname": _x(classname), "file": _x(_relpath(file)),
-        "line": str(line), "time": f"{time_s:.3f}",
-    })
+        "name": _x(name), "classname": _x(classname), "time": _time(time_s)})
 
 
 def _props(suite: ET.Element, items: Mapping[str, Any]) -> None:
@@ -167,49 +180,62 @@ def _serialise(root: ET.Element) -> str:
 
 
 def _totals(root: ET.Element) -> None:
-    for attr in ("tests", "failures", "errors", "skipped"):
+    """Totals on <testsuites>: tests, failures, errors and time (the schema has no skipped)."""
+    for attr in ("tests", "failures", "errors"):
         root.set(attr, str(sum(int(s.get(attr, "0")) for s in root.iter("testsuite"))))
-    root.set("time", f"{sum(float(s.get('time', '0')) for s in root.iter('testsuite')):.3f}")
+    root.set("time", _time(sum(float(s.get("time", "0")) for s in root.iter("testsuite"))))
 
 
 def _now() -> str:
     return _dt.datetime.now().replace(microsecond=0).isoformat()
 
 
+def _result_suite(root: ET.Element, o: Outcome, ts: str) -> ET.Element:
+    """The suite of a scenario that ran: a test case per criterion, each taking an equal share
+    of the scenario's wall time (simulation and log), so that the cases add up to the suite."""
+    cls = _classname(o.file)
+    crit = o.result.verdict.criteria
+    fails = sum(not c.passed for c in crit)
+    suite = _suite(root, o.name, o.file, (len(crit), fails, 0, 0), o.time_s, ts)
+    _props(suite, {"dpctl_version": __version__, "log": o.result.log,
+                   "passed": str(o.result.passed).lower()})
+    share = o.time_s / len(crit) if crit else 0.0
+    for c in crit:
+        case = _case(suite, c.name, cls, share)
+        if not c.passed:
+            line, _ = criterion_position(o.scenario, c.name)
+            f = ET.SubElement(case, "failure", {
+                "message": _x(failure_message(c)), "type": "CriterionFailed"})
+            f.text = _x(
+                f"{c.message}\nmeasured: {_fmt(c.value)}\nlimit: {_fmt(c.limit)}\n"
+                f"unit: {UNITS.get(c.name, '')}\nat: {_relpath(o.file)}:{line}\n")
+    return suite
+
+
+def _unrun_suite(root: ET.Element, o: Outcome, ts: str) -> ET.Element:
+    """The suite of a scenario with an internal error, or not run (--fail-fast)."""
+    bad = o.error is not None
+    suite = _suite(root, o.name, o.file, (1, 0, int(bad), int(not bad)), o.time_s, ts)
+    _props(suite, {"dpctl_version": __version__})
+    case = _case(suite, "run", _classname(o.file), o.time_s)
+    if bad:
+        e = ET.SubElement(case, "error", {"message": _x(f"internal error: {o.error}"),
+                                          "type": "InternalError"})
+        e.text = _x(o.trace or o.error)
+    else:
+        ET.SubElement(case, "skipped", {"message": _x(o.skipped or "not run")})
+    return suite
+
+
 def junit_xml(outcomes: Iterable[Outcome], summary: Mapping[str, list[str]] | None = None,
               timestamp: str | None = None) -> str:
-    """The JUnit document of a run. `summary` maps a file to the lines printed for it (kept
-    as the suite's system-out)."""
+    """The JUnit document of a run: valid against Jenkins' xunit ``junit-10.xsd``, read by
+    GitLab (``artifacts:reports:junit``). `summary` maps a file to the lines printed for it
+    (kept as the suite's system-out)."""
     ts = timestamp or _now()
     root = ET.Element("testsuites", {"name": "dpctl"})
     for o in outcomes:
-        cls = _classname(o.file)
-        if o.result is not None:
-            crit = o.result.verdict.criteria
-            fails = sum(not c.passed for c in crit)
-            suite = _suite(root, o.name, o.file, len(crit), fails, 0, 0, o.time_s, ts)
-            _props(suite, {"dpctl_version": __version__, "file": _relpath(o.file),
-                           "log": o.result.log, "passed": str(o.result.passed).lower()})
-            for c in crit:
-                line, _ = criterion_position(o.scenario, c.name)
-                case = _case(suite, c.name, cls, o.file, line)
-                if not c.passed:
-                    f = ET.SubElement(case, "failure", {
-                        "message": _x(failure_message(c)), "type": "CriterionFailed"})
-                    f.text = _x(
-                        f"{c.message}\nmeasured: {_fmt(c.value)}\nlimit: {_fmt(c.limit)}\n"
-                        f"unit: {UNITS.get(c.name, '')}\nat: {_relpath(o.file)}:{line}\n")
-        else:
-            bad = o.error is not None
-            suite = _suite(root, o.name, o.file, 1, 0, int(bad), int(not bad), o.time_s, ts)
-            _props(suite, {"dpctl_version": __version__, "file": _relpath(o.file)})
-            case = _case(suite, "run", cls, o.file, 1, o.time_s)
-            if bad:
-                e = ET.SubElement(case, "error", {"message": _x(f"internal error: {o.error}"),
-                                                  "type": "InternalError"})
-                e.text = _x(o.trace or o.error)
-            else:
-                ET.SubElement(case, "skipped", {"message": _x(o.skipped or "not run")})
+        suite = _result_suite(root, o, ts) if o.result is not None else _unrun_suite(root, o, ts)
         notes = list(o.result.verdict.notes) if o.result is not None else []
         out_lines = list((summary or {}).get(o.file, [])) or [f"note: {n}" for n in notes]
         _close_suite(suite, "\n".join(out_lines) + "\n" if out_lines else "")
@@ -218,20 +244,21 @@ def junit_xml(outcomes: Iterable[Outcome], summary: Mapping[str, list[str]] | No
 
 
 def junit_input_errors(problems: Iterable[Problem], timestamp: str | None = None) -> str:
-    """The JUnit document of a run stopped by invalid input: per file one suite, per problem
-    one test case with an <error>."""
+    """The JUnit document of a run stopped by invalid input: per file one suite (one for the
+    command line), per problem one test case with an <error>."""
     ts = timestamp or _now()
     root = ET.Element("testsuites", {"name": "dpctl"})
-    by_file: dict[str, list[Problem]] = {}
+    by_file: dict[str | None, list[Problem]] = {}
     for p in problems:
         by_file.setdefault(p.file, []).append(p)
     for file, probs in by_file.items():
-        suite = _suite(root, f"{_relpath(file)} (invalid input)", file, len(probs), 0,
-                       len(probs), 0, 0.0, ts)
-        _props(suite, {"dpctl_version": __version__, "file": _relpath(file)})
+        what = "command line (invalid usage)" if file is None else \
+            f"{_relpath(file)} (invalid input)"
+        suite = _suite(root, what, file, (len(probs), 0, len(probs), 0), 0.0, ts)
+        _props(suite, {"dpctl_version": __version__})
         for p in probs:
-            case = _case(suite, f"{p.field or 'file'} (line {p.line}, col {p.col})",
-                         _classname(file), file, p.line)
+            where = f" (line {p.line}, col {p.col})" if p.positioned else ""
+            case = _case(suite, f"{p.field or 'file'}{where}", _classname(file), 0.0)
             e = ET.SubElement(case, "error", {"message": _x(p.message), "type": "InvalidInput"})
             e.text = _x(str(p))
         _close_suite(suite)

@@ -73,7 +73,8 @@ def test_fail_fast_stops_after_the_first_failure(tmp_path: Path, files, capsys) 
     assert doc["passed"] is False and [r["scenario"] for r in doc["results"]] == ["tight"]
     assert [s["scenario"] for s in doc["skipped"]] == ["fig4", "fig4b"]
     root = ET.parse(xml).getroot()
-    assert (root.get("tests"), root.get("failures"), root.get("skipped")) == ("7", "1", "2")
+    assert (root.get("tests"), root.get("failures")) == ("7", "1")  # junit-10.xsd: no skipped
+    assert sum(int(s.get("skipped")) for s in root.findall("testsuite")) == 2
     skipped = root.findall("testsuite/testcase/skipped")
     assert len(skipped) == 2 and all("--fail-fast" in s.get("message") for s in skipped)
 

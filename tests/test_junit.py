@@ -1,13 +1,15 @@
 """`dpctl run --junit`: the XML GitLab (artifacts:reports:junit) and Jenkins (junit step) read.
 
-No JUnit XSD ships with any installed package, so the structure both consumers rely on is
-checked by hand after parsing the file back:
-- Jenkins (JUnit plugin, the junit-10.xsd "testsuites" form): <testsuites> holding <testsuite>
-  elements with name, tests, failures, errors, time, timestamp, hostname, id, package; children
-  in the order <properties>, <testcase>*, <system-out>, <system-err>; each <testcase> with name,
-  classname, time; a <failure>/<error> with message and type, <skipped> with a message.
-- GitLab: testsuite > testcase with name, classname, file, time; the status follows from a
+Every document is validated against Jenkins' xunit-plugin `junit-10.xsd` (two stored versions
+under tests/junit/, see its README) with xmlschema; beyond the schema, the structure both
+consumers rely on is checked after parsing the file back:
+- Jenkins: <testsuites> holding <testsuite> elements with name, tests, failures, errors, time,
+  timestamp, hostname, id, package, file; children in the order <properties>, <testcase>*,
+  <system-out>, <system-err>; each <testcase> with name, classname, time; a <failure>/<error>
+  with message and type, <skipped> with a message.
+- GitLab: testsuite > testcase with name, classname, time; the status follows from a
   <failure>, <error> or <skipped> child; failure text shown from the element's text.
+- The file is named once per suite (its `file` attribute), times are real and add up.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from dpctl.ci import junit_input_errors
+from dpctl.ci import criterion_position, junit_input_errors
 from dpctl.cli import main
 from dpctl.errors import Problem
 
@@ -27,6 +29,15 @@ ROOT = Path(__file__).resolve().parents[1]
 FIG4 = (ROOT / "scenarios" / "paper" / "fig4.yaml").read_text()
 SUITE_ATTRS = {"name", "tests", "failures", "errors", "skipped", "time", "timestamp",
                "hostname", "id", "package"}
+XSDS = sorted((ROOT / "tests" / "junit").glob("junit-10*.xsd"))
+
+
+def assert_valid_junit(xml: str | Path) -> None:
+    """Validate against every stored junit-10.xsd (xmlschema names the offending element)."""
+    xmlschema = pytest.importorskip("xmlschema")
+    assert len(XSDS) == 2
+    for xsd in XSDS:
+        xmlschema.XMLSchema(xsd).validate(str(xml))
 
 
 def _line_of(text: str, key: str) -> int:
@@ -50,6 +61,7 @@ def junit_run(tmp_path_factory) -> dict:
 
 def _check_jenkins_gitlab_structure(root: ET.Element) -> None:
     assert root.tag == "testsuites"
+    assert "skipped" not in root.attrib
     suites = root.findall("testsuite")
     assert suites
     for s in suites:
@@ -65,15 +77,15 @@ def _check_jenkins_gitlab_structure(root: ET.Element) -> None:
                             ("skipped", "skipped")):
             assert int(s.get(attr)) == sum(c.find(child) is not None for c in cases)
         for c in cases:
-            assert c.get("name") and c.get("classname") and c.get("file")
-            assert float(c.get("time")) >= 0 and int(c.get("line")) >= 1
+            assert set(c.attrib) == {"name", "classname", "time"}
+            assert c.get("name") and c.get("classname") and float(c.get("time")) >= 0
             outcomes = [x for x in c if x.tag in ("failure", "error", "skipped")]
             assert len(outcomes) <= 1
             for x in outcomes:
                 assert x.get("message")
                 if x.tag != "skipped":
                     assert x.get("type") and x.text
-    for attr in ("tests", "failures", "errors", "skipped"):
+    for attr in ("tests", "failures", "errors"):
         assert int(root.get(attr)) == sum(int(s.get(attr)) for s in suites)
 
 
@@ -81,6 +93,7 @@ def test_exit_code_and_one_suite_per_file(junit_run: dict) -> None:
     assert junit_run["code"] == 1
     root = junit_run["root"]
     _check_jenkins_gitlab_structure(root)
+    assert_valid_junit(junit_run["xml"])
     suites = root.findall("testsuite")
     assert [s.get("name") for s in suites] == ["fig4", "tight", "defaults"]
     assert [Path(s.get("file")).name for s in suites] == list(junit_run["files"])
@@ -109,7 +122,8 @@ def test_failure_shows_measured_value_vs_limit_at_the_criterion_line(junit_run: 
     assert m and float(m.group(1)) > 0.16
     assert "measured: " in f.text and "limit: 0.16" in f.text
     text = junit_run["files"]["b_fail.yaml"]
-    assert int(failed[0].get("line")) == _line_of(text, "eps_m:")
+    at = f.text.strip().splitlines()[-1]
+    assert at.startswith("at: ") and at.endswith(f"b_fail.yaml:{_line_of(text, 'eps_m:')}")
 
 
 def test_passing_cases_have_no_outcome_element_and_keep_the_summary(junit_run: dict) -> None:
@@ -117,17 +131,33 @@ def test_passing_cases_have_no_outcome_element_and_keep_the_summary(junit_run: d
     assert all(len(list(c)) == 0 for c in suite.findall("testcase"))
     assert "PASS fig4" in suite.find("system-out").text
     props = {p.get("name"): p.get("value") for p in suite.find("properties")}
-    assert props["passed"] == "true" and props["file"].endswith("a_pass.yaml")
+    assert props["passed"] == "true" and "file" not in props  # named once: the attribute
+    assert suite.get("file").endswith("a_pass.yaml")
+    named = [v for e in suite.iter() for v in e.attrib.values() if "a_pass.yaml" in v]
+    assert named == [suite.get("file")]  # classname is the dotted module-like name
+
+
+def test_times_are_the_wall_time_of_each_scenario(junit_run: dict) -> None:
+    root = junit_run["root"]
+    for s in root.findall("testsuite"):
+        cases = [float(c.get("time")) for c in s.findall("testcase")]
+        assert float(s.get("time")) > 0.001, "a 40 s simulation takes measurable time"
+        assert sum(cases) == pytest.approx(float(s.get("time")), abs=0.002 * len(cases))
+        assert max(cases) - min(cases) <= 0.001  # an equal share per criterion
+    total = sum(float(s.get("time")) for s in root.findall("testsuite"))
+    assert float(root.get("time")) == pytest.approx(total, abs=0.002)
 
 
 def test_default_criteria_point_at_the_criteria_key_or_line_1(junit_run: dict) -> None:
-    suites = {s.get("name"): s for s in junit_run["root"].findall("testsuite")}
+    from dpctl.scenario.loader import load_scenario
+
+    d = junit_run["dir"]
     text = junit_run["files"]["a_pass.yaml"]
-    lines = {c.get("name"): int(c.get("line")) for c in suites["fig4"].findall("testcase")}
-    assert lines["finite"] == _line_of(text, "criteria:")  # not written: the criteria: key
-    assert lines["heading_tol_deg"] == _line_of(text, "heading_tol_deg:")
-    lines = {c.get("name"): int(c.get("line")) for c in suites["defaults"].findall("testcase")}
-    assert set(lines.values()) == {1}  # no criteria: section at all
+    s = load_scenario(d / "a_pass.yaml")
+    assert criterion_position(s, "finite")[0] == _line_of(text, "criteria:")  # the key
+    assert criterion_position(s, "heading_tol_deg")[0] == _line_of(text, "heading_tol_deg:")
+    s = load_scenario(d / "c_defaults.yaml")
+    assert {criterion_position(s, c)[0] for c in ("finite", "eps_m")} == {1}
 
 
 def test_invalid_input_gives_error_testcases_and_exit_2(tmp_path: Path) -> None:
@@ -138,6 +168,7 @@ def test_invalid_input_gives_error_testcases_and_exit_2(tmp_path: Path) -> None:
     assert main(["run", str(bad), "--junit", str(xml_path), "--no-log"]) == 2
     root = ET.parse(xml_path).getroot()
     _check_jenkins_gitlab_structure(root)
+    assert_valid_junit(xml_path)
     (suite,) = root.findall("testsuite")
     errors = [c.find("error") for c in suite.findall("testcase")]
     assert len(errors) == 2 and int(root.get("errors")) == 2
@@ -152,4 +183,39 @@ def test_text_is_escaped_and_control_characters_dropped() -> None:
     root = ET.fromstring(xml.encode())
     e = root.find("testsuite/testcase/error")
     assert e.get("message") == 'bad "value" <x> & bell'
-    assert root.find("testsuite/testcase").get("file").endswith("we<ird>&.yaml")
+    assert root.find("testsuite").get("file").endswith("we<ird>&.yaml")
+
+
+def test_usage_problems_and_skips_validate(tmp_path: Path) -> None:
+    from dpctl.ci import Outcome, junit_xml
+    from dpctl.scenario.loader import scenario_from_text
+
+    xml = tmp_path / "u.xml"
+    xml.write_text(junit_input_errors([Problem.usage("--out", "is required"),
+                                       Problem.in_file("x.yaml", "no such file")]))
+    assert_valid_junit(xml)
+    root = ET.parse(xml).getroot()
+    assert [s.get("name") for s in root.findall("testsuite")] == [
+        "command line (invalid usage)", "x.yaml (invalid input)"]
+    assert root.find("testsuite").get("file") is None
+    s = scenario_from_text(FIG4)
+    o = Outcome("fig4.yaml", s, skipped="not run: --fail-fast")
+    e = Outcome("fig4.yaml", s, error="RuntimeError: boom", trace="Traceback ...", time_s=0.25)
+    xml.write_text(junit_xml([o, e]))
+    assert_valid_junit(xml)
+    root = ET.parse(xml).getroot()
+    _check_jenkins_gitlab_structure(root)
+    assert root.findall("testsuite")[1].find("testcase").get("time") == "0.250"
+
+
+def test_the_schema_rejects_what_jenkins_rejects(tmp_path: Path) -> None:
+    """The stored XSD is the strict one: the old output (skipped on <testsuites>, file and line
+    on <testcase>) fails it."""
+    xmlschema = pytest.importorskip("xmlschema")
+    old = tmp_path / "old.xml"
+    old.write_text('<testsuites name="dpctl" tests="1" failures="0" errors="0" skipped="0">'
+                   '<testsuite name="a" tests="1" failures="0" errors="0"><testcase name="x" '
+                   'classname="a" file="a.yaml" line="3" time="0.000"/></testsuite>'
+                   '</testsuites>')
+    with pytest.raises(xmlschema.XMLSchemaValidationError):
+        xmlschema.XMLSchema(ROOT / "tests" / "junit" / "junit-10.xsd").validate(str(old))
