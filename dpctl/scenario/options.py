@@ -96,7 +96,7 @@ def _percent(v: Any) -> Any:
     return v
 
 
-Percent = Annotated[float, BeforeValidator(_percent), Field(gt=-100, allow_inf_nan=False)]
+Percent = Annotated[float, Field(gt=-100, allow_inf_nan=False), BeforeValidator(_percent)]
 
 
 class ModelErrorPct(_Strict):

@@ -1,19 +1,264 @@
-"""JSON Schema export of the file formats and log messages (the files under `schemas/`)."""
+"""JSON Schema export of the file formats and log messages (the files under `schemas/`).
+
+Pydantic's export is made into a schema that editors (yaml-language-server) and validators
+(check-jsonschema, jsonschema) apply the way `dpctl validate` does, in one place here rather
+than field by field in the models:
+
+- every limit in a standard keyword (``minimum``, ``exclusiveMinimum``, ``maximum``,
+  ``exclusiveMaximum``; pydantic's own ``gt``/``ge``/``lt``/``le`` are renamed if any remain);
+- the paper's gain constraints (k3 > 1, the other gains > 0, unless
+  ``controller.allow_gain_violations: true``) as an ``if``/``then`` on the controller;
+- human titles (``dt_s`` -> "RK4 step (s)", from the description and the unit suffix),
+  descriptions that name the unit, and ``examples`` (the default, or the value in `EXAMPLE`);
+- no ``$id``: the files are referenced by relative path, e.g. the first line of a scenario
+  file ``# yaml-language-server: $schema=../../schemas/scenario.schema.json``.
+
+Not expressible in JSON Schema, and so checked only by `dpctl validate`: rules between fields
+(``dt_s`` < ``duration_s``, the inertia block positive definite, one of eps_m / r_eps_m, ...),
+finite numbers (YAML's ``.inf``/``.nan``), and percentages written as text (``'+20 %'``).
+"""
 
 from __future__ import annotations
 
+import copy
 import json
+import re
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from dpctl.scenario.models import Scenario
 
+DRAFT = "https://json-schema.org/draft/2020-12/schema"
+
+#: pydantic's constraint keywords -> JSON Schema's
+STANDARD_KEYWORDS = {"gt": "exclusiveMinimum", "ge": "minimum", "lt": "exclusiveMaximum",
+                     "le": "maximum"}
+
+#: unit suffix of a field name -> the unit a title shows
+UNIT_SUFFIXES = {"_s": "s", "_m": "m", "_deg": "deg", "_mps": "m/s", "_hz": "Hz", "_n": "N",
+                 "_nm": "N m", "_nps": "N/s", "_nmps": "N m/s", "_pct": "%", "_degps": "deg/s",
+                 "_radps": "rad/s", "_rad": "rad"}
+
+#: a complete scenario (the paper's Fig. 7 set-up): the schema's example, and the example
+#: value of every field that has no default
+EXAMPLE: dict[str, Any] = {
+    "name": "fig7",
+    "description": "Fig. 7: unknown current (only vmax = 0.1 m/s), beta_c = 160 deg",
+    "current": {"speed_mps": 0.1, "direction_deg": 160},
+    "controller": {"knows_current": False, "vmax_mps": 0.1, "r0_m": 0.15,
+                   "gains": {"k1": 0.2, "k2": 4, "k3": 2, "k4": 4, "k5": 4, "ku": 5, "kr": 5}},
+    "initial": {"x": -1.0, "y": -0.5, "psi_deg": 0},
+    "simulation": {"duration_s": 40, "dt_s": 0.001, "log_rate_hz": 100},
+    "criteria": {"enter_within_s": 20, "eps_m": 0.2, "heading_tol_deg": 5,
+                 "min_dwell_s": 0.05},
+}
+
+#: the paper's gain constraints: gain -> exclusive lower bound
+GAIN_BOUNDS = {"k1": 0, "k2": 0, "k3": 1, "k4": 0, "k5": 0, "ku": 0, "kr": 0}
+
+
+# -- the pieces ------------------------------------------------------------------------------
+
+def _nodes(node: Any) -> Iterator[dict[str, Any]]:
+    """Every mapping in a schema (depth first)."""
+    if isinstance(node, dict):
+        yield node
+        for v in node.values():
+            yield from _nodes(v)
+    elif isinstance(node, list):
+        for v in node:
+            yield from _nodes(v)
+
+
+def standard_keywords(schema: dict[str, Any]) -> None:
+    """Rename pydantic's constraint keywords to JSON Schema's, everywhere (in place)."""
+    for node in _nodes(schema):
+        if not isinstance(node.get("type", node.get("anyOf")), str | list):
+            continue
+        for ours, std in STANDARD_KEYWORDS.items():
+            if ours in node and not isinstance(node[ours], dict):
+                node[std] = node.pop(ours)
+
+
+def _unit(name: str) -> str | None:
+    """The unit a field name's suffix says (``dt_s`` -> 's'), if any."""
+    if name.endswith("_per_s"):
+        return "1/s"
+    for suffix, unit in sorted(UNIT_SUFFIXES.items(), key=lambda kv: -len(kv[0])):
+        if name.endswith(suffix) and len(name) > len(suffix):
+            return unit
+    return None
+
+
+_UNIT_TOKENS = {"kg", "m", "s", "N", "Hz", "deg", "rad", "1", "m^2", "percent", "%"}
+
+
+def _tail_unit(description: str) -> str | None:
+    """'surge inertia incl. added mass, kg' -> 'kg': a last clause made of unit tokens."""
+    m = re.search(r",\s*([^,]{1,12})$", description.strip())
+    if m and all(tok in _UNIT_TOKENS for tok in re.split(r"[ /]", m.group(1)) if tok):
+        return m.group(1)
+    return None
+
+
+def _head(description: str) -> str:
+    """The description's first clause without its unit and trailing remarks."""
+    d = description.strip()
+    while True:
+        before = d
+        d = re.sub(r"\s+\([^()]{4,}\)$", "", d).strip()  # (default: ...), (Fig. 10: ...)
+        if _tail_unit(d):
+            d = d[: d.rfind(",")].strip()
+        if d == before:
+            break
+    head, _, rest = d.partition(": ")
+    if rest and ("_" in head or head.startswith("kind ")):  # 'kind schedule: explicit ...'
+        head = rest
+    head = head.split("; ")[0].strip()
+    if len(head) > 60:
+        head = re.sub(r"\s*\([^()]*\)", "", head).split(", ")[0]
+    return head if len(head.split()) > 1 and len(head) <= 60 else ""
+
+
+def title_of(name: str, description: str | None) -> str:
+    """A human title: the description's first clause, capitalised, with the unit.
+
+    ``dt_s`` + 'RK4 step, s' -> 'RK4 step (s)'; ``m11`` + 'surge inertia incl. added mass, kg'
+    -> 'Surge inertia incl. added mass (kg)'; else the name in words (``knows_current`` ->
+    'Knows current').
+    """
+    unit = _unit(name) or (_tail_unit(description) if description else None)
+    words = _head(description) if description else ""
+    if words:
+        if not re.search(r"[0-9_=]", words.split()[0]):
+            words = words[0].upper() + words[1:]
+    else:
+        stem = name[: -len("_per_s")] + " per s" if name.endswith("_per_s") else name
+        for suffix in sorted(UNIT_SUFFIXES, key=len, reverse=True):
+            if stem.endswith(suffix) and _unit(stem) == UNIT_SUFFIXES[suffix]:
+                stem = stem[: -len(suffix)]
+                break
+        # a symbol (x, psi, u_r) stays as written; words are capitalised
+        symbol = len(stem) <= 3 or ("_" in stem and len(stem) <= 4)
+        words = stem if symbol else (stem[0].upper() + stem[1:]).replace("_", " ")
+    return f"{words} ({unit})" if unit and not words.endswith(f"({unit})") else words
+
+
+def _pydantic_title(name: str) -> str:
+    """The title pydantic generates ('dt_s' -> 'Dt S')."""
+    return name.replace("_", " ").title()
+
+
+def _model_title(name: str) -> str:
+    """'GaussMarkovSpeed' -> 'Gauss-Markov speed'."""
+    words = re.sub(r"(?<=[a-z])(?=[A-Z])", " ", name).split()
+    text = " ".join([words[0], *(w.lower() for w in words[1:])]) if words else name
+    return text.replace("Gauss markov", "Gauss-Markov")
+
+
+def _example_at(path: tuple[str, ...]) -> Any:
+    node: Any = EXAMPLE
+    for key in path:
+        if not isinstance(node, dict) or key not in node:
+            return None
+        node = node[key]
+    return node
+
+
+def _resolve(schema: dict[str, Any], node: dict[str, Any]) -> dict[str, Any] | None:
+    """The model a property refers to (directly, or as the non-null branch of an anyOf)."""
+    for cand in [node, *node.get("anyOf", [])]:
+        ref = cand.get("$ref")
+        if isinstance(ref, str) and ref.startswith("#/$defs/"):
+            return schema["$defs"].get(ref.split("/")[-1])
+    return None
+
+
+#: models whose fields mirror the vehicle's: (title, description) templates, from the
+#: vehicle field's own description
+MIRRORS = {
+    "ControllerModel": ("{name} of the controller's model",
+                        "the controller's {desc} (unset: the plant's)"),
+    "ModelErrorPct": ("{name} error (%)", "relative error of the controller's {name} "
+                      "({desc}) against the plant's, percent: +20 or '+20 %'"),
+}
+
+
+def _mirror(schema: dict[str, Any]) -> None:
+    """Descriptions and titles of the fields that mirror the vehicle's (in place)."""
+    vehicle = schema.get("$defs", {}).get("Vehicle", {}).get("properties", {})
+    for def_name, (title, desc) in MIRRORS.items():
+        for name, prop in schema.get("$defs", {}).get(def_name, {}).get("properties", {}).items():
+            if name in vehicle and not prop.get("description"):
+                prop["description"] = desc.format(name=name, desc=vehicle[name]["description"])
+                prop["title"] = title.format(name=name)
+
+
+def annotate(schema: dict[str, Any]) -> None:
+    """Titles, unit-bearing descriptions and examples for every property (in place)."""
+    _mirror(schema)
+    for def_name, model in schema.get("$defs", {}).items():
+        model["title"] = _model_title(def_name)
+    paths: dict[int, tuple[str, ...]] = {id(schema): ()}
+    stack = [schema]
+    while stack:
+        model = stack.pop()
+        here = paths[id(model)]
+        for name, prop in model.get("properties", {}).items():
+            desc = prop.get("description")
+            unit = _unit(name)
+            prop.setdefault("title", title_of(name, desc))
+            if prop["title"] == _pydantic_title(name):
+                prop["title"] = title_of(name, desc)
+            if desc and unit and not re.search(rf"(^|[ ,(]){re.escape(unit)}([ ,;)]|$)", desc):
+                prop["description"] = f"{desc}, {unit}"
+            elif not desc and unit:
+                prop["description"] = f"{prop['title'].rsplit(' (', 1)[0]}, in {unit}"
+            if "examples" not in prop:
+                value = prop["default"] if prop.get("default") is not None else \
+                    _example_at((*here, name))
+                if value is not None and not isinstance(value, dict | list):
+                    prop["examples"] = [value]
+            sub = _resolve(schema, prop)
+            if sub is not None and not prop.get("description") and sub.get("description"):
+                prop["description"] = sub["description"]
+            if sub is not None and id(sub) not in paths:
+                paths[id(sub)] = (*here, name)
+                stack.append(sub)
+
+
+def gain_constraints(schema: dict[str, Any]) -> None:
+    """The paper's gain constraints on the controller, unless allow_gain_violations is true."""
+    ctrl = schema.get("$defs", {}).get("Controller")
+    if ctrl is None:
+        return
+    ctrl["if"] = {"properties": {"allow_gain_violations": {"const": True}},
+                  "required": ["allow_gain_violations"]}
+    ctrl["else"] = {"properties": {"gains": {"properties": {
+        k: {"exclusiveMinimum": lo, "description": f"the paper's constraint: {k} > {lo}"}
+        for k, lo in GAIN_BOUNDS.items()}}}}
+
+
+def standardise(schema: dict[str, Any], example: dict[str, Any] | None = None
+                ) -> dict[str, Any]:
+    """A pydantic export made standard (see the module docstring); returns a new schema."""
+    out = copy.deepcopy(schema)
+    out.pop("$id", None)
+    standard_keywords(out)
+    gain_constraints(out)
+    annotate(out)
+    out = {"$schema": DRAFT, **{k: v for k, v in out.items() if k != "$schema"}}
+    if example is not None:
+        out["examples"] = [example]
+    return out
+
+
+# -- the files -------------------------------------------------------------------------------
 
 def scenario_schema() -> dict[str, Any]:
-    schema = Scenario.model_json_schema()
-    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
-    schema["$id"] = "https://dpctl.dev/schemas/scenario.schema.json"
-    return schema
+    """The JSON Schema of scenario files (``schemas/scenario.schema.json``)."""
+    return standardise(Scenario.model_json_schema(), EXAMPLE)
 
 
 def all_schemas() -> dict[str, dict[str, Any]]:
@@ -28,7 +273,10 @@ def all_schemas() -> dict[str, dict[str, Any]]:
     except ImportError:  # pragma: no cover - the sweep room is optional at this stage
         pass
     else:
-        out["sweep.schema.json"] = sweep_schema()
+        example = {"sweep": {"name": "ci-small", "base": "../paper/fig7.yaml", "combine": "grid",
+                             "vary": {"current.direction_deg": {"range": {
+                                 "start": 0, "stop": 315, "step": 45}}}}}
+        out["sweep.schema.json"] = standardise(sweep_schema(), example)
     return out
 
 

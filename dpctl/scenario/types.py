@@ -15,10 +15,12 @@ def no_bool(v: Any) -> Any:
     return v
 
 
-_Num = Annotated[float, BeforeValidator(no_bool)]
-Finite = Annotated[_Num, Field(allow_inf_nan=False)]
-Positive = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
-Negative = Annotated[_Num, Field(lt=0, allow_inf_nan=False)]
-NonPositive = Annotated[_Num, Field(le=0, allow_inf_nan=False)]
-NonNegative = Annotated[_Num, Field(ge=0, allow_inf_nan=False)]
+# The limits come before the BeforeValidator: on the float itself they are pydantic's own
+# constraints, which the JSON Schema exports as minimum / exclusiveMinimum / ... (after it,
+# pydantic could only export its private `gt` / `ge` keywords, which no validator knows).
+Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(no_bool)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(no_bool)]
+Negative = Annotated[float, Field(lt=0, allow_inf_nan=False), BeforeValidator(no_bool)]
+NonPositive = Annotated[float, Field(le=0, allow_inf_nan=False), BeforeValidator(no_bool)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False), BeforeValidator(no_bool)]
 Int = Annotated[int, BeforeValidator(no_bool)]

@@ -385,5 +385,4 @@ def sweep_schema() -> dict[str, Any]:
     base["anyOf"] = [{"type": "string", "description": "path relative to the sweep file"},
                      {"$ref": "#/$defs/Scenario"}]
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
-    schema["$id"] = "https://dpctl.dev/schemas/sweep.schema.json"
     return schema

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 # The paper's Fig. 4 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
 name: fig4
 description: "Fig. 4: known current, beta_c = -30 deg"

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 # The paper's Fig. 6 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
 name: fig6
 description: "Fig. 6: known current, beta_c = 160 deg"

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/scenario.schema.json
 # The paper's Fig. 8 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
 name: fig8
 description: "Fig. 8: unknown current, beta_c = 90 deg (switches faster)"

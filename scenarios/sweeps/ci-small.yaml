@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/sweep.schema.json
 # A small version of paper-robustness.yaml for CI gating (.ci/run): 8 current directions x
 # known/unknown current x 2 start poses = 32 scenarios of 40 s, all at 0.1 m/s (within the
 # unknown-current controller's bound vmax = 0.1 m/s, where the paper's guarantees hold).

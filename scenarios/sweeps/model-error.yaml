@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/sweep.schema.json
 # Robustness to parametric uncertainty (beyond the paper): the controller's sway inertia m22
 # wrong by -90 % .. +1200 % against the true vehicle, for every current direction, with the
 # unknown-current controller of Fig. 7. 10 x 12 = 120 scenarios of 40 s.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schemas/sweep.schema.json
 # Sampled control (beyond the paper): the controller runs at 2 .. 100 Hz with zero-order hold
 # instead of in continuous time, against current speeds up to and beyond the controller's bound
 # vmax = 0.1 m/s (unknown current, Fig. 7 base). 8 x 6 = 48 scenarios of 40 s.
