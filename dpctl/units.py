@@ -93,6 +93,22 @@ TRANSITIONS = ("1->2", "1->3", "2->1", "2->3", "3->1", "3->2")
 assert tuple(SAMPLES) == LOG_FIELDS and tuple(EVENTS) == EVENT_FIELDS
 
 
+#: unit suffix of a field or column name -> its unit (``dt_s`` is in s, ``speed_mps`` in m/s)
+UNIT_SUFFIXES = {"_s": "s", "_m": "m", "_deg": "deg", "_mps": "m/s", "_hz": "Hz", "_n": "N",
+                 "_nm": "N m", "_nps": "N/s", "_nmps": "N m/s", "_pct": "%", "_degps": "deg/s",
+                 "_radps": "rad/s", "_rad": "rad"}
+
+
+def unit_from_name(name: str) -> str | None:
+    """The unit a name's suffix says (``dt_s`` -> 's', ``max_events_per_s`` -> '1/s')."""
+    if name.endswith("_per_s"):
+        return "1/s"
+    for suffix, u in sorted(UNIT_SUFFIXES.items(), key=lambda kv: -len(kv[0])):
+        if name.endswith(suffix) and len(name) > len(suffix):
+            return u
+    return None
+
+
 def unit(table: dict[str, tuple[str, str]], name: str) -> str:
     """The unit of `name` in one of the tables above ('' if it has none)."""
     return table[name][0]

@@ -7,12 +7,10 @@ import io
 import json
 from pathlib import Path
 
-import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
 from dpctl.cli import main
-from dpctl.core import layout as L
 from dpctl.errors import InputError
 from dpctl.run import run_scenario
 from dpctl.simulate import simulate
@@ -22,14 +20,14 @@ from dpctl.sweep.progress import Progress
 from dpctl.sweep.store import tables_equal
 
 #: the one slot that describes the log buffer, not the run (a batch keeps no event log)
-LOG_ONLY = [L.M_EVENTS_DROPPED]
 
 
-def same_metrics(a, b) -> None:
-    """Bit for bit equal (NaN == NaN), apart from the log-only slot."""
-    a, b = np.asarray(a, dtype=float).copy(), np.asarray(b, dtype=float).copy()
-    a[LOG_ONLY] = b[LOG_ONLY] = 0.0
-    assert a.tobytes() == b.tobytes()
+def same_row_metrics(row: dict, metrics: dict) -> None:
+    """A table row's metric columns are exactly the metrics of a run (floats bit for bit)."""
+    from dpctl.trajectory import flat_metrics
+
+    flat = flat_metrics(metrics)
+    assert {k: row[k] for k in flat} == flat
 
 
 SWEEP = """\
@@ -68,18 +66,17 @@ def test_rows_are_bit_identical_to_single_runs_and_replays(reference, tmp_path: 
     table = reference.table
     assert table.num_rows == len(sweep.rows) == 32
     assert table["index"].to_pylist() == list(range(32))
-    vecs = table["metrics_vector"].to_pylist()
+    rows = table.to_pylist()
     for row in sweep.rows[::3]:
-        single = simulate(row.scenario).metrics_vector
-        same_metrics(vecs[row.index], single)
+        same_row_metrics(rows[row.index], simulate(row.scenario).metrics)
     # the worst cases' replay files, run by `dpctl run`, give the very same metrics
     replays = sorted((reference.out_dir / "replay").glob("*.yaml"))
     assert len(replays) == len(reference.worst) > 0
     for p in replays[:3]:
         res = run_scenario(p, out_dir=None)
         idx = int(p.stem.rsplit("-", 1)[1])
-        same_metrics(res.trajectory.metrics_vector, vecs[idx])
         row = table.slice(idx, 1).to_pylist()[0]
+        same_row_metrics(row, res.trajectory.metrics)
         assert row["passed"] == res.passed and row["failed"] == res.verdict.failed
         assert row["scenario_id"] == sweep.rows[idx].scenario_id
 
@@ -87,19 +84,21 @@ def test_rows_are_bit_identical_to_single_runs_and_replays(reference, tmp_path: 
 def test_table_columns_hold_values_metrics_and_verdicts(reference) -> None:
     t = reference.table
     names = set(t.column_names)
-    assert {"index", "name", "scenario_id", "current.direction_deg", "current.speed_mps",
-            "initial", "passed", "failed", "pass_eps_m", "t_entry_s", "eps_after_entry_m",
-            "final_error_m", "switches", "transitions_1_2", "time_in_mode_s_3", "status",
-            "scenario_json", "metrics_vector"} <= names
+    assert {"index", "name", "scenario_id", "current__direction_deg", "current__speed_mps",
+            "initial__x", "initial__y", "initial__psi_deg", "passed", "failed", "pass_eps_m",
+            "t_entry_s", "eps_after_entry_m", "final_error_m", "switches", "transitions_1_2",
+            "time_in_mode_s_3", "status", "scenario_json"} <= names
+    assert "metrics_vector" not in names and not any("." in n for n in names)
     row = t.slice(5, 1).to_pylist()[0]
-    assert row["current.direction_deg"] == 45 and row["current.speed_mps"] == 0.05
-    assert json.loads(row["initial"]) == {"x": 0.6, "y": 0.5, "psi_deg": 90}
+    assert row["current__direction_deg"] == 45 and row["current__speed_mps"] == 0.05
+    assert (row["initial__x"], row["initial__y"], row["initial__psi_deg"]) == (0.6, 0.5, 90)
     assert row["name"] == "eng-0005"
     assert row["passed"] == (not row["failed"])
     # both outcomes occur (0.15 m/s exceeds the controller's bound vmax = 0.1)
     assert 0 < sum(t["passed"].to_pylist()) < t.num_rows
     meta = json.loads(t.schema.metadata[b"dpctl.sweep"])
-    assert meta["axes"] == reference.sweep.axes and meta["json_axes"] == ["initial"]
+    assert meta["axes"] == reference.sweep.axes and meta["json_axes"] == []
+    assert meta["axis_columns"]["initial"] == ["initial__x", "initial__y", "initial__psi_deg"]
 
 
 def test_results_do_not_depend_on_workers_or_chunk_size(reference, sweep_file: Path,

@@ -28,17 +28,14 @@ from pathlib import Path
 from typing import Any
 
 from dpctl.scenario.models import Scenario
+from dpctl.units import UNIT_SUFFIXES
+from dpctl.units import unit_from_name as _unit
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 
 #: pydantic's constraint keywords -> JSON Schema's
 STANDARD_KEYWORDS = {"gt": "exclusiveMinimum", "ge": "minimum", "lt": "exclusiveMaximum",
                      "le": "maximum"}
-
-#: unit suffix of a field name -> the unit a title shows
-UNIT_SUFFIXES = {"_s": "s", "_m": "m", "_deg": "deg", "_mps": "m/s", "_hz": "Hz", "_n": "N",
-                 "_nm": "N m", "_nps": "N/s", "_nmps": "N m/s", "_pct": "%", "_degps": "deg/s",
-                 "_radps": "rad/s", "_rad": "rad"}
 
 #: a complete scenario (the paper's Fig. 7 set-up): the schema's example, and the example
 #: value of every field that has no default
@@ -79,16 +76,6 @@ def standard_keywords(schema: dict[str, Any]) -> None:
         for ours, std in STANDARD_KEYWORDS.items():
             if ours in node and not isinstance(node[ours], dict):
                 node[std] = node.pop(ours)
-
-
-def _unit(name: str) -> str | None:
-    """The unit a field name's suffix says (``dt_s`` -> 's'), if any."""
-    if name.endswith("_per_s"):
-        return "1/s"
-    for suffix, unit in sorted(UNIT_SUFFIXES.items(), key=lambda kv: -len(kv[0])):
-        if name.endswith(suffix) and len(name) > len(suffix):
-            return unit
-    return None
 
 
 _UNIT_TOKENS = {"kg", "m", "s", "N", "Hz", "deg", "rad", "1", "m^2", "percent", "%"}

@@ -12,6 +12,7 @@ from typing import Any
 
 from dpctl.errors import InputError, Problem
 from dpctl.sweep.chunk import ChunkResult, ChunkTask, run_chunk
+from dpctl.sweep.columns import AxisLayout
 
 
 def _watch_parent(main_pid: int, ppid: int) -> None:
@@ -59,15 +60,15 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-Runner = Callable[[list[ChunkTask], tuple[str, ...]], Iterator[ChunkResult]]
+Runner = Callable[[list[ChunkTask], AxisLayout], Iterator[ChunkResult]]
 
 
-def run_inline(tasks: list[ChunkTask], json_axes: tuple[str, ...]) -> Iterator[ChunkResult]:
+def run_inline(tasks: list[ChunkTask], layout: AxisLayout) -> Iterator[ChunkResult]:
     for t in tasks:
-        yield run_chunk(t, json_axes)
+        yield run_chunk(t, layout)
 
 
-def run_pool(tasks: list[ChunkTask], json_axes: tuple[str, ...], workers: int
+def run_pool(tasks: list[ChunkTask], layout: AxisLayout, workers: int
              ) -> Iterator[ChunkResult]:
     """A local process pool; results as chunks finish."""
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -81,7 +82,7 @@ def run_pool(tasks: list[ChunkTask], json_axes: tuple[str, ...], workers: int
         # keep a few chunks per worker queued, so that a kill loses little beyond those in flight
         while queue or pending:
             while queue and len(pending) < 2 * workers:
-                pending.add(ex.submit(run_chunk, queue.pop(0), json_axes))
+                pending.add(ex.submit(run_chunk, queue.pop(0), layout))
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 yield fut.result()
@@ -122,12 +123,12 @@ def dask_client(address: str | None, scheduler_file: str | None, workers: int) -
     return distributed.Client(cluster), cluster
 
 
-def run_dask(tasks: list[ChunkTask], json_axes: tuple[str, ...], client: Any, tag: str
+def run_dask(tasks: list[ChunkTask], layout: AxisLayout, client: Any, tag: str
              ) -> Iterator[ChunkResult]:
     """Chunks as Dask tasks (the kernel must be importable on the workers: install dpctl)."""
     import distributed
 
-    futures = [client.submit(run_chunk, t, json_axes, key=f"dpctl-sweep-{tag}-{t.chunk}",
+    futures = [client.submit(run_chunk, t, layout, key=f"dpctl-sweep-{tag}-{t.chunk}",
                              pure=False) for t in tasks]
     ok = False
     try:

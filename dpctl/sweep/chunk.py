@@ -3,20 +3,23 @@ and flatten each row into a results record."""
 
 from __future__ import annotations
 
-import json
 import tempfile
 import time
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from dpctl import __version__
 from dpctl.scenario.models import Scenario
+from dpctl.sweep.columns import AxisLayout
+from dpctl.trajectory import flat_metrics
+from dpctl.units import TRANSITIONS
+
+__all__ = ["CRITERIA", "TRANSITIONS", "ChunkResult", "ChunkTask", "flat_metrics", "row_record",
+           "run_chunk"]
 
 CRITERIA = ("finite", "enter_within_s", "eps_m", "heading_tol_deg", "min_dwell_s", "max_tau_u",
             "max_tau_r")
-TRANSITIONS = ("1->2", "1->3", "2->1", "2->3", "3->1", "3->2")
 
 
 @dataclass
@@ -42,37 +45,18 @@ class ChunkResult:
     steps: int = 0
 
 
-def flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
-    """The metrics dict of `metrics_from_vector` as flat columns."""
-    out: dict[str, Any] = {}
-    for k, v in metrics.items():
-        if k == "transitions":
-            for t in TRANSITIONS:
-                out[f"transitions_{t.replace('->', '_')}"] = int(v.get(t, 0))
-        elif isinstance(v, dict):
-            for sub, x in v.items():
-                out[f"{k}_{sub}"] = x
-        else:
-            out[k] = v
-    return out
-
-
-def axis_cell(value: Any, as_json: bool) -> Any:
-    return json.dumps(value, sort_keys=True, separators=(",", ":")) if as_json else value
-
-
 def row_record(index: int, sid: str, values: dict[str, Any], scenario: Scenario,
-               mvec: Any, scenario_json: str, json_axes: Iterable[str] = ()) -> dict[str, Any]:
-    """One results row: what `dpctl run` computes for this scenario, flattened."""
+               mvec: Any, scenario_json: str, layout: AxisLayout | None = None
+               ) -> dict[str, Any]:
+    """One results row: what `dpctl run` computes for this scenario, flattened (columns:
+    `dpctl.sweep.store.table_schema`)."""
     from dpctl.simulate import metrics_from_vector
     from dpctl.verdict import evaluate
 
     metrics = metrics_from_vector(mvec)
     verdict = evaluate(scenario, metrics)
-    js = set(json_axes)
     rec: dict[str, Any] = {"index": index, "name": scenario.name, "scenario_id": sid}
-    for p, v in values.items():
-        rec[p] = axis_cell(v, p in js)
+    rec.update((layout or AxisLayout()).cells(values, scenario))
     rec["passed"] = verdict.passed
     rec["failed"] = verdict.failed
     by_name = {c.name: c.passed for c in verdict.criteria}
@@ -82,12 +66,11 @@ def row_record(index: int, sid: str, values: dict[str, Any], scenario: Scenario,
     rec["enter_limit_s"] = float(scenario.enter_within_s)
     rec.update(flat_metrics(metrics))
     rec["notes"] = list(verdict.notes)
-    rec["metrics_vector"] = [float(x) for x in mvec]
     rec["scenario_json"] = scenario_json
     return rec
 
 
-def run_chunk(task: ChunkTask, json_axes: tuple[str, ...] = ()) -> ChunkResult:
+def run_chunk(task: ChunkTask, layout: AxisLayout | None = None) -> ChunkResult:
     """Simulate one chunk in one batch call into the kernel; judge and flatten every row."""
     from dpctl.pack import pack
     from dpctl.simulate import simulate_packed
@@ -95,7 +78,7 @@ def run_chunk(task: ChunkTask, json_axes: tuple[str, ...] = ()) -> ChunkResult:
     t0 = time.perf_counter()
     mvecs = simulate_packed([pack(s) for s in task.scenarios])
     records = [
-        row_record(i, sid, vals, s, m, sj, json_axes)
+        row_record(i, sid, vals, s, m, sj, layout)
         for i, sid, vals, s, m, sj in zip(task.indices, task.scenario_ids, task.values,
                                           task.scenarios, mvecs, task.scenario_jsons,
                                           strict=True)

@@ -31,10 +31,15 @@ def _num(v: Any, fmt: str = ".4g") -> str:
     return "n/a" if v is None else f"{v:{fmt}}"
 
 
-def worst_lines(recs: list[dict[str, Any]], axes: list[str], replay_dir: Path) -> list[str]:
+def worst_lines(recs: list[dict[str, Any]], axes: list[str], replay_dir: Path,
+                meta: dict[str, Any]) -> list[str]:
+    """The summary lines of the worst rows (`recs`: table rows; `meta`: the table's
+    ``dpctl.sweep`` metadata)."""
+    from dpctl.sweep.columns import axis_label, record_axis_value
+
     lines = []
     for r in recs:
-        vals = " ".join(f"{a}={r[a]}" for a in axes)
+        vals = " ".join(f"{a}={axis_label(record_axis_value(r, a, meta))}" for a in axes)
         what = ("failed: " + ", ".join(r["failed"])) if r["failed"] else "passed"
         lines.append(f"  {'PASS' if r['passed'] else 'FAIL'} {r['name']}  {vals}")
         lines.append(f"       {what} | eps {_num(r['eps_after_entry_m'])} m (limit "
@@ -88,7 +93,10 @@ def sweep_command(
         n_fail = res.n_rows - res.n_passed
         what = f"worst cases ({n_fail} failing)" if n_fail else "closest to failing (none failed)"
         echo(f"{what}, {len(res.worst)} of {res.n_rows}:")
-        for line in worst_lines(res.worst, sweep.axes, out / "replay"):
+        from dpctl.sweep.store import sweep_meta
+
+        meta = sweep_meta(res.table.schema)
+        for line in worst_lines(res.worst, sweep.axes, out / "replay", meta):
             echo(line)
     echo(f"results: {out / 'results.parquet'}  (report: dpctl report {out})")
     if log_failures and res.n_passed < res.n_rows:

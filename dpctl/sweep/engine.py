@@ -31,10 +31,11 @@ from dpctl.errors import InputError, Problem
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.backends import dask_client, default_workers, run_dask, run_inline, run_pool
 from dpctl.sweep.chunk import ChunkResult, ChunkTask, failure_log_bytes
+from dpctl.sweep.columns import axis_columns
 from dpctl.sweep.models import Row, Sweep
 from dpctl.sweep.progress import Progress
 from dpctl.sweep.replay import worst_rows, write_replays
-from dpctl.sweep.store import FORMAT, Store, _write_bytes_atomic, table_schema
+from dpctl.sweep.store import FORMAT, Store, _write_bytes_atomic, sweep_meta, table_schema
 
 META = "sweep.json"
 DEFINITION = "sweep.yaml"
@@ -168,7 +169,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     """The body of `run_sweep` once the out dir is ready (and the Dask client connected)."""
     import pyarrow.parquet as pq
 
-    schema, json_axes = table_schema(sweep)
+    schema, layout = table_schema(sweep)
     store = Store(out, schema)
     store.clean_temporaries()
     n = len(sweep.rows)
@@ -187,11 +188,11 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     if not tasks:
         results: Iterator[ChunkResult] = iter(())
     elif backend == "dask":
-        results = run_dask(tasks, json_axes, client, sweep.fingerprint[:10])
+        results = run_dask(tasks, layout, client, sweep.fingerprint[:10])
     elif n_workers == 1 or len(tasks) == 1:
-        results = run_inline(tasks, json_axes)
+        results = run_inline(tasks, layout)
     else:
-        results = run_pool(tasks, json_axes, min(n_workers, len(tasks)))
+        results = run_pool(tasks, layout, min(n_workers, len(tasks)))
 
     rows_run = steps_run = 0
     try:
@@ -204,7 +205,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
                 _write_bytes_atomic(out / "failures" / f"{name}.mcap", blob)
             if res.logs:
                 write_replays(out, sweep.name, [r for r in res.records if not r["passed"]],
-                              sweep.axes, folder="failures")
+                              sweep.axes, sweep_meta(schema), folder="failures")
             store.write_chunk(res.chunk, res.records)
             rows_run += len(res.records)
             steps_run += res.steps
@@ -218,7 +219,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     n_pass = sum(table["passed"].to_pylist())
     k = sweep.spec.report.worst if worst is None else worst
     worst_recs = worst_rows(table, k)
-    write_replays(out, sweep.name, worst_recs, sweep.axes)
+    write_replays(out, sweep.name, worst_recs, sweep.axes, sweep_meta(schema))
     if log_failures:
         _log_missing_failures(out, sweep, table)
     return SweepOutcome(sweep, out, table, n, n_pass, time.perf_counter() - t0, rows_run,
@@ -229,10 +230,12 @@ def _log_missing_failures(out: Path, sweep: Sweep, table: Any) -> None:
     """Logs of failing rows computed by an earlier run without --log-failures."""
     import pyarrow.compute as pc
 
+    meta = sweep_meta(table.schema)
     failing = table.filter(pc.invert(table["passed"])).select(
-        ["index", "name", "scenario_id", "scenario_json", *sweep.axes]).to_pylist()
+        ["index", "name", "scenario_id", "scenario_json",
+         *(c for a in sweep.axes for c in axis_columns(a, meta))]).to_pylist()
     missing = [r for r in failing if not (out / "failures" / f"{r['name']}.mcap").exists()]
     for r in missing:
         s = Scenario.model_validate_json(r["scenario_json"])
         _write_bytes_atomic(out / "failures" / f"{r['name']}.mcap", failure_log_bytes(s))
-    write_replays(out, sweep.name, missing, sweep.axes, folder="failures")
+    write_replays(out, sweep.name, missing, sweep.axes, meta, folder="failures")

@@ -18,10 +18,21 @@ def scenario_yaml(scenario_json: str, header: str = "") -> str:
     return header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
 
 
-def replay_header(sweep_name: str, rec: dict[str, Any], axes: list[str]) -> str:
-    vals = ", ".join(f"{a} = {rec.get(a)}" for a in axes)
+def replay_header(sweep_name: str, rec: dict[str, Any], axes: list[str],
+                  meta: dict[str, Any] | None = None) -> str:
+    """The comment block of a replay file. `rec` is a table row (`meta`: the table's
+    ``dpctl.sweep`` metadata, for the axis columns) or a mapping axis -> value (no `meta`)."""
+    vals = ", ".join(f"{a} = {_axis_value(rec, a, meta)}" for a in axes)
     return (f"# Row {rec['index']} of sweep {sweep_name} (scenario_id {rec['scenario_id']}).\n"
             f"# Varied: {vals}\n# Replay: dpctl run <this file>\n")
+
+
+def _axis_value(rec: dict[str, Any], axis: str, meta: dict[str, Any] | None) -> Any:
+    if meta is None:
+        return rec.get(axis)
+    from dpctl.sweep.columns import axis_label, record_axis_value
+
+    return axis_label(record_axis_value(rec, axis, meta))
 
 
 def worst_rows(table: Any, k: int) -> list[dict[str, Any]]:
@@ -53,13 +64,15 @@ def _index_mask(table: Any, idx: set[int]) -> Any:
 
 
 def write_replays(out: Path, sweep_name: str, recs: list[dict[str, Any]], axes: list[str],
-                  folder: str = "replay") -> list[Path]:
+                  meta: dict[str, Any], folder: str = "replay") -> list[Path]:
+    """Scenario files of table rows `recs` under OUT/`folder` (`meta`: the table's
+    ``dpctl.sweep`` metadata)."""
     from dpctl.atomic import write_text_atomic
 
     paths = []
     for rec in recs:
         p = out / folder / f"{rec['name']}.yaml"
         write_text_atomic(p, scenario_yaml(rec["scenario_json"],
-                                           replay_header(sweep_name, rec, axes)))
+                                           replay_header(sweep_name, rec, axes, meta)))
         paths.append(p)
     return paths

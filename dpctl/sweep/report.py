@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from dpctl.errors import InputError, Problem
+from dpctl.sweep.columns import axis_columns, axis_label, column_name, record_axis_value
 
 METRIC_LABELS = {
     "eps_after_entry_m": "eps (max |r| after entry), m",
@@ -62,6 +63,21 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
 
 
 # -- axes and aggregation ------------------------------------------------------------------------
+
+def _axis_column(table: Any, meta: dict[str, Any], axis: str) -> tuple[list[Any], bool]:
+    """One value per row of an axis (a mapping axis: its leaves as compact JSON text) and
+    whether the axis is numeric."""
+    import pyarrow.types as pt
+
+    cols = axis_columns(axis, meta)
+    if len(cols) == 1 and cols[0] == column_name(axis):
+        typ = table.schema.field(cols[0]).type
+        numeric = (pt.is_integer(typ) or pt.is_floating(typ)) and axis not in set(
+            meta.get("json_axes", []))
+        return table[cols[0]].to_pylist(), numeric
+    rows = table.select(cols).to_pylist()
+    return [axis_label(record_axis_value(r, axis, meta)) for r in rows], False
+
 
 class AxisView:
     """An axis as plot categories: its distinct values, or bins of a continuous axis."""
@@ -285,21 +301,18 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     sweep_dir, out_dir = Path(sweep_dir), Path(out_dir)
     table, meta, spec = _load(sweep_dir)
     name = meta.get("name", sweep_dir.name)
-    axes = [a for a in meta.get("axes", []) if a in table.column_names]
-    json_axes = set(meta.get("json_axes", []))
+    axes = [a for a in meta.get("axes", [])
+            if all(c in table.column_names for c in axis_columns(a, meta))]
     out_dir.mkdir(parents=True, exist_ok=True)
 
-    import pyarrow.types as pt
-
-    needed = [*axes, "passed", "eps_after_entry_m", "t_entry_s", "final_error_m",
-              "max_error_m", "switches", "eps_limit_m"]
+    needed = ["passed", "eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m",
+              "switches", "eps_limit_m"]
     cols = {c: table[c].to_pylist() for c in needed}
     n = table.num_rows
     n_pass = sum(bool(p) for p in cols["passed"])
     views = {}
     for a in axes:
-        typ = table.schema.field(a).type
-        numeric = (pt.is_integer(typ) or pt.is_floating(typ)) and a not in json_axes
+        cols[a], numeric = _axis_column(table, meta, a)
         views[a] = AxisView(a, cols[a], numeric)
     limits = {v for v in cols["eps_limit_m"] if v is not None}
     eps_limit = limits.pop() if len(limits) == 1 else None
@@ -333,11 +346,12 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
 
     per_axis = per_axis_table(cols, views)
     worst = worst_rows(table, spec.worst)
-    write_replays(out_dir, name, worst, axes)
+    write_replays(out_dir, name, worst, axes, meta)
     replay = out_dir / "replay"
     worst_out = [{
         "index": r["index"], "name": r["name"], "scenario_id": r["scenario_id"],
-        "values": {a: r[a] for a in axes}, "passed": r["passed"], "failed": r["failed"],
+        "values": {a: record_axis_value(r, a, meta) for a in axes}, "passed": r["passed"],
+        "failed": r["failed"],
         "eps_after_entry_m": r["eps_after_entry_m"], "eps_limit_m": r["eps_limit_m"],
         "t_entry_s": r["t_entry_s"], "final_error_m": r["final_error_m"],
         "replay": f"dpctl run {replay / (r['name'] + '.yaml')}",

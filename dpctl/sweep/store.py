@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from dpctl.sweep.chunk import CRITERIA, flat_metrics
+from dpctl.sweep.columns import AxisLayout, column_name, leaf_paths, lookup, mapping_leaves
 from dpctl.sweep.models import Sweep
 
 FORMAT = "dpctl-sweep/1"
@@ -26,9 +27,11 @@ def _write_bytes_atomic(path: Path, blob: bytes) -> None:
 
 
 def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
-    """Column type of an axis and whether its cells are JSON text (mixed or nested values)."""
+    """Column type of an axis and whether its cells are JSON text (mixed or nested values).
+    None (a leaf some values leave out) does not decide the type."""
     import pyarrow as pa
 
+    values = [v for v in values if v is not None]
     if all(isinstance(v, bool) for v in values):
         return pa.bool_(), False
     if all(isinstance(v, int) and not isinstance(v, bool) for v in values):
@@ -40,38 +43,156 @@ def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
     return pa.string(), True
 
 
-def table_schema(sweep: Sweep) -> tuple[Any, tuple[str, ...]]:
-    """The results table's schema (fixed for the whole sweep) and the JSON-valued axes."""
+def _field(name: str, typ: Any, unit: str | None = None, description: str | None = None,
+           nullable: bool = True) -> Any:
+    """A Parquet field with its unit and meaning as field metadata (``unit``,
+    ``description``)."""
+    import pyarrow as pa
+
+    meta = {k: v for k, v in (("unit", unit), ("description", description)) if v}
+    return pa.field(name, typ, nullable=nullable, metadata=meta or None)
+
+
+def _axis_fields(sweep: Sweep) -> tuple[list[Any], AxisLayout, dict[str, list[str]]]:
+    """Fields of the varied leaves, the layout workers need, and axis -> columns."""
+    from dpctl.units import unit_from_name
+
+    fields, leaves, json_axes, axis_columns = [], {}, [], {}
+    for p in sweep.axes:
+        values = [r.values[p] for r in sweep.rows]
+        paths = mapping_leaves(values)
+        if paths:
+            leaves[p] = paths
+            data = [r.scenario.model_dump() for r in sweep.rows[:1]]
+            cols = []
+            for leaf in paths:
+                full = f"{p}.{leaf}"
+                vals = [lookup(v, leaf) for v in values] + [lookup(d, full) for d in data]
+                typ, _ = _arrow_type(vals)
+                cols.append(column_name(full))
+                fields.append(_field(column_name(full), typ, unit_from_name(leaf),
+                                     f"varied: {full}"))
+            axis_columns[p] = cols
+            continue
+        typ, as_json = _arrow_type(values)
+        if as_json:
+            json_axes.append(p)
+        fields.append(_field(column_name(p), typ, unit_from_name(p),
+                             f"varied: {p}" + (" (JSON text)" if as_json else "")))
+        axis_columns[p] = [column_name(p)]
+    return fields, AxisLayout(leaves, json_axes), axis_columns
+
+
+def _arrow_of(v: Any) -> Any:
+    import pyarrow as pa
+
+    return (pa.bool_() if isinstance(v, bool) else pa.int64() if isinstance(v, int)
+            else pa.float64() if isinstance(v, float) else pa.string())
+
+
+def _pandas_metadata(fields: list[Any]) -> bytes:
+    """pandas' own schema metadata, so that `pandas.read_parquet` gives a nullable column a
+    nullable dtype (``boolean``, ``Int64``) instead of ``object`` or float, even when every
+    cell is null (a criterion no row sets). polars and pyarrow read the Arrow types as is."""
+    import pyarrow as pa
+
+    cols = []
+    for f in fields:
+        if f.type == pa.bool_():
+            np_type, pd_type = "boolean", "bool"
+        elif f.type == pa.int64():
+            np_type, pd_type = "Int64", "int64"
+        else:
+            continue
+        cols.append({"name": f.name, "field_name": f.name, "pandas_type": pd_type,
+                     "numpy_type": np_type, "metadata": None})
+    return json.dumps({"index_columns": [], "column_indexes": [], "columns": cols,
+                       "creator": {"library": "dpctl"}, "pandas_version": "2.0.0"}).encode()
+
+
+def base_json(sweep: Sweep) -> str:
+    """The base scenario with every default filled in, as JSON (the fixed parameters)."""
+    from dpctl.scenario.models import Scenario
+
+    data = {"name": sweep.name, **sweep.base_data}
+    try:
+        return Scenario.model_validate(data).model_dump_json()
+    except Exception:  # a base valid only once the axes are applied: keep it as written
+        return json.dumps(sweep.base_data, sort_keys=True)
+
+
+def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
+    """The results table's schema (fixed for the whole sweep) and the axes' column layout.
+
+    Columns: ``index``, ``name``, ``scenario_id``; one per varied leaf (`dpctl.sweep.columns`);
+    ``passed``, ``failed``, a ``pass_<criterion>`` per criterion; ``eps_limit_m``,
+    ``enter_limit_s``; one per metric (`dpctl.units.METRICS`, flattened); ``notes``;
+    ``scenario_json`` (the row's scenario). Every field carries its unit in its metadata;
+    the schema's metadata holds ``dpctl.sweep`` (axes and their columns) and ``dpctl.base``
+    (the base scenario: the parameters no axis varies; `base_parameters` reads them).
+    """
     import numpy as np
     import pyarrow as pa
 
+    from dpctl import units as U
     from dpctl.core import layout as L
     from dpctl.simulate import metrics_from_vector
 
-    fields = [pa.field("index", pa.int64(), nullable=False), pa.field("name", pa.string()),
-              pa.field("scenario_id", pa.string())]
-    json_axes = []
-    for p in sweep.axes:
-        typ, as_json = _arrow_type([r.values[p] for r in sweep.rows])
-        fields.append(pa.field(p, typ))
-        if as_json:
-            json_axes.append(p)
-    fields += [pa.field("passed", pa.bool_()), pa.field("failed", pa.list_(pa.string()))]
-    fields += [pa.field(f"pass_{c}", pa.bool_()) for c in CRITERIA]
-    fields += [pa.field("eps_limit_m", pa.float64()), pa.field("enter_limit_s", pa.float64())]
+    fields = [_field("index", pa.int64(), None, "row number", nullable=False),
+              _field("name", pa.string(), None, "row name (<sweep>-<index>)"),
+              _field("scenario_id", pa.string(), None, "hash of the row's scenario")]
+    axis_fields, layout, axis_columns = _axis_fields(sweep)
+    fields += axis_fields
+    fields += [_field("passed", pa.bool_(), None, "every criterion passed"),
+               _field("failed", pa.list_(pa.string()), None, "the criteria that failed")]
+    fields += [_field(f"pass_{c}", pa.bool_(), None, f"criterion {c} passed (null: not set)")
+               for c in CRITERIA]
+    fields += [_field("eps_limit_m", pa.float64(), "m", "the row's eps"),
+               _field("enter_limit_s", pa.float64(), "s", "the row's entry deadline")]
+    units = U.flat_metric_units()
     sample = metrics_from_vector(np.zeros(L.N_METRICS))
     for k, v in flat_metrics(sample).items():
-        typ = (pa.bool_() if isinstance(v, bool) else pa.int64() if isinstance(v, int)
-               else pa.float64() if isinstance(v, float) else pa.string())
-        fields.append(pa.field(k, typ))
-    fields += [pa.field("notes", pa.list_(pa.string())),
-               pa.field("metrics_vector", pa.list_(pa.float64())),
-               pa.field("scenario_json", pa.string())]
-    meta = {"dpctl.sweep": json.dumps({
-        "format": FORMAT, "name": sweep.name, "fingerprint": sweep.fingerprint,
-        "axes": sweep.axes, "json_axes": json_axes, "rows": len(sweep.rows),
-    })}
-    return pa.schema(fields, metadata=meta), tuple(json_axes)
+        base = next((m for m in U.METRICS if k == m or k.startswith(m + "_")), None)
+        desc = U.METRICS[base][1] if base else None
+        fields.append(_field(k, _arrow_of(v), units.get(k) or None, desc))
+    fields += [_field("notes", pa.list_(pa.string()), None, "why the paper's guarantees may "
+                      "not apply"),
+               _field("scenario_json", pa.string(), None, "the row's full scenario (JSON)")]
+    meta = {
+        "dpctl.sweep": json.dumps({
+            "format": FORMAT, "name": sweep.name, "fingerprint": sweep.fingerprint,
+            "axes": sweep.axes, "axis_columns": axis_columns,
+            "json_axes": list(layout.json_axes), "rows": len(sweep.rows),
+            "column_names": "dotted paths with __ for each dot (dpctl.sweep.columns)",
+        }),
+        "dpctl.base": base_json(sweep),
+        # the criterion outcomes are null where a criterion is not set (all null when no row
+        # sets it): pandas reads them as its nullable boolean; the rest need no such hint
+        "pandas": _pandas_metadata([f for f in fields if f.name.startswith("pass_")]),
+    }
+    return pa.schema(fields, metadata=meta), layout
+
+
+def sweep_meta(schema: Any) -> dict[str, Any]:
+    """The ``dpctl.sweep`` metadata of a table's schema (axes, their columns, ...)."""
+    return json.loads((schema.metadata or {})[b"dpctl.sweep"])
+
+
+def base_parameters(source: Any) -> dict[str, Any]:
+    """The base scenario's parameters of a sweep table, flat: ``{"vehicle__m11": 5.5404, ...}``.
+
+    Parameters
+    ----------
+    source : str, Path or pyarrow.Table or pyarrow.Schema
+        ``OUT/results.parquet`` or a table read from it.
+    """
+    import pyarrow.parquet as pq
+
+    schema = getattr(source, "schema", source)
+    if isinstance(source, str | Path):
+        schema = pq.read_schema(source)
+    data = json.loads(schema.metadata[b"dpctl.base"])
+    return {column_name(p): lookup(data, p) for p in leaf_paths(data)}
 
 
 class Store:

@@ -1,0 +1,144 @@
+"""Column names of the sweep table (results.parquet): one scalar column per varied leaf.
+
+Convention: a dotted scenario path becomes a column name with ``__`` for each dot, so that
+every name is a Python identifier that ``df.query(...)``, ``df.<name>`` and polars'
+``pl.col(...)`` take without quoting: ``current.direction_deg`` -> ``current__direction_deg``.
+A mapping axis (``initial: {values: [{x: 1, y: 2}, ...]}``) becomes one column per leaf
+(``initial__x``, ``initial__y``, ...), each holding the row's effective value (the base's,
+where a value of the axis leaves that leaf out). An axis whose values are lists, or mix kinds,
+stays one column of JSON text (listed as ``json_axes`` in the table's metadata).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+SEP = "__"
+
+
+def column_name(path: str) -> str:
+    """``current.direction_deg`` -> ``current__direction_deg``."""
+    return path.replace(".", SEP)
+
+
+def leaf_paths(value: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """Dotted paths of the scalar leaves of a mapping, in order."""
+    out = []
+    for k, v in value.items():
+        p = f"{prefix}{k}"
+        out.extend(leaf_paths(v, p + ".") if isinstance(v, Mapping) else [p])
+    return out
+
+
+def mapping_leaves(values: Iterable[Any]) -> list[str] | None:
+    """The union of leaf paths when every value of an axis is a mapping, else None."""
+    vals = list(values)
+    if not vals or not all(isinstance(v, Mapping) for v in vals):
+        return None
+    seen: dict[str, None] = {}
+    for v in vals:
+        seen.update(dict.fromkeys(leaf_paths(v)))
+    return list(seen)
+
+
+def lookup(data: Any, path: str) -> Any:
+    """The value at a dotted path of nested mappings (None if absent)."""
+    for part in path.split("."):
+        if not isinstance(data, Mapping) or part not in data:
+            return None
+        data = data[part]
+    return data
+
+
+def axis_cells(values: Mapping[str, Any], layout: Mapping[str, list[str]],
+               json_axes: Iterable[str], scenario_data: Mapping[str, Any] | None = None
+               ) -> dict[str, Any]:
+    """A row's axis columns.
+
+    Parameters
+    ----------
+    values : mapping
+        Axis path -> the row's value.
+    layout : mapping
+        Axis path -> its leaf paths (a mapping axis; `axis_layout`), or [] (a scalar axis).
+    json_axes : iterable of str
+        Axes stored as JSON text.
+    scenario_data : mapping, optional
+        The row's full scenario (``model_dump()``): where a leaf of a mapping axis is left out
+        of the row's value, the effective value is read from it.
+    """
+    js = set(json_axes)
+    out: dict[str, Any] = {}
+    for axis, v in values.items():
+        leaves = layout.get(axis) or []
+        if axis in js:
+            out[column_name(axis)] = json.dumps(v, sort_keys=True, separators=(",", ":"))
+        elif leaves:
+            for leaf in leaves:
+                cell = lookup(v, leaf)
+                if cell is None and scenario_data is not None:
+                    cell = lookup(scenario_data, f"{axis}.{leaf}")
+                out[column_name(f"{axis}.{leaf}")] = cell
+        else:
+            out[column_name(axis)] = v
+    return out
+
+
+def axis_columns(axis: str, meta: Mapping[str, Any]) -> list[str]:
+    """The columns of one axis, from the table's ``dpctl.sweep`` metadata."""
+    layout = meta.get("axis_columns", {})
+    return list(layout.get(axis, [column_name(axis)]))
+
+
+def record_axis_value(rec: Mapping[str, Any], axis: str, meta: Mapping[str, Any]) -> Any:
+    """The value of an axis in a table row (a dict of columns): the scalar, or for a mapping
+    axis the mapping of its leaves (``{"x": -1.0, "y": -0.5}``)."""
+    cols = axis_columns(axis, meta)
+    prefix = column_name(axis) + SEP
+    if cols == [column_name(axis)]:
+        return rec.get(cols[0])
+    return {c[len(prefix):].replace(SEP, "."): rec.get(c) for c in cols}
+
+
+def axis_label(value: Any) -> Any:
+    """A value fit for a plot axis or a table cell: mappings as compact JSON text."""
+    if isinstance(value, Mapping | list):
+        return json.dumps(value, sort_keys=True, separators=(",", ":"))
+    return value
+
+
+class AxisLayout:
+    """How a sweep's axes map to columns (fixed for the sweep; workers receive it).
+
+    Attributes
+    ----------
+    leaves : dict
+        Mapping axis -> its leaf paths (scalar axes are absent).
+    json_axes : tuple of str
+        Axes stored as JSON text.
+    """
+
+    def __init__(self, leaves: Mapping[str, list[str]] | None = None,
+                 json_axes: Iterable[str] = ()):
+        self.leaves = dict(leaves or {})
+        self.json_axes = tuple(json_axes)
+
+    def cells(self, values: Mapping[str, Any], scenario: Any = None) -> dict[str, Any]:
+        """A row's axis columns (`axis_cells`); `scenario` fills leaves a value left out."""
+        data = scenario.model_dump() if scenario is not None and self.leaves else None
+        return axis_cells(values, self.leaves, self.json_axes, data)
+
+    def columns(self, axis: str) -> list[str]:
+        leaves = self.leaves.get(axis)
+        if leaves:
+            return [column_name(f"{axis}.{leaf}") for leaf in leaves]
+        return [column_name(axis)]
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, AxisLayout) and self.leaves == other.leaves
+                and self.json_axes == other.json_axes)
+
+    def __hash__(self) -> int:
+        return hash((tuple(self.leaves), self.json_axes))
