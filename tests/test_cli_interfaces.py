@@ -68,6 +68,17 @@ def test_file_problem_annotation_keeps_its_position(capsys, monkeypatch, tmp_pat
     assert "::error file=" in out and ",line=6,col=" in out
 
 
+def test_file_without_position_is_annotated_without_a_line(capsys, monkeypatch,
+                                                            tmp_path) -> None:
+    monkeypatch.setenv("GITHUB_ACTIONS", "true")
+    monkeypatch.chdir(tmp_path)
+    assert main(["validate", "missing.yaml"]) == 2
+    captured = capsys.readouterr()
+    assert "error: missing.yaml: no such file or folder" in captured.err
+    assert captured.out.strip() == ("::error file=missing.yaml,title=dpctl%3A invalid input::"
+                                    "no such file or folder")
+
+
 def test_help_lists_choices_flags_and_required(capsys) -> None:
     sweep = _help(capsys, "sweep")
     assert "<local|dask>" in sweep

@@ -12,7 +12,7 @@ stays one column of JSON text (listed as ``json_axes`` in the table's metadata).
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 SEP = "__"
@@ -53,7 +53,7 @@ def lookup(data: Any, path: str) -> Any:
 
 
 def axis_cells(values: Mapping[str, Any], layout: Mapping[str, list[str]],
-               json_axes: Iterable[str], scenario_data: Mapping[str, Any] | None = None
+               json_axes: Iterable[str], scenario_data: Callable[[], Any] | None = None
                ) -> dict[str, Any]:
     """A row's axis columns.
 
@@ -65,12 +65,14 @@ def axis_cells(values: Mapping[str, Any], layout: Mapping[str, list[str]],
         Axis path -> its leaf paths (a mapping axis; `axis_layout`), or [] (a scalar axis).
     json_axes : iterable of str
         Axes stored as JSON text.
-    scenario_data : mapping, optional
-        The row's full scenario (``model_dump()``): where a leaf of a mapping axis is left out
-        of the row's value, the effective value is read from it.
+    scenario_data : callable, optional
+        Returns the row's full scenario as nested mappings (``model_dump()``; called only if
+        needed): where a leaf of a mapping axis is left out of the row's value, the effective
+        value is read from it.
     """
     js = set(json_axes)
     out: dict[str, Any] = {}
+    full: list[Any] = []
     for axis, v in values.items():
         leaves = layout.get(axis) or []
         if axis in js:
@@ -79,7 +81,9 @@ def axis_cells(values: Mapping[str, Any], layout: Mapping[str, list[str]],
             for leaf in leaves:
                 cell = lookup(v, leaf)
                 if cell is None and scenario_data is not None:
-                    cell = lookup(scenario_data, f"{axis}.{leaf}")
+                    if not full:
+                        full.append(scenario_data())
+                    cell = lookup(full[0], f"{axis}.{leaf}")
                 out[column_name(f"{axis}.{leaf}")] = cell
         else:
             out[column_name(axis)] = v
@@ -127,7 +131,7 @@ class AxisLayout:
 
     def cells(self, values: Mapping[str, Any], scenario: Any = None) -> dict[str, Any]:
         """A row's axis columns (`axis_cells`); `scenario` fills leaves a value left out."""
-        data = scenario.model_dump() if scenario is not None and self.leaves else None
+        data = scenario.model_dump if scenario is not None else None
         return axis_cells(values, self.leaves, self.json_axes, data)
 
     def columns(self, axis: str) -> list[str]:
