@@ -16,7 +16,12 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from dpctl import cache as _cache
+
 __version__ = "0.1.0"
+
+# before anything imports the kernel: numba's cache goes to the user's cache folder
+_cache.configure()
 
 _EXPORTS = {
     "Scenario": "dpctl.scenario.models",

@@ -173,6 +173,9 @@ def run(
         ci.report_input_errors(exc.problems, junit_file)
         raise
 
+    from dpctl.cache import prepare_kernel
+
+    prepare_kernel()
     outcomes = [ci.Outcome(str(f), s) for f, s in scenarios]
     printed: dict[str, list[str]] = {}
     for i, o in enumerate(outcomes):
@@ -293,6 +296,10 @@ def sweep(
     """Run a grid or Monte Carlo sweep; print the pass rate and worst cases."""
     from dpctl.sweep.command import sweep_command
 
+    if emit_scenario is None and out is not None and backend == "local":
+        from dpctl.cache import prepare_kernel
+
+        prepare_kernel(batch=True)  # before the workers start: they load it from the cache
     raise typer.Exit(sweep_command(
         file, out, workers=workers, backend=backend, address=address,
         scheduler_file=scheduler_file, resume=resume, require_pass_rate=require_pass_rate,
@@ -318,6 +325,34 @@ def report(
     from dpctl.report.build import run_report
 
     raise typer.Exit(run_report(paths, out, fmt, quiet=quiet, echo=typer.echo).exit_code)
+
+
+@app.command()
+def cache(
+    clear: Annotated[bool, typer.Option(
+        "--clear", help="delete the compiled kernel (the next run compiles it again)")] = False,
+) -> None:
+    """Show where the compiled kernel is cached and how big it is; --clear empties it.
+
+    The folder is the user's cache folder (e.g. ~/.cache/dpctl/kernel on Linux) or
+    $DPCTL_CACHE_DIR/kernel. --clear deletes only numba's cache files (*.nbi, *.nbc) there.
+    """
+    from dpctl.cache import KERNEL_SUBDIR, cache_size, format_bytes, location
+    from dpctl.cache import clear as clear_cache
+
+    loc = location()
+    folder = loc.root / KERNEL_SUBDIR
+    origin = "from $DPCTL_CACHE_DIR" if loc.source != "default" else (
+        "the default; set DPCTL_CACHE_DIR to move it")
+    typer.echo(f"kernel cache: {folder}  ({origin})")
+    if loc.problem is not None:
+        typer.echo(f"  not usable: {loc.problem}; runs compile into a temporary folder")
+    if clear:
+        n, size = clear_cache(folder)
+        typer.echo(f"cleared: {n} file(s), {format_bytes(size)}")
+    else:
+        n, size = cache_size(folder)
+        typer.echo(f"size: {format_bytes(size)} in {n} file(s)" if n else "empty")
 
 
 # -- entry point -----------------------------------------------------------------------------

@@ -1,0 +1,48 @@
+"""Shared paths, and the one kernel cache every test of a session uses.
+
+The compiled kernel costs about half a minute to build, so the whole session (in-process
+tests, `dpctl` subprocesses, sweep workers) shares ONE cache folder: the one dpctl would use
+anyway (``DPCTL_CACHE_DIR`` if set, as `.ci/run` and the workflow do, else the user's cache
+folder). It is pinned in the environment here, before any test imports the kernel, so a test
+that changes HOME or XDG_CACHE_HOME for a subprocess still shares it.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from dpctl import cache
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+PAPER = SCENARIOS / "paper"
+SWEEPS = SCENARIOS / "sweeps"
+
+KERNEL_CACHE = cache.location()
+os.environ[cache.ENV_VAR] = str(KERNEL_CACHE.root)
+
+
+def cli_environment(**extra: str) -> dict[str, str]:
+    """The environment for a `dpctl` subprocess: the session's kernel cache, no CI variables
+    (GITHUB_* would turn on annotations), plus `extra`."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GITHUB_")}
+    env[cache.ENV_VAR] = str(KERNEL_CACHE.root)
+    env.update(extra)
+    return env
+
+
+@pytest.fixture(scope="session")
+def warm_kernel() -> None:
+    """Both kernel entry points compiled (or loaded) and written to the session's cache, so a
+    subprocess started after this finds them warm."""
+    cache.load_kernel(batch=False)
+    cache.load_kernel(batch=True)
+
+
+@pytest.fixture
+def cli_env(warm_kernel: None) -> dict[str, str]:
+    """`cli_environment()` with the kernel already in the cache."""
+    return cli_environment()

@@ -1,0 +1,163 @@
+"""The kernel cache lives outside the package; the first call says when it compiles."""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import KERNEL_CACHE, PAPER, cli_environment
+
+import dpctl
+from dpctl import cache
+
+# -- where ------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("platform", "env", "expected"), [
+    ("linux", {}, "/h/.cache/dpctl"),
+    ("linux", {"XDG_CACHE_HOME": "/xdg"}, "/xdg/dpctl"),
+    ("linux", {"XDG_CACHE_HOME": "relative/ignored"}, "/h/.cache/dpctl"),
+    ("freebsd14", {}, "/h/.cache/dpctl"),
+    ("darwin", {"XDG_CACHE_HOME": "/xdg"}, "/h/Library/Caches/dpctl"),
+    ("win32", {"LOCALAPPDATA": "/lad"}, "/lad/dpctl/Cache"),
+    ("win32", {}, "/h/AppData/Local/dpctl/Cache"),
+])
+def test_default_cache_dir_per_platform(platform: str, env: dict, expected: str) -> None:
+    assert cache.default_cache_dir(platform, env, Path("/h")) == Path(expected)
+
+
+def test_env_var_overrides_the_default(tmp_path: Path) -> None:
+    assert cache.cache_dir({"DPCTL_CACHE_DIR": str(tmp_path)}) == (tmp_path, "DPCTL_CACHE_DIR")
+    home = Path("~").expanduser()
+    assert cache.cache_dir({"DPCTL_CACHE_DIR": "~/dp"}) == (home / "dp", "DPCTL_CACHE_DIR")
+    assert cache.cache_dir({"DPCTL_CACHE_DIR": " "})[1] == "default"
+
+
+_SHOW = ("import os, sys; {first}import dpctl, numba.core.config as c; "
+         "from dpctl.cache import location; l = location(); "
+         "print(c.CACHE_DIR, os.environ['NUMBA_CACHE_DIR'], l.problem, sep='|')")
+
+
+@pytest.mark.parametrize("first", ["", "import numba; "])
+def test_import_points_numba_at_the_cache(tmp_path: Path, first: str) -> None:
+    """Whether or not numba was imported before dpctl, numba caches into DPCTL_CACHE_DIR."""
+    out = subprocess.run([sys.executable, "-c", _SHOW.format(first=first)], check=True,
+                         capture_output=True, text=True,
+                         env=cli_environment(DPCTL_CACHE_DIR=str(tmp_path))).stdout
+    kernel = str(tmp_path / "kernel")
+    assert out.strip().split("|") == [kernel, kernel, "None"]
+    assert not any(tmp_path.iterdir()), "importing dpctl must not write anything"
+
+
+def test_kernel_is_cached_outside_the_package(warm_kernel: None) -> None:
+    files = [p.name for p in cache.cache_files(KERNEL_CACHE.kernel_dir)]
+    assert any(n.startswith("kernel.simulate_one-") and n.endswith(".nbi") for n in files)
+    assert any(n.startswith("kernel.simulate_batch-") and n.endswith(".nbc") for n in files)
+    package = Path(dpctl.__file__).parent
+    assert cache.cache_files(package) == [], "numba wrote into the installed package"
+
+
+def test_unusable_cache_dir_falls_back_to_a_temporary_folder(tmp_path: Path) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    res = subprocess.run(
+        [sys.executable, "-c", _SHOW.format(first="")], check=True, capture_output=True,
+        text=True, env=cli_environment(DPCTL_CACHE_DIR=str(blocker / "cache")))
+    config_dir, env_dir, problem = res.stdout.strip().split("|")
+    assert config_dir == env_dir and Path(env_dir).name.startswith("dpctl-kernel-")
+    assert "is a file, not a folder" in problem
+    assert not Path(env_dir).exists(), "the temporary folder must be removed at exit"
+    shown = subprocess.run([sys.executable, "-m", "dpctl.cli", "cache"], capture_output=True,
+                           text=True, env=cli_environment(DPCTL_CACHE_DIR=str(blocker)))
+    assert shown.returncode == 0 and "not usable" in shown.stdout
+
+
+def test_prepare_kernel_warns_once_about_an_unusable_cache(
+    monkeypatch: pytest.MonkeyPatch, warm_kernel: None,
+) -> None:
+    loc = cache.CacheLocation(Path("/nowhere"), KERNEL_CACHE.kernel_dir, "DPCTL_CACHE_DIR",
+                              "/nowhere is not writable")
+    monkeypatch.setattr(cache, "_location", loc)
+    monkeypatch.setattr(cache, "_warned", set())
+    err = io.StringIO()
+    assert cache.prepare_kernel(stream=err) is None  # loaded: no compile notice
+    cache.prepare_kernel(stream=err)
+    text = err.getvalue()
+    assert text.count("cannot keep the compiled kernel") == 1
+    assert "/nowhere is not writable" in text and "DPCTL_CACHE_DIR" in text
+
+
+# -- dpctl cache ------------------------------------------------------------------------------
+
+def test_cache_command_shows_and_clears_only_numba_files(tmp_path: Path) -> None:
+    sub = tmp_path / "kernel" / "core_0123"
+    sub.mkdir(parents=True)
+    (sub / "kernel.f-10.py311.nbi").write_bytes(b"x" * 1000)
+    (sub / "kernel.f-10.py311.1.nbc").write_bytes(b"y" * 2072)
+    keep = tmp_path / "kernel" / "notes.txt"
+    keep.write_text("not numba's")
+    env = cli_environment(DPCTL_CACHE_DIR=str(tmp_path))
+
+    def dpctl_cache(*args: str) -> str:
+        res = subprocess.run([sys.executable, "-m", "dpctl.cli", "cache", *args],
+                             capture_output=True, text=True, env=env, check=True)
+        return res.stdout
+
+    shown = dpctl_cache()
+    assert f"kernel cache: {tmp_path / 'kernel'}" in shown and "DPCTL_CACHE_DIR" in shown
+    assert "size: 3.0 KiB in 2 file(s)" in shown
+    assert "cleared: 2 file(s), 3.0 KiB" in dpctl_cache("--clear")
+    assert not sub.exists() and keep.read_text() == "not numba's"
+    assert "empty" in dpctl_cache()
+
+
+# -- the notice -------------------------------------------------------------------------------
+
+def _sleeper(seconds: float):
+    return lambda: time.sleep(seconds)
+
+
+def test_notice_when_work_is_slow_plain_line() -> None:
+    out = io.StringIO()
+    took = cache.run_with_notice(_sleeper(0.3), "compiling X", out, after_s=0.05, tty=False)
+    assert out.getvalue() == "compiling X\n"
+    assert took is not None and took >= 0.3
+
+
+def test_notice_on_a_terminal_spins_then_says_done() -> None:
+    out = io.StringIO()
+    cache.run_with_notice(_sleeper(0.5), "compiling X", out, done="built in {:.1f} s",
+                          after_s=0.05, tty=True)
+    text = out.getvalue()
+    assert text.startswith("compiling X\n")
+    frames = [chunk[0] for chunk in text.split("\r")[1:-1]]
+    assert len(frames) >= 3 and set(frames) <= set("|/-\\") and len(set(frames)) >= 3
+    assert text.split("\r")[-1].startswith("built in 0.") and text.endswith("\n")
+
+
+def test_no_notice_when_work_is_fast() -> None:
+    out = io.StringIO()
+    assert cache.run_with_notice(_sleeper(0.0), "compiling X", out, after_s=0.5) is None
+    assert out.getvalue() == ""
+
+
+def test_errors_of_the_work_reach_the_caller() -> None:
+    def broken() -> None:
+        time.sleep(0.1)
+        raise ValueError("boom")
+
+    out = io.StringIO()
+    with pytest.raises(ValueError, match="boom"):
+        cache.run_with_notice(broken, "compiling X", out, after_s=0.01, tty=False)
+
+
+def test_warm_run_prints_no_notice(tmp_path: Path, cli_env: dict[str, str]) -> None:
+    res = subprocess.run([sys.executable, "-m", "dpctl.cli", "run", str(PAPER / "fig4.yaml"),
+                          "--no-log", "--quiet"], capture_output=True, text=True, env=cli_env,
+                         cwd=tmp_path, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "compiling" not in res.stderr and res.stderr == ""
