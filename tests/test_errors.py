@@ -16,6 +16,7 @@ import yaml
 from dpctl.cli import main
 from dpctl.scenario.loader import InputError, load_scenario, scenario_from_text
 from dpctl.scenario.models import Scenario
+from dpctl.sweep.models import load_sweep
 
 HERE = Path(__file__).resolve().parent
 CORPUS = HERE / "malformed"
@@ -36,10 +37,7 @@ simulation: {duration_s: 20, dt_s: 0.001}
 
 def _load(path: Path) -> object:
     if path.parent.name == "sweep":
-        sweep_models = pytest.importorskip("dpctl.sweep.models")
-        if not hasattr(sweep_models, "load_sweep"):
-            pytest.skip("dpctl.sweep.models.load_sweep does not exist yet")
-        return sweep_models.load_sweep(path)
+        return load_sweep(path)
     return load_scenario(path)
 
 

@@ -1,7 +1,8 @@
 """The Foxglove-facing topics of every run log, validated against Foxglove's official schemas.
 
-The official JSON Schemas are not part of dpctl: they sit beside the repository, in
-`<repo>/../shared/foxglove-jsonschema` (CI runs with shared/ beside the clone).
+The official JSON Schemas are copied unchanged, with their MIT licence, in
+`tests/foxglove-jsonschema/` (from the foxglove/foxglove-sdk repository, schemas/jsonschema/),
+so these tests run in a plain clone.
 """
 
 from __future__ import annotations
@@ -11,8 +12,10 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
+from conftest import PAPER, ROOT
 from mcap.reader import make_reader
 
 from dpctl.core import layout as L
@@ -22,14 +25,7 @@ from dpctl.scenario.loader import load_scenario
 from dpctl.simulate import simulate
 from dpctl.verdict import evaluate
 
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = ROOT / "scenarios" / "paper"
-SCHEMA_DIR = (ROOT / ".." / "shared" / "foxglove-jsonschema").resolve()
-
-jsonschema = pytest.importorskip("jsonschema", reason="the jsonschema package validates messages")
-if not SCHEMA_DIR.is_dir():
-    pytest.skip(f"Foxglove's official schemas not found at {SCHEMA_DIR} (CI checks out shared/ "
-                "beside the repository)", allow_module_level=True)
+SCHEMA_DIR = ROOT / "tests" / "foxglove-jsonschema"
 
 EXPECTED = {
     "/vehicle/pose": "foxglove.PoseInFrame",

@@ -4,13 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pytest
+import distributed  # in the test extra: a missing Dask fails, it does not skip
 
 from dpctl.cli import main
 from dpctl.sweep.engine import run_sweep, tables_equal
 from dpctl.sweep.models import load_sweep
-
-distributed = pytest.importorskip("distributed")
 
 SWEEP = """\
 sweep:

@@ -23,12 +23,9 @@ def all_schemas() -> dict[str, dict[str, Any]]:
     out = {"scenario.schema.json": scenario_schema()}
     for name, factory in DPCTL_TOPICS.values():
         out[f"{name}.schema.json"] = factory()
-    try:
-        from dpctl.sweep.models import sweep_schema
-    except ImportError:  # pragma: no cover - the sweep room is optional at this stage
-        pass
-    else:
-        out["sweep.schema.json"] = sweep_schema()
+    from dpctl.sweep.models import sweep_schema
+
+    out["sweep.schema.json"] = sweep_schema()
     return out
 
 

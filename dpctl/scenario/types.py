@@ -18,7 +18,6 @@ def no_bool(v: Any) -> Any:
 _Num = Annotated[float, BeforeValidator(no_bool)]
 Finite = Annotated[_Num, Field(allow_inf_nan=False)]
 Positive = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
-Negative = Annotated[_Num, Field(lt=0, allow_inf_nan=False)]
 NonPositive = Annotated[_Num, Field(le=0, allow_inf_nan=False)]
 NonNegative = Annotated[_Num, Field(ge=0, allow_inf_nan=False)]
 Int = Annotated[int, BeforeValidator(no_bool)]

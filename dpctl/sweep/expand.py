@@ -165,11 +165,6 @@ def _hash_of(full: dict[str, Any]) -> str:
     return hashlib.sha256(_dumps(d).encode()).hexdigest()[:16]
 
 
-def canonical_json(scenario: Scenario) -> str:
-    """The scenario's canonical JSON: every field, keys sorted, no whitespace."""
-    return _dumps(scenario.model_dump(mode="json"))
-
-
 def scenario_id(scenario: Scenario) -> str:
     """Stable hash of what is simulated (name and description excluded): the first 16 hex
     digits of the SHA-256 of its canonical JSON."""

@@ -1,6 +1,6 @@
 """Independent reference implementation of the Panagou-Kyriakopoulos hybrid DP controller.
 
-Written straight from /work/shared/paper/EQUATIONS.md with plain math/numpy/scipy; it does NOT
+Written straight from the model document (docs/model.md) with plain math/numpy/scipy; it does NOT
 import anything from ``dpctl`` (it exists to cross-check it).
 
 Public entry point::

@@ -1,4 +1,4 @@
-"""Run the seven paper cases of EQUATIONS.md section 6 with the independent reference integrator.
+"""Run the seven paper cases (docs/model.md, section 9) with the independent reference integrator.
 
     python tests/reference/run_paper_cases.py [--only fig4,fig7] [--seed 1]
 """
