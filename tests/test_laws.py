@@ -1,4 +1,4 @@
-"""The laws, the field and the switching table against hand-worked cases from EQUATIONS.md."""
+"""The laws, the field and the switching table against hand-worked cases from docs/model.md."""
 
 from __future__ import annotations
 
@@ -61,7 +61,7 @@ def test_dipole_moment_known_current_points_downstream_half_plane() -> None:
     assert K.dipole_moment(ctrl(False), math.nan, math.nan) == (1.0, 0.0, 0.0)
 
 
-# EQUATIONS.md section 3, transcribed by hand: (sigma before, region) -> sigma after
+# docs/model.md section 4, transcribed by hand: (sigma before, region) -> sigma after
 TABLE_KNOWN = {
     (1, "A"): 1, (1, "B"): 1, (1, "G1"): 2, (1, "G2"): 3,
     (2, "G1"): 2, (2, "G2"): 2, (2, "B"): 3, (2, "A"): 1,

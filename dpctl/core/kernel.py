@@ -91,7 +91,7 @@ def region_of(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> int:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
-    """The hysteresis table of EQUATIONS.md section 3, applied until it no longer changes."""
+    """The hysteresis table of docs/model.md section 4, applied until it no longer changes."""
     known = C[L.C_KNOWN] > 0.5
     for _ in range(4):
         new = sigma

@@ -1,4 +1,4 @@
-# The paper's Fig. 10 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
+# The paper's Fig. 10 (Panagou & Kyriakopoulos, Sec. 6), per docs/model.md section 9.
 name: fig10
 description: "Fig. 10: unknown current, beta_c = 90 deg; plant with off-diagonal inertia and damping (port-starboard symmetry only), controller keeps the diagonal model"
 vehicle:

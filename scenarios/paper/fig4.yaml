@@ -1,4 +1,4 @@
-# The paper's Fig. 4 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
+# The paper's Fig. 4 (Panagou & Kyriakopoulos, Sec. 6), per docs/model.md section 9.
 name: fig4
 description: "Fig. 4: known current, beta_c = -30 deg"
 vehicle:

@@ -1,4 +1,4 @@
-# The paper's Fig. 5 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
+# The paper's Fig. 5 (Panagou & Kyriakopoulos, Sec. 6), per docs/model.md section 9.
 name: fig5
 description: "Fig. 5: known current, beta_c = 30 deg"
 vehicle:

@@ -1,4 +1,4 @@
-# The paper's Fig. 8 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
+# The paper's Fig. 8 (Panagou & Kyriakopoulos, Sec. 6), per docs/model.md section 9.
 name: fig8
 description: "Fig. 8: unknown current, beta_c = 90 deg (switches faster)"
 vehicle:

@@ -1,4 +1,4 @@
-# The paper's Fig. 9 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
+# The paper's Fig. 9 (Panagou & Kyriakopoulos, Sec. 6), per docs/model.md section 9.
 name: fig9
 description: "Fig. 9: unknown current, 160 deg with a zero-mean uniform +-45 deg deviation redrawn every 0.5 s"
 vehicle:

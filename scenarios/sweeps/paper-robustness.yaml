@@ -1,4 +1,4 @@
-# Robustness of the Fig. 7 set-up (EQUATIONS.md section 6): 36 current directions x 3 current
+# Robustness of the Fig. 7 set-up (docs/model.md section 9): 36 current directions x 3 current
 # speeds x known/unknown current x 5 start poses = 1,080 scenarios of 40 s at 1 kHz.
 # Run:    dpctl sweep scenarios/sweeps/paper-robustness.yaml --out sweep-out/
 # Report: dpctl report sweep-out/
