@@ -31,10 +31,12 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 #: environment variable that moves dpctl's cache folder
 ENV_VAR = "DPCTL_CACHE_DIR"
+#: a fallback kernel folder made by a parent dpctl process (which removes it): workers reuse it
+TEMP_ENV_VAR = "DPCTL_KERNEL_TEMP_DIR"
 #: subfolder of the cache folder that holds numba's files (the only one `clear` touches)
 KERNEL_SUBDIR = "kernel"
 #: numba's cache files: an index per function and the compiled code per signature
@@ -93,8 +95,8 @@ def default_cache_dir(
     env = os.environ if env is None else env
     home = Path.home() if home is None else home
     if platform.startswith("win"):
-        base = env.get("LOCALAPPDATA") or str(home / "AppData" / "Local")
-        return Path(base) / "dpctl" / "Cache"
+        local = env.get("LOCALAPPDATA") or str(home / "AppData" / "Local")
+        return Path(local) / "dpctl" / "Cache"
     if platform == "darwin":
         return home / "Library" / "Caches" / "dpctl"
     xdg = env.get("XDG_CACHE_HOME", "")
@@ -130,7 +132,11 @@ _location: CacheLocation | None = None
 _temporary: list[Path] = []
 
 
-def _remove_temporary() -> None:
+def remove_temporary() -> None:
+    """Delete the temporary kernel folder this process made, if any (see `configure`).
+
+    Registered with `atexit`; the console script, which leaves with `os._exit`, calls it.
+    """
     for p in _temporary:
         shutil.rmtree(p, ignore_errors=True)
     _temporary.clear()
@@ -141,7 +147,9 @@ def configure() -> CacheLocation:
 
     Sets ``NUMBA_CACHE_DIR`` (read when numba is imported, and inherited by worker processes)
     and, if numba is already imported, ``numba.config.CACHE_DIR``. Nothing is written unless
-    the folder is unusable: then a private temporary folder is made (and removed at exit).
+    the folder is unusable: then a private temporary folder is made (removed at exit by
+    `remove_temporary`) and named in ``DPCTL_KERNEL_TEMP_DIR``, so that worker processes
+    share it instead of compiling again.
     """
     global _location
     if _location is not None:
@@ -150,12 +158,18 @@ def configure() -> CacheLocation:
     kernel_dir = root / KERNEL_SUBDIR
     problem = _unwritable(kernel_dir)
     if problem is not None:
-        try:
-            kernel_dir = Path(tempfile.mkdtemp(prefix="dpctl-kernel-"))
-            _temporary.append(kernel_dir)
-            atexit.register(_remove_temporary)
-        except OSError as exc:  # nowhere to write: numba falls back to its own locations
-            problem += f"; no temporary folder either ({exc.strerror})"
+        inherited = Path(os.environ.get(TEMP_ENV_VAR) or "/nonexistent")
+        if inherited.is_dir() and _unwritable(inherited) is None:
+            kernel_dir = inherited  # a worker of a dpctl process: share its compiled kernel
+        else:
+            try:
+                kernel_dir = Path(tempfile.mkdtemp(prefix="dpctl-kernel-"))
+            except OSError as exc:  # nowhere to write: numba falls back to its own locations
+                problem += f"; no temporary folder either ({exc.strerror})"
+            else:
+                _temporary.append(kernel_dir)
+                atexit.register(remove_temporary)
+                os.environ[TEMP_ENV_VAR] = str(kernel_dir)
     os.environ["NUMBA_CACHE_DIR"] = str(kernel_dir)
     config = sys.modules.get("numba.core.config")
     if config is not None:
@@ -302,7 +316,7 @@ def cache_state(batch: bool = False) -> str:
     ``"unknown"`` if this numba does not say where it is (imports the kernel module)."""
     from dpctl.core import kernel
 
-    entry = kernel.simulate_batch if batch else kernel.simulate_one
+    entry: Any = kernel.simulate_batch if batch else kernel.simulate_one
     try:
         index = Path(entry._cache._cache_file._index_path)  # numba internals: guarded
     except AttributeError:
@@ -338,10 +352,13 @@ def prepare_kernel(batch: bool = False, stream: TextIO | None = None) -> float |
                      f"({loc.problem}); compiling into a temporary folder for this process "
                      f"only, so every run compiles again. Set {ENV_VAR} to a writable "
                      "folder to keep it.\n")
-    where = (f"it is then cached in {loc.kernel_dir}" if loc.problem is None
-             else "not cached, see above")
-    notice = (f"dpctl: compiling the simulation kernel, {COMPILE_ESTIMATE}: numba does this "
-              f"once after installing or upgrading; {where}")
+    if loc.problem is None:
+        notice = (f"dpctl: compiling the simulation kernel, {COMPILE_ESTIMATE}: numba does "
+                  f"this once after installing or upgrading; it is then cached in "
+                  f"{loc.kernel_dir}")
+    else:
+        notice = (f"dpctl: compiling the simulation kernel, {COMPILE_ESTIMATE} (not cached, "
+                  "see above)")
 
     states = {cache_state(False), cache_state(True) if batch else "warm"}
     state = next(s for s in ("cold", "unknown", "warm") if s in states)

@@ -416,6 +416,9 @@ def entry() -> None:
     teardown of numba's and LLVM's objects saves about a quarter of a second per command.
     """
     code = main()
+    from dpctl.cache import remove_temporary
+
+    remove_temporary()  # os._exit skips atexit
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

@@ -59,21 +59,34 @@ def test_kernel_is_cached_outside_the_package(warm_kernel: None) -> None:
     assert any(n.startswith("kernel.simulate_batch-") and n.endswith(".nbc") for n in files)
     package = Path(dpctl.__file__).parent
     assert cache.cache_files(package) == [], "numba wrote into the installed package"
+    assert cache.cache_state(batch=False) == cache.cache_state(batch=True) == "warm"
+
+
+_CHILD = ("import subprocess, sys; " + _SHOW.format(first="") + "; sys.stdout.flush(); "
+          "subprocess.run([sys.executable, '-c', " + repr(_SHOW.format(first="")) + "])")
 
 
 def test_unusable_cache_dir_falls_back_to_a_temporary_folder(tmp_path: Path) -> None:
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
-    res = subprocess.run(
-        [sys.executable, "-c", _SHOW.format(first="")], check=True, capture_output=True,
-        text=True, env=cli_environment(DPCTL_CACHE_DIR=str(blocker / "cache")))
-    config_dir, env_dir, problem = res.stdout.strip().split("|")
-    assert config_dir == env_dir and Path(env_dir).name.startswith("dpctl-kernel-")
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    env = cli_environment(DPCTL_CACHE_DIR=str(blocker / "cache"), TMPDIR=str(temp))
+    env.pop("DPCTL_KERNEL_TEMP_DIR", None)
+    res = subprocess.run([sys.executable, "-c", _CHILD], check=True, capture_output=True,
+                         text=True, env=env)
+    parent, child = (line.split("|") for line in res.stdout.strip().splitlines())
+    config_dir, env_dir, problem = parent
+    assert config_dir == env_dir and Path(env_dir).parent == temp
+    assert Path(env_dir).name.startswith("dpctl-kernel-")
     assert "is a file, not a folder" in problem
-    assert not Path(env_dir).exists(), "the temporary folder must be removed at exit"
+    assert child[:2] == parent[:2], "a child process must reuse its parent's temporary folder"
+    assert list(temp.iterdir()) == [], "the temporary folder must be removed at exit"
+    # the console script leaves with os._exit: it removes the folder itself
     shown = subprocess.run([sys.executable, "-m", "dpctl.cli", "cache"], capture_output=True,
-                           text=True, env=cli_environment(DPCTL_CACHE_DIR=str(blocker)))
+                           text=True, env=env)
     assert shown.returncode == 0 and "not usable" in shown.stdout
+    assert list(temp.iterdir()) == []
 
 
 def test_prepare_kernel_warns_once_about_an_unusable_cache(
