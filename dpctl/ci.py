@@ -25,15 +25,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dpctl import __version__
+from dpctl import __version__, criteria
 from dpctl.atomic import write_text_atomic
 from dpctl.errors import Problem
-
-#: units of the criteria's measured values and limits
-UNITS = {"finite": "s", "enter_within_s": "s", "eps_m": "m", "heading_tol_deg": "deg",
-         "min_dwell_s": "s", "max_tau_u": "N", "max_tau_r": "N m"}
-#: how the measured value must compare with the limit for a criterion to pass
-RELATION = {"min_dwell_s": ">="}
 
 
 @dataclass
@@ -69,8 +63,7 @@ def criterion_position(scenario: Any, name: str) -> tuple[int, int]:
     smap = getattr(scenario, "_source_map", None)
     if smap is None:
         return 1, 1
-    keys = [name, "r_eps_m"] if name == "eps_m" else [name]
-    for k in keys:
+    for k in (name, *criteria.get(name).yaml_keys):
         if ("criteria", k) in smap.keys:
             return smap.keys[("criteria", k)]
     return smap.keys.get(("criteria",), (1, 1))
@@ -95,13 +88,26 @@ def _fmt(v: Any) -> str:
     return f"{v:.6g}" if isinstance(v, float) else str(v)
 
 
+def margin_text(c: Any) -> str:
+    """'margin -0.05 m (-17 %)' for a CriterionResult."""
+    u = criteria.get(c.name).unit
+    return f"margin {c.margin:+.4g}{' ' + u if u else ''} ({100 * c.margin_normalised:+.3g} %)"
+
+
+def verdict_margin_text(v: Any) -> str:
+    """'(margin +20.3 % on eps_m)': a Verdict's margin and the criterion that sets it."""
+    tight = v.tightest
+    if tight is None:
+        return "(no criterion)"
+    return f"(margin {100 * v.margin:+.3g} % on {tight})"
+
+
 def measured_vs_limit(c: Any) -> str:
     """'measured 0.35 m, limit <= 0.3 m' for a CriterionResult."""
-    unit = UNITS.get(c.name, "")
-    u = f" {unit}" if unit else ""
-    rel = RELATION.get(c.name, "<=")
+    crit = criteria.get(c.name)
+    u = f" {crit.unit}" if crit.unit else ""
     measured = "n/a" if c.value is None else f"{_fmt(c.value)}{u}"
-    return f"measured {measured}, limit {rel} {_fmt(c.limit)}{u}"
+    return f"measured {measured}, limit {crit.symbol} {_fmt(c.limit)}{u}"
 
 
 def failure_message(c: Any) -> str:
@@ -189,7 +195,11 @@ def junit_xml(outcomes: Iterable[Outcome], summary: Mapping[str, list[str]] | No
             fails = sum(not c.passed for c in crit)
             suite = _suite(root, o.name, o.file, len(crit), fails, 0, 0, o.time_s, ts)
             _props(suite, {"dpctl_version": __version__, "file": _relpath(o.file),
-                           "log": o.result.log, "passed": str(o.result.passed).lower()})
+                           "log": o.result.log, "passed": str(o.result.passed).lower(),
+                           "margin": _fmt(o.result.verdict.margin),
+                           **{f"margin_{c.name}": _fmt(c.margin) for c in crit},
+                           **{f"margin_normalised_{c.name}": _fmt(c.margin_normalised)
+                              for c in crit}})
             for c in crit:
                 line, _ = criterion_position(o.scenario, c.name)
                 case = _case(suite, c.name, cls, o.file, line)
@@ -198,7 +208,9 @@ def junit_xml(outcomes: Iterable[Outcome], summary: Mapping[str, list[str]] | No
                         "message": _x(failure_message(c)), "type": "CriterionFailed"})
                     f.text = _x(
                         f"{c.message}\nmeasured: {_fmt(c.value)}\nlimit: {_fmt(c.limit)}\n"
-                        f"unit: {UNITS.get(c.name, '')}\nat: {_relpath(o.file)}:{line}\n")
+                        f"margin: {_fmt(c.margin)}\n"
+                        f"margin_normalised: {_fmt(c.margin_normalised)}\n"
+                        f"unit: {criteria.get(c.name).unit}\nat: {_relpath(o.file)}:{line}\n")
         else:
             bad = o.error is not None
             suite = _suite(root, o.name, o.file, 1, 0, int(bad), int(not bad), o.time_s, ts)
@@ -278,7 +290,8 @@ def run_annotations(outcomes: Iterable[Outcome]) -> list[str]:
             if not c.passed:
                 line, col = criterion_position(o.scenario, c.name)
                 out.append(workflow_command(
-                    "error", f"{failure_message(c)}\n{c.message}", o.file, line, col,
+                    "error", f"{failure_message(c)}\n{c.message}; {margin_text(c)}", o.file,
+                    line, col,
                     title=f"dpctl {o.name}: {c.name} failed"))
         for n in o.result.verdict.notes:
             out.append(workflow_command("warning", n, o.file, 1, title=f"dpctl {o.name}"))
@@ -306,7 +319,8 @@ def step_summary(outcomes: list[Outcome]) -> str:
         if o.result is not None:
             crit = o.result.verdict.criteria
             ok = f"{sum(c.passed for c in crit)}/{len(crit)} passed"
-            bad = "<br>".join(f"`{c.name}` {measured_vs_limit(c)}" for c in crit if not c.passed)
+            bad = "<br>".join(f"`{c.name}` {measured_vs_limit(c)}, {margin_text(c)}"
+                              for c in crit if not c.passed)
         else:
             ok = "-"
             bad = o.error or o.skipped or ""

@@ -81,15 +81,17 @@ def summary_lines(result: Any) -> list[str]:
     s = result.scenario
     m = result.trajectory.metrics
     v = result.verdict
+    from dpctl import ci
     from dpctl.summary import describe, metric_lines
 
     lines = [f"{s.name}  ({result.file or '<inline>'}; {describe(s)})", *metric_lines(m)]
     for c in v.criteria:
-        lines.append(f"  {'PASS' if c.passed else 'FAIL'} {c.name:<16} {c.message}")
+        lines.append(f"  {'PASS' if c.passed else 'FAIL'} {c.name:<16} {c.message} | "
+                     f"{ci.margin_text(c)}")
     lines += [f"  note: {n}" for n in v.notes]
     if result.log is not None:
         lines.append(f"  log: {result.log}")
-    lines.append(f"{'PASS' if v.passed else 'FAIL'} {s.name}")
+    lines.append(f"{'PASS' if v.passed else 'FAIL'} {s.name} {ci.verdict_margin_text(v)}")
     return lines
 
 
@@ -192,7 +194,8 @@ def run(
             printed[o.file] = summary_lines(r)
             if quiet:
                 typer.echo(f"{'PASS' if r.passed else 'FAIL'} {o.name}"
-                           + ("" if r.passed else f" ({', '.join(r.verdict.failed)})"))
+                           + ("" if r.passed else f" ({', '.join(r.verdict.failed)})")
+                           + f" {ci.verdict_margin_text(r.verdict)}")
             else:
                 typer.echo("\n".join(printed[o.file]))
         if fail_fast and o.status != "pass" and i + 1 < len(outcomes):

@@ -35,6 +35,7 @@ class RunResult:
             "scenario": self.scenario.name,
             "file": self.file,
             "passed": self.passed,
+            "margin": d["margin"],
             "criteria": d["criteria"],
             "notes": d["notes"],
             "metrics": self.trajectory.metrics,

@@ -11,18 +11,26 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from dpctl import criteria
+from dpctl.criteria import Criterion
 from dpctl.scenario.models import Scenario
 
 
 @dataclass(frozen=True)
 class CriterionResult:
-    """One criterion: measured value against its limit."""
+    """One criterion: measured value against its limit, and by how much it holds.
+
+    `margin` is signed, in the criterion's unit (positive passes), `margin_normalised` is the
+    margin divided by the limit; see `dpctl.criteria` for the margins of missing values.
+    """
 
     name: str
     passed: bool
     value: float | None
     limit: float | None
     message: str
+    margin: float
+    margin_normalised: float
 
 
 @dataclass
@@ -37,9 +45,22 @@ class Verdict:
     def failed(self) -> list[str]:
         return [c.name for c in self.criteria if not c.passed]
 
+    @property
+    def margin(self) -> float:
+        """The run's margin: the smallest normalised margin of its criteria (> 0 passes)."""
+        return min((c.margin_normalised for c in self.criteria), default=math.inf)
+
+    @property
+    def tightest(self) -> str | None:
+        """The criterion whose normalised margin is the run's margin."""
+        if not self.criteria:
+            return None
+        return min(self.criteria, key=lambda c: c.margin_normalised).name
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "passed": self.passed,
+            "margin": self.margin,
             "criteria": [asdict(c) for c in self.criteria],
             "notes": list(self.notes),
         }
@@ -69,71 +90,73 @@ def guarantee_notes(scenario: Scenario, metrics: dict[str, Any]) -> list[str]:
     return notes
 
 
-def _fmt(v: float | None, unit: str) -> str:
-    return "n/a" if v is None else f"{v:.4g} {unit}".strip()
+class _Ctx(dict[str, Any]):
+    """Template values: a missing number prints as nan rather than failing."""
+
+    def __missing__(self, key: str) -> float:
+        return math.nan
+
+
+def _message(c: Criterion, scenario: Scenario, metrics: dict[str, Any], value: float | None,
+             limit: float, passed: bool) -> str:
+    ctx = _Ctx({k: (math.nan if v is None else v) for k, v in metrics.items()})
+    ctx.update(value=value, limit=limit, unit=c.unit, r0_m=scenario.controller.r0_m)
+    if value is None:
+        template = c.message_none
+    elif not passed and c.message_failed is not None:
+        template = c.message_failed
+    else:
+        template = c.message
+    return template.format_map(ctx)
+
+
+def _margin(c: Criterion, scenario: Scenario, metrics: dict[str, Any], value: float | None,
+            limit: float, passed: bool) -> float:
+    """Signed margin in the criterion's unit; positive iff passed (see dpctl.criteria)."""
+    if c.margin_of is not None:
+        m = c.margin_of(scenario, metrics)
+    elif value is not None:
+        m = c.raw_margin(value, limit)
+    elif c.after_entry and metrics.get("t_entry_s") is None:
+        m = limit * criteria.normalised(criteria.entry_margin_s(scenario, metrics),
+                                        float(scenario.enter_within_s))
+    elif c.none_passes and c.relation == "lower":
+        m = c.raw_margin(float(scenario.simulation.duration_s), limit)
+    else:
+        m = -limit
+    if passed:
+        return max(m, 0.0) if math.isfinite(m) else abs(limit)
+    if m < 0 and math.isfinite(m):
+        return m
+    if metrics.get("diverged"):
+        return limit * criteria.normalised(criteria.finite_margin_s(scenario, metrics),
+                                           float(scenario.simulation.duration_s))
+    return -abs(limit) if limit != 0 else -1.0
+
+
+def judge(c: Criterion, scenario: Scenario, metrics: dict[str, Any]) -> CriterionResult | None:
+    """One criterion on one run's metrics (None when the scenario does not check it)."""
+    limit = c.limit(scenario)
+    if limit is None:
+        return None
+    value = c.value(metrics)
+    if value is None:
+        passed = c.none_passes
+    else:
+        passed = c.holds(value, limit)
+    if c.requires_finite and metrics["diverged"]:
+        passed = False
+    margin = _margin(c, scenario, metrics, value, limit, passed)
+    return CriterionResult(
+        c.name, passed, value, limit, _message(c, scenario, metrics, value, limit, passed),
+        margin, criteria.normalised(margin, limit),
+    )
 
 
 def evaluate(scenario: Scenario, metrics: dict[str, Any]) -> Verdict:
-    """Judge a run's metrics against the scenario's criteria."""
-    crit = scenario.criteria
-    results: list[CriterionResult] = []
-
-    diverged = bool(metrics["diverged"])
-    results.append(CriterionResult(
-        "finite", not diverged, metrics["t_stop_s"], scenario.simulation.duration_s,
-        f"diverged ({metrics['status']}) at t = {metrics['t_stop_s']:.4g} s" if diverged
-        else "the run stayed finite and inside the sanity radius",
-    ))
-
-    t_entry = metrics["t_entry_s"]
-    limit = scenario.enter_within_s
-    ok = t_entry is not None and t_entry <= limit
-    results.append(CriterionResult(
-        "enter_within_s", ok, t_entry, limit,
-        f"entered B(0, r0) at {_fmt(t_entry, 's')} (limit {limit:g} s)" if t_entry is not None
-        else f"never entered B(0, r0 = {scenario.controller.r0_m:g} m) "
-             f"(final error {metrics['final_error_m']:.4g} m)",
-    ))
-
-    eps = scenario.eps_m
-    eps_run = metrics["eps_after_entry_m"]
-    ok = eps_run is not None and eps_run <= eps and not diverged
-    results.append(CriterionResult(
-        "eps_m", ok, eps_run, eps,
-        f"max |r| after entry {_fmt(eps_run, 'm')} (limit eps = {eps:g} m)" if eps_run is not None
-        else "never entered, so never held inside eps",
-    ))
-
-    if crit.heading_tol_deg is not None:
-        tol = math.radians(crit.heading_tol_deg)
-        med = metrics["heading_end_sigma3_median_rad"]
-        ok = med is not None and med <= tol
-        results.append(CriterionResult(
-            "heading_tol_deg", ok, None if med is None else math.degrees(med),
-            crit.heading_tol_deg,
-            f"median |psi| at the end of sigma=3 intervals {math.degrees(med):.4g} deg "
-            f"(limit {crit.heading_tol_deg:g} deg)" if med is not None
-            else "no sigma=3 interval, so the heading was never regulated",
-        ))
-
-    if crit.min_dwell_s is not None:
-        dwell = metrics["min_dwell_s"]
-        ok = dwell is None or dwell >= crit.min_dwell_s
-        results.append(CriterionResult(
-            "min_dwell_s", ok, dwell, crit.min_dwell_s,
-            f"shortest dwell between switches {_fmt(dwell, 's')} (limit {crit.min_dwell_s:g} s)"
-            if dwell is not None else "fewer than two switches: no dwell to judge",
-        ))
-
-    for name, key, unit in (("max_tau_u", "peak_tau_u", "N"), ("max_tau_r", "peak_tau_r", "N m")):
-        lim = getattr(crit, name)
-        if lim is None:
-            continue
-        val = metrics[key]
-        results.append(CriterionResult(
-            name, val <= lim, val, lim, f"peak |{key[5:]}| {val:.4g} {unit} (limit {lim:g} {unit})"
-        ))
-
+    """Judge a run's metrics against the scenario's criteria (`dpctl.criteria.CRITERIA`)."""
+    results = [r for c in criteria.CRITERIA
+               if (r := judge(c, scenario, metrics)) is not None]
     return Verdict(
         passed=all(r.passed for r in results), criteria=results,
         notes=guarantee_notes(scenario, metrics),

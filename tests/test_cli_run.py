@@ -30,8 +30,11 @@ def test_paper_scenarios_pass_with_json_and_logs(tmp_path: Path) -> None:
                 "min_dwell_s", "time_in_mode_s", "heading_end_sigma3_median_rad", "sgn_flips",
                 "peak_tau_u", "peak_tau_r", "events_capped"} <= set(r["metrics"])
         for c in r["criteria"]:
-            assert set(c) == {"name", "passed", "value", "limit", "message"}
-            assert c["passed"]
+            assert set(c) == {"name", "passed", "value", "limit", "message", "margin",
+                              "margin_normalised"}
+            assert c["passed"] and c["margin"] >= 0
+            assert c["margin_normalised"] == c["margin"] / c["limit"]
+        assert r["margin"] == min(c["margin_normalised"] for c in r["criteria"]) > 0
     fig7 = next(r for r in doc["results"] if r["scenario"] == "fig7")
     assert 5 < fig7["metrics"]["t_entry_s"] < 20
     assert sum(fig7["metrics"]["transitions"].values()) == fig7["metrics"]["switches"]

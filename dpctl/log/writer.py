@@ -97,6 +97,7 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
         w.add_metadata("dpctl.verdict", {
             "passed": json.dumps(verdict.passed),
             "failed": json.dumps(verdict.failed),
+            "margin": json.dumps(_clean(verdict.margin)),
             "criteria": json.dumps(verdict.to_dict()["criteria"], default=_clean),
             "notes": json.dumps(verdict.notes),
         })

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from dpctl import criteria as C
 from dpctl.core import layout as L
 from dpctl.log.reader import FLIP_FIELDS, MODE_FIELDS, LogData
 from dpctl.verdict import CriterionResult, Verdict, evaluate
@@ -39,13 +40,6 @@ HEADING_BUFFER = 100_000
 REL_TOL = 1e-9
 
 EXACT, BOUND, SAMPLED, APPROX, UNAVAILABLE = "exact", "bound", "sampled", "approx", "unavailable"
-
-#: criterion -> metric it is judged on
-CRITERION_METRIC = {
-    "finite": "t_stop_s", "enter_within_s": "t_entry_s", "eps_m": "eps_after_entry_m",
-    "heading_tol_deg": "heading_end_sigma3_median_rad", "min_dwell_s": "min_dwell_s",
-    "max_tau_u": "peak_tau_u", "max_tau_r": "peak_tau_r",
-}
 
 
 def wrap(a: float) -> float:
@@ -77,6 +71,9 @@ class CriterionCheck:
     limit: float | None
     status: str  # agree, limited, unconfirmed, mismatch, new, missing
     message: str
+    margin: float | None = None  # recomputed, in the criterion's unit
+    margin_normalised: float | None = None
+    stored_margin: float | None = None
 
 
 @dataclass
@@ -360,6 +357,16 @@ def _stored_criteria(log: LogData) -> dict[str, dict[str, Any]]:
     return {c["name"]: c for c in log.stored_verdict.get("criteria", [])}
 
 
+def _unconfirmed_margin(c: CriterionResult, stored: dict[str, Any]) -> dict[str, float]:
+    """The margin of a criterion failed because the log cannot settle it: the smaller of the
+    recomputed and the stored one, and never positive."""
+    margin, norm = c.margin, c.margin_normalised
+    sm, sn = stored.get("margin"), stored.get("margin_normalised")
+    if sm is not None and sn is not None and sn < norm:
+        margin, norm = float(sm), float(sn)
+    return {"margin": min(margin, 0.0), "margin_normalised": min(norm, 0.0)}
+
+
 def recheck(log: LogData) -> Recheck:
     """Recompute metrics and verdict from a log and compare them with the stored run."""
     metrics, kinds = recompute_metrics(log)
@@ -382,8 +389,7 @@ def recheck(log: LogData) -> Recheck:
     criteria: list[CriterionResult] = []
     for c in raw.criteria:
         sc = stored_c.get(c.name)
-        metric = CRITERION_METRIC.get(c.name, "")
-        mc = by_name.get(metric)
+        mc = by_name.get(C.get(c.name).metric)
         limited = mc is not None and mc.status in ("lower", "approx")
         if sc is None:
             status, crit = "new", c
@@ -394,7 +400,7 @@ def recheck(log: LogData) -> Recheck:
         elif limited and (mc.status == "approx" or (c.passed and not sc["passed"])):
             status = "unconfirmed"
             what = "a lower bound" if mc.status == "lower" else "an interpolation"
-            crit = replace(c, passed=False, message=(
+            crit = replace(c, passed=False, **_unconfirmed_margin(c, sc), message=(
                 f"{c.message}; from the log alone ({what}) it {'passes' if c.passed else 'fails'}"
                 f", but the run measured {sc.get('value')!r} and "
                 f"{'passed' if sc['passed'] else 'failed'}: the log cannot settle it"))
@@ -404,7 +410,8 @@ def recheck(log: LogData) -> Recheck:
         ccs.append(CriterionCheck(
             c.name, None if sc is None else bool(sc["passed"]),
             None if sc is None else sc.get("value"), crit.passed, crit.value, crit.limit,
-            status, crit.message))
+            status, crit.message, crit.margin, crit.margin_normalised,
+            None if sc is None else sc.get("margin")))
     for name, sc in stored_c.items():
         if name not in {c.name for c in raw.criteria}:
             ccs.append(CriterionCheck(name, bool(sc["passed"]), sc.get("value"), False, None,

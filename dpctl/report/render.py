@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dpctl import __version__
+from dpctl import __version__, criteria
 from dpctl.report.recompute import Recheck
 from dpctl.summary import metric_lines
 
@@ -33,10 +33,6 @@ UNITS = {
     "min_dwell_s": "s", "heading_end_sigma3_median_rad": "rad",
     "heading_end_sigma3_max_rad": "rad", "peak_tau_u": "N", "peak_tau_r": "N m",
     "max_current_speed_mps": "m/s", "t_stop_s": "s", "time_in_mode_s": "s",
-}
-CRITERION_UNITS = {
-    "finite": "s", "enter_within_s": "s", "eps_m": "m", "heading_tol_deg": "deg",
-    "min_dwell_s": "s", "max_tau_u": "N", "max_tau_r": "N m",
 }
 FIGURE_CAPTIONS = {
     "path": "Path in the x-y plane, coloured by mode, with the goal ball B(0, r0), the ε ring, "
@@ -74,6 +70,24 @@ def num(v: Any, unit: str = "", digits: int = 4) -> str:
     if not math.isfinite(v):
         return "n/a"
     return f"{v:.{digits}g}{' ' + unit if unit else ''}"
+
+
+def criterion_unit(name: str) -> str:
+    """A criterion's unit; a criterion stored by another dpctl and unknown here has none."""
+    c = criteria.BY_NAME.get(name)
+    return "" if c is None else c.unit
+
+
+def percent(v: float | None) -> str:
+    return "n/a" if v is None or not math.isfinite(v) else f"{100 * v:+.3g} %"
+
+
+def margin_text(c: Any) -> str:
+    """'+0.0097 m (+4.86 %)' for a CriterionCheck."""
+    if c.margin is None:
+        return "n/a"
+    unit = criterion_unit(c.name)
+    return f"{c.margin:+.4g}{' ' + unit if unit else ''} ({percent(c.margin_normalised)})"
 
 
 def verdict_word(rc: Recheck) -> str:
@@ -126,11 +140,11 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
              f"{s.simulation.duration_s:g} s"]
     lines += metric_lines(m, b)
     for c in rc.criterion_checks:
-        unit = CRITERION_UNITS.get(c.name, "")
+        unit = criterion_unit(c.name)
         run = ("n/a" if c.stored_passed is None else
                f"{num(c.stored_value, unit)} {'PASS' if c.stored_passed else 'FAIL'}")
         lines.append(f"  {'PASS' if c.passed else 'FAIL'} {c.name:<16} log {num(c.value, unit)}"
-                     f" | run {run} | {STATUS_WORDS[c.status]}")
+                     f" | run {run} | margin {margin_text(c)} | {STATUS_WORDS[c.status]}")
     n_eq = sum(c.status in ("equal", "close") for c in rc.metric_checks)
     lower = [c.name for c in rc.metric_checks if c.status in ("lower", "approx")]
     bad = [c.name for c in rc.metric_checks if c.status == "mismatch"]
@@ -139,7 +153,8 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
                  + (f", MISMATCH: {', '.join(bad)}" if bad else ""))
     lines += [f"  note: {n}" for n in rc.verdict.notes]
     lines += [f"  log: {n}" for n in rc.notes]
-    lines.append(f"{verdict_word(rc)} {s.name} (recomputed from the log; {agreement_text(rc)})")
+    lines.append(f"{verdict_word(rc)} {s.name} (recomputed from the log; {agreement_text(rc)}; "
+                 f"margin {percent(rc.verdict.margin)})")
     return lines
 
 
@@ -164,12 +179,14 @@ def result_json(rc: Recheck) -> dict[str, Any]:
         "scenario": rc.scenario.name,
         "file": f"{log.path}#scenario.yaml",
         "passed": rc.passed,
+        "margin": d["margin"],
         "criteria": d["criteria"],
         "notes": d["notes"],
         "metrics": rc.metrics,
         "log": str(log.path),
         "stored": {
             "passed": bool(log.stored_verdict.get("passed")),
+            "margin": log.stored_verdict.get("margin"),
             "criteria": log.stored_verdict.get("criteria", []),
             "notes": log.stored_verdict.get("notes", []),
             "metrics": log.stored_metrics,
@@ -213,12 +230,12 @@ def _md_table(head: list[str], rows: list[list[Any]]) -> list[str]:
 def criteria_rows(rc: Recheck) -> list[list[str]]:
     rows = []
     for c in rc.criterion_checks:
-        unit = CRITERION_UNITS.get(c.name, "")
+        unit = criterion_unit(c.name)
         run = ("n/a" if c.stored_passed is None else
                f"{num(c.stored_value, unit)} ({'PASS' if c.stored_passed else 'FAIL'})")
         rows.append([c.name, num(c.limit, unit), run,
                      f"{num(c.value, unit)} ({'PASS' if c.passed else 'FAIL'})",
-                     STATUS_WORDS[c.status]])
+                     margin_text(c), STATUS_WORDS[c.status]])
     return rows
 
 
@@ -232,7 +249,8 @@ def metric_rows(rc: Recheck) -> list[list[str]]:
     return rows
 
 
-CRIT_HEAD = ["criterion", "limit", "run (stored)", "from the log", "agreement"]
+CRIT_HEAD = ["criterion", "limit", "run (stored)", "from the log", "margin (from the log)",
+             "agreement"]
 METRIC_HEAD = ["metric", "run (stored)", "from the log", "kind", "agreement"]
 
 
@@ -248,15 +266,16 @@ def summary_rows(sections: list[Section]) -> list[list[str]]:
     for sec in sections:
         rc = sec.recheck
         m = rc.metrics
-        rows.append([sec.id, verdict_word(rc), "yes" if rc.agrees else "NO",
-                     num(m["t_entry_s"], "s"), num(m["eps_after_entry_m"], "m"),
+        rows.append([sec.id, verdict_word(rc), percent(rc.verdict.margin),
+                     "yes" if rc.agrees else "NO", num(m["t_entry_s"], "s"),
+                     num(m["eps_after_entry_m"], "m"),
                      str(m["switches"]), "full" if rc.log.full_rate else
                      f"{rc.log.log_rate_hz:g} Hz"])
     return rows
 
 
-SUMMARY_HEAD = ["run", "verdict", "agrees with run", "entry", "eps after entry", "switches",
-                "log rate"]
+SUMMARY_HEAD = ["run", "verdict", "margin", "agrees with run", "entry", "eps after entry",
+                "switches", "log rate"]
 
 
 def markdown_page(sections: list[Section], out_dir: Path,
@@ -283,7 +302,8 @@ def markdown_page(sections: list[Section], out_dir: Path,
                   f"{s.simulation.duration_s:g} s, r0 = {s.controller.r0_m:g} m, "
                   f"ε = {s.eps_m:g} m",
                   f"- verdict recomputed from the log: **{verdict_word(rc)}**, "
-                  f"{agreement_text(rc)}", ""]
+                  f"{agreement_text(rc)}; margin {percent(rc.verdict.margin)} "
+                  f"(on {rc.verdict.tightest})", ""]
         lines += ["### Criteria", ""] + _md_table(CRIT_HEAD, criteria_rows(rc))
         notes = rc.verdict.notes + rc.notes
         if notes:
@@ -370,7 +390,8 @@ def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -
             f"{s.simulation.duration_s:g} s, r0 = {s.controller.r0_m:g} m, "
             f"ε = {s.eps_m:g} m</li>"
             f"<li>verdict recomputed from the log: <strong>{word}</strong>, "
-            f"{_h(agreement_text(rc))}</li></ul>")
+            f"{_h(agreement_text(rc))}; margin {_h(percent(rc.verdict.margin))} "
+            f"(on {_h(rc.verdict.tightest)})</li></ul>")
         parts += ["<h3>Criteria</h3>", _html_table(CRIT_HEAD, criteria_rows(rc))]
         notes = rc.verdict.notes + rc.notes
         if notes:

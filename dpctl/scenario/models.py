@@ -9,7 +9,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, Optional
 
 from pydantic import (
     BaseModel,
@@ -17,11 +17,13 @@ from pydantic import (
     Field,
     PrivateAttr,
     ValidationError,
+    create_model,
     field_validator,
     model_validator,
 )
 from pydantic_core import PydanticCustomError, PydanticUndefined
 
+from dpctl.criteria import SCENARIO_CRITERIA
 from dpctl.scenario.options import (
     Actuators,
     GaussMarkov,
@@ -392,29 +394,8 @@ class Simulation(Strict):
                 f"duration_s / dt_s = {duration / dt:.3g} steps exceeds 5e8; use a larger dt_s")
 
 
-class Criteria(Strict):
+class CriteriaBase(Strict):
     """Pass/fail criteria. Unset ones take the defaults described; null disables one."""
-
-    enter_within_s: Positive | None = Field(
-        None, description="first entry into B(0, r0) by this time, s (default: the duration)"
-    )
-    eps_m: Positive | None = Field(
-        None, description="after first entry, |r| <= eps_m at every step, m "
-        "(default: eps = r0 + r_eps_m)"
-    )
-    r_eps_m: NonNegative | None = Field(
-        None, description="eps = r0 + r_eps_m, if eps_m is not given (default: r_eps_m = r0)"
-    )
-    heading_tol_deg: Positive | None = Field(
-        None, description="median |psi| at the end of sigma=3 intervals at most this, deg "
-        "(not checked by default)"
-    )
-    min_dwell_s: NonNegative | None = Field(
-        0.01, description="no interval between two switches shorter than this, s "
-        "(chattering guard; null disables)"
-    )
-    max_tau_u: Positive | None = Field(None, description="peak |tau_u| at most this, N")
-    max_tau_r: Positive | None = Field(None, description="peak |tau_r| at most this, N m")
 
     @staticmethod
     def _rule_one_eps(v: Any) -> Iterator[tuple[Loc, str]]:
@@ -422,6 +403,35 @@ class Criteria(Strict):
             yield ("r_eps_m",), (
                 "conflicts with eps_m (eps = r0 + r_eps_m); give either eps_m or r_eps_m, "
                 "not both")
+
+    if TYPE_CHECKING:  # the criterion fields, built from dpctl.criteria below
+        def __getattr__(self, name: str) -> float | None: ...
+
+
+#: further keys of `criteria:` that set a criterion (its `yaml_keys`)
+_CRITERION_KEYS: dict[str, tuple[Any, Any]] = {
+    "r_eps_m": (Optional[NonNegative], Field(  # noqa: UP045 - a runtime type expression
+        None, description="eps = r0 + r_eps_m, if eps_m is not given (default: r_eps_m = r0)")),
+}
+
+
+def _criterion_fields() -> dict[str, Any]:
+    """One optional number field per criterion of `dpctl.criteria.CRITERIA` with a scenario key,
+    each followed by its further keys."""
+    kinds = {"positive": Positive, "non_negative": NonNegative}
+    fields: dict[str, Any] = {}
+    for c in SCENARIO_CRITERIA:
+        fields[c.name] = (Optional[kinds[c.domain]],  # noqa: UP045 - a runtime type expression
+                          Field(c.default, description=c.description))
+        fields.update({k: _CRITERION_KEYS[k] for k in c.yaml_keys})
+    return fields
+
+
+if TYPE_CHECKING:
+    Criteria = CriteriaBase
+else:
+    Criteria = create_model("Criteria", __base__=CriteriaBase, __doc__=CriteriaBase.__doc__,
+                            __module__=__name__, **_criterion_fields())
 
 
 class Scenario(Strict):

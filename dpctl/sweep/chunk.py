@@ -12,10 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from dpctl import __version__
+from dpctl.criteria import NAMES as CRITERIA
 from dpctl.scenario.models import Scenario
 
-CRITERIA = ("finite", "enter_within_s", "eps_m", "heading_tol_deg", "min_dwell_s", "max_tau_u",
-            "max_tau_r")
 TRANSITIONS = ("1->2", "1->3", "2->1", "2->3", "3->1", "3->2")
 
 
@@ -57,6 +56,19 @@ def flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def criterion_columns(verdict: Any) -> dict[str, Any]:
+    """`pass_<criterion>` and `margin_<criterion>` (own unit) of every criterion in
+    `dpctl.criteria.CRITERIA` (None where the scenario does not check it), and `margin`."""
+    by_name = {c.name: c for c in verdict.criteria}
+    out: dict[str, Any] = {}
+    for name in CRITERIA:
+        c = by_name.get(name)
+        out[f"pass_{name}"] = None if c is None else c.passed
+        out[f"margin_{name}"] = None if c is None else float(c.margin)
+    out["margin"] = float(verdict.margin)
+    return out
+
+
 def axis_cell(value: Any, as_json: bool) -> Any:
     return json.dumps(value, sort_keys=True, separators=(",", ":")) if as_json else value
 
@@ -75,9 +87,7 @@ def row_record(index: int, sid: str, values: dict[str, Any], scenario: Scenario,
         rec[p] = axis_cell(v, p in js)
     rec["passed"] = verdict.passed
     rec["failed"] = verdict.failed
-    by_name = {c.name: c.passed for c in verdict.criteria}
-    for c in CRITERIA:
-        rec[f"pass_{c}"] = by_name.get(c)
+    rec.update(criterion_columns(verdict))
     rec["eps_limit_m"] = float(scenario.eps_m)
     rec["enter_limit_s"] = float(scenario.enter_within_s)
     rec.update(flat_metrics(metrics))

@@ -58,6 +58,8 @@ def table_schema(sweep: Sweep) -> tuple[Any, tuple[str, ...]]:
             json_axes.append(p)
     fields += [pa.field("passed", pa.bool_()), pa.field("failed", pa.list_(pa.string()))]
     fields += [pa.field(f"pass_{c}", pa.bool_()) for c in CRITERIA]
+    fields += [pa.field(f"margin_{c}", pa.float64()) for c in CRITERIA]
+    fields.append(pa.field("margin", pa.float64()))
     fields += [pa.field("eps_limit_m", pa.float64()), pa.field("enter_limit_s", pa.float64())]
     sample = metrics_from_vector(np.zeros(L.N_METRICS))
     for k, v in flat_metrics(sample).items():

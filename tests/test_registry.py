@@ -1,0 +1,205 @@
+"""The criterion registry (dpctl.criteria) and the margins every verdict carries.
+
+Everything that names a criterion reads the registry; these tests fail when a part forgets one
+(an unknown name raises, the scenario model, the Parquet columns and the verdict list exactly the
+registry's), and check the margins against their definition on real runs: sign equals outcome,
+limit - value recomputed independently, finite and negative when the vehicle never enters or
+the run diverges, and continuous across the pass/fail boundary of a one-parameter family.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from dpctl import ci, criteria
+from dpctl.core import layout as L
+from dpctl.scenario.models import Criteria, Scenario
+from dpctl.simulate import metrics_from_vector, simulate_many
+from dpctl.sweep.chunk import criterion_columns
+from dpctl.verdict import CriterionResult, evaluate
+
+FIG4 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "fig4.yaml"
+BASE: dict[str, Any] = {
+    "name": "reg", "current": {"speed_mps": 0.1, "direction_deg": -30},
+    "controller": {"knows_current": True, "r0_m": 0.15},
+    "initial": {"x": -1.0, "y": -0.5},
+    "simulation": {"duration_s": 6.0, "dt_s": 0.001},
+    "criteria": {"enter_within_s": 4.0, "eps_m": 0.2, "heading_tol_deg": 5, "max_tau_u": 50,
+                 "max_tau_r": 5},
+}
+
+
+def scenario(**over: Any) -> Scenario:
+    """BASE with sections updated key by key, e.g. scenario(initial={"x": -2})."""
+    d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in BASE.items()}
+    for k, v in over.items():
+        d[k] = {**d.get(k, {}), **v} if isinstance(v, dict) else v
+    return Scenario.model_validate(d)
+
+
+def judged(scenarios: list[Scenario]) -> list[tuple[Scenario, dict[str, Any], Any]]:
+    vecs = simulate_many(scenarios)
+    out = []
+    for s, v in zip(scenarios, vecs, strict=True):
+        m = metrics_from_vector(v)
+        out.append((s, m, evaluate(s, m)))
+    return out
+
+
+# -- one table, read by everything ---------------------------------------------------------------
+
+def test_every_criterion_judges_a_metric_the_kernel_reports() -> None:
+    metrics = metrics_from_vector(np.zeros(L.N_METRICS))
+    assert len(set(criteria.NAMES)) == len(criteria.CRITERIA)
+    for c in criteria.CRITERIA:
+        assert c.metric in metrics, c.name
+        assert c.relation in ("upper", "lower") and c.unit and c.description and c.recompute
+
+
+def test_the_scenario_model_is_built_from_the_registry() -> None:
+    expected = []
+    for c in criteria.SCENARIO_CRITERIA:
+        expected += [c.name, *c.yaml_keys]
+    assert list(Criteria.model_fields) == expected
+    for c in criteria.SCENARIO_CRITERIA:
+        f = Criteria.model_fields[c.name]
+        assert (f.default, f.description) == (c.default, c.description)
+    assert "finite" not in Criteria.model_fields  # judged on every run, not a scenario key
+    with pytest.raises(ValueError, match="greater than 0"):
+        Criteria(max_tau_u=0)
+    assert Criteria(min_dwell_s=0).min_dwell_s == 0  # non-negative domain
+
+
+def test_a_name_missing_from_the_registry_fails_loudly() -> None:
+    with pytest.raises(KeyError, match=r"dpctl\.criteria\.CRITERIA"):
+        criteria.get("rms_error")
+    bogus = CriterionResult("rms_error", False, 1.0, 0.5, "x", -0.5, -1.0)
+    with pytest.raises(KeyError, match="add a Criterion entry"):
+        ci.measured_vs_limit(bogus)
+    with pytest.raises(KeyError):
+        ci.margin_text(bogus)
+
+
+def test_verdict_and_sweep_columns_follow_the_registry(tmp_path) -> None:
+    (s, _, v), = judged([scenario()])
+    checked = [c.name for c in v.criteria]
+    assert checked == [c.name for c in criteria.CRITERIA if c.limit(s) is not None]
+    cols = criterion_columns(v)
+    assert set(cols) == ({f"pass_{n}" for n in criteria.NAMES}
+                         | {f"margin_{n}" for n in criteria.NAMES} | {"margin"})
+    from dpctl.sweep.models import load_sweep
+    from dpctl.sweep.store import table_schema
+
+    p = tmp_path / "sw.yaml"
+    p.write_text(f"sweep:\n  name: sw\n  base: {FIG4}\n  vary:\n"
+                 "    current.speed_mps: {values: [0.05, 0.1]}\n")
+    schema, _ = table_schema(load_sweep(p))
+    assert set(cols) <= set(schema.names)
+
+
+# -- margins ------------------------------------------------------------------------------------
+
+def check_margins(s: Scenario, m: dict[str, Any], v: Any) -> None:
+    """The definition, checked independently of how dpctl.verdict computes it."""
+    for c in v.criteria:
+        crit = criteria.get(c.name)
+        assert math.isfinite(c.margin) and math.isfinite(c.margin_normalised), c
+        assert (c.margin >= 0) == c.passed and (c.passed or c.margin < 0), c
+        assert c.margin_normalised == pytest.approx(c.margin / c.limit, rel=1e-12), c
+        if c.value is not None and not m["diverged"] and c.name != "finite":
+            own = c.limit - c.value if crit.relation == "upper" else c.value - c.limit
+            assert c.margin == pytest.approx(own, rel=1e-12, abs=1e-15), c
+    assert v.margin == min(c.margin_normalised for c in v.criteria)
+    assert (v.margin >= 0) == v.passed
+
+
+def test_margins_of_passing_failing_unentered_and_diverged_runs() -> None:
+    runs = judged([
+        scenario(),  # passes eps, heading, torques; enters after 4 s: fails enter_within_s
+        scenario(initial={"x": -0.5}),  # enters just after 4 s
+        scenario(simulation={"duration_s": 20.0},  # fig4: max |r| after entry 0.163 m
+                 criteria={"enter_within_s": 10.0, "eps_m": 0.16}),
+        scenario(initial={"x": -2.5}),  # never enters within 6 s
+        scenario(controller={"allow_gain_violations": True, "gains": {"k1": -0.5}},
+                 simulation={"sanity_radius_m": 1.5}),  # runs away: diverged
+    ])
+    for s, m, v in runs:
+        check_margins(s, m, v)
+    by = [{c.name: c for c in v.criteria} for _, _, v in runs]
+    # entry at 4.37 s against 4 s: -0.37 s
+    assert by[0]["enter_within_s"].margin == pytest.approx(4.0 - runs[0][1]["t_entry_s"])
+    assert not by[2]["eps_m"].passed and -0.01 < by[2]["eps_m"].margin < 0
+    # never entered: finite, negative, below what entering at the horizon would give
+    s, m, v = runs[3]
+    assert m["t_entry_s"] is None
+    assert by[3]["enter_within_s"].margin < 4.0 - 6.0
+    assert by[3]["eps_m"].margin_normalised == by[3]["enter_within_s"].margin_normalised
+    # diverged: finite's margin is the time lost; eps (never entered) still finite negative
+    s, m, v = runs[4]
+    assert m["diverged"] and by[4]["finite"].margin == pytest.approx(m["t_stop_s"] - 6.0)
+    assert by[4]["eps_m"].margin < 0 and not v.passed
+
+
+def test_unentered_margin_decreases_with_the_distance_it_stayed_away() -> None:
+    s = scenario(criteria={"enter_within_s": 6.0})
+    base = {"t_entry_s": None, "final_error_m": 2.0, "diverged": False, "status": "ok"}
+    margins = []
+    for d in (0.16, 0.2, 0.5, 1.0, 5.0):
+        v = evaluate(s, {**metrics_from_vector(np.zeros(L.N_METRICS)), **base,
+                         "min_error_m": d})
+        e = {c.name: c for c in v.criteria}["enter_within_s"]
+        assert not e.passed and math.isfinite(e.margin) and e.margin < 0
+        margins.append(e.margin)
+    assert margins == sorted(margins, reverse=True) and len(set(margins)) == len(margins)
+    # without min_error_m (an older kernel) the final error stands in for the closest approach
+    m = {**metrics_from_vector(np.zeros(L.N_METRICS)), **base}
+    m.pop("min_error_m", None)
+    e = {c.name: c for c in evaluate(s, m).criteria}["enter_within_s"]
+    assert e.margin == pytest.approx(-6.0 * (2.0 - 0.15) / 0.15)
+
+
+def test_margin_is_continuous_across_the_pass_fail_boundary() -> None:
+    """A one-parameter family (start further and further away): the run's margin changes sign
+    where the verdict does, by no more than its neighbouring steps change it."""
+    xs = np.linspace(-0.9, -2.5, 17)
+    runs = judged([scenario(initial={"x": float(x)},
+                            criteria={"enter_within_s": 5.0, "heading_tol_deg": None})
+                   for x in xs])
+    margins = np.array([{c.name: c for c in v.criteria}["enter_within_s"].margin_normalised
+                        for _, _, v in runs])
+    passed = [{c.name: c for c in v.criteria}["enter_within_s"].passed for _, _, v in runs]
+    assert passed[0] and not passed[-1]
+    flip = passed.index(False)
+    assert all(passed[:flip]) and not any(passed[flip:])
+    steps = np.abs(np.diff(margins))
+    assert margins[flip - 1] > 0 > margins[flip]
+    assert steps[flip - 1] <= 1.5 * max(steps[flip - 2], steps[flip])
+    assert np.all(np.diff(margins) < 0)  # further away is always worse
+    unentered = [m["t_entry_s"] is None for _, m, _ in runs]
+    assert any(unentered) and not unentered[0]  # the family also crosses 'never entered'
+
+
+def test_margins_reach_the_log_the_report_and_junit(tmp_path) -> None:
+    from dpctl.log.reader import read_log
+    from dpctl.report.recompute import recheck
+    from dpctl.run import run_loaded
+
+    res = run_loaded(scenario(), tmp_path)
+    log = read_log(res.log)
+    assert log.stored_verdict["margin"] == res.verdict.margin
+    stored = {c["name"]: c for c in log.stored_verdict["criteria"]}
+    for c in res.verdict.criteria:
+        assert stored[c.name]["margin"] == c.margin
+    rc = recheck(log)
+    for cc in rc.criterion_checks:
+        assert cc.stored_margin == stored[cc.name]["margin"]
+        if cc.status == "agree":
+            assert cc.margin == pytest.approx(cc.stored_margin, rel=1e-9, abs=1e-12)
+    xml = ci.junit_xml([ci.Outcome("x.yaml", res.scenario, res)])
+    assert f'name="margin" value="{ci._fmt(res.verdict.margin)}"' in xml
+    assert 'name="margin_enter_within_s"' in xml
