@@ -1,0 +1,38 @@
+# The paper's Fig. 7 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
+name: model-error-ground
+description: "Fig. 7: unknown current (only vmax = 0.1 m/s), beta_c = 160 deg"
+vehicle:
+  # the paper's parameters (Sec. 6, SI units)
+  m11: 5.5404
+  m22: 9.6572
+  m33: 0.0574
+  Xu: -2.3015
+  Xuu: -8.2845
+  Yv: -8.0149
+  Yvv: -23.689
+  Nr: -0.0048
+  Nrr: -0.0089
+current:
+  speed_mps: 0.1
+  direction_deg: 160
+controller:
+  model_error_pct: {m22: 50, Xu: -10}
+  velocity_feedback: ground
+  gamma3_unknown_heading_gain: k5
+  knows_current: false
+  vmax_mps: 0.1
+  r0_m: 0.15
+  gains: {k1: 0.2, k2: 4, k3: 2, k4: 4, k5: 4, ku: 5, kr: 5}
+initial:
+  x: -1.0
+  y: -0.5
+  psi_deg: 0
+simulation:
+  duration_s: 20
+  dt_s: 0.001
+  log_rate_hz: 100
+criteria:
+  enter_within_s: 20
+  eps_m: 0.2
+  heading_tol_deg: 5
+  min_dwell_s: 0.05
