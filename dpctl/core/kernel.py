@@ -404,6 +404,7 @@ def apply_jump(C, D, t, xm, ym, psim, kcb, ksb, x, y, psi, timing, continuous, e
             D[L.D_ENTERED] = 1.0
             metrics[L.M_T_ENTRY] = t
             metrics[L.M_EPS_AFTER_ENTRY] = pos
+            metrics[L.M_MIN_ERROR] = pos
         t_last = D[L.D_T_LAST_SWITCH]
         if not math.isnan(t_last):
             dwell = t - t_last
@@ -411,9 +412,11 @@ def apply_jump(C, D, t, xm, ym, psim, kcb, ksb, x, y, psi, timing, continuous, e
                 metrics[L.M_MIN_DWELL] = dwell
         D[L.D_T_LAST_SWITCH] = t
         n_h = int(D[L.D_N_H])
-        if sigma == 3 and n_h < hbuf.shape[0]:
-            hbuf[n_h] = abs(wrap(psi))
-            D[L.D_N_H] = n_h + 1
+        if sigma == 3:
+            metrics[L.M_SIGMA3_TOTAL] += 1.0
+            if n_h < hbuf.shape[0]:
+                hbuf[n_h] = abs(wrap(psi))
+                D[L.D_N_H] = n_h + 1
         metrics[L.M_SWITCHES] += 1.0
         metrics[L.M_TRANSITIONS + 3 * (sigma - 1) + new_sigma - 1] += 1.0
         record_event(events, D, metrics, t, L.KIND_MODE, sigma, new_sigma, reg, x, y, psi, pos,
@@ -479,6 +482,8 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     metrics[L.M_MIN_DWELL] = math.nan
     metrics[L.M_HEADING_END3_MEDIAN] = math.nan
     metrics[L.M_HEADING_END3_MAX] = math.nan
+    metrics[L.M_RMS_ERROR] = math.nan
+    metrics[L.M_MIN_ERROR] = math.inf
 
     ring = np.full(cap, -math.inf)
     ring_pos = 0
@@ -501,6 +506,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
         D[L.D_ENTERED] = 1.0
         metrics[L.M_T_ENTRY] = 0.0
         metrics[L.M_EPS_AFTER_ENTRY] = math.sqrt(x * x + y * y)
+        metrics[L.M_MIN_ERROR] = metrics[L.M_EPS_AFTER_ENTRY]
     s1 = D[L.D_S1]
     s2 = D[L.D_S2]
     e_prev = D[L.D_E]
@@ -530,6 +536,9 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     max_speed = 0.0
     sat_u = 0.0
     sat_r = 0.0
+    err2_sum = 0.0  # x^2 + y^2 summed over the grid points after entry, in time order
+    err2_count = 0
+    min_pos2 = math.inf
 
     for k in range(n_steps + 1):
         t1 = min((k + 1) * dt, t_end)
@@ -598,6 +607,13 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
             peak_cr = max(peak_cr, abs(f[13]))
             vc_now, bc_now = current_at(t, seg_t, v0, b0, dv, db)
             max_speed = max(max_speed, abs(vc_now))
+            on_grid = t == k * dt or (last and t >= t_end)
+            if on_grid:  # the points a full-rate log holds
+                p2 = x * x + y * y
+                min_pos2 = min(min_pos2, p2)
+                if D[L.D_ENTERED] > 0.0:
+                    err2_sum += p2
+                    err2_count += 1
             if n_samples < max_samples and (
                 (k % log_every == 0 and t == k * dt) or (last and t >= t_end)
             ):
@@ -704,6 +720,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                 D[L.D_ENTERED] = 1.0
                 metrics[L.M_T_ENTRY] = t_old + frac * (t - t_old)
                 metrics[L.M_EPS_AFTER_ENTRY] = r0
+                metrics[L.M_MIN_ERROR] = r0
             if seg + 1 < n_cur and t >= cur_t[seg + 1] - snap:
                 seg += 1
                 seg_t, v0, b0, dv, db, cb0, sb0 = schedule_segment(cur_t, cur_v, cur_b, seg,
@@ -731,7 +748,14 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     if sigma == 3 and n_h < hbuf.shape[0] and status == L.STATUS_OK:
         hbuf[n_h] = abs(wrap(psi))
         n_h += 1
+    if sigma == 3 and status == L.STATUS_OK:
+        metrics[L.M_SIGMA3_TOTAL] += 1.0
     metrics[L.M_HEADING_END3_COUNT] = n_h
+    metrics[L.M_ERR2_SUM] = err2_sum
+    metrics[L.M_ERR2_COUNT] = err2_count
+    if err2_count > 0:
+        metrics[L.M_RMS_ERROR] = math.sqrt(err2_sum / err2_count)
+    metrics[L.M_MIN_ERROR] = min(math.sqrt(min_pos2), metrics[L.M_MIN_ERROR])
     if n_h > 0:
         metrics[L.M_HEADING_END3_MEDIAN] = np.median(hbuf[:n_h])
         metrics[L.M_HEADING_END3_MAX] = np.max(hbuf[:n_h])

@@ -103,7 +103,14 @@ M_CONTROL_SAMPLES = 34
 M_PEAK_TAU_U_CMD = 35
 M_PEAK_TAU_R_CMD = 36
 M_CURRENT_ABOVE_BOUND = 37  # 1.0: an unknown-current controller met a current above its vmax
-N_METRICS = 38
+# RMS of |r| over the grid points t_k = k dt (and t_end) at or after the first entry (NaN if
+# never): sqrt(M_ERR2_SUM / M_ERR2_COUNT), the sum of x^2 + y^2 taken in time order
+M_RMS_ERROR = 38
+M_ERR2_SUM = 39
+M_ERR2_COUNT = 40
+M_MIN_ERROR = 41  # min |r| over the grid points (t = 0 included) and the first-entry instant
+M_SIGMA3_TOTAL = 42  # sigma=3 intervals, all of them (M_HEADING_END3_COUNT is capped by hbuf)
+N_METRICS = 43
 
 # --- discrete state of the hybrid system, one small array the jump logic updates ------------
 D_SIGMA, D_S1, D_S2, D_E, D_T_LAST_SWITCH, D_N_EVENTS, D_N_H, D_ENTERED = range(8)
