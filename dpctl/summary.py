@@ -72,16 +72,18 @@ def _num(v: float | None, fmt: str, unit: str) -> str:
 
 
 def metric_lines(m: dict[str, Any], mark: Callable[[str], str] = lambda key: "") -> list[str]:
-    """Entry, eps, switches, dwell, modes, heading, flips and peaks; `mark(metric)` may append a
-    qualifier such as ' (lower bound)'."""
+    """Entry, eps, RMS error, closest approach, switches, dwell, modes, heading, flips and
+    peaks; `mark(metric)` may append a qualifier such as ' (lower bound)'."""
     trans = ", ".join(f"{k}: {n}" for k, n in m["transitions"].items()) or "none"
     tim = m["time_in_mode_s"]
     head = m["heading_end_sigma3_median_rad"]
     capped = m.get("events_capped")
     return [
         f"  entry {_num(m['t_entry_s'], '.3f', 's')}{mark('t_entry_s')} | eps after entry "
-        f"{_num(m['eps_after_entry_m'], '.4f', 'm')}{mark('eps_after_entry_m')} | final error "
-        f"{_num(m['final_error_m'], '.4f', 'm')}",
+        f"{_num(m['eps_after_entry_m'], '.4f', 'm')}{mark('eps_after_entry_m')} | rms after "
+        f"entry {_num(m.get('rms_error_m'), '.4f', 'm')}{mark('rms_error_m')} | final error "
+        f"{_num(m['final_error_m'], '.4f', 'm')} | closest {_num(m.get('min_error_m'), '.4f', 'm')}"
+        f"{mark('min_error_m')}",
         f"  switches {m['switches']} ({trans}) | min dwell {_num(m['min_dwell_s'], '.3f', 's')}"
         f" | time in sigma 1/2/3: {tim['1']:.2f}/{tim['2']:.2f}/{tim['3']:.2f} s",
         f"  heading at end of sigma=3 (median of {m['sigma3_intervals']}) "

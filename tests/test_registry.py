@@ -203,3 +203,23 @@ def test_margins_reach_the_log_the_report_and_junit(tmp_path) -> None:
     xml = ci.junit_xml([ci.Outcome("x.yaml", res.scenario, res)])
     assert f'name="margin" value="{ci._fmt(res.verdict.margin)}"' in xml
     assert 'name="margin_enter_within_s"' in xml
+
+
+@pytest.mark.parametrize("sampled", [False, True])
+def test_error_metrics_recompute_exactly_from_a_full_rate_log(tmp_path, sampled: bool) -> None:
+    from dpctl.log.reader import read_log
+    from dpctl.report.recompute import recheck
+    from dpctl.run import run_loaded
+
+    over: dict[str, Any] = {"simulation": {"log_rate_hz": 1000.0}}
+    if sampled:
+        over["controller"] = {"sample_rate_hz": 20.0}
+    full = recheck(read_log(run_loaded(scenario(**over), tmp_path / "full").log))
+    coarse = recheck(read_log(run_loaded(scenario(), tmp_path / "coarse").log))
+    for rc, ok in ((full, {"equal"}), (coarse, {"equal", "upper", "approx"})):
+        checks = {c.name: c for c in rc.metric_checks}
+        for name in ("rms_error_m", "min_error_m", "sigma3_intervals_total"):
+            assert checks[name].status in ok, checks[name]
+    assert full.metrics["rms_error_m"] is not None and full.metrics["min_error_m"] < 0.15
+    c = {c.name: c for c in coarse.metric_checks}
+    assert c["min_error_m"].recomputed >= c["min_error_m"].stored  # an upper bound

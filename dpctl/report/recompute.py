@@ -8,6 +8,8 @@ the kernel does, and says how far the log can take it:
 - exact: follows from the events and the last sample alone, whatever the log rate (entry time,
   switches, transitions, dwell, time in each mode, heading at the end of sigma=3, flips, final
   error).
+- upper: a minimum over points, of which the log holds only some: an upper bound, equal to
+  the kernel's value when the log is full-rate (closest approach).
 - bound: a maximum over points, of which the log holds only some: a lower bound, equal to the
   kernel's value when the log is full-rate (eps after entry, max error, peak torques: the mode
   and flip records carry the torques just after each jump) unless the maximum falls on an
@@ -39,7 +41,8 @@ HEADING_BUFFER = 100_000
 #: relative tolerance for "equal to float precision" (sums of many increments)
 REL_TOL = 1e-9
 
-EXACT, BOUND, SAMPLED, APPROX, UNAVAILABLE = "exact", "bound", "sampled", "approx", "unavailable"
+EXACT, BOUND, UPPER, SAMPLED, APPROX, UNAVAILABLE = (
+    "exact", "bound", "upper", "sampled", "approx", "unavailable")
 
 
 def wrap(a: float) -> float:
@@ -55,7 +58,7 @@ class MetricCheck:
     stored: Any
     recomputed: Any
     kind: str  # exact, bound, sampled, unavailable
-    status: str  # equal, close, lower, approx, mismatch, n/a
+    status: str  # equal, close, lower, upper, approx, mismatch, n/a
     note: str = ""
 
 
@@ -112,6 +115,18 @@ class Recheck:
     @property
     def stored_passed(self) -> bool:
         return bool(self.log.stored_verdict.get("passed"))
+
+
+def _rms_after_entry(S: np.ndarray, t_entry: float | None) -> tuple[float | None, str]:
+    """RMS of |r| over the samples at or after the first entry, summed in time order as the
+    kernel sums its grid points: exact at full rate, an estimate from a decimated log."""
+    if t_entry is None:
+        return None, EXACT
+    x, y = S[:, L.L_X], S[:, L.L_Y]
+    after = (x * x + y * y)[S[:, L.L_T] >= t_entry]
+    if not after.size:
+        return None, APPROX
+    return math.sqrt(float(np.cumsum(after)[-1]) / after.size), APPROX
 
 
 def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
@@ -201,6 +216,13 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
         allpos.append(float(flip_pos.max()))
     m["max_error_m"] = max(allpos)
     kinds["max_error_m"] = BOUND
+    m["rms_error_m"], kinds["rms_error_m"] = _rms_after_entry(S, t_entry)
+    # min |r| over the grid points (all samples at full rate) and the first-entry instant
+    closest = [float(pos.min())]
+    if t_entry is not None:
+        closest.append(eps0)  # r0 for a sampled-control entry
+    m["min_error_m"] = min(closest)
+    kinds["min_error_m"] = UPPER
 
     # switches, transitions, dwell, time in mode: from the mode events
     m["switches"] = int(len(modes))
@@ -236,9 +258,11 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
     m["heading_end_sigma3_median_rad"] = float(np.median(head)) if head else None
     m["heading_end_sigma3_max_rad"] = float(np.max(head)) if head else None
     m["sigma3_intervals"] = len(head)
+    left_3 = int(np.sum(modes[:, 1] == 3)) if len(modes) else 0
+    m["sigma3_intervals_total"] = left_3 + int(final_sigma == 3 and not diverged)
     m["sgn_flips"] = int(len(flips))
     for k in ("heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad",
-              "sigma3_intervals", "sgn_flips"):
+              "sigma3_intervals", "sigma3_intervals_total", "sgn_flips"):
         kinds[k] = EXACT
     # heading-error wraps are jumps the log does not record (none in sampled control)
     m["heading_wraps"] = 0 if sampled else None
@@ -330,6 +354,11 @@ def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
     if kind == APPROX and stored is not None and rec is not None:
         return MetricCheck(name, stored, rec, kind, "approx",
                            "interpolated between logged samples; exact only at full rate")
+    if kind == UPPER and stored is not None and rec is not None and (
+            float(rec) >= float(stored) * (1 - REL_TOL)):
+        return MetricCheck(name, stored, rec, kind, "upper",
+                           "the minimum falls on an instant the log does not hold" if full
+                           else "an upper bound from the logged samples and events")
     if kind in (BOUND, SAMPLED) and stored is not None and rec is not None:
         try:
             lower = float(rec) <= float(stored) * (1 + REL_TOL) + 1e-300
@@ -350,7 +379,8 @@ def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
 
 EVENT_METRICS = ("switches", "transitions", "min_dwell_s", "time_in_mode_s",
                  "heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad",
-                 "sigma3_intervals", "sgn_flips", "events_located", "events_capped")
+                 "sigma3_intervals", "sigma3_intervals_total", "sgn_flips", "events_located",
+                 "events_capped")
 
 
 def _stored_criteria(log: LogData) -> dict[str, dict[str, Any]]:
@@ -390,7 +420,7 @@ def recheck(log: LogData) -> Recheck:
     for c in raw.criteria:
         sc = stored_c.get(c.name)
         mc = by_name.get(C.get(c.name).metric)
-        limited = mc is not None and mc.status in ("lower", "approx")
+        limited = mc is not None and mc.status in ("lower", "upper", "approx")
         if sc is None:
             status, crit = "new", c
         elif bool(sc["passed"]) == c.passed and _same(sc.get("value"), c.value, REL_TOL):
@@ -399,7 +429,8 @@ def recheck(log: LogData) -> Recheck:
             status, crit = "limited", c
         elif limited and (mc.status == "approx" or (c.passed and not sc["passed"])):
             status = "unconfirmed"
-            what = "a lower bound" if mc.status == "lower" else "an interpolation"
+            what = {"lower": "a lower bound", "upper": "an upper bound"}.get(
+                mc.status, "an interpolation")
             crit = replace(c, passed=False, **_unconfirmed_margin(c, sc), message=(
                 f"{c.message}; from the log alone ({what}) it {'passes' if c.passed else 'fails'}"
                 f", but the run measured {sc.get('value')!r} and "

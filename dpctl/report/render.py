@@ -25,15 +25,21 @@ STATUS_WORDS = {
 }
 METRIC_WORDS = {
     "equal": "equal", "close": "equal (float rounding)", "lower": "lower bound",
-    "approx": "estimate",
+    "upper": "upper bound", "approx": "estimate",
     "mismatch": "MISMATCH", "n/a": "not in the log",
 }
-UNITS = {
-    "t_entry_s": "s", "eps_after_entry_m": "m", "final_error_m": "m", "max_error_m": "m",
-    "min_dwell_s": "s", "heading_end_sigma3_median_rad": "rad",
-    "heading_end_sigma3_max_rad": "rad", "peak_tau_u": "N", "peak_tau_r": "N m",
-    "max_current_speed_mps": "m/s", "t_stop_s": "s", "time_in_mode_s": "s",
-}
+#: a metric's unit from its name's suffix (the naming rule of dpctl.simulate.metrics_from_vector)
+SUFFIX_UNITS = (("_mps", "m/s"), ("_rad", "rad"), ("_m", "m"), ("_s", "s"))
+#: metrics whose names carry no unit suffix
+UNITS = {"peak_tau_u": "N", "peak_tau_r": "N m", "peak_tau_u_cmd": "N", "peak_tau_r_cmd": "N m"}
+
+
+def metric_unit(name: str) -> str:
+    """'m' for 'rms_error_m', '' for a count."""
+    if name in UNITS:
+        return UNITS[name]
+    return next((u for suffix, u in SUFFIX_UNITS if name.endswith(suffix)), "")
+
 FIGURE_CAPTIONS = {
     "path": "Path in the x-y plane, coloured by mode, with the goal ball B(0, r0), the ε ring, "
             "the start pose, heading arrows and the current's direction; right: near the goal.",
@@ -132,7 +138,8 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
     kinds = {c.name: c.status for c in rc.metric_checks}
 
     def b(key: str) -> str:
-        return {"lower": " (lower bound)", "approx": " (estimate)"}.get(kinds.get(key, ""), "")
+        return {"lower": " (lower bound)", "upper": " (upper bound)",
+                "approx": " (estimate)"}.get(kinds.get(key, ""), "")
 
     writer = log.info.get("dpctl_version", "?")
     lines = [f"{s.name}  ({log.path}; written by dpctl {writer}; {rate_text(rc)})",
@@ -146,7 +153,7 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
         lines.append(f"  {'PASS' if c.passed else 'FAIL'} {c.name:<16} log {num(c.value, unit)}"
                      f" | run {run} | margin {margin_text(c)} | {STATUS_WORDS[c.status]}")
     n_eq = sum(c.status in ("equal", "close") for c in rc.metric_checks)
-    lower = [c.name for c in rc.metric_checks if c.status in ("lower", "approx")]
+    lower = [c.name for c in rc.metric_checks if c.status in ("lower", "upper", "approx")]
     bad = [c.name for c in rc.metric_checks if c.status == "mismatch"]
     lines.append(f"  metrics vs run: {n_eq} equal"
                  + (f", bounds or estimates: {', '.join(lower)}" if lower else "")
@@ -242,7 +249,7 @@ def criteria_rows(rc: Recheck) -> list[list[str]]:
 def metric_rows(rc: Recheck) -> list[list[str]]:
     rows = []
     for c in rc.metric_checks:
-        unit = UNITS.get(c.name, "")
+        unit = metric_unit(c.name)
         rows.append([c.name, num(c.stored, unit), num(c.recomputed, unit), c.kind,
                      METRIC_WORDS[c.status] + (f": {c.note}" if c.note and c.status not in (
                          "equal", "n/a") else "")])
