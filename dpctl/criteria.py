@@ -232,6 +232,16 @@ CRITERIA: tuple[Criterion, ...] = (
         metric_to_unit=180.0 / math.pi, after_entry=True,
     ),
     Criterion(
+        "rms_error_m", "rms_error_m", "m", "upper",
+        description="RMS of |r| over the grid points after first entry at most this, m "
+                    "(station-keeping accuracy; not checked by default)",
+        message="RMS |r| after entry {value:.4g} m (limit {limit:g} m)",
+        message_none="never entered, so no RMS error after entry",
+        recompute="exact from a full-rate log (every grid point after entry); an estimate "
+                  "from a decimated one",
+        after_entry=True, requires_finite=True,
+    ),
+    Criterion(
         "min_dwell_s", "min_dwell_s", "s", "lower",
         description="no interval between two switches shorter than this, s "
                     "(chattering guard; null disables)",

@@ -223,3 +223,34 @@ def test_error_metrics_recompute_exactly_from_a_full_rate_log(tmp_path, sampled:
     assert full.metrics["rms_error_m"] is not None and full.metrics["min_error_m"] < 0.15
     c = {c.name: c for c in coarse.metric_checks}
     assert c["min_error_m"].recomputed >= c["min_error_m"].stored  # an upper bound
+
+
+def test_rms_error_criterion_in_every_output(tmp_path) -> None:
+    """rms_error_m: judged on the kernel's metric, recomputed from a full-rate log, in the JSON,
+    JUnit, terminal lines and Parquet columns."""
+    from dpctl.log.reader import read_log
+    from dpctl.report.recompute import recheck
+    from dpctl.run import run_loaded
+
+    tight = scenario(criteria={"rms_error_m": 0.1}, simulation={"log_rate_hz": 1000.0})
+    res = run_loaded(tight, tmp_path)
+    c = {c.name: c for c in res.verdict.criteria}["rms_error_m"]
+    rms = res.trajectory.metrics["rms_error_m"]
+    assert 0.05 < rms < 0.15 and c.value == rms and c.passed == (rms <= 0.1)
+    assert c.margin == pytest.approx(0.1 - rms)
+    rc = recheck(read_log(res.log))
+    cc = {c.name: c for c in rc.criterion_checks}["rms_error_m"]
+    assert cc.status == "agree" and cc.value == rms
+    assert "rms_error_m" in {c["name"] for c in res.to_dict()["criteria"]}
+    assert 'name="rms_error_m"' in ci.junit_xml([ci.Outcome("x.yaml", tight, res)])
+    assert {"pass_rms_error_m", "margin_rms_error_m"} <= set(criterion_columns(res.verdict))
+    from dpctl.cli import summary_lines
+
+    assert any("rms_error_m" in ln and "RMS |r| after entry" in ln
+               for ln in summary_lines(res))
+    # never entered: a finite negative margin like eps_m's
+    far = evaluate(tight, {**res.trajectory.metrics, "t_entry_s": None, "rms_error_m": None,
+                           "eps_after_entry_m": None, "min_error_m": 1.0})
+    by = {c.name: c for c in far.criteria}
+    assert not by["rms_error_m"].passed
+    assert by["rms_error_m"].margin_normalised == by["enter_within_s"].margin_normalised < 0
