@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from dpctl import modes as MODES
 from dpctl.core import layout as L
 from dpctl.core.kernel import simulate_batch, simulate_one
 from dpctl.pack import KernelInputs, pack
@@ -26,10 +27,11 @@ def metrics_from_vector(m: np.ndarray) -> dict[str, Any]:
         v = float(m[i])
         return None if math.isnan(v) else v
 
+    n = len(MODES.NUMBERS)  # the kernel's transition table is n x n, row-major from sigma = 1
     transitions = {
-        f"{a}->{b}": int(m[L.M_TRANSITIONS + 3 * (a - 1) + b - 1])
-        for a in (1, 2, 3) for b in (1, 2, 3)
-        if a != b and m[L.M_TRANSITIONS + 3 * (a - 1) + b - 1] > 0
+        MODES.transition(a, b): int(m[L.M_TRANSITIONS + n * (a - 1) + b - 1])
+        for a in MODES.NUMBERS for b in MODES.NUMBERS
+        if a != b and m[L.M_TRANSITIONS + n * (a - 1) + b - 1] > 0
     }
     status = int(m[L.M_STATUS])
     return {
@@ -42,7 +44,7 @@ def metrics_from_vector(m: np.ndarray) -> dict[str, Any]:
         "switches": int(m[L.M_SWITCHES]),
         "transitions": transitions,
         "min_dwell_s": num(L.M_MIN_DWELL),
-        "time_in_mode_s": {str(s): float(m[L.M_TIME_IN_MODE + s - 1]) for s in (1, 2, 3)},
+        "time_in_mode_s": {str(s): float(m[L.M_TIME_IN_MODE + s - 1]) for s in MODES.NUMBERS},
         "heading_end_sigma3_median_rad": num(L.M_HEADING_END3_MEDIAN),
         "heading_end_sigma3_max_rad": num(L.M_HEADING_END3_MAX),
         "sigma3_intervals": int(m[L.M_HEADING_END3_COUNT]),

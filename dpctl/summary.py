@@ -7,6 +7,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from dpctl.modes import HOLD_HEADING
 from dpctl.scenario.models import Scenario
 
 
@@ -85,8 +86,8 @@ def metric_lines(m: dict[str, Any], mark: Callable[[str], str] = lambda key: "")
         f"{_num(m['final_error_m'], '.4f', 'm')} | closest {_num(m.get('min_error_m'), '.4f', 'm')}"
         f"{mark('min_error_m')}",
         f"  switches {m['switches']} ({trans}) | min dwell {_num(m['min_dwell_s'], '.3f', 's')}"
-        f" | time in sigma 1/2/3: {tim['1']:.2f}/{tim['2']:.2f}/{tim['3']:.2f} s",
-        f"  heading at end of sigma=3 (median of {m['sigma3_intervals']}) "
+        f" | time in sigma {'/'.join(tim)}: {'/'.join(f'{v:.2f}' for v in tim.values())} s",
+        f"  heading at end of sigma={HOLD_HEADING} (median of {m['sigma3_intervals']}) "
         f"{_num(None if head is None else math.degrees(head), '.3g', 'deg')} | sgn flips "
         f"{m['sgn_flips']} | peak tau_u {_num(m['peak_tau_u'], '.3g', 'N')}{mark('peak_tau_u')}"
         f", tau_r {_num(m['peak_tau_r'], '.3g', 'N m')}{mark('peak_tau_r')}"

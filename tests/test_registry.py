@@ -254,3 +254,40 @@ def test_rms_error_criterion_in_every_output(tmp_path) -> None:
     by = {c.name: c for c in far.criteria}
     assert not by["rms_error_m"].passed
     assert by["rms_error_m"].margin_normalised == by["enter_within_s"].margin_normalised < 0
+
+
+# -- modes ----------------------------------------------------------------------------------------
+
+def test_the_kernel_modes_are_the_registry_modes() -> None:
+    """The kernel keeps its own integers for sigma; they must be the registry's."""
+    from dpctl import modes
+    from dpctl.core.kernel import next_sigma
+    from dpctl.pack import pack
+
+    n = len(modes.MODES)
+    assert tuple(range(1, n + 1)) == modes.NUMBERS  # the kernel indexes its tables by sigma - 1
+    assert len(set(m.colour for m in modes.MODES)) == n
+    assert modes.APPROACH in modes.NUMBERS and modes.HOLD_HEADING in modes.NUMBERS
+    slots = getattr(L, "METRIC_SLOTS", None)
+    if slots is not None:  # slots named by the layout
+        assert sum(s.startswith("transitions[") for s in slots) == n * n
+        assert sum(s.startswith("time_in_mode[") for s in slots) == n
+    # the hysteresis table maps every mode and region to a registry mode, and a run starting
+    # outside the ball starts in the approach mode
+    for knows in (True, False):
+        s = scenario(controller={"knows_current": knows, "vmax_mps": 0.1})
+        C = pack(s).controller
+        for sigma in modes.NUMBERS:
+            for region in range(len(L.REGION_NAMES)):
+                assert next_sigma(C, sigma, region) in modes.NUMBERS
+    from dpctl.simulate import simulate
+
+    traj = simulate(scenario(simulation={"duration_s": 20.0}))
+    assert set(np.unique(traj.column("sigma")).astype(int)) <= set(modes.NUMBERS)
+    assert int(traj.column("sigma")[0]) == modes.APPROACH
+    m = traj.metrics
+    assert set(m["transitions"]) <= set(modes.TRANSITIONS) and len(m["transitions"]) >= 2
+    assert list(m["time_in_mode_s"]) == [str(k) for k in modes.NUMBERS]
+    assert sum(m["time_in_mode_s"].values()) == pytest.approx(20.0)
+    with pytest.raises(KeyError, match=r"dpctl\.modes\.MODES"):
+        modes.get(4)

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from dpctl.core import layout as L
+from dpctl.modes import APPROACH, MODES
 
 FRAME_WORLD = "map"
 FRAME_BODY = "base_link"
@@ -36,7 +37,8 @@ PATH_MAX_MESSAGES = 100
 #: /vehicle/pose and /tf at most this often (a full-rate log keeps every step on /dpctl/state)
 POSE_MAX_RATE_HZ = 50.0
 
-SIGMA_NAMES = {1: "gamma1 (approach)", 2: "gamma2", 3: "gamma3 (hold heading)"}
+#: sigma -> 'gamma1 (approach)' (dpctl.modes)
+SIGMA_NAMES = {m.number: m.name for m in MODES}
 
 
 def log_time_ns(t: float) -> int:
@@ -255,7 +257,7 @@ def foxglove_messages(traj: Any, verdict: Any) -> list[tuple[int, str, bytes]]:
     cur = None if s.current is None else (s.current.speed_mps, s.current_direction_rad)
     put(0, "/goal", goal_scene(0, s.controller.r0_m, s.eps_m, cur))
     known = "known" if s.controller.knows_current else "unknown"
-    sigma0 = int(samples[0, L.L_SIGMA]) if len(samples) else 1
+    sigma0 = int(samples[0, L.L_SIGMA]) if len(samples) else APPROACH
     put(0, "/controller/log", log_message(
         0, INFO, f"start: scenario {s.name}, {known} current, sigma = {sigma0} "
                  f"({SIGMA_NAMES[sigma0]}), r0 = {s.controller.r0_m:g} m, eps = {s.eps_m:g} m"))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from dpctl.core.layout import LOG_FIELDS
+from dpctl.modes import MODES, NUMBERS
 
 #: bumped whenever a message layout changes incompatibly; readers check it
 LOG_FORMAT_VERSION = 1
@@ -17,7 +18,8 @@ _UNITS = {
     "u": "surge velocity over ground, m/s", "v": "sway velocity over ground, m/s",
     "tau_u": "surge force, N", "tau_r": "yaw moment, N m",
     "u_rd": "desired relative surge velocity, m/s", "r_d": "desired yaw rate, rad/s",
-    "sigma": "active control law (1, 2, 3)", "pos_err": "position error |r|, m",
+    "sigma": "active control law: " + ", ".join(f"{m.number} {m.name}" for m in MODES),
+    "pos_err": "position error |r|, m",
     "current_speed": "true current speed, m/s",
     "current_direction": "true current direction, rad",
     "tau_u_cmd": "surge force commanded by the controller (before actuator limits), N",
@@ -56,8 +58,8 @@ def mode_schema() -> dict[str, Any]:
         "type": "object",
         "properties": {
             "t": {"type": "number", "description": "switch time, s"},
-            "from": {"type": "integer", "enum": [1, 2, 3]},
-            "to": {"type": "integer", "enum": [1, 2, 3]},
+            "from": {"type": "integer", "enum": list(NUMBERS)},
+            "to": {"type": "integer", "enum": list(NUMBERS)},
             "region": {"type": "string", "enum": ["A", "B", "G1", "G2"],
                        "description": "region of the state at the switch"},
             "x": {"type": "number"}, "y": {"type": "number"}, "psi": {"type": "number"},

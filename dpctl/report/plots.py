@@ -35,9 +35,10 @@ from matplotlib.patches import Circle, Patch, Wedge  # noqa: E402
 from dpctl.atomic import atomic_path  # noqa: E402
 from dpctl.core import layout as L  # noqa: E402
 from dpctl.log.reader import LogData  # noqa: E402
+from dpctl.modes import MODES  # noqa: E402
 
-MODE_COLORS = {1: "#0072B2", 2: "#E69F00", 3: "#009E73"}
-MODE_LABELS = {1: "σ=1  γ1 (approach)", 2: "σ=2  γ2", 3: "σ=3  γ3 (hold ψ)"}
+MODE_COLORS = {m.number: m.colour for m in MODES}
+MODE_LABELS = {m.number: m.label for m in MODES}
 BALL_COLOR = "#555555"
 EPS_COLOR = "#D55E00"
 CURRENT_COLOR = "#56B4E9"
@@ -88,7 +89,7 @@ def envelope(t: np.ndarray, *ys: np.ndarray, limit: int = MAX_POINTS) -> tuple[n
 def shade_modes(ax: Any, intervals: list[tuple[float, float, int]], alpha: float = 0.13) -> None:
     """Mode shading behind a time axis (one collection per mode, so thousands of switches are
     cheap)."""
-    for sig in (1, 2, 3):
+    for sig in MODE_COLORS:
         spans = [(a, b - a) for a, b, s in intervals if s == sig and b > a]
         if spans:
             ax.broken_barh(spans, (0, 1), transform=ax.get_xaxis_transform(),
@@ -97,7 +98,7 @@ def shade_modes(ax: Any, intervals: list[tuple[float, float, int]], alpha: float
 
 def mode_legend_handles(present: set[int]) -> list[Any]:
     return [Patch(facecolor=MODE_COLORS[s], alpha=0.5, label=MODE_LABELS[s])
-            for s in (1, 2, 3) if s in present]
+            for s in MODE_COLORS if s in present]
 
 
 def _with_mode_legend(fig: Figure, log: LogData, iv: list[tuple[float, float, int]],
@@ -352,8 +353,8 @@ def modes_figure(log: LogData) -> Figure:
     ts = [iv[0][0]] + [b for _, b, _ in iv]
     ss = [sg for _, _, sg in iv] + [iv[-1][2]]
     ax.step(ts, ss, where="post", color="black", linewidth=0.7)
-    ax.set_yticks([1, 2, 3], [MODE_LABELS[k] for k in (1, 2, 3)])
-    ax.set_ylim(0.5, 3.5)
+    ax.set_yticks(list(MODE_LABELS), list(MODE_LABELS.values()))
+    ax.set_ylim(min(MODE_LABELS) - 0.5, max(MODE_LABELS) + 0.5)
     ax.set_xlim(S[0, L.L_T], S[-1, L.L_T])
     ax.set_xlabel("t [s]")
     ax.set_ylabel("mode σ")

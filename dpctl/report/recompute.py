@@ -32,6 +32,7 @@ import numpy as np
 from dpctl import criteria as C
 from dpctl.core import layout as L
 from dpctl.log.reader import FLIP_FIELDS, MODE_FIELDS, LogData
+from dpctl.modes import APPROACH, HOLD_HEADING, NUMBERS, transition
 from dpctl.verdict import CriterionResult, Verdict, evaluate
 
 TWO_PI = 2.0 * math.pi
@@ -163,12 +164,12 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
     r0 = s.controller.r0_m
     sampled = getattr(s.controller, "sample_rate_hz", None) is not None
     t_entry: float | None
-    if sigma0 != 1:  # started inside the ball
+    if sigma0 != APPROACH:  # started inside the ball
         t_entry, eps0 = 0.0, float(pos[0])
         kinds["t_entry_s"] = EXACT
     elif not sampled:
         # continuous control: the first switch out of sigma=1 (located exactly)
-        out_of_1 = modes[modes[:, 1] == 1] if len(modes) else modes
+        out_of_1 = modes[modes[:, 1] == APPROACH] if len(modes) else modes
         t_entry = float(out_of_1[0, 0]) if len(out_of_1) else None
         eps0 = float(out_of_1[0, 7]) if len(out_of_1) else math.nan
         kinds["t_entry_s"] = EXACT
@@ -227,11 +228,11 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
     # switches, transitions, dwell, time in mode: from the mode events
     m["switches"] = int(len(modes))
     trans: dict[str, int] = {}
-    for a in (1, 2, 3):
-        for b in (1, 2, 3):
+    for a in NUMBERS:
+        for b in NUMBERS:
             n = int(np.sum((modes[:, 1] == a) & (modes[:, 2] == b))) if len(modes) else 0
             if a != b and n > 0:
-                trans[f"{a}->{b}"] = n
+                trans[transition(a, b)] = n
     m["transitions"] = trans
     dwell = None
     for k in range(1, len(modes)):
@@ -239,7 +240,7 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
         if dwell is None or d < dwell:
             dwell = d
     m["min_dwell_s"] = dwell
-    tim = {1: 0.0, 2: 0.0, 3: 0.0}
+    tim = dict.fromkeys(NUMBERS, 0.0)
     prev, sig = 0.0, sigma0
     for ev in modes:
         tim[sig] += float(ev[0]) - prev
@@ -250,16 +251,17 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
         kinds[k] = EXACT
 
     # |wrap(psi)| at every switch leaving sigma=3, and at the end if the run ends in sigma=3
-    head = [abs(wrap(float(p))) for p in modes[modes[:, 1] == 3, 6]] if len(modes) else []
+    head = [abs(wrap(float(p))) for p in modes[modes[:, 1] == HOLD_HEADING, 6]] if len(
+        modes) else []
     final_sigma = int(S[-1, L.L_SIGMA])
-    if final_sigma == 3 and not diverged:
+    if final_sigma == HOLD_HEADING and not diverged:
         head.append(abs(wrap(float(S[-1, L.L_PSI]))))
     head = head[:HEADING_BUFFER]
     m["heading_end_sigma3_median_rad"] = float(np.median(head)) if head else None
     m["heading_end_sigma3_max_rad"] = float(np.max(head)) if head else None
     m["sigma3_intervals"] = len(head)
-    left_3 = int(np.sum(modes[:, 1] == 3)) if len(modes) else 0
-    m["sigma3_intervals_total"] = left_3 + int(final_sigma == 3 and not diverged)
+    left_3 = int(np.sum(modes[:, 1] == HOLD_HEADING)) if len(modes) else 0
+    m["sigma3_intervals_total"] = left_3 + int(final_sigma == HOLD_HEADING and not diverged)
     m["sgn_flips"] = int(len(flips))
     for k in ("heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad",
               "sigma3_intervals", "sigma3_intervals_total", "sgn_flips"):

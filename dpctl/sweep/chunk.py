@@ -13,9 +13,8 @@ from typing import Any
 
 from dpctl import __version__
 from dpctl.criteria import NAMES as CRITERIA
+from dpctl.modes import TRANSITIONS
 from dpctl.scenario.models import Scenario
-
-TRANSITIONS = ("1->2", "1->3", "2->1", "2->3", "3->1", "3->2")
 
 
 @dataclass
