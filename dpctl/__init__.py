@@ -25,7 +25,7 @@ _cache.configure()
 
 _EXPORTS = {
     "Scenario": "dpctl.scenario.models",
-    "InputError": "dpctl.scenario.loader",
+    "InputError": "dpctl.errors",
     "load_scenario": "dpctl.scenario.loader",
     "scenario_from_text": "dpctl.scenario.loader",
     "pack": "dpctl.pack",

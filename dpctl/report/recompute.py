@@ -8,6 +8,8 @@ the kernel does, and says how far the log can take it:
 - exact: follows from the events and the last sample alone, whatever the log rate (entry time,
   switches, transitions, dwell, time in each mode, heading at the end of sigma=3, flips, final
   error).
+- upper: a minimum over points, of which the log holds only some: an upper bound, equal to
+  the kernel's value when the log is full-rate (closest approach).
 - bound: a maximum over points, of which the log holds only some: a lower bound, equal to the
   kernel's value when the log is full-rate (eps after entry, max error, peak torques: the mode
   and flip records carry the torques just after each jump) unless the maximum falls on an
@@ -27,8 +29,10 @@ from typing import Any
 
 import numpy as np
 
+from dpctl import criteria as C
 from dpctl.core import layout as L
 from dpctl.log.reader import FLIP_FIELDS, MODE_FIELDS, LogData
+from dpctl.modes import APPROACH, HOLD_HEADING, NUMBERS, transition
 from dpctl.verdict import CriterionResult, Verdict, evaluate
 
 TWO_PI = 2.0 * math.pi
@@ -38,14 +42,8 @@ HEADING_BUFFER = 100_000
 #: relative tolerance for "equal to float precision" (sums of many increments)
 REL_TOL = 1e-9
 
-EXACT, BOUND, SAMPLED, APPROX, UNAVAILABLE = "exact", "bound", "sampled", "approx", "unavailable"
-
-#: criterion -> metric it is judged on
-CRITERION_METRIC = {
-    "finite": "t_stop_s", "enter_within_s": "t_entry_s", "eps_m": "eps_after_entry_m",
-    "heading_tol_deg": "heading_end_sigma3_median_rad", "min_dwell_s": "min_dwell_s",
-    "max_tau_u": "peak_tau_u", "max_tau_r": "peak_tau_r",
-}
+EXACT, BOUND, UPPER, SAMPLED, APPROX, UNAVAILABLE = (
+    "exact", "bound", "upper", "sampled", "approx", "unavailable")
 
 
 def wrap(a: float) -> float:
@@ -61,7 +59,7 @@ class MetricCheck:
     stored: Any
     recomputed: Any
     kind: str  # exact, bound, sampled, unavailable
-    status: str  # equal, close, lower, approx, mismatch, n/a
+    status: str  # equal, close, lower, upper, approx, mismatch, n/a
     note: str = ""
 
 
@@ -77,6 +75,9 @@ class CriterionCheck:
     limit: float | None
     status: str  # agree, limited, unconfirmed, mismatch, new, missing
     message: str
+    margin: float | None = None  # recomputed, in the criterion's unit
+    margin_normalised: float | None = None
+    stored_margin: float | None = None
 
 
 @dataclass
@@ -117,6 +118,18 @@ class Recheck:
         return bool(self.log.stored_verdict.get("passed"))
 
 
+def _rms_after_entry(S: np.ndarray, t_entry: float | None) -> tuple[float | None, str]:
+    """RMS of |r| over the samples at or after the first entry, summed in time order as the
+    kernel sums its grid points: exact at full rate, an estimate from a decimated log."""
+    if t_entry is None:
+        return None, EXACT
+    x, y = S[:, L.L_X], S[:, L.L_Y]
+    after = (x * x + y * y)[S[:, L.L_T] >= t_entry]
+    if not after.size:
+        return None, APPROX
+    return math.sqrt(float(np.cumsum(after)[-1]) / after.size), APPROX
+
+
 def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
     """Metrics (the keys of `dpctl.simulate.metrics_from_vector`) from a log; and their kinds."""
     s = log.scenario
@@ -151,12 +164,12 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
     r0 = s.controller.r0_m
     sampled = getattr(s.controller, "sample_rate_hz", None) is not None
     t_entry: float | None
-    if sigma0 != 1:  # started inside the ball
+    if sigma0 != APPROACH:  # started inside the ball
         t_entry, eps0 = 0.0, float(pos[0])
         kinds["t_entry_s"] = EXACT
     elif not sampled:
         # continuous control: the first switch out of sigma=1 (located exactly)
-        out_of_1 = modes[modes[:, 1] == 1] if len(modes) else modes
+        out_of_1 = modes[modes[:, 1] == APPROACH] if len(modes) else modes
         t_entry = float(out_of_1[0, 0]) if len(out_of_1) else None
         eps0 = float(out_of_1[0, 7]) if len(out_of_1) else math.nan
         kinds["t_entry_s"] = EXACT
@@ -204,15 +217,22 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
         allpos.append(float(flip_pos.max()))
     m["max_error_m"] = max(allpos)
     kinds["max_error_m"] = BOUND
+    m["rms_error_m"], kinds["rms_error_m"] = _rms_after_entry(S, t_entry)
+    # min |r| over the grid points (all samples at full rate) and the first-entry instant
+    closest = [float(pos.min())]
+    if t_entry is not None:
+        closest.append(eps0)  # r0 for a sampled-control entry
+    m["min_error_m"] = min(closest)
+    kinds["min_error_m"] = UPPER
 
     # switches, transitions, dwell, time in mode: from the mode events
     m["switches"] = int(len(modes))
     trans: dict[str, int] = {}
-    for a in (1, 2, 3):
-        for b in (1, 2, 3):
+    for a in NUMBERS:
+        for b in NUMBERS:
             n = int(np.sum((modes[:, 1] == a) & (modes[:, 2] == b))) if len(modes) else 0
             if a != b and n > 0:
-                trans[f"{a}->{b}"] = n
+                trans[transition(a, b)] = n
     m["transitions"] = trans
     dwell = None
     for k in range(1, len(modes)):
@@ -220,7 +240,7 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
         if dwell is None or d < dwell:
             dwell = d
     m["min_dwell_s"] = dwell
-    tim = {1: 0.0, 2: 0.0, 3: 0.0}
+    tim = dict.fromkeys(NUMBERS, 0.0)
     prev, sig = 0.0, sigma0
     for ev in modes:
         tim[sig] += float(ev[0]) - prev
@@ -231,17 +251,20 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
         kinds[k] = EXACT
 
     # |wrap(psi)| at every switch leaving sigma=3, and at the end if the run ends in sigma=3
-    head = [abs(wrap(float(p))) for p in modes[modes[:, 1] == 3, 6]] if len(modes) else []
+    head = [abs(wrap(float(p))) for p in modes[modes[:, 1] == HOLD_HEADING, 6]] if len(
+        modes) else []
     final_sigma = int(S[-1, L.L_SIGMA])
-    if final_sigma == 3 and not diverged:
+    if final_sigma == HOLD_HEADING and not diverged:
         head.append(abs(wrap(float(S[-1, L.L_PSI]))))
     head = head[:HEADING_BUFFER]
     m["heading_end_sigma3_median_rad"] = float(np.median(head)) if head else None
     m["heading_end_sigma3_max_rad"] = float(np.max(head)) if head else None
     m["sigma3_intervals"] = len(head)
+    left_3 = int(np.sum(modes[:, 1] == HOLD_HEADING)) if len(modes) else 0
+    m["sigma3_intervals_total"] = left_3 + int(final_sigma == HOLD_HEADING and not diverged)
     m["sgn_flips"] = int(len(flips))
     for k in ("heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad",
-              "sigma3_intervals", "sgn_flips"):
+              "sigma3_intervals", "sigma3_intervals_total", "sgn_flips"):
         kinds[k] = EXACT
     # heading-error wraps are jumps the log does not record (none in sampled control)
     m["heading_wraps"] = 0 if sampled else None
@@ -333,6 +356,11 @@ def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
     if kind == APPROX and stored is not None and rec is not None:
         return MetricCheck(name, stored, rec, kind, "approx",
                            "interpolated between logged samples; exact only at full rate")
+    if kind == UPPER and stored is not None and rec is not None and (
+            float(rec) >= float(stored) * (1 - REL_TOL)):
+        return MetricCheck(name, stored, rec, kind, "upper",
+                           "the minimum falls on an instant the log does not hold" if full
+                           else "an upper bound from the logged samples and events")
     if kind in (BOUND, SAMPLED) and stored is not None and rec is not None:
         try:
             lower = float(rec) <= float(stored) * (1 + REL_TOL) + 1e-300
@@ -353,11 +381,22 @@ def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
 
 EVENT_METRICS = ("switches", "transitions", "min_dwell_s", "time_in_mode_s",
                  "heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad",
-                 "sigma3_intervals", "sgn_flips", "events_located", "events_capped")
+                 "sigma3_intervals", "sigma3_intervals_total", "sgn_flips", "events_located",
+                 "events_capped")
 
 
 def _stored_criteria(log: LogData) -> dict[str, dict[str, Any]]:
     return {c["name"]: c for c in log.stored_verdict.get("criteria", [])}
+
+
+def _unconfirmed_margin(c: CriterionResult, stored: dict[str, Any]) -> dict[str, float]:
+    """The margin of a criterion failed because the log cannot settle it: the smaller of the
+    recomputed and the stored one, and never positive."""
+    margin, norm = c.margin, c.margin_normalised
+    sm, sn = stored.get("margin"), stored.get("margin_normalised")
+    if sm is not None and sn is not None and sn < norm:
+        margin, norm = float(sm), float(sn)
+    return {"margin": min(margin, 0.0), "margin_normalised": min(norm, 0.0)}
 
 
 def recheck(log: LogData) -> Recheck:
@@ -382,9 +421,8 @@ def recheck(log: LogData) -> Recheck:
     criteria: list[CriterionResult] = []
     for c in raw.criteria:
         sc = stored_c.get(c.name)
-        metric = CRITERION_METRIC.get(c.name, "")
-        mc = by_name.get(metric)
-        limited = mc is not None and mc.status in ("lower", "approx")
+        mc = by_name.get(C.get(c.name).metric)
+        limited = mc is not None and mc.status in ("lower", "upper", "approx")
         if sc is None:
             status, crit = "new", c
         elif bool(sc["passed"]) == c.passed and _same(sc.get("value"), c.value, REL_TOL):
@@ -393,8 +431,9 @@ def recheck(log: LogData) -> Recheck:
             status, crit = "limited", c
         elif limited and (mc.status == "approx" or (c.passed and not sc["passed"])):
             status = "unconfirmed"
-            what = "a lower bound" if mc.status == "lower" else "an interpolation"
-            crit = replace(c, passed=False, message=(
+            what = {"lower": "a lower bound", "upper": "an upper bound"}.get(
+                mc.status, "an interpolation")
+            crit = replace(c, passed=False, **_unconfirmed_margin(c, sc), message=(
                 f"{c.message}; from the log alone ({what}) it {'passes' if c.passed else 'fails'}"
                 f", but the run measured {sc.get('value')!r} and "
                 f"{'passed' if sc['passed'] else 'failed'}: the log cannot settle it"))
@@ -404,7 +443,8 @@ def recheck(log: LogData) -> Recheck:
         ccs.append(CriterionCheck(
             c.name, None if sc is None else bool(sc["passed"]),
             None if sc is None else sc.get("value"), crit.passed, crit.value, crit.limit,
-            status, crit.message))
+            status, crit.message, crit.margin, crit.margin_normalised,
+            None if sc is None else sc.get("margin")))
     for name, sc in stored_c.items():
         if name not in {c.name for c in raw.criteria}:
             ccs.append(CriterionCheck(name, bool(sc["passed"]), sc.get("value"), False, None,
