@@ -1,4 +1,4 @@
-# The paper's Fig. 6 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
+# The paper's Fig. 6 (Panagou & Kyriakopoulos, Sec. 6), per docs/model.md section 9.
 name: known-worst-case
 description: "Fig. 6: known current, beta_c = 160 deg"
 vehicle:

@@ -1,4 +1,4 @@
-# The paper's Fig. 7 (Panagou & Kyriakopoulos, Sec. 6), per EQUATIONS.md section 6.
+# The paper's Fig. 7 (Panagou & Kyriakopoulos, Sec. 6), per docs/model.md section 9.
 name: saturated
 description: "Fig. 7: unknown current (only vmax = 0.1 m/s), beta_c = 160 deg"
 vehicle:
