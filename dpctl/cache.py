@@ -117,10 +117,13 @@ def cache_dir(env: Mapping[str, str] | None = None) -> tuple[Path, str]:
 def _unwritable(path: Path) -> str | None:
     """Why `path` cannot be created and written (checked without writing anything), or None."""
     probe = path
-    while not probe.exists():
-        if probe.parent == probe:
-            return f"no existing parent folder of {path}"
-        probe = probe.parent
+    try:
+        while not probe.exists():
+            if probe.parent == probe:
+                return f"no existing parent folder of {path}"
+            probe = probe.parent
+    except OSError as exc:  # e.g. a parent folder the user may not enter
+        return f"{probe} cannot be inspected ({exc.strerror})"
     if not probe.is_dir():
         return f"{probe} is a file, not a folder"
     if not os.access(probe, os.W_OK | os.X_OK):
@@ -158,9 +161,9 @@ def configure() -> CacheLocation:
     kernel_dir = root / KERNEL_SUBDIR
     problem = _unwritable(kernel_dir)
     if problem is not None:
-        inherited = Path(os.environ.get(TEMP_ENV_VAR) or "/nonexistent")
-        if inherited.is_dir() and _unwritable(inherited) is None:
-            kernel_dir = inherited  # a worker of a dpctl process: share its compiled kernel
+        inherited = os.environ.get(TEMP_ENV_VAR, "")
+        if inherited and Path(inherited).is_dir() and _unwritable(Path(inherited)) is None:
+            kernel_dir = Path(inherited)  # a worker of a dpctl process: share its kernel
         else:
             try:
                 kernel_dir = Path(tempfile.mkdtemp(prefix="dpctl-kernel-"))

@@ -89,6 +89,15 @@ def test_unusable_cache_dir_falls_back_to_a_temporary_folder(tmp_path: Path) -> 
     assert list(temp.iterdir()) == []
 
 
+def test_a_folder_that_cannot_be_inspected_is_unusable(monkeypatch: pytest.MonkeyPatch) -> None:
+    def denied(self: Path) -> bool:
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "exists", denied)
+    assert cache._unwritable(Path("/srv/x/dpctl")) == (
+        "/srv/x/dpctl cannot be inspected (Permission denied)")
+
+
 def test_prepare_kernel_warns_once_about_an_unusable_cache(
     monkeypatch: pytest.MonkeyPatch, warm_kernel: None,
 ) -> None:
