@@ -26,7 +26,12 @@ import sys
 import types
 from typing import Any
 
+from dpctl import cache as _cache
+
 __version__ = "0.1.0"
+
+# before anything imports the kernel: numba's cache goes to the user's cache folder
+_cache.configure()
 
 _EXPORTS = {
     "Scenario": "dpctl.scenario.models",

@@ -133,11 +133,11 @@ class Trajectory:
     ----------
     scenario : Scenario
         What was simulated.
-    samples : numpy.ndarray, shape (N, 22)
+    samples : numpy.ndarray, shape (N, layout.N_LOG)
         One row per log instant, columns `names` (``dpctl.units.SAMPLES``).
-    events : numpy.ndarray, shape (M, 14)
+    events : numpy.ndarray, shape (M, layout.N_EVENT)
         One row per jump (mode switch or gamma1 sgn flip), columns ``dpctl.units.EVENTS``.
-    metrics_vector : numpy.ndarray, shape (38,)
+    metrics_vector : numpy.ndarray, shape (layout.N_METRICS,)
         The kernel's metrics, as it returned them (named in `metrics`).
 
     Attributes

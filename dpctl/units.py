@@ -9,6 +9,8 @@ a dimensionless fraction.
 from __future__ import annotations
 
 from dpctl.core.layout import EVENT_FIELDS, LOG_FIELDS
+from dpctl.modes import MODES
+from dpctl.modes import TRANSITIONS as _TRANSITIONS
 
 #: logged signal -> (unit, meaning); the columns of `Trajectory.samples`, in order
 SAMPLES: dict[str, tuple[str, str]] = {
@@ -25,7 +27,7 @@ SAMPLES: dict[str, tuple[str, str]] = {
     "tau_r": ("N m", "yaw moment"),
     "u_rd": ("m/s", "desired relative surge velocity"),
     "r_d": ("rad/s", "desired yaw rate"),
-    "sigma": ("", "active control law (1, 2, 3)"),
+    "sigma": ("", "active control law: " + ", ".join(f"{m.number} {m.name}" for m in MODES)),
     "pos_err": ("m", "position error |r|"),
     "current_speed": ("m/s", "true current speed"),
     "current_direction": ("rad", "true current direction"),
@@ -61,13 +63,16 @@ METRICS: dict[str, tuple[str, str]] = {
     "eps_after_entry_m": ("m", "largest position error after the first entry"),
     "final_error_m": ("m", "position error at the end"),
     "max_error_m": ("m", "largest position error"),
+    "rms_error_m": ("m", "root mean square position error after the first entry"),
+    "min_error_m": ("m", "smallest position error (grid points, t = 0 and the first entry)"),
     "switches": ("", "number of mode switches"),
     "transitions": ("", "number of switches per transition 'a->b' (only those that occur)"),
     "min_dwell_s": ("s", "shortest time between two switches; None if fewer than two"),
     "time_in_mode_s": ("s", "time spent in each mode '1', '2', '3'"),
     "heading_end_sigma3_median_rad": ("rad", "median |heading| at the end of sigma=3 intervals"),
     "heading_end_sigma3_max_rad": ("rad", "largest |heading| at the end of sigma=3 intervals"),
-    "sigma3_intervals": ("", "number of sigma=3 intervals"),
+    "sigma3_intervals": ("", "number of sigma=3 intervals the heading statistics cover"),
+    "sigma3_intervals_total": ("", "number of sigma=3 intervals, all of them"),
     "sgn_flips": ("", "number of gamma1 sgn flips"),
     "heading_wraps": ("", "number of heading wraps"),
     "peak_tau_u": ("N", "largest applied |tau_u|"),
@@ -87,8 +92,8 @@ METRICS: dict[str, tuple[str, str]] = {
     "diverged": ("", "the run stopped early (status is not ok)"),
 }
 
-#: mode-switch transitions, in the order of the flat metric columns
-TRANSITIONS = ("1->2", "1->3", "2->1", "2->3", "3->1", "3->2")
+#: mode-switch transitions, in the order of the flat metric columns (`dpctl.modes`)
+TRANSITIONS = _TRANSITIONS
 
 assert tuple(SAMPLES) == LOG_FIELDS and tuple(EVENTS) == EVENT_FIELDS
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from dpctl.core.layout import LOG_FIELDS
+from dpctl.modes import NUMBERS
 from dpctl.units import SAMPLES
 
 #: bumped whenever a message layout changes incompatibly; readers check it
@@ -43,8 +44,8 @@ def mode_schema() -> dict[str, Any]:
         "type": "object",
         "properties": {
             "t": {"type": "number", "description": "switch time, s"},
-            "from": {"type": "integer", "enum": [1, 2, 3]},
-            "to": {"type": "integer", "enum": [1, 2, 3]},
+            "from": {"type": "integer", "enum": list(NUMBERS)},
+            "to": {"type": "integer", "enum": list(NUMBERS)},
             "region": {"type": "string", "enum": ["A", "B", "G1", "G2"],
                        "description": "region of the state at the switch"},
             "x": {"type": "number"}, "y": {"type": "number"}, "psi": {"type": "number"},

@@ -255,15 +255,12 @@ def all_schemas() -> dict[str, dict[str, Any]]:
     out = {"scenario.schema.json": scenario_schema()}
     for name, factory in DPCTL_TOPICS.values():
         out[f"{name}.schema.json"] = factory()
-    try:
-        from dpctl.sweep.models import sweep_schema
-    except ImportError:  # pragma: no cover - the sweep room is optional at this stage
-        pass
-    else:
-        example = {"sweep": {"name": "ci-small", "base": "../paper/fig7.yaml", "combine": "grid",
-                             "vary": {"current.direction_deg": {"range": {
-                                 "start": 0, "stop": 315, "step": 45}}}}}
-        out["sweep.schema.json"] = standardise(sweep_schema(), example)
+    from dpctl.sweep.models import sweep_schema
+
+    example = {"sweep": {"name": "ci-small", "base": "../paper/fig7.yaml", "combine": "grid",
+                         "vary": {"current.direction_deg": {"range": {
+                             "start": 0, "stop": 315, "step": 45}}}}}
+    out["sweep.schema.json"] = standardise(sweep_schema(), example)
     return out
 
 

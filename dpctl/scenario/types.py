@@ -20,7 +20,6 @@ def no_bool(v: Any) -> Any:
 # pydantic could only export its private `gt` / `ge` keywords, which no validator knows).
 Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(no_bool)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(no_bool)]
-Negative = Annotated[float, Field(lt=0, allow_inf_nan=False), BeforeValidator(no_bool)]
 NonPositive = Annotated[float, Field(le=0, allow_inf_nan=False), BeforeValidator(no_bool)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False), BeforeValidator(no_bool)]
 Int = Annotated[int, BeforeValidator(no_bool)]

@@ -10,16 +10,14 @@ from pathlib import Path
 from typing import Any
 
 from dpctl import __version__
+from dpctl.criteria import NAMES as CRITERIA
+from dpctl.modes import TRANSITIONS
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.columns import AxisLayout
 from dpctl.trajectory import flat_metrics
-from dpctl.units import TRANSITIONS
 
 __all__ = ["CRITERIA", "TRANSITIONS", "ChunkResult", "ChunkTask", "flat_metrics", "row_record",
            "run_chunk"]
-
-CRITERIA = ("finite", "enter_within_s", "eps_m", "heading_tol_deg", "min_dwell_s", "max_tau_u",
-            "max_tau_r")
 
 
 @dataclass
@@ -45,6 +43,19 @@ class ChunkResult:
     steps: int = 0
 
 
+def criterion_columns(verdict: Any) -> dict[str, Any]:
+    """`pass_<criterion>` and `margin_<criterion>` (own unit) of every criterion in
+    `dpctl.criteria.CRITERIA` (None where the scenario does not check it), and `margin`."""
+    by_name = {c.name: c for c in verdict.criteria}
+    out: dict[str, Any] = {}
+    for name in CRITERIA:
+        c = by_name.get(name)
+        out[f"pass_{name}"] = None if c is None else c.passed
+        out[f"margin_{name}"] = None if c is None else float(c.margin)
+    out["margin"] = float(verdict.margin)
+    return out
+
+
 def row_record(index: int, sid: str, values: dict[str, Any], scenario: Scenario,
                mvec: Any, scenario_json: str, layout: AxisLayout | None = None
                ) -> dict[str, Any]:
@@ -59,9 +70,7 @@ def row_record(index: int, sid: str, values: dict[str, Any], scenario: Scenario,
     rec.update((layout or AxisLayout()).cells(values, scenario))
     rec["passed"] = verdict.passed
     rec["failed"] = verdict.failed
-    by_name = {c.name: c.passed for c in verdict.criteria}
-    for c in CRITERIA:
-        rec[f"pass_{c}"] = by_name.get(c)
+    rec.update(criterion_columns(verdict))
     rec["eps_limit_m"] = float(scenario.eps_m)
     rec["enter_limit_s"] = float(scenario.enter_within_s)
     rec.update(flat_metrics(metrics))

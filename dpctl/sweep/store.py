@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from dpctl.criteria import CRITERIA as CRITERIA_DEFS
 from dpctl.sweep.chunk import CRITERIA, flat_metrics
 from dpctl.sweep.columns import AxisLayout, column_name, leaf_paths, lookup, mapping_leaves
 from dpctl.sweep.models import Sweep
@@ -147,6 +148,11 @@ def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
                _field("failed", pa.list_(pa.string()), None, "the criteria that failed")]
     fields += [_field(f"pass_{c}", pa.bool_(), None, f"criterion {c} passed (null: not set)")
                for c in CRITERIA]
+    fields += [_field(f"margin_{c.name}", pa.float64(), c.unit or None,
+                      f"signed margin of {c.name}, positive passes (null: not set)")
+               for c in CRITERIA_DEFS]
+    fields.append(_field("margin", pa.float64(), "1", "the row's margin: the smallest "
+                         "normalised margin of its criteria (> 0 passes)"))
     fields += [_field("eps_limit_m", pa.float64(), "m", "the row's eps"),
                _field("enter_limit_s", pa.float64(), "s", "the row's entry deadline")]
     units = U.flat_metric_units()
