@@ -191,6 +191,18 @@ def test_both_validators_agree_at_the_limit(kind, field, keyword, value, valid, 
         assert f"{path[-1]}" in err and f"{f}:" in err, err  # positioned at the field
 
 
+@pytest.mark.parametrize("text, valid", [("+20 %", True), ("20%", True), ("-99.5 %", True),
+                                         ("-100 %", False), ("-150%", False), ("lots", False)])
+def test_percent_text_agrees(text, valid, tmp_path, capsys) -> None:
+    doc = copy.deepcopy(ERRORS)
+    doc["controller"]["model_error_pct"]["m22"] = text
+    schema_ok = jsonschema.Draft202012Validator(_schema("scenario")).is_valid(doc)
+    f = tmp_path / "pct.yaml"
+    f.write_text(yaml.safe_dump(doc, sort_keys=False))
+    assert (main(["validate", str(f)]) == 0) is valid, capsys.readouterr().err
+    assert schema_ok is valid
+
+
 def test_shipped_files_name_their_schema_on_the_first_line() -> None:
     files = sorted((ROOT / "scenarios").rglob("*.yaml"))
     assert len(files) >= 10

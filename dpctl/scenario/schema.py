@@ -15,7 +15,8 @@ than field by field in the models:
 
 Not expressible in JSON Schema, and so checked only by `dpctl validate`: rules between fields
 (``dt_s`` < ``duration_s``, the inertia block positive definite, one of eps_m / r_eps_m, ...),
-finite numbers (YAML's ``.inf``/``.nan``), and percentages written as text (``'+20 %'``).
+finite numbers (YAML's ``.inf``/``.nan``), and percentages written as text in exponent
+form (``'-1e1 %'``).
 """
 
 from __future__ import annotations
@@ -227,6 +228,19 @@ def gain_constraints(schema: dict[str, Any]) -> None:
         for k, lo in GAIN_BOUNDS.items()}}}}
 
 
+#: a percentage written as text ('+20 %', '-15.5%') that is > -100, as `ModelErrorPct` reads it
+PERCENT_TEXT = r"^\s*(\+?\d+(\.\d*)?|-0*\d{1,2}(\.\d*)?)\s*%?\s*$"
+
+
+def percent_text(schema: dict[str, Any]) -> None:
+    """Model errors may be written '+20 %' too: a string branch beside the number (in place)."""
+    model = schema.get("$defs", {}).get("ModelErrorPct", {})
+    for prop in model.get("properties", {}).values():
+        branches = prop.get("anyOf")
+        if branches is not None and not any(b.get("type") == "string" for b in branches):
+            branches.insert(1, {"type": "string", "pattern": PERCENT_TEXT})
+
+
 def standardise(schema: dict[str, Any], example: dict[str, Any] | None = None
                 ) -> dict[str, Any]:
     """A pydantic export made standard (see the module docstring); returns a new schema."""
@@ -234,6 +248,7 @@ def standardise(schema: dict[str, Any], example: dict[str, Any] | None = None
     out.pop("$id", None)
     standard_keywords(out)
     gain_constraints(out)
+    percent_text(out)
     annotate(out)
     out = {"$schema": DRAFT, **{k: v for k, v in out.items() if k != "$schema"}}
     if example is not None:
