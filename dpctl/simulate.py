@@ -11,6 +11,12 @@ import numpy as np
 from dpctl import modes as MODES
 from dpctl.core import layout as L
 from dpctl.core.kernel import simulate_batch, simulate_one
+
+# re-exported for code outside the kernel's rooms: the names of `Trajectory.samples` and
+# `.events` columns, and the length of a metrics vector
+from dpctl.core.layout import EVENT_FIELDS as EVENT_FIELDS
+from dpctl.core.layout import LOG_FIELDS as LOG_FIELDS
+from dpctl.core.layout import N_METRICS as N_METRICS
 from dpctl.pack import KernelInputs, pack
 from dpctl.scenario.models import Scenario
 

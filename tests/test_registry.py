@@ -291,3 +291,38 @@ def test_the_kernel_modes_are_the_registry_modes() -> None:
     assert sum(m["time_in_mode_s"].values()) == pytest.approx(20.0)
     with pytest.raises(KeyError, match=r"dpctl\.modes\.MODES"):
         modes.get(4)
+
+
+# -- one event-row layout ------------------------------------------------------------------------
+
+def test_log_event_columns_are_the_kernel_event_row_by_name(tmp_path) -> None:
+    """The log's mode and flip rows are the kernel's event rows (layout.EVENT_FIELDS), read and
+    written by name: a round trip through a log gives back every shared column bit for bit."""
+    from dpctl.log.reader import read_log
+    from dpctl.log.schemas import FLIP_FIELDS, MODE_FIELDS, mode_schema
+    from dpctl.run import run_loaded
+    from dpctl.simulate import EVENT_FIELDS
+
+    order = [EVENT_FIELDS.index(f) for f in MODE_FIELDS]
+    assert order == sorted(order) and "kind" not in MODE_FIELDS
+    assert mode_schema()["required"] == list(MODE_FIELDS)
+    assert [f for f in FLIP_FIELDS if f != "which"] == [
+        f for f in EVENT_FIELDS if f in FLIP_FIELDS]
+    s = scenario(simulation={"duration_s": 20.0})
+    res = run_loaded(s, tmp_path)
+    log = read_log(res.log)
+    ev = res.trajectory.events
+    kind = ev[:, EVENT_FIELDS.index("kind")]
+    modes_k, flips_k = ev[kind == L.KIND_MODE], ev[kind != L.KIND_MODE]
+    assert len(log.modes) == len(modes_k) >= 3
+    for f in MODE_FIELDS:
+        if f not in ("region", "located"):
+            assert np.array_equal(log.modes[:, MODE_FIELDS.index(f)],
+                                  modes_k[:, EVENT_FIELDS.index(f)]), f
+    assert np.array_equal(log.modes[:, MODE_FIELDS.index("region")],
+                          modes_k[:, EVENT_FIELDS.index("region")])
+    assert len(log.flips) == len(flips_k)
+    for f in FLIP_FIELDS:
+        if f not in ("which", "located"):
+            assert np.array_equal(log.flips[:, FLIP_FIELDS.index(f)],
+                                  flips_k[:, EVENT_FIELDS.index(f)]), f

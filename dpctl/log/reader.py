@@ -25,18 +25,13 @@ import numpy as np
 
 from dpctl.core import layout as L
 from dpctl.errors import InputError, Problem
-from dpctl.log.schemas import DPCTL_TOPICS, LOG_FORMAT_VERSION
+
+# FLIP_FIELDS, MODE_FIELDS: columns of `LogData.flips` and `.modes` (re-exported)
+from dpctl.log.schemas import DPCTL_TOPICS, FLIP_FIELDS, LOG_FORMAT_VERSION, MODE_FIELDS
 from dpctl.scenario.models import Scenario
 
 MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_LEN = 1 + 8 + 8 + 8 + 4  # opcode, length, summary_start, summary_offset_start, crc
-
-#: columns of `LogData.modes`
-MODE_FIELDS = ("t", "from", "to", "region", "x", "y", "psi", "pos_err", "located", "tau_u",
-               "tau_r", "tau_u_cmd", "tau_r_cmd")
-#: columns of `LogData.flips` (which: 1 heading sgn, 2 dipole sgn, as layout.KIND_*)
-FLIP_FIELDS = ("t", "which", "from", "to", "x", "y", "located", "tau_u", "tau_r", "tau_u_cmd",
-               "tau_r_cmd")
 
 
 @dataclass

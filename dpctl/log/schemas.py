@@ -2,14 +2,50 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
-from dpctl.core.layout import LOG_FIELDS
+from dpctl.core import layout as _layout
+from dpctl.core.layout import EVENT_FIELDS, LOG_FIELDS
 from dpctl.modes import MODES, NUMBERS
 
 #: bumped whenever a message layout changes incompatibly; readers check it
 LOG_FORMAT_VERSION = 1
 LOG_PROFILE = "dpctl"
+
+# The messages' fields, by name, from the kernel's row layouts (dpctl.core.layout): the writer
+# writes them and the reader reads them (`LogData.samples`, `.modes`, `.flips` columns) by these
+# names, so neither side depends on a column number.
+#: /dpctl/state: one sample row
+STATE_FIELDS: tuple[str, ...] = LOG_FIELDS
+#: /dpctl/mode: an event row without its kind
+MODE_FIELDS: tuple[str, ...] = tuple(f for f in EVENT_FIELDS if f != "kind")
+#: /dpctl/flip: an event row with its kind as `which`, without region, heading and |r|
+FLIP_FIELDS: tuple[str, ...] = tuple("which" if f == "kind" else f for f in EVENT_FIELDS
+                                     if f not in ("region", "psi", "pos_err"))
+#: /dpctl/flip `which`, by the kernel's event kind
+FLIP_WHICH = {_layout.KIND_FLIP_HEADING_SIGN: "heading", _layout.KIND_FLIP_DIPOLE_SIGN: "dipole"}
+_COLUMN = {f: i for i, f in enumerate(EVENT_FIELDS)}
+
+
+def event_message(row: Sequence[float]) -> tuple[str, dict[str, Any]]:
+    """A kernel event row (columns `EVENT_FIELDS`) as its topic and JSON message."""
+    kind = int(row[_COLUMN["kind"]])
+    mode = kind == _layout.KIND_MODE
+    msg: dict[str, Any] = {}
+    for f in MODE_FIELDS if mode else FLIP_FIELDS:
+        v = row[_COLUMN["kind" if f == "which" else f]]
+        if f in ("from", "to"):
+            msg[f] = int(v)
+        elif f == "region":
+            msg[f] = _layout.REGION_NAMES[int(v)]
+        elif f == "located":
+            msg[f] = bool(v == _layout.TIMING_LOCATED)
+        elif f == "which":
+            msg[f] = FLIP_WHICH[kind]
+        else:
+            msg[f] = float(v)
+    return ("/dpctl/mode" if mode else "/dpctl/flip"), msg
 
 _UNITS = {
     "t": "simulation time, s", "x": "position x, m", "y": "position y, m",
@@ -44,8 +80,8 @@ def state_schema() -> dict[str, Any]:
         "title": "dpctl.State",
         "description": "Vehicle and controller state at one log instant (flat, numeric).",
         "type": "object",
-        "properties": {f: {"type": "number", "description": _UNITS[f]} for f in LOG_FIELDS},
-        "required": list(LOG_FIELDS),
+        "properties": {f: {"type": "number", "description": _UNITS[f]} for f in STATE_FIELDS},
+        "required": list(STATE_FIELDS),
         "additionalProperties": False,
     }
 
@@ -69,8 +105,7 @@ def mode_schema() -> dict[str, Any]:
                         "at a step end (Zeno guard) or at a control sample (sampled control)"},
             **_TORQUES,
         },
-        "required": ["t", "from", "to", "region", "x", "y", "psi", "pos_err", "located",
-                     *_TORQUES],
+        "required": list(MODE_FIELDS),
         "additionalProperties": False,
     }
 
@@ -91,7 +126,7 @@ def flip_schema() -> dict[str, Any]:
             "located": {"type": "boolean"},
             **_TORQUES,
         },
-        "required": ["t", "which", "from", "to", "x", "y", "located", *_TORQUES],
+        "required": list(FLIP_FIELDS),
         "additionalProperties": False,
     }
 

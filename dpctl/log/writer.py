@@ -13,7 +13,7 @@ from dpctl import __version__
 from dpctl.atomic import atomic_path
 from dpctl.core import layout as L
 from dpctl.log.foxglove import foxglove_records
-from dpctl.log.schemas import DPCTL_TOPICS, LOG_FORMAT_VERSION, LOG_PROFILE
+from dpctl.log.schemas import DPCTL_TOPICS, LOG_FORMAT_VERSION, LOG_PROFILE, event_message
 from dpctl.scenario.loader import scenario_to_yaml
 from dpctl.simulate import Trajectory
 from dpctl.verdict import Verdict
@@ -30,11 +30,6 @@ def _clean(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return None
     return v
-
-
-def _torques(ev: Any) -> dict[str, float]:
-    return {"tau_u": float(ev[L.E_TAU_U]), "tau_r": float(ev[L.E_TAU_R]),
-            "tau_u_cmd": float(ev[L.E_TAU_U_CMD]), "tau_r_cmd": float(ev[L.E_TAU_R_CMD])}
 
 
 def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
@@ -60,21 +55,8 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
                 msg = {f: _clean(float(v)) for f, v in zip(L.LOG_FIELDS, row, strict=True)}
                 messages.append((ns(row[L.L_T]), state, json.dumps(msg).encode()))
         for ev in traj.events:
-            t = float(ev[L.E_T])
-            if ev[L.E_KIND] == L.KIND_MODE:
-                msg = {"t": t, "from": int(ev[L.E_FROM]), "to": int(ev[L.E_TO]),
-                       "region": L.REGION_NAMES[int(ev[L.E_REGION])], "x": float(ev[L.E_X]),
-                       "y": float(ev[L.E_Y]), "psi": float(ev[L.E_PSI]),
-                       "pos_err": float(ev[L.E_POS_ERR]),
-                       "located": bool(ev[L.E_LOCATED] == L.TIMING_LOCATED), **_torques(ev)}
-                topic = "/dpctl/mode"
-            else:
-                which = "heading" if ev[L.E_KIND] == L.KIND_FLIP_HEADING_SIGN else "dipole"
-                msg = {"t": t, "which": which, "from": int(ev[L.E_FROM]),
-                       "to": int(ev[L.E_TO]), "x": float(ev[L.E_X]), "y": float(ev[L.E_Y]),
-                       "located": bool(ev[L.E_LOCATED] == L.TIMING_LOCATED), **_torques(ev)}
-                topic = "/dpctl/flip"
-            messages.append((ns(t), chan[topic], json.dumps(msg).encode()))
+            topic, msg = event_message(ev)
+            messages.append((ns(msg["t"]), chan[topic], json.dumps(msg).encode()))
         messages.extend(foxglove_records(w, traj, verdict))
         messages.sort(key=lambda m: m[0])
         for seq, (t_ns, cid, data) in enumerate(messages):

@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 
 from dpctl import criteria as C
-from dpctl.core import layout as L
-from dpctl.log.reader import FLIP_FIELDS, MODE_FIELDS, LogData
+from dpctl.log.reader import LogData
+from dpctl.log.schemas import FLIP_FIELDS, MODE_FIELDS, STATE_FIELDS
 from dpctl.modes import APPROACH, HOLD_HEADING, NUMBERS, transition
 from dpctl.verdict import CriterionResult, Verdict, evaluate
 
@@ -118,214 +118,238 @@ class Recheck:
         return bool(self.log.stored_verdict.get("passed"))
 
 
-def _rms_after_entry(S: np.ndarray, t_entry: float | None) -> tuple[float | None, str]:
+class _View:
+    """A log's rows by column name, and what several metric groups share."""
+
+    def __init__(self, log: LogData):
+        self.log = log
+        self.scenario = log.scenario
+        S = log.samples
+        self.t = self.state("t")
+        self.pos = self.state("pos_err")
+        self.t_last = float(self.t[-1])
+        t_end = self.scenario.simulation.duration_s
+        # a run that reached the horizon logs its final instant; a diverged one stops short
+        self.diverged = self.t_last < t_end - 1e-9 * max(1.0, t_end)
+        self.sigma0 = int(self.state("sigma")[0])
+        self.sampled = getattr(self.scenario.controller, "sample_rate_hz", None) is not None
+        x, y = self.flip("x"), self.flip("y")
+        self.flip_pos = np.sqrt(x * x + y * y)
+        self.n_samples = len(S)
+        # filled by _entry: first entry time and |r| there (NaN: never entered)
+        self.t_entry: float | None = None
+        self.eps0 = math.nan
+
+    def state(self, name: str) -> np.ndarray:
+        return self.log.samples[:, STATE_FIELDS.index(name)]
+
+    def mode(self, name: str) -> np.ndarray:
+        return self.log.modes[:, MODE_FIELDS.index(name)]
+
+    def flip(self, name: str) -> np.ndarray:
+        return self.log.flips[:, FLIP_FIELDS.index(name)]
+
+
+Group = tuple[dict[str, Any], dict[str, str]]
+
+
+def _status(v: _View) -> Group:
+    """t_stop_s, diverged, status."""
+    if v.diverged:
+        st = v.log.stored_metrics.get("status")
+        status, kind = (st if st not in (None, "ok") else "stopped before the horizon",
+                        UNAVAILABLE)
+    else:
+        status, kind = "ok", EXACT
+    return ({"t_stop_s": v.t_last, "diverged": v.diverged, "status": status},
+            {"t_stop_s": BOUND if v.diverged else EXACT, "diverged": EXACT, "status": kind})
+
+
+def _entry(v: _View) -> Group:
+    """t_entry_s and eps_after_entry_m (sets v.t_entry, v.eps0)."""
+    r0 = v.scenario.controller.r0_m
+    if v.sigma0 != APPROACH:  # started inside the ball
+        v.t_entry, v.eps0, kind = 0.0, float(v.pos[0]), EXACT
+    elif not v.sampled:
+        # continuous control: the first switch out of sigma=1 (located exactly)
+        out = np.flatnonzero(v.mode("from") == APPROACH)
+        if len(out):
+            v.t_entry, v.eps0 = float(v.mode("t")[out[0]]), float(v.mode("pos_err")[out[0]])
+        kind = EXACT
+    else:
+        # sampled control: the first point with |r| <= r0, interpolated in |r|^2 inside its
+        # step as the kernel does (exact when the log holds every step)
+        x, y = v.state("x"), v.state("y")
+        p2 = x * x + y * y
+        inside = np.flatnonzero(p2 <= r0 * r0)
+        v.eps0 = r0
+        if len(inside):
+            i = int(inside[0])
+            t_new = float(v.t[i])
+            if i == 0:
+                v.t_entry = t_new
+            else:
+                p_old, p_new, t_old = float(p2[i - 1]), float(p2[i]), float(v.t[i - 1])
+                frac = (p_old - r0 * r0) / (p_old - p_new) if p_old > p_new else 1.0
+                v.t_entry = t_old + frac * (t_new - t_old)
+        kind = BOUND if v.t_entry is None else APPROX
+    eps = None
+    if v.t_entry is not None:
+        cands = [v.eps0]
+        for pos, t in ((v.pos, v.t), (v.mode("pos_err"), v.mode("t")),
+                       (v.flip_pos, v.flip("t"))):
+            after = pos[t >= v.t_entry]
+            if after.size:
+                cands.append(float(after.max()))
+        eps = max(cands)
+    return ({"t_entry_s": v.t_entry, "eps_after_entry_m": eps},
+            {"t_entry_s": kind, "eps_after_entry_m": BOUND})
+
+
+def _errors(v: _View) -> Group:
+    """final_error_m, max_error_m, rms_error_m, min_error_m."""
+    m: dict[str, Any] = {"final_error_m": float(v.pos[-1])}
+    kinds = {"final_error_m": BOUND if v.diverged else EXACT, "max_error_m": BOUND,
+             "min_error_m": UPPER}
+    m["max_error_m"] = max(float(a.max()) for a in (v.pos, v.mode("pos_err"), v.flip_pos)
+                           if a.size)
+    m["rms_error_m"], kinds["rms_error_m"] = _rms_after_entry(v)
+    # min |r| over the grid points (all samples at full rate) and the first-entry instant
+    closest = [float(v.pos.min())]
+    if v.t_entry is not None:
+        closest.append(v.eps0)  # r0 for a sampled-control entry
+    m["min_error_m"] = min(closest)
+    return m, kinds
+
+
+def _rms_after_entry(v: _View) -> tuple[float | None, str]:
     """RMS of |r| over the samples at or after the first entry, summed in time order as the
     kernel sums its grid points: exact at full rate, an estimate from a decimated log."""
-    if t_entry is None:
+    if v.t_entry is None:
         return None, EXACT
-    x, y = S[:, L.L_X], S[:, L.L_Y]
-    after = (x * x + y * y)[S[:, L.L_T] >= t_entry]
+    x, y = v.state("x"), v.state("y")
+    after = (x * x + y * y)[v.t >= v.t_entry]
     if not after.size:
         return None, APPROX
     return math.sqrt(float(np.cumsum(after)[-1]) / after.size), APPROX
 
 
-def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
-    """Metrics (the keys of `dpctl.simulate.metrics_from_vector`) from a log; and their kinds."""
-    s = log.scenario
-    S = log.samples
-    modes = log.modes
-    flips = log.flips
-    stored = log.stored_metrics
-    kinds: dict[str, str] = {}
-    m: dict[str, Any] = {}
-
-    t_end = s.simulation.duration_s
-    t_last = float(S[-1, L.L_T])
-    # a run that reached the horizon logs its final instant; a diverged one stops short of it
-    diverged = t_last < t_end - 1e-9 * max(1.0, t_end)
-    m["t_stop_s"] = t_last
-    kinds["t_stop_s"] = BOUND if diverged else EXACT
-    m["diverged"] = diverged
-    kinds["diverged"] = EXACT
-    if diverged:
-        st = stored.get("status")
-        m["status"] = st if st not in (None, "ok") else "stopped before the horizon"
-        kinds["status"] = UNAVAILABLE
-    else:
-        m["status"] = "ok"
-        kinds["status"] = EXACT
-
-    pos = S[:, L.L_POS_ERR]
-    flip_pos = np.sqrt(flips[:, 4] * flips[:, 4] + flips[:, 5] * flips[:, 5]) if len(flips) \
-        else np.zeros(0)
-
-    sigma0 = int(S[0, L.L_SIGMA])
-    r0 = s.controller.r0_m
-    sampled = getattr(s.controller, "sample_rate_hz", None) is not None
-    t_entry: float | None
-    if sigma0 != APPROACH:  # started inside the ball
-        t_entry, eps0 = 0.0, float(pos[0])
-        kinds["t_entry_s"] = EXACT
-    elif not sampled:
-        # continuous control: the first switch out of sigma=1 (located exactly)
-        out_of_1 = modes[modes[:, 1] == APPROACH] if len(modes) else modes
-        t_entry = float(out_of_1[0, 0]) if len(out_of_1) else None
-        eps0 = float(out_of_1[0, 7]) if len(out_of_1) else math.nan
-        kinds["t_entry_s"] = EXACT
-    else:
-        # sampled control: the first point with |r| <= r0, interpolated in |r|^2 inside its
-        # step as the kernel does (exact when the log holds every step)
-        x, y = S[:, L.L_X], S[:, L.L_Y]
-        p2 = x * x + y * y
-        inside = np.flatnonzero(p2 <= r0 * r0)
-        t_entry, eps0 = None, r0
-        if len(inside):
-            i = int(inside[0])
-            t_new = float(S[i, L.L_T])
-            if i == 0:
-                t_entry = t_new
-            else:
-                p_old, p_new, t_old = float(p2[i - 1]), float(p2[i]), float(S[i - 1, L.L_T])
-                frac = (p_old - r0 * r0) / (p_old - p_new) if p_old > p_new else 1.0
-                t_entry = t_old + frac * (t_new - t_old)
-        kinds["t_entry_s"] = BOUND if t_entry is None else APPROX
-    m["t_entry_s"] = t_entry
-    if t_entry is None:
-        m["eps_after_entry_m"] = None
-    else:
-        cands = [eps0]
-        after = pos[S[:, L.L_T] >= t_entry]
-        if after.size:
-            cands.append(float(after.max()))
-        if len(modes):
-            ev = modes[modes[:, 0] >= t_entry, 7]
-            if ev.size:
-                cands.append(float(ev.max()))
-        if len(flips):
-            fp = flip_pos[flips[:, 0] >= t_entry]
-            if fp.size:
-                cands.append(float(fp.max()))
-        m["eps_after_entry_m"] = max(cands)
-    kinds["eps_after_entry_m"] = BOUND
-    m["final_error_m"] = float(pos[-1])
-    kinds["final_error_m"] = BOUND if diverged else EXACT
-    allpos = [float(pos.max())]
-    if len(modes):
-        allpos.append(float(modes[:, 7].max()))
-    if flip_pos.size:
-        allpos.append(float(flip_pos.max()))
-    m["max_error_m"] = max(allpos)
-    kinds["max_error_m"] = BOUND
-    m["rms_error_m"], kinds["rms_error_m"] = _rms_after_entry(S, t_entry)
-    # min |r| over the grid points (all samples at full rate) and the first-entry instant
-    closest = [float(pos.min())]
-    if t_entry is not None:
-        closest.append(eps0)  # r0 for a sampled-control entry
-    m["min_error_m"] = min(closest)
-    kinds["min_error_m"] = UPPER
-
-    # switches, transitions, dwell, time in mode: from the mode events
-    m["switches"] = int(len(modes))
+def _switching(v: _View) -> Group:
+    """switches, transitions, min_dwell_s, time_in_mode_s: from the mode events."""
+    t, frm, to = v.mode("t"), v.mode("from"), v.mode("to")
     trans: dict[str, int] = {}
     for a in NUMBERS:
         for b in NUMBERS:
-            n = int(np.sum((modes[:, 1] == a) & (modes[:, 2] == b))) if len(modes) else 0
+            n = int(np.sum((frm == a) & (to == b)))
             if a != b and n > 0:
                 trans[transition(a, b)] = n
-    m["transitions"] = trans
     dwell = None
-    for k in range(1, len(modes)):
-        d = float(modes[k, 0]) - float(modes[k - 1, 0])
+    for k in range(1, len(t)):
+        d = float(t[k]) - float(t[k - 1])
         if dwell is None or d < dwell:
             dwell = d
-    m["min_dwell_s"] = dwell
     tim = dict.fromkeys(NUMBERS, 0.0)
-    prev, sig = 0.0, sigma0
-    for ev in modes:
-        tim[sig] += float(ev[0]) - prev
-        prev, sig = float(ev[0]), int(ev[2])
-    tim[sig] += t_last - prev
-    m["time_in_mode_s"] = {str(k): v for k, v in tim.items()}
-    for k in ("switches", "transitions", "min_dwell_s", "time_in_mode_s"):
-        kinds[k] = EXACT
+    prev, sig = 0.0, v.sigma0
+    for tk, new in zip(t, to, strict=True):
+        tim[sig] += float(tk) - prev
+        prev, sig = float(tk), int(new)
+    tim[sig] += v.t_last - prev
+    m = {"switches": len(t), "transitions": trans, "min_dwell_s": dwell,
+         "time_in_mode_s": {str(k): x for k, x in tim.items()}}
+    return m, dict.fromkeys(m, EXACT)
 
+
+def _heading(v: _View) -> Group:
+    """Heading at the end of sigma=3 intervals, their counts, sgn flips, heading wraps."""
     # |wrap(psi)| at every switch leaving sigma=3, and at the end if the run ends in sigma=3
-    head = [abs(wrap(float(p))) for p in modes[modes[:, 1] == HOLD_HEADING, 6]] if len(
-        modes) else []
-    final_sigma = int(S[-1, L.L_SIGMA])
-    if final_sigma == HOLD_HEADING and not diverged:
-        head.append(abs(wrap(float(S[-1, L.L_PSI]))))
+    head = [abs(wrap(float(p))) for p in v.mode("psi")[v.mode("from") == HOLD_HEADING]]
+    ends_in_3 = int(v.state("sigma")[-1]) == HOLD_HEADING and not v.diverged
+    if ends_in_3:
+        head.append(abs(wrap(float(v.state("psi")[-1]))))
+    total = len(head)
     head = head[:HEADING_BUFFER]
-    m["heading_end_sigma3_median_rad"] = float(np.median(head)) if head else None
-    m["heading_end_sigma3_max_rad"] = float(np.max(head)) if head else None
-    m["sigma3_intervals"] = len(head)
-    left_3 = int(np.sum(modes[:, 1] == HOLD_HEADING)) if len(modes) else 0
-    m["sigma3_intervals_total"] = left_3 + int(final_sigma == HOLD_HEADING and not diverged)
-    m["sgn_flips"] = int(len(flips))
-    for k in ("heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad",
-              "sigma3_intervals", "sigma3_intervals_total", "sgn_flips"):
-        kinds[k] = EXACT
+    m: dict[str, Any] = {
+        "heading_end_sigma3_median_rad": float(np.median(head)) if head else None,
+        "heading_end_sigma3_max_rad": float(np.max(head)) if head else None,
+        "sigma3_intervals": len(head), "sigma3_intervals_total": total,
+        "sgn_flips": len(v.log.flips),
+    }
+    kinds = dict.fromkeys(m, EXACT)
     # heading-error wraps are jumps the log does not record (none in sampled control)
-    m["heading_wraps"] = 0 if sampled else None
-    kinds["heading_wraps"] = EXACT if sampled else UNAVAILABLE
+    m["heading_wraps"] = 0 if v.sampled else None
+    kinds["heading_wraps"] = EXACT if v.sampled else UNAVAILABLE
+    return m, kinds
 
+
+def _actuation(v: _View) -> Group:
+    """Peak torques, current speed, saturation and control samples."""
+    m: dict[str, Any] = {}
+    kinds: dict[str, str] = {}
     # peaks: the kernel takes them at every step and just after each jump; the samples hold
     # the former (all of them at full rate), the mode and flip records the latter
-    peaks = {"peak_tau_u": "tau_u", "peak_tau_r": "tau_r", "peak_tau_u_cmd": "tau_u_cmd",
-             "peak_tau_r_cmd": "tau_r_cmd"}
-    for key, col in peaks.items():
-        vals = [float(np.abs(S[:, L.LOG_FIELDS.index(col)]).max())]
-        for arr, fields in ((modes, MODE_FIELDS), (flips, FLIP_FIELDS)):
-            if len(arr):
-                vals.append(float(np.abs(arr[:, fields.index(col)]).max()))
-        m[key] = max(vals)
-        kinds[key] = BOUND
-    m["max_current_speed_mps"] = float(np.abs(S[:, L.L_CUR_SPEED]).max())
+    for col in ("tau_u", "tau_r", "tau_u_cmd", "tau_r_cmd"):
+        m[f"peak_{col}"] = max(float(np.abs(a).max())
+                               for a in (v.state(col), v.mode(col), v.flip(col)) if a.size)
+        kinds[f"peak_{col}"] = BOUND
+    m["max_current_speed_mps"] = float(np.abs(v.state("current_speed")).max())
     kinds["max_current_speed_mps"] = BOUND
-    ctrl = log.scenario.controller
+    ctrl = v.scenario.controller
     m["current_exceeds_vmax"] = bool(not ctrl.knows_current and ctrl.vmax_mps is not None
                                      and m["max_current_speed_mps"] > ctrl.vmax_mps * (1 + 1e-12))
     kinds["current_exceeds_vmax"] = APPROX
     # time with the applied torque differing from the commanded one, from the samples
-    t = S[:, L.L_T]
-    for key, a, b in (("saturated_fraction_u", "tau_u", "tau_u_cmd"),
-                      ("saturated_fraction_r", "tau_r", "tau_r_cmd")):
-        if b in L.LOG_FIELDS and len(S) > 1 and t_last > 0:
-            differs = S[:-1, L.LOG_FIELDS.index(a)] != S[:-1, L.LOG_FIELDS.index(b)]
-            m[key] = float(np.sum(np.diff(t)[differs])) / t_last
+    if v.n_samples > 1 and v.t_last > 0:
+        for key, a, b in (("saturated_fraction_u", "tau_u", "tau_u_cmd"),
+                          ("saturated_fraction_r", "tau_r", "tau_r_cmd")):
+            differs = v.state(a)[:-1] != v.state(b)[:-1]
+            m[key] = float(np.sum(np.diff(v.t)[differs])) / v.t_last
             kinds[key] = APPROX
-    if sampled:
-        ts = 1.0 / s.controller.sample_rate_hz
-        m["control_samples"] = int(math.ceil(t_last / ts - 1e-9))
+    if v.sampled:
+        ts = 1.0 / v.scenario.controller.sample_rate_hz
+        m["control_samples"] = int(math.ceil(v.t_last / ts - 1e-9))
         kinds["control_samples"] = APPROX
     else:
         m["control_samples"] = 0
         kinds["control_samples"] = EXACT
+    return m, kinds
 
-    # events: each logged jump instant counts once; unlocated ones away from a current
-    # breakpoint were applied by the Zeno guard
+
+def _events(v: _View) -> Group:
+    """events_located, events_capped (and steps, which the log does not hold)."""
+    if v.sampled:  # sampled control jumps only at sample instants: nothing to locate or cap
+        return ({"events_located": 0, "events_capped": 0, "steps": None},
+                {"events_located": EXACT, "events_capped": EXACT, "steps": UNAVAILABLE})
+    # each logged jump instant counts once; unlocated ones away from a current breakpoint
+    # were applied by the Zeno guard
     from dpctl.pack import current_schedule
 
-    breaks = set(float(t) for t in current_schedule(s)[0][1:])
+    breaks = set(float(t) for t in current_schedule(v.scenario)[0][1:])
     times_loc: set[float] = set()
     times_cap: set[float] = set()
-    for arr, col in ((modes, 8), (flips, 6)):
-        for row in arr:
-            t = float(row[0])
-            if row[col] > 0.5:
-                times_loc.add(t)
-            elif t not in breaks:
-                times_cap.add(t)
-    if sampled:  # sampled control jumps only at sample instants: nothing to locate or cap
-        m["events_located"], m["events_capped"] = 0, 0
-        kinds["events_located"] = kinds["events_capped"] = EXACT
-    else:
-        m["events_located"] = len(times_loc)
-        m["events_capped"] = len(times_cap)
-        kinds["events_located"] = kinds["events_capped"] = BOUND
-    m["steps"] = None
-    kinds["steps"] = UNAVAILABLE
+    for t, located in ((v.mode("t"), v.mode("located")), (v.flip("t"), v.flip("located"))):
+        for tk, loc in zip(t, located, strict=True):
+            if loc > 0.5:
+                times_loc.add(float(tk))
+            elif float(tk) not in breaks:
+                times_cap.add(float(tk))
+    return ({"events_located": len(times_loc), "events_capped": len(times_cap), "steps": None},
+            {"events_located": BOUND, "events_capped": BOUND, "steps": UNAVAILABLE})
+
+
+#: the metric groups, in the order of `dpctl.simulate.metrics_from_vector`'s keys they fill
+#: (_entry before those that need the entry time)
+GROUPS = (_status, _entry, _errors, _switching, _heading, _actuation, _events)
+
+
+def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
+    """Metrics (the keys of `dpctl.simulate.metrics_from_vector`) from a log; and their kinds."""
+    v = _View(log)
+    m: dict[str, Any] = {}
+    kinds: dict[str, str] = {}
+    for group in GROUPS:
+        gm, gk = group(v)
+        m.update(gm)
+        kinds.update(gk)
     return m, kinds
 
 

@@ -45,8 +45,7 @@ def table_schema(sweep: Sweep) -> tuple[Any, tuple[str, ...]]:
     import numpy as np
     import pyarrow as pa
 
-    from dpctl.core import layout as L
-    from dpctl.simulate import metrics_from_vector
+    from dpctl.simulate import N_METRICS, metrics_from_vector
 
     fields = [pa.field("index", pa.int64(), nullable=False), pa.field("name", pa.string()),
               pa.field("scenario_id", pa.string())]
@@ -61,7 +60,7 @@ def table_schema(sweep: Sweep) -> tuple[Any, tuple[str, ...]]:
     fields += [pa.field(f"margin_{c}", pa.float64()) for c in CRITERIA]
     fields.append(pa.field("margin", pa.float64()))
     fields += [pa.field("eps_limit_m", pa.float64()), pa.field("enter_limit_s", pa.float64())]
-    sample = metrics_from_vector(np.zeros(L.N_METRICS))
+    sample = metrics_from_vector(np.zeros(N_METRICS))
     for k, v in flat_metrics(sample).items():
         typ = (pa.bool_() if isinstance(v, bool) else pa.int64() if isinstance(v, int)
                else pa.float64() if isinstance(v, float) else pa.string())
