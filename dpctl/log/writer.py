@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mcap.writer import Writer
 
@@ -15,8 +15,10 @@ from dpctl.core import layout as L
 from dpctl.log.foxglove import foxglove_records
 from dpctl.log.schemas import DPCTL_TOPICS, LOG_FORMAT_VERSION, LOG_PROFILE, event_message
 from dpctl.scenario.loader import scenario_to_yaml
-from dpctl.simulate import Trajectory
-from dpctl.verdict import Verdict
+
+if TYPE_CHECKING:
+    from dpctl.simulate import Trajectory
+    from dpctl.verdict import Verdict
 
 _STATE_JSON = "{" + ", ".join(f'"{f}": %r' for f in L.LOG_FIELDS) + "}"
 
