@@ -174,18 +174,18 @@ def _draw_path(ax: Any, log: LogData, arrows: int, zoom: bool) -> None:
         ax.plot(log.modes[:, 4], log.modes[:, 5], linestyle="none", marker="o", markersize=3,
                 markerfacecolor="white", markeredgecolor="black", markeredgewidth=0.7, zorder=4)
     S = log.samples
-    x, y, psi, sig = S[:, L.L_X], S[:, L.L_Y], S[:, L.L_PSI], S[:, L.L_SIGMA]
+    x, y, psi, sigmas = S[:, L.L_X], S[:, L.L_Y], S[:, L.L_PSI], S[:, L.L_SIGMA]
     lim = 1.6 * eps
     idx = np.flatnonzero((np.abs(x) <= lim) & (np.abs(y) <= lim)) if zoom else np.arange(len(S))
     if len(idx) > 1 and arrows:
         # equally spaced along the arc length, so slow stretches do not crowd the arrows
-        step = np.hypot(np.diff(x[idx]), np.diff(y[idx]))
-        arc = np.r_[0.0, np.cumsum(step)]
+        seg_len = np.hypot(np.diff(x[idx]), np.diff(y[idx]))
+        arc = np.r_[0.0, np.cumsum(seg_len)]
         marks = np.linspace(0, arc[-1], arrows + 1)[:-1] + 0.5 * arc[-1] / arrows
         pick = idx[np.unique(np.searchsorted(arc, marks).clip(0, len(idx) - 1))]
         size = (lim if zoom else max(np.ptp(x), np.ptp(y), 2 * eps)) * 0.05
         ax.quiver(x[pick], y[pick], size * np.cos(psi[pick]), size * np.sin(psi[pick]),
-                  color=[MODE_COLORS[int(k)] for k in sig[pick]], angles="xy",
+                  color=[MODE_COLORS[int(k)] for k in sigmas[pick]], angles="xy",
                   scale_units="xy", scale=1, width=0.005, headwidth=3.5, headlength=4,
                   headaxislength=3.5, zorder=5)
     ax.set_aspect("equal", adjustable="box")
@@ -297,7 +297,7 @@ def error_figure(log: LogData) -> Figure:
     h, _ = ax.get_legend_handles_labels()
     ax.legend(handles=h + mode_legend_handles(present), loc="upper center",
               bbox_to_anchor=(0.5, -0.16), ncol=4, borderaxespad=0, frameon=False)
-    inset = ax.inset_axes([0.56, 0.42, 0.42, 0.52])
+    inset = ax.inset_axes((0.56, 0.42, 0.42, 0.52))
     after = S[:, L.L_T] >= (entry[0] if len(entry) else S[0, L.L_T])
     if after.any():
         ti, ei = envelope(S[after, L.L_T], S[after, L.L_POS_ERR])

@@ -304,8 +304,9 @@ def _actuation(v: _View) -> Group:
             differs = v.state(a)[:-1] != v.state(b)[:-1]
             m[key] = float(np.sum(np.diff(v.t)[differs])) / v.t_last
             kinds[key] = APPROX
-    if v.sampled:
-        ts = 1.0 / v.scenario.controller.sample_rate_hz
+    rate = v.scenario.controller.sample_rate_hz
+    if rate is not None:
+        ts = 1.0 / rate
         m["control_samples"] = int(math.ceil(v.t_last / ts - 1e-9))
         kinds["control_samples"] = APPROX
     else:
@@ -413,14 +414,14 @@ def _stored_criteria(log: LogData) -> dict[str, dict[str, Any]]:
     return {c["name"]: c for c in log.stored_verdict.get("criteria", [])}
 
 
-def _unconfirmed_margin(c: CriterionResult, stored: dict[str, Any]) -> dict[str, float]:
+def _unconfirmed_margin(c: CriterionResult, stored: dict[str, Any]) -> tuple[float, float]:
     """The margin of a criterion failed because the log cannot settle it: the smaller of the
     recomputed and the stored one, and never positive."""
     margin, norm = c.margin, c.margin_normalised
     sm, sn = stored.get("margin"), stored.get("margin_normalised")
     if sm is not None and sn is not None and sn < norm:
         margin, norm = float(sm), float(sn)
-    return {"margin": min(margin, 0.0), "margin_normalised": min(norm, 0.0)}
+    return min(margin, 0.0), min(norm, 0.0)
 
 
 def recheck(log: LogData) -> Recheck:
@@ -446,18 +447,20 @@ def recheck(log: LogData) -> Recheck:
     for c in raw.criteria:
         sc = stored_c.get(c.name)
         mc = by_name.get(C.get(c.name).metric)
-        limited = mc is not None and mc.status in ("lower", "upper", "approx")
+        mstatus = None if mc is None else mc.status
+        limited = mstatus in ("lower", "upper", "approx")
         if sc is None:
             status, crit = "new", c
         elif bool(sc["passed"]) == c.passed and _same(sc.get("value"), c.value, REL_TOL):
             status, crit = "agree", c
         elif bool(sc["passed"]) == c.passed and limited:
             status, crit = "limited", c
-        elif limited and (mc.status == "approx" or (c.passed and not sc["passed"])):
+        elif limited and (mstatus == "approx" or (c.passed and not sc["passed"])):
             status = "unconfirmed"
             what = {"lower": "a lower bound", "upper": "an upper bound"}.get(
-                mc.status, "an interpolation")
-            crit = replace(c, passed=False, **_unconfirmed_margin(c, sc), message=(
+                str(mstatus), "an interpolation")
+            margin, norm = _unconfirmed_margin(c, sc)
+            crit = replace(c, passed=False, margin=margin, margin_normalised=norm, message=(
                 f"{c.message}; from the log alone ({what}) it {'passes' if c.passed else 'fails'}"
                 f", but the run measured {sc.get('value')!r} and "
                 f"{'passed' if sc['passed'] else 'failed'}: the log cannot settle it"))

@@ -185,7 +185,8 @@ def parse_yaml_lenient(text: str, file: str) -> tuple[Any, SourceMap, list[Probl
         raise InputError([Problem(file, 1, 1, "", f"YAML error: {exc}")]) from None
     if not isinstance(data, dict):
         line, col = _mark(node)
-        kind = {list: "a list", str: "a single text value"}.get(type(data), "a single value")
+        kind = {list: "a list", str: "a single text value"}.get(
+            type(data), "a single value")  # type: ignore[call-overload]
         raise InputError([Problem(file, line, col, "", f"expected a YAML mapping (key: value "
                                   f"lines) at the top level, got {kind}")])
     return data, smap, problems
@@ -300,7 +301,7 @@ def _bound(v: Any) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def _message(err: dict[str, Any]) -> str:
+def _message(err: Any) -> str:
     """What is wrong, in words a scenario author reads (the value is shown as in YAML)."""
     kind = err["type"]
     ctx = err.get("ctx") or {}

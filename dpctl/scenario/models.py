@@ -21,7 +21,7 @@ from pydantic import (
     field_validator,
     model_validator,
 )
-from pydantic_core import PydanticCustomError, PydanticUndefined
+from pydantic_core import ErrorDetails, InitErrorDetails, PydanticCustomError, PydanticUndefined
 
 from dpctl.criteria import SCENARIO_CRITERIA
 from dpctl.scenario.options import (
@@ -132,9 +132,9 @@ def _clean_loc(loc: Iterable[Any]) -> Loc:
     return tuple(p for p in loc if isinstance(p, int) or "[" not in str(p))
 
 
-def _rebuild(err: dict[str, Any]) -> dict[str, Any]:
+def _rebuild(err: ErrorDetails) -> InitErrorDetails:
     """An ErrorDetails of a caught ValidationError as InitErrorDetails to raise again."""
-    d: dict[str, Any] = {"type": err["type"], "loc": err["loc"], "input": err.get("input")}
+    d: Any = {"type": err["type"], "loc": err["loc"], "input": err.get("input")}
     if "ctx" in err:
         d["ctx"] = err["ctx"]
     try:
@@ -145,7 +145,7 @@ def _rebuild(err: dict[str, Any]) -> dict[str, Any]:
     return d
 
 
-def _rule_error(loc: Loc, msg: str, data: Any) -> dict[str, Any]:
+def _rule_error(loc: Loc, msg: str, data: Any) -> InitErrorDetails:
     return {"type": PydanticCustomError(RULE_ERROR, "{msg}", {"msg": msg}), "loc": loc,
             "input": data}
 

@@ -74,7 +74,7 @@ def run_pool(tasks: list[ChunkTask], json_axes: tuple[str, ...], workers: int
 
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp_context(),
                              initializer=_worker_init, initargs=(os.getpid(),))
-    pending = set()
+    pending: set[Any] = set()
     ok = False
     try:
         queue = list(tasks)

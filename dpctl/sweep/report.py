@@ -122,7 +122,8 @@ def _agg(vals: list[float], how: str) -> float:
     a = np.asarray([v for v in vals if not math.isnan(v)])
     if a.size == 0:
         return math.nan
-    return float({"max": np.max, "min": np.min, "mean": np.mean, "median": np.median}[how](a))
+    reduce: dict[str, Any] = {"max": np.max, "min": np.min, "mean": np.mean, "median": np.median}
+    return float(reduce[how](a))
 
 
 # -- plots ---------------------------------------------------------------------------------------
