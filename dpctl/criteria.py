@@ -23,8 +23,9 @@ finite, and it still moves with the run, so that a search can climb towards fail
 
   It equals ``L - T`` (what entering at the horizon would give) as d comes down to r0, and
   decreases as the vehicle stays further away.
-- a criterion judged after entry (``eps_m``, ``heading_tol_deg``) when the vehicle never
-  enters: ``limit * (normalised entry margin)``, the same badness in its own unit.
+- a criterion judged after entry (``after_entry``: ``eps_m``, ``heading_tol_deg``,
+  ``rms_error_m``) when the vehicle never enters: ``limit * (normalised entry margin)``, the
+  same badness in its own unit.
 - ``heading_tol_deg`` with no sigma=3 interval after entry: ``-limit`` (normalised -1).
 - ``min_dwell_s`` with fewer than two switches (it passes): the dwell counts as the horizon T.
 - ``finite``: a yes/no criterion. Held: ``+T`` (normalised +1); diverged at t_stop:
