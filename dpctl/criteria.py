@@ -94,6 +94,8 @@ class Criterion:
         Its limit for a scenario (default: the scenario field of the same name).
     margin_of
         Its margin for a scenario and metrics, where the generic rule does not fit.
+    holds_of
+        Whether it passes, from the metrics, where comparing value and limit does not fit.
     """
 
     name: str
@@ -116,6 +118,7 @@ class Criterion:
     message_failed: str | None = None
     limit_of: Callable[[Scenario], float | None] | None = None
     margin_of: Callable[[Scenario, Mapping[str, Any]], float] | None = None
+    holds_of: Callable[[Mapping[str, Any]], bool] | None = None
 
     @property
     def symbol(self) -> str:
@@ -166,8 +169,21 @@ def closest_approach_m(scenario: Scenario, metrics: Mapping[str, Any]) -> float:
 
 
 def entry_margin_s(scenario: Scenario, metrics: Mapping[str, Any]) -> float:
-    """Margin of `enter_within_s`, also when the vehicle never entered (then finite, negative,
-    decreasing with the closest approach)."""
+    """Margin of `enter_within_s`, also when the vehicle never entered.
+
+    Parameters
+    ----------
+    scenario
+        Sets the limit L, the horizon T, the step dt and r0.
+    metrics
+        The run's named metrics (`t_entry_s`, `min_error_m` or `final_error_m`).
+
+    Returns
+    -------
+    float
+        ``L - t_entry`` in seconds; when never entered ``min(L - T - L * max(d - r0, 0) / r0,
+        -dt)`` with d the closest approach: finite, negative, decreasing as d grows.
+    """
     limit = float(scenario.enter_within_s)
     t_entry = metrics.get("t_entry_s")
     if t_entry is not None:
@@ -179,7 +195,20 @@ def entry_margin_s(scenario: Scenario, metrics: Mapping[str, Any]) -> float:
 
 
 def finite_margin_s(scenario: Scenario, metrics: Mapping[str, Any]) -> float:
-    """Margin of `finite`: the horizon when the run held, else the time it lost (negative)."""
+    """Margin of `finite`.
+
+    Parameters
+    ----------
+    scenario
+        Sets the horizon T and the step dt.
+    metrics
+        The run's named metrics (`diverged`, `t_stop_s`).
+
+    Returns
+    -------
+    float
+        T when the run held; ``min(t_stop - T, -dt)`` (negative) when it diverged.
+    """
     horizon = _duration(scenario)
     if not metrics.get("diverged"):
         return horizon
@@ -201,7 +230,7 @@ CRITERIA: tuple[Criterion, ...] = (
         message_none="no stop time",
         recompute="exact: the last logged sample is at the horizon, or the run stopped",
         optional=False, in_scenario=False, requires_finite=True, limit_of=_duration,
-        margin_of=finite_margin_s,
+        margin_of=finite_margin_s, holds_of=lambda m: not m["diverged"],
     ),
     Criterion(
         "enter_within_s", "t_entry_s", "s", "upper",

@@ -135,12 +135,29 @@ def _margin(c: Criterion, scenario: Scenario, metrics: dict[str, Any], value: fl
 
 
 def judge(c: Criterion, scenario: Scenario, metrics: dict[str, Any]) -> CriterionResult | None:
-    """One criterion on one run's metrics (None when the scenario does not check it)."""
+    """One criterion on one run's metrics.
+
+    Parameters
+    ----------
+    c
+        The criterion (an entry of `dpctl.criteria.CRITERIA`).
+    scenario
+        The scenario that sets its limit.
+    metrics
+        The run's named metrics (`dpctl.simulate.metrics_from_vector`, or recomputed from a log).
+
+    Returns
+    -------
+    CriterionResult or None
+        The result with its margins; None when the scenario does not check this criterion.
+    """
     limit = c.limit(scenario)
     if limit is None:
         return None
     value = c.value(metrics)
-    if value is None:
+    if c.holds_of is not None:
+        passed = c.holds_of(metrics)
+    elif value is None:
         passed = c.none_passes
     else:
         passed = c.holds(value, limit)
@@ -154,7 +171,22 @@ def judge(c: Criterion, scenario: Scenario, metrics: dict[str, Any]) -> Criterio
 
 
 def evaluate(scenario: Scenario, metrics: dict[str, Any]) -> Verdict:
-    """Judge a run's metrics against the scenario's criteria (`dpctl.criteria.CRITERIA`)."""
+    """Judge a run's metrics against the scenario's criteria (`dpctl.criteria.CRITERIA`).
+
+    Parameters
+    ----------
+    scenario
+        The validated scenario (its limits, r0, horizon and step).
+    metrics
+        The run's named metrics, from the kernel (`Trajectory.metrics`, a sweep row) or
+        recomputed from a log; the same metrics give the same verdict, bit for bit.
+
+    Returns
+    -------
+    Verdict
+        Every criterion the scenario checks, in registry order, each with its signed and
+        normalised margin; `Verdict.margin` is the smallest normalised margin (> 0 passes).
+    """
     results = [r for c in criteria.CRITERIA
                if (r := judge(c, scenario, metrics)) is not None]
     return Verdict(

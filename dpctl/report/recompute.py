@@ -14,7 +14,6 @@ the kernel does, and says how far the log can take it:
   kernel's value when the log is full-rate (eps after entry, max error, peak torques: the mode
   and flip records carry the torques just after each jump) unless the maximum falls on an
   instant the log does not hold (a heading-wrap or current-breakpoint jump).
-- sampled: values the log can only bound, even at full rate.
 - unavailable: not in the log at all (heading wraps, RK4 step count).
 
 `recheck(log)` compares all of this with what the run stored and re-judges the criteria with
@@ -42,8 +41,7 @@ HEADING_BUFFER = 100_000
 #: relative tolerance for "equal to float precision" (sums of many increments)
 REL_TOL = 1e-9
 
-EXACT, BOUND, UPPER, SAMPLED, APPROX, UNAVAILABLE = (
-    "exact", "bound", "upper", "sampled", "approx", "unavailable")
+EXACT, BOUND, UPPER, APPROX, UNAVAILABLE = "exact", "bound", "upper", "approx", "unavailable"
 
 
 def wrap(a: float) -> float:
@@ -386,16 +384,13 @@ def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
         return MetricCheck(name, stored, rec, kind, "upper",
                            "the minimum falls on an instant the log does not hold" if full
                            else "an upper bound from the logged samples and events")
-    if kind in (BOUND, SAMPLED) and stored is not None and rec is not None:
+    if kind == BOUND and stored is not None and rec is not None:
         try:
             lower = float(rec) <= float(stored) * (1 + REL_TOL) + 1e-300
         except (TypeError, ValueError):
             lower = False
         if lower:
-            if kind == SAMPLED:
-                why = ("the kernel also evaluates it just after each jump, at the jump's "
-                       "instant, which the log does not hold")
-            elif full:
+            if full:
                 why = "the maximum falls on an instant the log does not hold"
             else:
                 why = "a lower bound from the logged samples and events"
