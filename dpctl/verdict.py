@@ -91,23 +91,27 @@ def guarantee_notes(scenario: Scenario, metrics: dict[str, Any]) -> list[str]:
 
 
 class _Ctx(dict[str, Any]):
-    """Template values: a missing number prints as nan rather than failing."""
+    """Template values: the given ones, then the run's metrics (a missing number prints nan)."""
 
-    def __missing__(self, key: str) -> float:
-        return math.nan
+    def __init__(self, metrics: dict[str, Any], **given: Any):
+        super().__init__(given)
+        self.metrics = metrics
+
+    def __missing__(self, key: str) -> Any:
+        v = self.metrics.get(key)
+        return math.nan if v is None else v
 
 
 def _message(c: Criterion, scenario: Scenario, metrics: dict[str, Any], value: float | None,
              limit: float, passed: bool) -> str:
-    ctx = _Ctx({k: (math.nan if v is None else v) for k, v in metrics.items()})
-    ctx.update(value=value, limit=limit, unit=c.unit, r0_m=scenario.controller.r0_m)
     if value is None:
         template = c.message_none
     elif not passed and c.message_failed is not None:
         template = c.message_failed
     else:
         template = c.message
-    return template.format_map(ctx)
+    return template.format_map(_Ctx(metrics, value=value, limit=limit, unit=c.unit,
+                                    r0_m=scenario.controller.r0_m))
 
 
 def _margin(c: Criterion, scenario: Scenario, metrics: dict[str, Any], value: float | None,
