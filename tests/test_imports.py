@@ -56,7 +56,9 @@ def _targets(node: ast.Import | ast.ImportFrom, here: str) -> Iterator[str]:
 
 
 def imports(name: str) -> tuple[set[str], set[str]]:
-    """(module-level, function-level) dpctl modules imported by module `name`."""
+    """(module-level, function-level) dpctl modules imported by module `name` (its own
+    packages left out: Python has loaded them before it runs `name`)."""
+    own = _ancestors(name)
     tree = ast.parse(MODULES[name].read_text(encoding="utf-8"))
     top: set[str] = set()
     deferred: set[str] = set()
@@ -68,7 +70,8 @@ def imports(name: str) -> tuple[set[str], set[str]]:
                     walk(ast.Module(body=[sub], type_ignores=[]), in_function)
             elif isinstance(child, ast.Import | ast.ImportFrom):
                 dest = deferred if in_function else top
-                dest.update(t for t in _targets(child, name) if t in MODULES and t != name)
+                dest.update(t for t in _targets(child, name)
+                            if t in MODULES and t != name and t not in own)
             else:
                 walk(child, in_function or isinstance(
                     child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda))
@@ -77,10 +80,15 @@ def imports(name: str) -> tuple[set[str], set[str]]:
     return top, deferred
 
 
+def _ancestors(name: str) -> set[str]:
+    """dpctl.log.writer -> {dpctl, dpctl.log}."""
+    return {".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)}
+
+
 def with_packages(name: str, targets: set[str]) -> set[str]:
     """The targets and the packages Python runs first to import them (`dpctl.log` for
     `dpctl.log.writer`), but not the importer's own packages: those are loading already."""
-    own = {".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)}
+    own = _ancestors(name)
     out = set()
     for t in targets:
         parts = t.split(".")
@@ -174,8 +182,8 @@ def test_the_walker_sees_every_kind_of_import(tmp_path, monkeypatch) -> None:
     monkeypatch.setattr(here, "PACKAGE", pkg)
     monkeypatch.setattr(here, "MODULES", {module_name(p): p for p in sorted(pkg.rglob("*.py"))})
     top, deferred = imports("dpctl.a")
-    assert top == {"dpctl", "dpctl.b", "dpctl.c", "dpctl.sub.e"}
-    assert deferred == {"dpctl", "dpctl.b", "dpctl.sub.d"}
+    assert top == {"dpctl.b", "dpctl.c", "dpctl.sub.e"}  # not dpctl: loaded before dpctl.a
+    assert deferred == {"dpctl.b", "dpctl.sub.d"}
     assert imports("dpctl.sub.e")[0] == {"dpctl.a"}
     assert with_packages("dpctl.sub.e", {"dpctl.a", "dpctl.sub.d"}) == {"dpctl.a", "dpctl.sub.d"}
     assert with_packages("dpctl.a", {"dpctl.sub.d"}) == {"dpctl.sub", "dpctl.sub.d"}
