@@ -12,6 +12,7 @@ A root module (dpctl/x.py) counts as a room of its own.
 from __future__ import annotations
 
 import ast
+import functools
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -196,14 +197,19 @@ def test_the_walker_sees_every_kind_of_import(tmp_path, monkeypatch) -> None:
 
 # -- dpctl --------------------------------------------------------------------------------------
 
+@functools.cache
+def dpctl_graphs(explicit: bool) -> tuple[dict[str, set[str]], dict[str, set[str]]]:
+    return graphs(explicit)
+
+
 def test_no_module_level_cycle_between_modules() -> None:
-    top, _ = graphs()
+    top, _ = dpctl_graphs(False)
     assert len(top) > 40
     assert cycles(top) == []
 
 
 def test_no_module_level_cycle_between_rooms() -> None:
-    top, _ = graphs()
+    top, _ = dpctl_graphs(False)
     assert cycles(room_graph(top)) == []
 
 
@@ -236,7 +242,7 @@ def _reaches(graph: dict[str, set[str]], a: str, b: str) -> bool:
 
 
 def test_deferred_imports_close_no_cycle_inside_a_room() -> None:
-    top, deferred = graphs()
+    top, deferred = dpctl_graphs(False)
     both = {k: top[k] | deferred[k] for k in top}
     inside = {tuple(c) for c in cycles(both) if len({room(m) for m in c}) == 1}
     assert inside == set(KNOWN_INSIDE_ROOM)
@@ -245,7 +251,7 @@ def test_deferred_imports_close_no_cycle_inside_a_room() -> None:
 def test_deferred_imports_between_rooms_point_forward() -> None:
     """A deferred import into a room that, at module level, already depends on the importing
     room would tie the two rooms together."""
-    top, deferred = graphs(explicit=True)
+    top, deferred = dpctl_graphs(True)
     rooms = room_graph(top)
     back = {(a, b) for a, bs in deferred.items() for b in bs
             if room(a) != room(b) and _reaches(rooms, room(b), room(a))}
@@ -258,7 +264,7 @@ def test_deferred_imports_between_rooms_point_forward() -> None:
 def test_reading_and_judging_never_load_the_kernel(module: str) -> None:
     """The kernel (numba) is loaded only by what simulates: these rooms reach it only through
     deferred imports."""
-    top, _ = graphs()
+    top, _ = dpctl_graphs(False)
     seen, todo = set(), [module]
     while todo:
         m = todo.pop()
