@@ -167,7 +167,7 @@ def test_report_writes_markdown_html_and_figures(logs, tmp_path: Path, capsys) -
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
         assert (out / "figures" / f"fig8-{kind}.svg").read_text().lstrip().startswith("<?xml")
     page = (out / "report.html").read_text()
-    assert page.startswith("<!DOCTYPE html>") and page.count("data:image/png;base64,") == 5
+    assert page.startswith("<!DOCTYPE html>") and page.count("data:image/svg+xml;base64,") == 5
     assert 'src="figures' not in page and "<link" not in page  # self-contained
     assert not (out / "report.json").exists()
 

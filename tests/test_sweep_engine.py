@@ -178,12 +178,13 @@ def test_report_writes_maps_tables_and_replay_commands(reference, tmp_path: Path
 
     lines = sweep_report(reference.out_dir, tmp_path / "rep", fmt)
     files = {p.name for p in (tmp_path / "rep").iterdir()}
-    assert f"eng-summary.{fmt}" in files
-    assert {"eng-heatmap-1.png", "eng-heatmap-2.svg", "eng-line-1.png"} <= files
+    assert f"report.{fmt}" in files
+    figs = {p.name for p in (tmp_path / "rep" / "figures").iterdir()}
+    assert {"eng-heatmap-1.png", "eng-heatmap-2.svg", "eng-line-1.png"} <= figs
     assert any("dpctl run " in ln and "/replay/eng-" in ln for ln in lines)
     assert lines[0].startswith("eng: ") and "scenarios passed" in lines[0]
     if fmt == "json":
-        doc = json.loads((tmp_path / "rep" / "eng-summary.json").read_text())
+        doc = json.loads((tmp_path / "rep" / "report.json").read_text())
         rows = [r for r in doc["per_axis"] if r["axis"] == "current.speed_mps"]
         assert [r["value"] for r in rows] == ["0.05", "0.15"]
         assert sum(r["rows"] for r in rows) == 32
@@ -198,6 +199,6 @@ def test_dpctl_report_on_a_sweep_folder(reference, tmp_path: Path, capsys) -> No
                  "--format", "md,json"])
     out = capsys.readouterr().out
     assert code == 0, out
-    assert (tmp_path / "r" / "eng-summary.md").exists()
-    assert (tmp_path / "r" / "eng-summary.json").exists()
+    assert (tmp_path / "r" / "report.md").exists()
+    assert (tmp_path / "r" / "report.json").exists()
     assert "worst cases" in out and "dpctl run " in out

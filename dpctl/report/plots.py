@@ -41,12 +41,27 @@ MODE_LABELS = {1: "σ=1  γ1 (approach)", 2: "σ=2  γ2", 3: "σ=3  γ3 (hold ψ
 BALL_COLOR = "#555555"
 EPS_COLOR = "#D55E00"
 CURRENT_COLOR = "#56B4E9"
+#: line styles of the time plots, one entry per plotted quantity (colour and dash differ, so
+#: lines stay apart in colour and in greyscale prints)
+LINE_STYLES: dict[str, dict[str, Any]] = {
+    "e": {"color": "black", "linewidth": 1.3, "linestyle": "-"},
+    "r0": {"color": "#7F7F7F", "linewidth": 1.4, "linestyle": "-."},
+    "eps": {"color": EPS_COLOR, "linewidth": 1.3, "linestyle": "--"},
+    "entry": {"color": "#444444", "linewidth": 1.1, "linestyle": ":"},
+    "state": {"color": "black", "linewidth": 1.0, "linestyle": "-"},
+    "desired": {"color": "#CC79A7", "linewidth": 0.9, "linestyle": "--"},
+    "applied": {"color": "black", "linewidth": 0.9, "linestyle": "-"},
+    "commanded": {"color": "#D55E00", "linewidth": 0.8, "linestyle": "--"},
+    "peak": {"color": "#7F7F7F", "linewidth": 1.0, "linestyle": ":"},
+}
+#: PNG resolution: twice the figure's 100 dpi, sharp on high-DPI screens
+PNG_DPI = 200
 #: at most this many points per plotted line (min/max envelope beyond it)
 MAX_POINTS = 4000
 KINDS = ("path", "error", "states", "modes", "torques")
 
 plt.rcParams.update({
-    "figure.dpi": 100, "savefig.dpi": 110, "font.size": 10, "axes.grid": True,
+    "figure.dpi": 100, "savefig.dpi": PNG_DPI, "font.size": 10, "axes.grid": True,
     "grid.alpha": 0.3, "axes.spines.top": False, "axes.spines.right": False,
     "legend.framealpha": 0.85, "legend.fontsize": 8.5, "svg.hashsalt": "dpctl",
 })
@@ -101,10 +116,12 @@ def mode_legend_handles(present: set[int]) -> list[Any]:
 
 
 def _with_mode_legend(fig: Figure, log: LogData, iv: list[tuple[float, float, int]],
-                      what: str, title_y: float) -> Figure:
-    """Finish a figure of time panels: one legend of the modes present on top, the title."""
+                      what: str, title_y: float, lines: list[Any] | None = None) -> Figure:
+    """Finish a figure of time panels: one legend (the lines, then the modes present) above
+    the panels, where it covers no data; the title."""
     present = {sg for _, _, sg in iv}
-    fig.legend(handles=mode_legend_handles(present), loc="upper center", ncol=3,
+    handles = [*(lines or []), *mode_legend_handles(present)]
+    fig.legend(handles=handles, loc="upper center", ncol=min(len(handles), 5),
                bbox_to_anchor=(0.5, 1.0), frameon=False)
     fig.suptitle(_title(log, what), y=title_y)
     fig.tight_layout()
@@ -149,6 +166,42 @@ def _path_points(log: LogData, t0: float, t1: float) -> tuple[np.ndarray, np.nda
     return np.array(xs), np.array(ys)
 
 
+def heading_arrow_indices(x: np.ndarray, y: np.ndarray, count: int,
+                          min_sep_m: float) -> np.ndarray:
+    """Indices of the samples that get a heading arrow.
+
+    Candidates lie equally spaced along the arc length; a candidate is kept only if it is at
+    least `min_sep_m` from every arrow kept before it, so arrows never pile up where the path
+    winds inside a small region (the hold phase inside the ball).
+
+    Parameters
+    ----------
+    x, y : numpy.ndarray
+        The path's points [m], in time order.
+    count : int
+        At most this many arrows.
+    min_sep_m : float
+        Smallest distance between two arrows [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Increasing indices into x and y.
+    """
+    if len(x) == 0 or count <= 0:
+        return np.zeros(0, dtype=int)
+    arc = np.r_[0.0, np.cumsum(np.hypot(np.diff(x), np.diff(y)))]
+    n_cand = 8 * count
+    marks = (np.arange(n_cand) + 0.5) * arc[-1] / n_cand
+    kept: list[int] = []
+    for i in np.unique(np.searchsorted(arc, marks).clip(0, len(x) - 1)):
+        if all(math.hypot(x[i] - x[j], y[i] - y[j]) >= min_sep_m for j in kept):
+            kept.append(int(i))
+            if len(kept) == count:
+                break
+    return np.array(kept, dtype=int)
+
+
 def _draw_path(ax: Any, log: LogData, arrows: int, zoom: bool) -> None:
     s = log.scenario
     r0, eps = s.controller.r0_m, s.eps_m
@@ -177,12 +230,9 @@ def _draw_path(ax: Any, log: LogData, arrows: int, zoom: bool) -> None:
     lim = 1.6 * eps
     idx = np.flatnonzero((np.abs(x) <= lim) & (np.abs(y) <= lim)) if zoom else np.arange(len(S))
     if len(idx) > 1 and arrows:
-        # equally spaced along the arc length, so slow stretches do not crowd the arrows
-        step = np.hypot(np.diff(x[idx]), np.diff(y[idx]))
-        arc = np.r_[0.0, np.cumsum(step)]
-        marks = np.linspace(0, arc[-1], arrows + 1)[:-1] + 0.5 * arc[-1] / arrows
-        pick = idx[np.unique(np.searchsorted(arc, marks).clip(0, len(idx) - 1))]
-        size = (lim if zoom else max(np.ptp(x), np.ptp(y), 2 * eps)) * 0.05
+        view = 2 * lim if zoom else max(np.ptp(x), np.ptp(y), 2 * eps)
+        pick = idx[heading_arrow_indices(x[idx], y[idx], arrows, view / 8)]
+        size = view * 0.05
         ax.quiver(x[pick], y[pick], size * np.cos(psi[pick]), size * np.sin(psi[pick]),
                   color=[MODE_COLORS[int(k)] for k in sig[pick]], angles="xy",
                   scale_units="xy", scale=1, width=0.005, headwidth=3.5, headlength=4,
@@ -271,43 +321,47 @@ def path_figure(log: LogData) -> Figure:
     return fig
 
 
+def _error_lines(ax: Any, t: np.ndarray, e: np.ndarray, r0: float, eps: float,
+                 labels: bool) -> None:
+    """e(t), r0 and eps on one axis, each in its own style."""
+    ax.plot(t, e, **LINE_STYLES["e"], label="e(t) = |r|" if labels else None)
+    ax.axhline(r0, **LINE_STYLES["r0"], label=f"r0 = {r0:g} m" if labels else None)
+    ax.axhline(eps, **LINE_STYLES["eps"], label=f"ε = {eps:g} m" if labels else None)
+
+
 def error_figure(log: LogData) -> Figure:
-    """Position error e(t) = |r| with r0, eps and the entry time (the paper's figures (c))."""
+    """Position error e(t) = |r| with r0, eps and the entry time (the paper's figures (c));
+    a side panel zooms on the time after the entry."""
     s = log.scenario
     S = log.samples
     r0, eps = s.controller.r0_m, s.eps_m
-    fig, ax = plt.subplots(figsize=(9, 3.8))
+    fig, (ax, side) = plt.subplots(1, 2, figsize=(11, 3.8), width_ratios=[2.3, 1])
     iv = mode_intervals(log)
     shade_modes(ax, iv)
     t, e = envelope(S[:, L.L_T], S[:, L.L_POS_ERR])
-    ax.plot(t, e, color="black", linewidth=1.2, label="e(t) = |r|")
-    ax.axhline(r0, color=BALL_COLOR, linewidth=1.2, label=f"r0 = {r0:g} m")
-    ax.axhline(eps, color=EPS_COLOR, linestyle="--", linewidth=1.2, label=f"ε = {eps:g} m")
+    _error_lines(ax, t, e, r0, eps, labels=True)
     entry = log.modes[log.modes[:, 1] == 1, 0] if len(log.modes) else np.zeros(0)
     if int(S[0, L.L_SIGMA]) == 1 and len(entry):
-        ax.axvline(entry[0], color="grey", linestyle=":", linewidth=1.2,
-                   label=f"entry t = {entry[0]:.3f} s")
+        ax.axvline(entry[0], **LINE_STYLES["entry"], label=f"entry t = {entry[0]:.3f} s")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("position error |r| [m]")
     ax.set_xlim(S[0, L.L_T], S[-1, L.L_T])
     ax.set_ylim(bottom=0)
     ax.set_title(_title(log, "position error"))
     present = {sg for _, _, sg in iv}
-    h, _ = ax.get_legend_handles_labels()
-    ax.legend(handles=h + mode_legend_handles(present), loc="upper center",
-              bbox_to_anchor=(0.5, -0.16), ncol=4, borderaxespad=0, frameon=False)
-    inset = ax.inset_axes([0.56, 0.42, 0.42, 0.52])
     after = S[:, L.L_T] >= (entry[0] if len(entry) else S[0, L.L_T])
     if after.any():
         ti, ei = envelope(S[after, L.L_T], S[after, L.L_POS_ERR])
-        shade_modes(inset, [(a, b, sg) for a, b, sg in iv if b >= ti[0]])
-        inset.plot(ti, ei, color="black", linewidth=0.9)
-        inset.axhline(r0, color=BALL_COLOR, linewidth=1)
-        inset.axhline(eps, color=EPS_COLOR, linestyle="--", linewidth=1)
-        inset.set_xlim(ti[0], ti[-1])
-        inset.set_ylim(0, 1.15 * max(eps, float(ei.max())))
-        inset.set_title("after entry", fontsize=8, pad=2)
-        inset.tick_params(labelsize=7)
+        shade_modes(side, [(a, b, sg) for a, b, sg in iv if b >= ti[0]])
+        _error_lines(side, ti, ei, r0, eps, labels=False)
+        side.set_xlim(ti[0], ti[-1])
+        side.set_ylim(0, 1.15 * max(eps, float(ei.max())))
+        side.set_xlabel("t [s]")
+        side.set_title("after entry" if len(entry) else "(never entered B(0, r0))",
+                       fontsize=9)
+    h, _ = ax.get_legend_handles_labels()
+    fig.legend(handles=h + mode_legend_handles(present), loc="upper center",
+               bbox_to_anchor=(0.5, 0.0), ncol=4, borderaxespad=0, frameon=False)
     fig.tight_layout()
     return fig
 
@@ -328,17 +382,17 @@ def states_figure(log: LogData) -> Figure:
     for ax, (name, label, scale, ref) in zip(axes.flat, STATE_PANELS, strict=True):
         shade_modes(ax, iv)
         tt, yy = envelope(t, S[:, L.LOG_FIELDS.index(name)] * scale)
-        ax.plot(tt, yy, color="black", linewidth=1.0, label=label.split(" ")[0])
+        ax.plot(tt, yy, **LINE_STYLES["state"])
         if ref is not None:
             tr, yr = envelope(t, S[:, L.LOG_FIELDS.index(ref)] * scale)
-            ax.plot(tr, yr, color="#CC79A7", linewidth=0.9, linestyle="--",
-                    label=f"{ref} (desired)")
-            ax.legend(loc="upper right")
+            ax.plot(tr, yr, **LINE_STYLES["desired"])
         ax.set_ylabel(label)
         ax.set_xlim(t[0], t[-1])
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    return _with_mode_legend(fig, log, iv, "states", 1.04)
+    lines = [Line2D([], [], **LINE_STYLES["state"], label="state"),
+             Line2D([], [], **LINE_STYLES["desired"], label="desired u_rd, r_d")]
+    return _with_mode_legend(fig, log, iv, "states", 1.04, lines)
 
 
 def modes_figure(log: LogData) -> Figure:
@@ -373,28 +427,34 @@ def torques_figure(log: LogData) -> Figure:
     t = S[:, L.L_T]
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     stored = log.stored_metrics
-    for ax, (name, label, key) in zip(axes, (("tau_u", "τ_u [N]", "peak_tau_u"),
-                                             ("tau_r", "τ_r [N m]", "peak_tau_r")), strict=True):
+    limited = False
+    for ax, (name, label, unit, key) in zip(axes, (("tau_u", "τ_u", "N", "peak_tau_u"),
+                                                   ("tau_r", "τ_r", "N m", "peak_tau_r")),
+                                            strict=True):
         shade_modes(ax, iv)
         applied = S[:, L.LOG_FIELDS.index(name)]
         commanded = S[:, L.LOG_FIELDS.index(name + "_cmd")]
         if not np.array_equal(applied, commanded):  # actuator limits acted: show both
+            limited = True
             tc, yc = envelope(t, commanded)
-            ax.plot(tc, yc, color="tab:red", linewidth=0.8, linestyle="--", label="commanded")
+            ax.plot(tc, yc, **LINE_STYLES["commanded"])
         tt, yy = envelope(t, applied)
-        ax.plot(tt, yy, color="black", linewidth=0.9,
-                label="applied" if not np.array_equal(applied, commanded) else None)
+        ax.plot(tt, yy, **LINE_STYLES["applied"])
         peak = stored.get(key)
         if isinstance(peak, int | float):
-            ax.axhline(peak, color="grey", linestyle=":", linewidth=1,
-                       label=f"peak |{label.split(' ')[0]}| in the run: {peak:.3g}")
-            ax.axhline(-peak, color="grey", linestyle=":", linewidth=1)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right")
-        ax.set_ylabel(label)
+            ax.axhline(peak, **LINE_STYLES["peak"])
+            ax.axhline(-peak, **LINE_STYLES["peak"])
+            ax.set_title(f"peak |{label}| in the run: {peak:.3g} {unit}", loc="right",
+                         fontsize=8.5, pad=2)
+        ax.set_ylabel(f"{label} [{unit}]")
         ax.set_xlim(t[0], t[-1])
     axes[-1].set_xlabel("t [s]")
-    return _with_mode_legend(fig, log, iv, "control inputs", 1.05)
+    lines = [Line2D([], [], **LINE_STYLES["applied"],
+                    label="applied" if limited else "τ_u, τ_r"),
+             *([Line2D([], [], **LINE_STYLES["commanded"], label="commanded")] if limited
+               else []),
+             Line2D([], [], **LINE_STYLES["peak"], label="± peak in the run")]
+    return _with_mode_legend(fig, log, iv, "control inputs", 1.07, lines)
 
 
 def overlay_figure(logs: list[tuple[str, LogData]]) -> Figure:
@@ -408,17 +468,21 @@ def overlay_figure(logs: list[tuple[str, LogData]]) -> Figure:
         ax.plot(t, e, color=cmap(k % 10), linewidth=1.1, label=label)
         bounds[(log.scenario.controller.r0_m, log.scenario.eps_m)] = None
     for r0, eps in bounds:
-        ax.axhline(r0, color=BALL_COLOR, linewidth=1)
-        ax.axhline(eps, color=EPS_COLOR, linestyle="--", linewidth=1)
+        ax.axhline(r0, **LINE_STYLES["r0"])
+        ax.axhline(eps, **LINE_STYLES["eps"])
     if len(bounds) == 1:
         r0, eps = next(iter(bounds))
-        ax.plot([], [], color=BALL_COLOR, label=f"r0 = {r0:g} m")
-        ax.plot([], [], color=EPS_COLOR, linestyle="--", label=f"ε = {eps:g} m")
+        ax.plot([], [], **LINE_STYLES["r0"], label=f"r0 = {r0:g} m")
+        ax.plot([], [], **LINE_STYLES["eps"], label=f"ε = {eps:g} m")
+    else:
+        ax.plot([], [], **LINE_STYLES["r0"], label="r0 of each run")
+        ax.plot([], [], **LINE_STYLES["eps"], label="ε of each run")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("position error |r| [m]")
     ax.set_ylim(bottom=0)
     ax.set_title(f"position error of {len(logs)} runs")
-    ax.legend(loc="upper right", ncol=2 if len(logs) > 6 else 1)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0,
+              ncol=2 if len(logs) > 12 else 1)
     fig.tight_layout()
     return fig
 

@@ -32,6 +32,7 @@ UNITS = {
     "t_entry_s": "s", "eps_after_entry_m": "m", "final_error_m": "m", "max_error_m": "m",
     "min_dwell_s": "s", "heading_end_sigma3_median_rad": "rad",
     "heading_end_sigma3_max_rad": "rad", "peak_tau_u": "N", "peak_tau_r": "N m",
+    "peak_tau_u_cmd": "N", "peak_tau_r_cmd": "N m",
     "max_current_speed_mps": "m/s", "t_stop_s": "s", "time_in_mode_s": "s",
 }
 CRITERION_UNITS = {
@@ -335,13 +336,16 @@ def _html_table(head: list[str], rows: list[list[Any]]) -> str:
     return "\n".join(out + ["</tbody></table>"])
 
 
-def _img(path: Path, alt: str) -> str:
-    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-    return f'<img alt="{_h(alt)}" src="data:image/png;base64,{data}">'
+def figure_html(paths: dict[str, Path], alt: str, caption: str) -> str:
+    """A `<figure>` holding the figure's SVG as data: vector (sharp at any zoom and on high-DPI
+    screens) and self-contained (no file next to the page is needed)."""
+    data = base64.b64encode(Path(paths["svg"]).read_bytes()).decode("ascii")
+    return (f'<figure><img alt="{_h(alt)}" src="data:image/svg+xml;base64,{data}">'
+            f"<figcaption>{_h(caption)}</figcaption></figure>")
 
 
 def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -> str:
-    """The report as one self-contained HTML page (figures embedded as PNG data)."""
+    """The report as one self-contained HTML page (figures embedded as SVG data)."""
     ok = sum(s.recheck.passed for s in sections)
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              '<meta name="viewport" content="width=device-width, initial-scale=1">',
@@ -352,8 +356,8 @@ def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -
     if len(sections) > 1:
         parts.append(_html_table(SUMMARY_HEAD, summary_rows(sections)))
     if overlay:
-        parts.append(f"<figure>{_img(overlay['png'], 'position error of every run')}"
-                     "<figcaption>Position error e(t) of every run.</figcaption></figure>")
+        parts.append(figure_html(overlay, "position error of every run",
+                                 "Position error e(t) of every run."))
     for sec in sections:
         rc = sec.recheck
         s = rc.scenario
@@ -377,8 +381,7 @@ def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -
             parts.append("<ul>" + "".join(f"<li>{_h(n)}</li>" for n in notes) + "</ul>")
         parts.append("<h3>Figures</h3>")
         for kind, paths in sec.figures.items():
-            parts.append(f"<figure>{_img(paths['png'], kind)}<figcaption>"
-                         f"{_h(FIGURE_CAPTIONS.get(kind, kind))}</figcaption></figure>")
+            parts.append(figure_html(paths, kind, FIGURE_CAPTIONS.get(kind, kind)))
         parts += ["<h3>Metrics</h3>", _html_table(METRIC_HEAD, metric_rows(rc))]
         parts.append("<details><summary>scenario.yaml (attached to the log)</summary>"
                      f"<pre><code>{_h(rc.log.scenario_text)}</code></pre></details>")

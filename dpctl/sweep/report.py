@@ -2,7 +2,10 @@
 table per axis value and the worst cases with the command that replays each.
 
 `sweep_report(sweep_dir, out_dir, fmt)` is what `dpctl report SWEEP_DIR` calls for a folder
-holding `results.parquet`. matplotlib (Agg) is imported here only.
+holding `results.parquet`. It writes the same layout as a run report: `report.md`,
+`report.html` (self-contained, figures embedded as SVG), `report.json`, every figure as PNG and
+SVG under `figures/`, and the replay scenarios under `replay/`. matplotlib (Agg) is imported
+here only.
 """
 
 from __future__ import annotations
@@ -16,13 +19,22 @@ from typing import Any
 from dpctl.errors import InputError, Problem
 
 METRIC_LABELS = {
-    "eps_after_entry_m": "eps (max |r| after entry), m",
-    "t_entry_s": "entry time into B(0, r0), s",
-    "final_error_m": "final position error, m",
-    "max_error_m": "max position error, m",
+    "eps_after_entry_m": "ε after entry (max |r|) [m]",
+    "t_entry_s": "entry time into B(0, r0) [s]",
+    "final_error_m": "final position error [m]",
+    "max_error_m": "max position error [m]",
     "switches": "mode switches",
     "pass": "pass rate",
 }
+METRIC_UNITS = {"eps_after_entry_m": "m", "t_entry_s": "s", "final_error_m": "m",
+                "max_error_m": "m"}
+#: the column holding each row's limit of a metric (the criterion the colour scale centres on)
+METRIC_LIMITS = {"eps_after_entry_m": "eps_limit_m", "t_entry_s": "enter_limit_s"}
+#: a heatmap's colour scale ends at this many times the limit (cells beyond are marked)
+OVER_LIMIT = 3.0
+#: colours of the heatmaps: below the limit (good) to above it (bad), white at the limit
+HEATMAP_COLORS = {"limit": "RdBu_r", "plain": "viridis", "pass": "RdYlGn",
+                  "never": "#bbbbbb", "over": "#3d0016"}
 MAX_CATEGORIES = 40  # numeric axes with more distinct values are binned
 N_BINS = 12
 
@@ -127,9 +139,70 @@ def _agg(vals: list[float], how: str) -> float:
 
 # -- plots ---------------------------------------------------------------------------------------
 
-def _heatmap(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: AxisView, metric: str,
-             how: str, title: str, eps_limit: float | None) -> Any:
+def heatmap_norm(limit: float | None, values: Any) -> Any:
+    """The colour scale of a heatmap.
+
+    Parameters
+    ----------
+    limit : float or None
+        The criterion's limit of the metric (e.g. the eps limit [m]); None when the rows do not
+        share one.
+    values : numpy.ndarray
+        The cell values (NaN for empty cells).
+
+    Returns
+    -------
+    matplotlib.colors.Normalize
+        With a limit: a `TwoSlopeNorm` from 0 to `OVER_LIMIT` times the limit, centred on the
+        limit (the diverging map is white there), so how close a cell is to failing reads at a
+        glance and outliers do not stretch the scale. Without: linear over the finite values.
+    """
     import numpy as np
+    from matplotlib.colors import Normalize, TwoSlopeNorm
+
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    if limit is not None and limit > 0 and (finite.size == 0 or finite.min() >= 0):
+        return TwoSlopeNorm(vcenter=limit, vmin=0.0, vmax=OVER_LIMIT * limit)
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    return Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
+
+
+def _cell_text(ax: Any, cx: int, cy: int, text: str, rgba: Any, size: float) -> None:
+    """A cell's value, black on light and white on dark colours."""
+    r, g, b = rgba[:3]
+    dark = 0.299 * r + 0.587 * g + 0.114 * b < 0.5
+    ax.text(cx, cy, text, ha="center", va="center", fontsize=size,
+            color="white" if dark else "black")
+
+
+def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: AxisView,
+                   metric: str, how: str, title: str, limit: float | None) -> Any:
+    """One metric aggregated over the cells of two axes.
+
+    Parameters
+    ----------
+    plt : module
+        matplotlib.pyplot.
+    cols : dict
+        Column name -> values of every row.
+    ax_x, ax_y : AxisView
+        The axes along x and y.
+    metric : str
+        A key of `METRIC_LABELS` ("pass": the pass rate).
+    how : str
+        Aggregate of the rows in a cell: max, min, mean or median.
+    title : str
+        The figure's title.
+    limit : float or None
+        The criterion's limit of `metric`; the colour scale centres on it (`heatmap_norm`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import numpy as np
+    from matplotlib.colors import Normalize, TwoSlopeNorm, to_rgba
 
     vals = _metric_values(cols, metric)
     how = "mean" if metric == "pass" else how
@@ -142,44 +215,86 @@ def _heatmap(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: AxisVie
     grid = np.full((ax_y.size, ax_x.size), np.nan)
     for (cy, cx), vs in cells.items():
         grid[cy, cx] = _agg(vs, how)
-    fig, axp = plt.subplots(figsize=(max(6.0, 0.28 * ax_x.size + 3), max(3.0, 0.45 * ax_y.size
-                                                                         + 2)))
-    cmap = plt.get_cmap("RdYlGn" if metric == "pass" else "viridis").with_extremes(
-        bad="#bbbbbb")
-    kw = {"vmin": 0.0, "vmax": 1.0} if metric == "pass" else {}
+    fig, axp = plt.subplots(figsize=(max(6.0, 0.5 * ax_x.size + 3), max(3.0, 0.42 * ax_y.size
+                                                                        + 2)))
+    norm = Normalize(0.0, 1.0) if metric == "pass" else heatmap_norm(limit, grid)
+    centred = isinstance(norm, TwoSlopeNorm)
+    cmap = plt.get_cmap(HEATMAP_COLORS["pass" if metric == "pass" else
+                                       "limit" if centred else "plain"])
+    cmap = cmap.with_extremes(bad=HEATMAP_COLORS["never"], over=HEATMAP_COLORS["over"])
     im = axp.imshow(np.ma.masked_invalid(grid), aspect="auto", origin="lower", cmap=cmap,
-                    interpolation="nearest", **kw)
-    if metric == "eps_after_entry_m" and eps_limit is not None and np.isfinite(grid).any():
-        bad = np.argwhere(np.nan_to_num(grid, nan=0.0) > eps_limit)
-        for cy, cx in bad:
-            axp.add_patch(plt.Rectangle((cx - 0.5, cy - 0.5), 1, 1, fill=False, ec="red", lw=1.2))
-    for cy, cx in never:
-        axp.text(cx, cy, "x", ha="center", va="center", fontsize=7, color="black")
+                    norm=norm, interpolation="nearest")
+    over = np.nan_to_num(grid, nan=-np.inf) > norm.vmax
+    if centred:  # a frame around every cell above the limit: the pass/fail edge stays crisp
+        for cy, cx in np.argwhere(np.nan_to_num(grid, nan=-np.inf) > limit):
+            axp.add_patch(plt.Rectangle((cx - 0.5, cy - 0.5), 1, 1, fill=False, ec="black",
+                                        lw=1.0))
+    if grid.size <= 600:
+        size = 7 if ax_x.size <= 14 else 6
+        for cy, cx in cells:
+            v = grid[cy, cx]
+            if math.isnan(v):
+                axp.text(cx, cy, "never\nentered", ha="center", va="center", fontsize=size - 1,
+                         color="black")
+                continue
+            text = f"{100 * v:.0f}%" if metric == "pass" else f"{v:.2g}"
+            if never.get((cy, cx)):
+                text += f"\n{never[(cy, cx)]}×never"
+            rgba = to_rgba(HEATMAP_COLORS["over"]) if over[cy, cx] else cmap(norm(v))
+            _cell_text(axp, cx, cy, text, rgba, size)
     notes = []
+    if metric != "pass" and centred:
+        unit = METRIC_UNITS.get(metric, "")
+        notes.append(f"white: the limit {limit:g} {unit}; blue: below; red, framed: above "
+                     "(fails)" + (f"; darkest: beyond {OVER_LIMIT:g}× the limit (scale "
+                                  "clipped)" if over.any() else ""))
     if never and metric != "pass":
-        notes.append("x: some rows never entered B(0, r0) (not in the colour)")
-    if metric == "eps_after_entry_m" and eps_limit is not None:
-        notes.append(f"red frame: above the eps limit {eps_limit:g} m")
+        notes.append("grey, n×never: rows that never entered B(0, r0) (not in the colour)")
     if notes:
-        fig.text(0.01, 0.01, "; ".join(notes), fontsize=7, color="#444444")
+        fig.text(0.01, 0.005, "\n".join(notes), fontsize=7, color="#444444", va="bottom")
     step_x = max(1, ax_x.size // 18)
     axp.set_xticks(range(0, ax_x.size, step_x))
-    axp.set_xticklabels(ax_x.labels[::step_x], rotation=60 if ax_x.size > 8 else 0,
-                        fontsize=8, ha="right" if ax_x.size > 8 else "center")
+    axp.set_xticklabels(ax_x.labels[::step_x], rotation=60 if ax_x.size > 12 else 0,
+                        fontsize=8, ha="right" if ax_x.size > 12 else "center")
     axp.set_yticks(range(ax_y.size))
     axp.set_yticklabels(ax_y.labels, fontsize=8)
     axp.set_xlabel(ax_x.name)
     axp.set_ylabel(ax_y.name)
+    axp.grid(False)
     lab = METRIC_LABELS.get(metric, metric)
-    cb = fig.colorbar(im, ax=axp)
+    cb = fig.colorbar(im, ax=axp, extend="max" if over.any() else "neither")
     cb.set_label(lab if metric == "pass" else f"{how} {lab}")
+    if metric != "pass" and centred:
+        cb.ax.axhline(limit, color="black", linewidth=1.2)
     axp.set_title(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.035 * len(notes), 1, 1))
     return fig
 
 
-def _line(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str, title: str,
-          eps_limit: float | None) -> Any:
+def line_figure(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str, title: str,
+                limit: float | None) -> Any:
+    """A metric's spread over one axis (median, 10-90 % and min-max bands, the limit) and the
+    pass rate below it; the legend sits outside the panels.
+
+    Parameters
+    ----------
+    plt : module
+        matplotlib.pyplot.
+    cols : dict
+        Column name -> values of every row.
+    ax : AxisView
+        The axis along x.
+    metric : str
+        A key of `METRIC_LABELS`.
+    title : str
+        The figure's title.
+    limit : float or None
+        The criterion's limit of `metric`, drawn as a line.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     import numpy as np
 
     vals = _metric_values(cols, metric)
@@ -195,25 +310,41 @@ def _line(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str, title
         a = np.asarray([v for v in groups[k] if not math.isnan(v)])
         stats.append(np.percentile(a, [0, 10, 50, 90, 100]) if a.size else np.full(5, np.nan))
     s = np.asarray(stats)
-    fig, axp = plt.subplots(figsize=(7.5, 4.0))
+    fig, (axp, axr) = plt.subplots(2, 1, figsize=(8.5, 4.8), sharex=True,
+                                   height_ratios=[3, 1.2])
     axp.fill_between(xs, s[:, 0], s[:, 4], alpha=0.18, color="C0", label="min-max")
     axp.fill_between(xs, s[:, 1], s[:, 3], alpha=0.35, color="C0", label="10-90 %")
     axp.plot(xs, s[:, 2], "-o", color="C0", ms=3, label="median")
-    if metric == "eps_after_entry_m" and eps_limit is not None:
-        axp.axhline(eps_limit, color="red", ls="--", lw=1, label=f"eps limit {eps_limit:g} m")
-    axp.set_xlabel(ax.name)
+    if limit is not None:
+        unit = METRIC_UNITS.get(metric, "")
+        axp.axhline(limit, color="red", ls="--", lw=1, label=f"limit {limit:g} {unit}")
+        top = np.nanmax(np.r_[s[:, 4], limit]) if np.isfinite(s).any() else limit
+        axp.set_ylim(top=1.08 * top)
+    if np.isfinite(s).any() and np.nanmin(s) >= 0:
+        axp.set_ylim(bottom=0)  # distances and times: the scale starts at zero
     axp.set_ylabel(METRIC_LABELS.get(metric, metric))
+    never = [sum(math.isnan(v) for v in groups[k]) for k in ks]
+    rate = [sum(passed[k]) / len(passed[k]) for k in ks]
+    axr.plot(xs, rate, "-o", color="C2", lw=1.2, ms=3, label="pass rate")
+    if any(never):
+        axr.plot(xs, [k / len(groups[c]) for k, c in zip(never, ks, strict=True)], "--x",
+                 color="#555555", lw=1, ms=4, label="never entered B(0, r0)\n(not in the bands)")
+    axr.set_ylim(-0.08, 1.08)
+    axr.set_yticks([0, 0.5, 1], ["0%", "50%", "100%"])
+    axr.set_ylabel("share of rows")
+    axr.set_xlabel(ax.name)
+    if ax.numeric and min(xs) > 0 and max(xs) >= 20 * min(xs):
+        axr.set_xscale("log")  # rates, gains...: spread the decades
+        if len(xs) <= 16:
+            axr.set_xticks(xs, [ax.labels[k] for k in ks], minor=False)
+            axr.xaxis.set_minor_locator(plt.NullLocator())
     if not ax.numeric:
-        axp.set_xticks(xs)
-        axp.set_xticklabels([ax.labels[k] for k in ks], fontsize=7, rotation=20, ha="right")
-    tw = axp.twinx()
-    tw.plot(xs, [sum(passed[k]) / len(passed[k]) for k in ks], ":", color="C2", lw=1.2,
-            label="pass rate")
-    tw.set_ylim(-0.02, 1.02)
-    tw.set_ylabel("pass rate", color="C2")
+        axr.set_xticks(xs)
+        axr.set_xticklabels([ax.labels[k] for k in ks], fontsize=7, rotation=20, ha="right")
     h1, l1 = axp.get_legend_handles_labels()
-    h2, l2 = tw.get_legend_handles_labels()
-    axp.legend(h1 + h2, l1 + l2, fontsize=7, loc="best")
+    h2, l2 = axr.get_legend_handles_labels()
+    axp.legend(h1 + h2, l1 + l2, fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+               borderaxespad=0)
     axp.set_title(title, fontsize=10)
     fig.tight_layout()
     return fig
@@ -291,25 +422,27 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
 
     import pyarrow.types as pt
 
+    from dpctl.report.plots import save_figure
+
     needed = [*axes, "passed", "eps_after_entry_m", "t_entry_s", "final_error_m",
-              "max_error_m", "switches", "eps_limit_m"]
-    cols = {c: table[c].to_pylist() for c in needed}
+              "max_error_m", "switches", *METRIC_LIMITS.values()]
+    cols, types = {}, {}
+    for c in needed:
+        cols[c], types[c] = _column(table, c)
     n = table.num_rows
     n_pass = sum(bool(p) for p in cols["passed"])
     views = {}
     for a in axes:
-        typ = table.schema.field(a).type
-        numeric = (pt.is_integer(typ) or pt.is_floating(typ)) and a not in json_axes
+        numeric = (pt.is_integer(types[a]) or pt.is_floating(types[a])) and a not in json_axes
         views[a] = AxisView(a, cols[a], numeric)
-    limits = {v for v in cols["eps_limit_m"] if v is not None}
-    eps_limit = limits.pop() if len(limits) == 1 else None
+    limits = {m: _shared_limit(cols[c]) for m, c in METRIC_LIMITS.items()}
 
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(exist_ok=True)
     figures: list[tuple[str, str, str]] = []  # (file stem, title, kind)
 
     def save(fig: Any, stem: str, title: str) -> None:
-        for ext in ("png", "svg"):
-            fig.savefig(out_dir / f"{stem}.{ext}", dpi=130)
-        plt.close(fig)
+        save_figure(fig, fig_dir, stem)
         figures.append((stem, title.replace("\n", " "), "figure"))
 
     hms = ([(h.x, h.y, h.metric, h.aggregate) for h in spec.heatmaps]
@@ -317,19 +450,20 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     for i, (x, y, metric, how) in enumerate(hms, 1):
         if x not in views or y not in views or n == 0:
             continue
-        agg = "pass rate" if metric == "pass" else f"{how} of {METRIC_LABELS[metric]}"
+        agg = "pass rate" if metric == "pass" else f"{how} {METRIC_LABELS[metric]}"
         title = f"{name}: {agg}"
         if len(axes) > 2:
             title += f"\n(each cell aggregates {', '.join(a for a in axes if a not in (x, y))})"
-        save(_heatmap(plt, cols, views[x], views[y], metric, how, title, eps_limit),
-             f"{name}-heatmap-{i}", title)
+        save(heatmap_figure(plt, cols, views[x], views[y], metric, how, title,
+                            limits.get(metric)), f"{name}-heatmap-{i}", title)
     lns = ([(ln.axis, ln.metric) for ln in spec.lines] if spec.lines is not None else
            [(a, "eps_after_entry_m") for a, v in views.items() if v.numeric])
     for i, (a, metric) in enumerate(lns, 1):
         if a not in views or n == 0:
             continue
         title = f"{name}: {METRIC_LABELS[metric]} vs {a}"
-        save(_line(plt, cols, views[a], metric, title, eps_limit), f"{name}-line-{i}", title)
+        save(line_figure(plt, cols, views[a], metric, title, limits.get(metric)),
+             f"{name}-line-{i}", title)
 
     per_axis = per_axis_table(cols, views)
     worst = worst_rows(table, spec.worst)
@@ -345,14 +479,14 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     summary = {
         "sweep": name, "dir": str(sweep_dir), "rows": n, "passed": n_pass,
         "pass_rate": n_pass / n if n else 1.0, "axes": axes, "per_axis": per_axis,
-        "worst": worst_out, "figures": [f"{s}.png" for s, _, _ in figures],
+        "worst": worst_out, "figures": [f"figures/{s}.png" for s, _, _ in figures],
     }
 
     written = []
     for f in fmts:
         text = (json.dumps(_no_nan(summary), indent=2) + "\n" if f == "json" else
-                _markdown(summary, figures) if f == "md" else _html(summary, figures))
-        written.append(write_text_atomic(out_dir / f"{name}-summary.{f}", text))
+                _markdown(summary, figures) if f == "md" else _html(summary, figures, fig_dir))
+        written.append(write_text_atomic(out_dir / f"report.{f}", text))
 
     lines = [f"{name}: {n_pass}/{n} scenarios passed ({100 * summary['pass_rate']:.1f}%)"]
     for a in axes:
@@ -365,11 +499,32 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
         lines.append(f"worst cases ({len(worst_out)}):")
         for w in worst_out:
             what = "failed " + ", ".join(w["failed"]) if w["failed"] else "passed"
-            lines.append(f"  {'PASS' if w['passed'] else 'FAIL'} {w['name']} ({what}; eps "
-                         f"{_f(w['eps_after_entry_m'])} m): {w['replay']}")
+            lines.append(f"  {'PASS' if w['passed'] else 'FAIL'} {w['name']} ({what}; "
+                         f"{eps_text(w)}): {w['replay']}")
     lines.append(f"wrote {', '.join(str(w) for w in written)} and {len(figures)} figure(s) "
-                 f"(PNG and SVG) in {out_dir}")
+                 f"(PNG and SVG) in {fig_dir}")
     return lines
+
+
+def _column(table: Any, name: str) -> tuple[list[Any], Any]:
+    """The values and Arrow type of the results column of a dpctl name: the one place that maps
+    the names this report uses onto the table's columns."""
+    return table[name].to_pylist(), table.schema.field(name).type
+
+
+def _shared_limit(values: list[Any]) -> float | None:
+    """The limit every row shares, or None (no limit, or rows with different limits)."""
+    distinct = {v for v in values if v is not None}
+    return float(distinct.pop()) if len(distinct) == 1 else None
+
+
+def eps_text(w: dict[str, Any]) -> str:
+    """A worst row's eps for the terminal and the tables: the value with its unit, or what
+    happened instead (a row that never entered the ball has no eps)."""
+    eps = w["eps_after_entry_m"]
+    if eps is not None and math.isfinite(eps):
+        return f"eps {eps:.4g} m"
+    return "never entered B(0, r0)" if w["t_entry_s"] is None else "eps not measured"
 
 
 def _no_nan(o: Any) -> Any:
@@ -382,12 +537,18 @@ def _no_nan(o: Any) -> Any:
     return o
 
 
+def _eps_cell(w: dict[str, Any]) -> str:
+    eps = w["eps_after_entry_m"]
+    return _f(eps) if eps is not None else eps_text(w)
+
+
 def _markdown(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
     out = [f"# Sweep {s['sweep']}", "",
            f"{s['passed']}/{s['rows']} scenarios passed ({100 * s['pass_rate']:.1f}%). "
            f"Axes: {', '.join(s['axes'])}.", ""]
     for stem, title, _ in figures:
-        out += [f"![{title}]({stem}.png)", ""]
+        out += [f"![{title}](figures/{stem}.png)", "", f"{title} ([SVG](figures/{stem}.svg))",
+                ""]
     out += ["## Pass rate per axis value", "",
             "| axis | value | rows | passed | pass rate | median eps (m) | max eps (m) | "
             "median entry (s) | never entered |", "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
@@ -403,40 +564,51 @@ def _markdown(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
         for w in s["worst"]:
             vals = "<br>".join(f"{a} = {v}" for a, v in w["values"].items())
             res = "PASS" if w["passed"] else "FAIL " + ", ".join(w["failed"])
-            out.append(f"| {w['name']} | {vals} | {res} | {_f(w['eps_after_entry_m'])} | "
+            out.append(f"| {w['name']} | {vals} | {res} | {_eps_cell(w)} | "
                        f"{_f(w['t_entry_s'], '.3f')} | `{w['replay']}` |")
     else:
         out.append("(none)")
     return "\n".join(out) + "\n"
 
 
-def _html(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
+def _html(s: dict[str, Any], figures: list[tuple[str, str, str]], fig_dir: Path) -> str:
+    """The sweep report as one self-contained page, styled like the run report (figures
+    embedded as SVG data)."""
+    from dpctl.report.render import CSS, figure_html
+
     e = html.escape
-    out = ["<!doctype html><html><head><meta charset='utf-8'>",
-           f"<title>Sweep {e(s['sweep'])}</title><style>body{{font-family:sans-serif;"
-           "max-width:1100px;margin:auto}table{border-collapse:collapse}td,th{border:1px solid "
-           "#ccc;padding:2px 6px;font-size:13px}code{font-size:12px}</style></head><body>",
+    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+           '<meta name="viewport" content="width=device-width, initial-scale=1">',
+           f"<title>Sweep {e(s['sweep'])}</title><style>{CSS}</style></head><body>",
            f"<h1>Sweep {e(s['sweep'])}</h1>",
            f"<p>{s['passed']}/{s['rows']} scenarios passed ({100 * s['pass_rate']:.1f}%). "
            f"Axes: {e(', '.join(s['axes']))}.</p>"]
     for stem, title, _ in figures:
-        out.append(f"<figure><img src='{e(stem)}.svg' alt='{e(title)}' style='max-width:100%'>"
-                   f"<figcaption>{e(title)}</figcaption></figure>")
-    out.append("<h2>Pass rate per axis value</h2><table><tr><th>axis</th><th>value</th>"
+        out.append(figure_html({"svg": fig_dir / f"{stem}.svg"}, title, title))
+    out.append("<h2>Pass rate per axis value</h2><table><thead><tr><th>axis</th><th>value</th>"
                "<th>rows</th><th>passed</th><th>pass rate</th><th>median eps (m)</th>"
-               "<th>max eps (m)</th><th>median entry (s)</th><th>never entered</th></tr>")
+               "<th>max eps (m)</th><th>median entry (s)</th><th>never entered</th></tr>"
+               "</thead><tbody>")
     for r in s["per_axis"]:
-        out.append(f"<tr><td>{e(r['axis'])}</td><td>{e(str(r['value']))}</td><td>{r['rows']}"
-                   f"</td><td>{r['passed']}</td><td>{100 * r['pass_rate']:.1f}%</td><td>"
-                   f"{_f(r['median_eps_m'])}</td><td>{_f(r['max_eps_m'])}</td><td>"
-                   f"{_f(r['median_entry_s'], '.3f')}</td><td>{r['never_entered']}</td></tr>")
-    out.append("</table><h2>Worst cases</h2><table><tr><th>row</th><th>values</th>"
-               "<th>result</th><th>eps (m)</th><th>entry (s)</th><th>replay</th></tr>")
-    for w in s["worst"]:
-        vals = "<br>".join(e(f"{a} = {v}") for a, v in w["values"].items())
-        res = "PASS" if w["passed"] else "FAIL " + ", ".join(w["failed"])
-        out.append(f"<tr><td>{e(w['name'])}</td><td>{vals}</td><td>{e(res)}</td><td>"
-                   f"{_f(w['eps_after_entry_m'])}</td><td>{_f(w['t_entry_s'], '.3f')}</td>"
-                   f"<td><code>{e(w['replay'])}</code></td></tr>")
-    out.append("</table></body></html>")
+        cls = ' class="bad"' if r["pass_rate"] < 1 else ""
+        out.append(f"<tr{cls}><td>{e(r['axis'])}</td><td>{e(str(r['value']))}</td>"
+                   f"<td>{r['rows']}</td><td>{r['passed']}</td>"
+                   f"<td>{100 * r['pass_rate']:.1f}%</td><td>{_f(r['median_eps_m'])}</td>"
+                   f"<td>{_f(r['max_eps_m'])}</td><td>{_f(r['median_entry_s'], '.3f')}</td>"
+                   f"<td>{r['never_entered']}</td></tr>")
+    out.append("</tbody></table><h2>Worst cases</h2>")
+    if s["worst"]:
+        out.append("<table><thead><tr><th>row</th><th>values</th><th>result</th>"
+                   "<th>eps (m)</th><th>entry (s)</th><th>replay</th></tr></thead><tbody>")
+        for w in s["worst"]:
+            vals = "<br>".join(e(f"{a} = {v}") for a, v in w["values"].items())
+            word, cls = ("PASS", "pass") if w["passed"] else ("FAIL", "fail")
+            res = f'<span class="{cls}">{word}</span> ' + e(", ".join(w["failed"]))
+            out.append(f"<tr><td>{e(w['name'])}</td><td>{vals}</td><td>{res}</td>"
+                       f"<td>{e(_eps_cell(w))}</td><td>{_f(w['t_entry_s'], '.3f')}</td>"
+                       f"<td><code>{e(w['replay'])}</code></td></tr>")
+        out.append("</tbody></table>")
+    else:
+        out.append("<p>(none)</p>")
+    out.append("</body></html>")
     return "\n".join(out) + "\n"
