@@ -58,6 +58,8 @@ LINE_STYLES: dict[str, dict[str, Any]] = {
 PNG_DPI = 200
 #: at most this many points per plotted line (min/max envelope beyond it)
 MAX_POINTS = 4000
+#: heading arrows: at most this many candidate points along the path
+MAX_ARROW_CANDIDATES = 4000
 KINDS = ("path", "error", "states", "modes", "torques")
 
 plt.rcParams.update({
@@ -170,9 +172,11 @@ def heading_arrow_indices(x: np.ndarray, y: np.ndarray, count: int,
                           min_sep_m: float) -> np.ndarray:
     """Indices of the samples that get a heading arrow.
 
-    Candidates lie equally spaced along the arc length; a candidate is kept only if it is at
-    least `min_sep_m` from every arrow kept before it, so arrows never pile up where the path
-    winds inside a small region (the hold phase inside the ball).
+    Candidates lie densely along the arc length; walking along the path, a candidate is kept
+    if it is at least the separation from every arrow kept before it. The separation starts
+    at `min_sep_m` and grows until at most `count` arrows remain, so the arrows cover the whole
+    path evenly in space and never pile up where the path winds inside a small region (the
+    hold phase inside the ball).
 
     Parameters
     ----------
@@ -181,7 +185,7 @@ def heading_arrow_indices(x: np.ndarray, y: np.ndarray, count: int,
     count : int
         At most this many arrows.
     min_sep_m : float
-        Smallest distance between two arrows [m].
+        Smallest distance between two arrows [m] (> 0).
 
     Returns
     -------
@@ -191,15 +195,21 @@ def heading_arrow_indices(x: np.ndarray, y: np.ndarray, count: int,
     if len(x) == 0 or count <= 0:
         return np.zeros(0, dtype=int)
     arc = np.r_[0.0, np.cumsum(np.hypot(np.diff(x), np.diff(y)))]
-    n_cand = 8 * count
+    n_cand = int(min(arc[-1] / (0.5 * min_sep_m), MAX_ARROW_CANDIDATES)) + 1
     marks = (np.arange(n_cand) + 0.5) * arc[-1] / n_cand
-    kept: list[int] = []
-    for i in np.unique(np.searchsorted(arc, marks).clip(0, len(x) - 1)):
-        if all(math.hypot(x[i] - x[j], y[i] - y[j]) >= min_sep_m for j in kept):
-            kept.append(int(i))
-            if len(kept) == count:
-                break
-    return np.array(kept, dtype=int)
+    cand = np.unique(np.searchsorted(arc, marks).clip(0, len(x) - 1))
+    cx, cy = x[cand], y[cand]
+    sep = min_sep_m
+    while True:
+        kept: list[int] = []
+        for k in range(len(cand)):
+            if all(math.hypot(cx[k] - cx[j], cy[k] - cy[j]) >= sep for j in kept):
+                kept.append(k)
+                if len(kept) > count:
+                    break
+        if len(kept) <= count:
+            return cand[np.array(kept, dtype=int)]
+        sep *= 1.2
 
 
 def _draw_path(ax: Any, log: LogData, arrows: int, zoom: bool) -> None:
@@ -399,7 +409,7 @@ def modes_figure(log: LogData) -> Figure:
     """The mode timeline sigma(t) with every switch."""
     S = log.samples
     iv = mode_intervals(log)
-    fig, ax = plt.subplots(figsize=(9, 2.8))
+    fig, ax = plt.subplots(figsize=(11, 2.8))
     for a, b, sg in iv:
         ax.broken_barh([(a, max(b - a, 0))], (sg - 0.35, 0.7), facecolors=MODE_COLORS[sg],
                        alpha=0.85, linewidth=0)
@@ -425,7 +435,7 @@ def torques_figure(log: LogData) -> Figure:
     S = log.samples
     iv = mode_intervals(log)
     t = S[:, L.L_T]
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(11, 5), sharex=True)
     stored = log.stored_metrics
     limited = False
     for ax, (name, label, unit, key) in zip(axes, (("tau_u", "τ_u", "N", "peak_tau_u"),
@@ -459,7 +469,7 @@ def torques_figure(log: LogData) -> Figure:
 
 def overlay_figure(logs: list[tuple[str, LogData]]) -> Figure:
     """e(t) of several logs on one axis, with each distinct r0 and eps."""
-    fig, ax = plt.subplots(figsize=(9, 4))
+    fig, ax = plt.subplots(figsize=(11, 4))
     cmap = plt.get_cmap("tab10")
     bounds: dict[tuple[float, float], None] = {}
     for k, (label, log) in enumerate(logs):

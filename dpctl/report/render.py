@@ -42,11 +42,13 @@ CRITERION_UNITS = {
 FIGURE_CAPTIONS = {
     "path": "Path in the x-y plane, coloured by mode, with the goal ball B(0, r0), the ε ring, "
             "the start pose, heading arrows and the current's direction; right: near the goal.",
-    "error": "Position error e(t) = |r| with r0 and ε (as the paper's figures (c)).",
+    "error": "Position error e(t) = |r| with r0 and ε (as the paper's figures (c)); right: "
+             "the time after the entry into B(0, r0).",
     "states": "The six states x, y, ψ, u_r, v_r, r against time, shaded by mode (as the "
               "paper's figures (a)); dashed: the desired u_rd and r_d.",
     "modes": "Mode timeline σ(t).",
-    "torques": "Control inputs τ_u and τ_r, shaded by mode.",
+    "torques": "Control inputs τ_u and τ_r, shaded by mode, with ± their peak in the run "
+               "(dashed: the commanded value where actuator limits acted).",
 }
 
 
@@ -69,7 +71,7 @@ def num(v: Any, unit: str = "", digits: int = 4) -> str:
     if isinstance(v, bool):
         return str(v).lower()
     if isinstance(v, dict):
-        return ", ".join(f"{k}: {num(x, '', digits)}" for k, x in v.items()) or "none"
+        return ", ".join(f"{k}: {num(x, unit, digits)}" for k, x in v.items()) or "none"
     if isinstance(v, int):
         return f"{v}{' ' + unit if unit else ''}"
     if not math.isfinite(v):
@@ -311,7 +313,7 @@ th, td { border: 1px solid #ddd; padding: .25em .6em; text-align: left; vertical
 th { background: #f4f4f4; }
 .pass { color: #1a7f37; font-weight: 600; } .fail { color: #cf222e; font-weight: 600; }
 .bad { background: #ffebe9; } figure { margin: 1em 0 1.6em; }
-figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
+figure img { width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { font-size: .9em; color: #555; } pre { background: #f6f8fa; padding: .8em;
 overflow-x: auto; } code { font-size: .92em; }
 """

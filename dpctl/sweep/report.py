@@ -261,6 +261,8 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
     axp.set_xlabel(ax_x.name)
     axp.set_ylabel(ax_y.name)
     axp.grid(False)
+    for side in ("top", "right"):
+        axp.spines[side].set_visible(True)
     lab = METRIC_LABELS.get(metric, metric)
     cb = fig.colorbar(im, ax=axp, extend="max" if over.any() else "neither")
     cb.set_label(lab if metric == "pass" else f"{how} {lab}")
@@ -439,11 +441,11 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
 
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    figures: list[tuple[str, str, str]] = []  # (file stem, title, kind)
+    figures: list[tuple[str, str, str]] = []  # (file stem, title, caption)
 
-    def save(fig: Any, stem: str, title: str) -> None:
+    def save(fig: Any, stem: str, title: str, caption: str) -> None:
         save_figure(fig, fig_dir, stem)
-        figures.append((stem, title.replace("\n", " "), "figure"))
+        figures.append((stem, title.replace("\n", " "), caption))
 
     hms = ([(h.x, h.y, h.metric, h.aggregate) for h in spec.heatmaps]
            if spec.heatmaps is not None else _auto_heatmaps(views))
@@ -455,7 +457,8 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
         if len(axes) > 2:
             title += f"\n(each cell aggregates {', '.join(a for a in axes if a not in (x, y))})"
         save(heatmap_figure(plt, cols, views[x], views[y], metric, how, title,
-                            limits.get(metric)), f"{name}-heatmap-{i}", title)
+                            limits.get(metric)), f"{name}-heatmap-{i}", title,
+             heatmap_caption(metric, how, limits.get(metric)))
     lns = ([(ln.axis, ln.metric) for ln in spec.lines] if spec.lines is not None else
            [(a, "eps_after_entry_m") for a, v in views.items() if v.numeric])
     for i, (a, metric) in enumerate(lns, 1):
@@ -463,7 +466,7 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
             continue
         title = f"{name}: {METRIC_LABELS[metric]} vs {a}"
         save(line_figure(plt, cols, views[a], metric, title, limits.get(metric)),
-             f"{name}-line-{i}", title)
+             f"{name}-line-{i}", title, LINE_CAPTION)
 
     per_axis = per_axis_table(cols, views)
     worst = worst_rows(table, spec.worst)
@@ -506,6 +509,23 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     return lines
 
 
+LINE_CAPTION = ("The median, 10-90 % and min-max band of the rows at each axis value, with "
+                "the criterion's limit; below: the pass rate and the share of rows that never "
+                "entered B(0, r0) (those have no value in the bands).")
+
+
+def heatmap_caption(metric: str, how: str, limit: float | None) -> str:
+    """What a heatmap's colours mean."""
+    if metric == "pass":
+        return "The share of passing rows in each cell (green: all pass, red: none)."
+    text = f"The {how} of {METRIC_LABELS.get(metric, metric)} over the rows in each cell"
+    if limit is not None:
+        text += (f"; the colour scale is centred on the limit {limit:g} "
+                 f"{METRIC_UNITS.get(metric, '')} (white), blue below it, red and framed "
+                 f"above it (fails), clipped at {OVER_LIMIT:g}x the limit")
+    return text + "; grey: no row of the cell entered B(0, r0)."
+
+
 def _column(table: Any, name: str) -> tuple[list[Any], Any]:
     """The values and Arrow type of the results column of a dpctl name: the one place that maps
     the names this report uses onto the table's columns."""
@@ -542,13 +562,17 @@ def _eps_cell(w: dict[str, Any]) -> str:
     return _f(eps) if eps is not None else eps_text(w)
 
 
+def _entry_cell(w: dict[str, Any]) -> str:
+    return "never" if w["t_entry_s"] is None else _f(w["t_entry_s"], ".3f")
+
+
 def _markdown(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
     out = [f"# Sweep {s['sweep']}", "",
            f"{s['passed']}/{s['rows']} scenarios passed ({100 * s['pass_rate']:.1f}%). "
            f"Axes: {', '.join(s['axes'])}.", ""]
-    for stem, title, _ in figures:
-        out += [f"![{title}](figures/{stem}.png)", "", f"{title} ([SVG](figures/{stem}.svg))",
-                ""]
+    for stem, title, caption in figures:
+        out += [f"![{title}](figures/{stem}.png)", "",
+                f"{caption} ([SVG](figures/{stem}.svg))", ""]
     out += ["## Pass rate per axis value", "",
             "| axis | value | rows | passed | pass rate | median eps (m) | max eps (m) | "
             "median entry (s) | never entered |", "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
@@ -565,7 +589,7 @@ def _markdown(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
             vals = "<br>".join(f"{a} = {v}" for a, v in w["values"].items())
             res = "PASS" if w["passed"] else "FAIL " + ", ".join(w["failed"])
             out.append(f"| {w['name']} | {vals} | {res} | {_eps_cell(w)} | "
-                       f"{_f(w['t_entry_s'], '.3f')} | `{w['replay']}` |")
+                       f"{_entry_cell(w)} | `{w['replay']}` |")
     else:
         out.append("(none)")
     return "\n".join(out) + "\n"
@@ -583,8 +607,8 @@ def _html(s: dict[str, Any], figures: list[tuple[str, str, str]], fig_dir: Path)
            f"<h1>Sweep {e(s['sweep'])}</h1>",
            f"<p>{s['passed']}/{s['rows']} scenarios passed ({100 * s['pass_rate']:.1f}%). "
            f"Axes: {e(', '.join(s['axes']))}.</p>"]
-    for stem, title, _ in figures:
-        out.append(figure_html({"svg": fig_dir / f"{stem}.svg"}, title, title))
+    for stem, title, caption in figures:
+        out.append(figure_html({"svg": fig_dir / f"{stem}.svg"}, title, caption))
     out.append("<h2>Pass rate per axis value</h2><table><thead><tr><th>axis</th><th>value</th>"
                "<th>rows</th><th>passed</th><th>pass rate</th><th>median eps (m)</th>"
                "<th>max eps (m)</th><th>median entry (s)</th><th>never entered</th></tr>"
@@ -605,7 +629,7 @@ def _html(s: dict[str, Any], figures: list[tuple[str, str, str]], fig_dir: Path)
             word, cls = ("PASS", "pass") if w["passed"] else ("FAIL", "fail")
             res = f'<span class="{cls}">{word}</span> ' + e(", ".join(w["failed"]))
             out.append(f"<tr><td>{e(w['name'])}</td><td>{vals}</td><td>{res}</td>"
-                       f"<td>{e(_eps_cell(w))}</td><td>{_f(w['t_entry_s'], '.3f')}</td>"
+                       f"<td>{e(_eps_cell(w))}</td><td>{_entry_cell(w)}</td>"
                        f"<td><code>{e(w['replay'])}</code></td></tr>")
         out.append("</tbody></table>")
     else:
