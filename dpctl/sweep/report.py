@@ -268,6 +268,9 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
     cb.set_label(lab if metric == "pass" else f"{how} {lab}")
     if metric != "pass" and centred:
         cb.ax.axhline(limit, color="black", linewidth=1.2)
+        ticks = [0.0, limit / 2, limit, 2 * limit, OVER_LIMIT * limit]
+        cb.set_ticks(ticks, labels=[f"{t:.3g}" + (" limit" if t == limit else "")
+                                    for t in ticks])
     axp.set_title(title, fontsize=10)
     fig.tight_layout(rect=(0, 0.035 * len(notes), 1, 1))
     return fig
