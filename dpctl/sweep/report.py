@@ -30,6 +30,8 @@ METRIC_UNITS = {"eps_after_entry_m": "m", "t_entry_s": "s", "final_error_m": "m"
                 "max_error_m": "m"}
 #: the column holding each row's limit of a metric (the criterion the colour scale centres on)
 METRIC_LIMITS = {"eps_after_entry_m": "eps_limit_m", "t_entry_s": "enter_limit_s"}
+#: heatmaps are at most this wide [in]; cells print less when they get narrow
+MAX_HEATMAP_WIDTH_IN = 14.0
 #: a heatmap's colour scale ends at this many times the limit (cells beyond are marked)
 OVER_LIMIT = 3.0
 #: colours of the heatmaps: below the limit (good) to above it (bad), white at the limit
@@ -168,6 +170,22 @@ def heatmap_norm(limit: float | None, values: Any) -> Any:
     return Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
 
 
+def _cell_label(v: float, n_never: int, metric: str, limit: float | None,
+                cell_in: tuple[float, float]) -> tuple[str, bool]:
+    """What a heatmap cell prints (its value, with a third digit near the limit, and how many
+    rows never entered the ball, as much as fits a cell of cell_in = (width, height) inches)
+    and whether it also needs a corner mark for rows that never entered."""
+    full = cell_in[0] >= 0.42 and cell_in[1] >= 0.3
+    if math.isnan(v):
+        return ("never\nentered" if full else "×"), False
+    near = limit is not None and limit > 0 and abs(v - limit) < 0.05 * limit
+    value = (f"{100 * v:.0f}" + ("%" if full else "") if metric == "pass" else
+             f"{v:.3g}" if near else f"{v:.2g}")
+    if full:
+        return value + (f"\n{n_never}×never" if n_never else ""), False
+    return (value if cell_in[0] >= 0.25 else ""), n_never > 0
+
+
 def _cell_text(ax: Any, cx: int, cy: int, text: str, rgba: Any, size: float) -> None:
     """A cell's value, black on light and white on dark colours."""
     r, g, b = rgba[:3]
@@ -215,8 +233,9 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
     grid = np.full((ax_y.size, ax_x.size), np.nan)
     for (cy, cx), vs in cells.items():
         grid[cy, cx] = _agg(vs, how)
-    fig, axp = plt.subplots(figsize=(max(6.0, 0.5 * ax_x.size + 3), max(3.0, 0.42 * ax_y.size
-                                                                        + 2)))
+    width_in = min(MAX_HEATMAP_WIDTH_IN, max(6.0, 0.5 * ax_x.size + 3))
+    height_in = max(3.0, 0.42 * ax_y.size + 2)
+    fig, axp = plt.subplots(figsize=(width_in, height_in))
     norm = Normalize(0.0, 1.0) if metric == "pass" else heatmap_norm(limit, grid)
     centred = isinstance(norm, TwoSlopeNorm)
     cmap = plt.get_cmap(HEATMAP_COLORS["pass" if metric == "pass" else
@@ -229,19 +248,18 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
         for cy, cx in np.argwhere(np.nan_to_num(grid, nan=-np.inf) > limit):
             axp.add_patch(plt.Rectangle((cx - 0.5, cy - 0.5), 1, 1, fill=False, ec="black",
                                         lw=1.0))
-    if grid.size <= 600:
-        size = 7 if ax_x.size <= 14 else 6
-        for cy, cx in cells:
-            v = grid[cy, cx]
-            if math.isnan(v):
-                axp.text(cx, cy, "never\nentered", ha="center", va="center", fontsize=size - 1,
-                         color="black")
-                continue
-            text = f"{100 * v:.0f}%" if metric == "pass" else f"{v:.2g}"
-            if never.get((cy, cx)):
-                text += f"\n{never[(cy, cx)]}×never"
-            rgba = to_rgba(HEATMAP_COLORS["over"]) if over[cy, cx] else cmap(norm(v))
+    cell_in = ((width_in - 3) / ax_x.size, (height_in - 2) / ax_y.size)
+    for cy, cx in cells:
+        v = grid[cy, cx]
+        rgba = (to_rgba(HEATMAP_COLORS["never"]) if math.isnan(v) else
+                to_rgba(HEATMAP_COLORS["over"]) if over[cy, cx] else cmap(norm(v)))
+        text, corner = _cell_label(v, never.get((cy, cx), 0), metric,
+                                   limit if centred else None, cell_in)
+        size = 7 if cell_in[0] >= 0.42 else 6
+        if text:
             _cell_text(axp, cx, cy, text, rgba, size)
+        if corner:
+            _cell_text(axp, cx + 0.32, cy + 0.3, "×", rgba, size - 1)
     notes = []
     if metric != "pass" and centred:
         unit = METRIC_UNITS.get(metric, "")
@@ -249,7 +267,8 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
                      "(fails)" + (f"; darkest: beyond {OVER_LIMIT:g}× the limit (scale "
                                   "clipped)" if over.any() else ""))
     if never and metric != "pass":
-        notes.append("grey, n×never: rows that never entered B(0, r0) (not in the colour)")
+        notes.append("grey: no row of the cell entered B(0, r0); n×never, ×: rows that never "
+                     "entered it (not in the colour)")
     if notes:
         fig.text(0.01, 0.005, "\n".join(notes), fontsize=7, color="#444444", va="bottom")
     step_x = max(1, ax_x.size // 18)
@@ -264,8 +283,13 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
     for side in ("top", "right"):
         axp.spines[side].set_visible(True)
     lab = METRIC_LABELS.get(metric, metric)
-    cb = fig.colorbar(im, ax=axp, extend="max" if over.any() else "neither")
-    cb.set_label(lab if metric == "pass" else f"{how} {lab}")
+    cb = fig.colorbar(im, ax=axp, extend="max" if over.any() else "neither",
+                      pad=0.1 / width_in ** 0.5)
+    cb.set_label(lab + " [%]" if metric == "pass" else f"{how} {lab}")
+    if metric == "pass":
+        from matplotlib.ticker import PercentFormatter
+
+        cb.ax.yaxis.set_major_formatter(PercentFormatter(1.0, symbol=""))
     if metric != "pass" and centred:
         cb.ax.axhline(limit, color="black", linewidth=1.2)
         ticks = [0.0, limit / 2, limit, 2 * limit, OVER_LIMIT * limit]
