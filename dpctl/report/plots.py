@@ -301,8 +301,10 @@ def path_figure(log: LogData) -> Figure:
     ax.annotate("", xy=(x0 + 0.12 * span * math.cos(p0), y0 + 0.12 * span * math.sin(p0)),
                 xytext=(x0, y0), arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.5},
                 zorder=6)
+    right = x0 > 0.5 * (xs.min() + xs.max())  # keep the label inside the panel
     ax.annotate(f"start ({x0:g}, {y0:g}), ψ0 = {math.degrees(p0):.0f}°", (x0, y0),
-                textcoords="offset points", xytext=(6, -14), fontsize=8.5)
+                textcoords="offset points", xytext=(-6 if right else 6, -14), fontsize=8.5,
+                ha="right" if right else "left")
     pad = 0.08 * span
     ax.set_xlim(xs.min() - pad, xs.max() + pad)
     ax.set_ylim(ys.min() - pad, ys.max() + pad)
@@ -359,16 +361,20 @@ def error_figure(log: LogData) -> Figure:
     ax.set_ylim(bottom=0)
     ax.set_title(_title(log, "position error"))
     present = {sg for _, _, sg in iv}
+    entered = len(entry) > 0 or int(S[0, L.L_SIGMA]) != 1
     after = S[:, L.L_T] >= (entry[0] if len(entry) else S[0, L.L_T])
-    if after.any():
+    if entered and after.any():
         ti, ei = envelope(S[after, L.L_T], S[after, L.L_POS_ERR])
         shade_modes(side, [(a, b, sg) for a, b, sg in iv if b >= ti[0]])
         _error_lines(side, ti, ei, r0, eps, labels=False)
         side.set_xlim(ti[0], ti[-1])
         side.set_ylim(0, 1.15 * max(eps, float(ei.max())))
         side.set_xlabel("t [s]")
-        side.set_title("after entry" if len(entry) else "(never entered B(0, r0))",
-                       fontsize=9)
+        side.set_title("after entry", fontsize=9)
+    else:
+        side.axis("off")
+        side.text(0.5, 0.5, "never entered B(0, r0):\nno time after entry", ha="center",
+                  va="center", transform=side.transAxes, fontsize=9, color="#444444")
     h, _ = ax.get_legend_handles_labels()
     fig.legend(handles=h + mode_legend_handles(present), loc="upper center",
                bbox_to_anchor=(0.5, 0.0), ncol=4, borderaxespad=0, frameon=False)
