@@ -220,19 +220,10 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
     matplotlib.figure.Figure
     """
     import numpy as np
-    from matplotlib.colors import Normalize, TwoSlopeNorm, to_rgba
+    from matplotlib.colors import Normalize, TwoSlopeNorm
 
-    vals = _metric_values(cols, metric)
     how = "mean" if metric == "pass" else how
-    cells: dict[tuple[int, int], list[float]] = {}
-    never: dict[tuple[int, int], int] = {}
-    for cx, cy, v in zip(ax_x.codes, ax_y.codes, vals, strict=True):
-        cells.setdefault((cy, cx), []).append(v)
-        if math.isnan(v):
-            never[(cy, cx)] = never.get((cy, cx), 0) + 1
-    grid = np.full((ax_y.size, ax_x.size), np.nan)
-    for (cy, cx), vs in cells.items():
-        grid[cy, cx] = _agg(vs, how)
+    grid, never = _grid(cols, ax_x, ax_y, metric, how)
     width_in = min(MAX_HEATMAP_WIDTH_IN, max(6.0, 0.5 * ax_x.size + 3))
     height_in = max(3.0, 0.42 * ax_y.size + 2)
     fig, axp = plt.subplots(figsize=(width_in, height_in))
@@ -249,28 +240,86 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
             axp.add_patch(plt.Rectangle((cx - 0.5, cy - 0.5), 1, 1, fill=False, ec="black",
                                         lw=1.0))
     cell_in = ((width_in - 3) / ax_x.size, (height_in - 2) / ax_y.size)
-    for cy, cx in cells:
-        v = grid[cy, cx]
-        rgba = (to_rgba(HEATMAP_COLORS["never"]) if math.isnan(v) else
-                to_rgba(HEATMAP_COLORS["over"]) if over[cy, cx] else cmap(norm(v)))
-        text, corner = _cell_label(v, never.get((cy, cx), 0), metric,
-                                   limit if centred else None, cell_in)
-        size = 7 if cell_in[0] >= 0.42 else 6
-        if text:
-            _cell_text(axp, cx, cy, text, rgba, size)
-        if corner:
-            _cell_text(axp, cx + 0.32, cy + 0.3, "×", rgba, size - 1)
+    _label_cells(axp, grid, never, over, cmap, norm, metric, limit if centred else None,
+                 cell_in)
+    notes = _heatmap_notes(metric, limit if centred else None, bool(over.any()), bool(never))
+    if notes:
+        fig.text(0.01, 0.005, "\n".join(notes), fontsize=7, color="#444444", va="bottom")
+    _heatmap_axes(axp, ax_x, ax_y)
+    lab = METRIC_LABELS.get(metric, metric)
+    cb = fig.colorbar(im, ax=axp, extend="max" if over.any() else "neither",
+                      pad=0.1 / width_in ** 0.5)
+    cb.set_label(lab + " [%]" if metric == "pass" else f"{how} {lab}")
+    if metric == "pass":
+        from matplotlib.ticker import PercentFormatter
+
+        cb.ax.yaxis.set_major_formatter(PercentFormatter(1.0, symbol=""))
+    elif centred:
+        cb.ax.axhline(limit, color="black", linewidth=1.2)
+        ticks = [0.0, limit / 2, limit, 2 * limit, OVER_LIMIT * limit]
+        cb.set_ticks(ticks, labels=[f"{t:.3g}" + (" limit" if t == limit else "")
+                                    for t in ticks])
+    axp.set_title(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.035 * len(notes), 1, 1))
+    return fig
+
+
+def _grid(cols: dict[str, list[Any]], ax_x: AxisView, ax_y: AxisView, metric: str,
+          how: str) -> tuple[Any, dict[tuple[int, int], int]]:
+    """The aggregated value of every cell (NaN: empty, or no row has a value) and, per cell,
+    the number of rows without a value (those that never entered the ball)."""
+    import numpy as np
+
+    cells: dict[tuple[int, int], list[float]] = {}
+    never: dict[tuple[int, int], int] = {}
+    for cx, cy, v in zip(ax_x.codes, ax_y.codes, _metric_values(cols, metric), strict=True):
+        cells.setdefault((cy, cx), []).append(v)
+        if math.isnan(v):
+            never[(cy, cx)] = never.get((cy, cx), 0) + 1
+    grid = np.full((ax_y.size, ax_x.size), np.nan)
+    for (cy, cx), vs in cells.items():
+        grid[cy, cx] = _agg(vs, how)
+    return grid, never
+
+
+def _label_cells(axp: Any, grid: Any, never: dict[tuple[int, int], int], over: Any, cmap: Any,
+                 norm: Any, metric: str, limit: float | None,
+                 cell_in: tuple[float, float]) -> None:
+    """Print each cell's label, readable on its colour."""
+    from matplotlib.colors import to_rgba
+
+    size = 7 if cell_in[0] >= 0.42 else 6
+    for cy in range(grid.shape[0]):
+        for cx in range(grid.shape[1]):
+            v = grid[cy, cx]
+            n_never = never.get((cy, cx), 0)
+            if math.isnan(v) and not n_never:
+                continue  # an empty cell
+            rgba = (to_rgba(HEATMAP_COLORS["never"]) if math.isnan(v) else
+                    to_rgba(HEATMAP_COLORS["over"]) if over[cy, cx] else cmap(norm(v)))
+            text, corner = _cell_label(v, n_never, metric, limit, cell_in)
+            if text:
+                _cell_text(axp, cx, cy, text, rgba, size)
+            if corner:
+                _cell_text(axp, cx + 0.32, cy + 0.3, "×", rgba, size - 1)
+
+
+def _heatmap_notes(metric: str, limit: float | None, over: bool, never: bool) -> list[str]:
+    """The key under a heatmap."""
     notes = []
-    if metric != "pass" and centred:
-        unit = METRIC_UNITS.get(metric, "")
-        notes.append(f"white: the limit {limit:g} {unit}; blue: below; red, framed: above "
-                     "(fails)" + (f"; darkest: beyond {OVER_LIMIT:g}× the limit (scale "
-                                  "clipped)" if over.any() else ""))
+    if metric != "pass" and limit is not None:
+        notes.append(f"white: the limit {limit:g} {METRIC_UNITS.get(metric, '')}; blue: below; "
+                     "red, framed: above (fails)" + (
+                         f"; darkest: beyond {OVER_LIMIT:g}× the limit (scale clipped)"
+                         if over else ""))
     if never and metric != "pass":
         notes.append("grey: no row of the cell entered B(0, r0); n×never, ×: rows that never "
                      "entered it (not in the colour)")
-    if notes:
-        fig.text(0.01, 0.005, "\n".join(notes), fontsize=7, color="#444444", va="bottom")
+    return notes
+
+
+def _heatmap_axes(axp: Any, ax_x: AxisView, ax_y: AxisView) -> None:
+    """Ticks, labels and a full frame."""
     step_x = max(1, ax_x.size // 18)
     axp.set_xticks(range(0, ax_x.size, step_x))
     axp.set_xticklabels(ax_x.labels[::step_x], rotation=60 if ax_x.size > 12 else 0,
@@ -282,22 +331,6 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
     axp.grid(False)
     for side in ("top", "right"):
         axp.spines[side].set_visible(True)
-    lab = METRIC_LABELS.get(metric, metric)
-    cb = fig.colorbar(im, ax=axp, extend="max" if over.any() else "neither",
-                      pad=0.1 / width_in ** 0.5)
-    cb.set_label(lab + " [%]" if metric == "pass" else f"{how} {lab}")
-    if metric == "pass":
-        from matplotlib.ticker import PercentFormatter
-
-        cb.ax.yaxis.set_major_formatter(PercentFormatter(1.0, symbol=""))
-    if metric != "pass" and centred:
-        cb.ax.axhline(limit, color="black", linewidth=1.2)
-        ticks = [0.0, limit / 2, limit, 2 * limit, OVER_LIMIT * limit]
-        cb.set_ticks(ticks, labels=[f"{t:.3g}" + (" limit" if t == limit else "")
-                                    for t in ticks])
-    axp.set_title(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.035 * len(notes), 1, 1))
-    return fig
 
 
 def line_figure(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str, title: str,
