@@ -102,13 +102,22 @@ def assert_no_legend_over_data(fig) -> None:
 
 # -- run figures ---------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("kind", ["error", "states", "torques"])
-def test_time_plot_legends_cover_no_data(fig8_log, kind: str) -> None:
+@pytest.mark.parametrize("kind", ["path", "error", "states", "torques"])
+def test_run_figure_legends_cover_no_data(fig8_log, kind: str) -> None:
     fig = plots.FIGURES[kind](fig8_log)
     try:
         assert_no_legend_over_data(fig)
     finally:
         plt.close(fig)
+
+
+def test_commanded_peaks_carry_units(fig8_log) -> None:
+    from dpctl.report.recompute import recheck
+    from dpctl.report.render import metric_rows
+
+    rows = {r[0]: r for r in metric_rows(recheck(fig8_log))}
+    assert rows["peak_tau_u_cmd"][1].endswith(" N") and rows["peak_tau_r_cmd"][1].endswith(" N m")
+    assert rows["time_in_mode_s"][1].startswith("1: ") and " s," in rows["time_in_mode_s"][1]
 
 
 def test_overlay_legend_covers_no_data(fig8_log) -> None:
