@@ -186,7 +186,7 @@ def _cell_label(v: float, n_never: int, metric: str, limit: float | None,
     return (value if cell_in[0] >= 0.25 else ""), n_never > 0
 
 
-def _cell_text(ax: Any, cx: int, cy: int, text: str, rgba: Any, size: float) -> None:
+def _cell_text(ax: Any, cx: float, cy: float, text: str, rgba: Any, size: float) -> None:
     """A cell's value, black on light and white on dark colours."""
     r, g, b = rgba[:3]
     dark = 0.299 * r + 0.587 * g + 0.114 * b < 0.5
@@ -254,7 +254,7 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
         from matplotlib.ticker import PercentFormatter
 
         cb.ax.yaxis.set_major_formatter(PercentFormatter(1.0, symbol=""))
-    elif centred:
+    elif centred and limit is not None:
         cb.ax.axhline(limit, color="black", linewidth=1.2)
         ticks = [0.0, limit / 2, limit, 2 * limit, OVER_LIMIT * limit]
         cb.set_ticks(ticks, labels=[f"{t:.3g}" + (" limit" if t == limit else "")
@@ -359,19 +359,8 @@ def line_figure(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str,
     """
     import numpy as np
 
-    vals = _metric_values(cols, metric)
-    groups: dict[int, list[float]] = {}
-    passed: dict[int, list[bool]] = {}
-    for c, v, p in zip(ax.codes, vals, cols["passed"], strict=True):
-        groups.setdefault(c, []).append(v)
-        passed.setdefault(c, []).append(bool(p))
-    ks = sorted(groups)
-    xs = [ax.centers[k] for k in ks]
-    stats = []
-    for k in ks:
-        a = np.asarray([v for v in groups[k] if not math.isnan(v)])
-        stats.append(np.percentile(a, [0, 10, 50, 90, 100]) if a.size else np.full(5, np.nan))
-    s = np.asarray(stats)
+    xs, s, rate, never = _line_stats(cols, ax, metric)
+    labels = [ax.labels[k] for k in sorted(set(ax.codes))]
     fig, (axp, axr) = plt.subplots(2, 1, figsize=(8.5, 4.8), sharex=True,
                                    height_ratios=[3, 1.2])
     axp.fill_between(xs, s[:, 0], s[:, 4], alpha=0.18, color="C0", label="min-max")
@@ -385,12 +374,10 @@ def line_figure(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str,
     if np.isfinite(s).any() and np.nanmin(s) >= 0:
         axp.set_ylim(bottom=0)  # distances and times: the scale starts at zero
     axp.set_ylabel(METRIC_LABELS.get(metric, metric))
-    never = [sum(math.isnan(v) for v in groups[k]) for k in ks]
-    rate = [sum(passed[k]) / len(passed[k]) for k in ks]
     axr.plot(xs, rate, "-o", color="C2", lw=1.2, ms=3, label="pass rate")
     if any(never):
-        axr.plot(xs, [k / len(groups[c]) for k, c in zip(never, ks, strict=True)], "--x",
-                 color="#555555", lw=1, ms=4, label="never entered B(0, r0)\n(not in the bands)")
+        axr.plot(xs, never, "--x", color="#555555", lw=1, ms=4,
+                 label="never entered B(0, r0)\n(not in the bands)")
     axr.set_ylim(-0.08, 1.08)
     axr.set_yticks([0, 0.5, 1], ["0%", "50%", "100%"])
     axr.set_ylabel("share of rows")
@@ -398,11 +385,11 @@ def line_figure(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str,
     if ax.numeric and min(xs) > 0 and max(xs) >= 20 * min(xs):
         axr.set_xscale("log")  # rates, gains...: spread the decades
         if len(xs) <= 16:
-            axr.set_xticks(xs, [ax.labels[k] for k in ks], minor=False)
+            axr.set_xticks(xs, labels, minor=False)
             axr.xaxis.set_minor_locator(plt.NullLocator())
     if not ax.numeric:
         axr.set_xticks(xs)
-        axr.set_xticklabels([ax.labels[k] for k in ks], fontsize=7, rotation=20, ha="right")
+        axr.set_xticklabels(labels, fontsize=7, rotation=20, ha="right")
     h1, l1 = axp.get_legend_handles_labels()
     h2, l2 = axr.get_legend_handles_labels()
     axp.legend(h1 + h2, l1 + l2, fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0),
@@ -410,6 +397,28 @@ def line_figure(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str,
     axp.set_title(title, fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def _line_stats(cols: dict[str, list[Any]], ax: AxisView, metric: str
+                ) -> tuple[list[Any], Any, list[float], list[float]]:
+    """Per axis value (in order): its x, the metric's min, 10 %, median, 90 % and max over the
+    rows with a value (an (n, 5) array), the pass rate and the share of rows without a value
+    (never entered the ball)."""
+    import numpy as np
+
+    groups: dict[int, list[float]] = {}
+    passed: dict[int, list[bool]] = {}
+    for c, v, p in zip(ax.codes, _metric_values(cols, metric), cols["passed"], strict=True):
+        groups.setdefault(c, []).append(v)
+        passed.setdefault(c, []).append(bool(p))
+    ks = sorted(groups)
+    stats = []
+    for k in ks:
+        a = np.asarray([v for v in groups[k] if not math.isnan(v)])
+        stats.append(np.percentile(a, [0, 10, 50, 90, 100]) if a.size else np.full(5, np.nan))
+    rate = [sum(passed[k]) / len(passed[k]) for k in ks]
+    never = [sum(math.isnan(v) for v in groups[k]) / len(groups[k]) for k in ks]
+    return [ax.centers[k] for k in ks], np.asarray(stats), rate, never
 
 
 # -- tables --------------------------------------------------------------------------------------
