@@ -286,12 +286,11 @@ def path_figure(log: LogData) -> Figure:
     s = log.scenario
     S = log.samples
     eps = s.eps_m
-    fig = plt.figure(figsize=(12.5, 5.4))
-    gs = fig.add_gridspec(2, 3, width_ratios=[1.3, 1, 0.42], height_ratios=[1.5, 1])
-    ax = fig.add_subplot(gs[:, 0])
-    az = fig.add_subplot(gs[:, 1])
-    side_top = fig.add_subplot(gs[0, 2])
-    side_bottom = fig.add_subplot(gs[1, 2])
+    fig = plt.figure(figsize=(12.5, 5.0))
+    gs = fig.add_gridspec(1, 3, width_ratios=[1.3, 1, 0.36])
+    ax = fig.add_subplot(gs[0, 0])
+    az = fig.add_subplot(gs[0, 1])
+    side = fig.add_subplot(gs[0, 2])
     _draw_path(ax, log, arrows=16, zoom=False)
     x0, y0, p0 = S[0, L.L_X], S[0, L.L_Y], S[0, L.L_PSI]
     xs = np.r_[S[:, L.L_X], -eps, eps]
@@ -304,7 +303,8 @@ def path_figure(log: LogData) -> Figure:
     right = x0 > 0.5 * (xs.min() + xs.max())  # keep the label inside the panel
     ax.annotate(f"start ({x0:g}, {y0:g}), ψ0 = {math.degrees(p0):.0f}°", (x0, y0),
                 textcoords="offset points", xytext=(-6 if right else 6, -14), fontsize=8.5,
-                ha="right" if right else "left")
+                ha="right" if right else "left", zorder=7,
+                bbox={"facecolor": "white", "alpha": 0.75, "edgecolor": "none", "pad": 1})
     pad = 0.08 * span
     ax.set_xlim(xs.min() - pad, xs.max() + pad)
     ax.set_ylim(ys.min() - pad, ys.max() + pad)
@@ -326,10 +326,10 @@ def path_figure(log: LogData) -> Figure:
                Line2D([], [], linestyle="none", marker="s", color="black", label="start"),
                Line2D([], [], linestyle="none", marker=r"$\rightarrow$", color="grey",
                       markersize=12, label="heading ψ")]
-    side_top.axis("off")
-    side_top.legend(handles=handles, loc="upper left", borderaxespad=0)
-    _current_panel(side_bottom, log)
+    _current_panel(side, log)
     fig.tight_layout()
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=4,
+               frameon=False)  # below the panels, where it covers nothing
     return fig
 
 
