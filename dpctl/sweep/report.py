@@ -587,11 +587,12 @@ def heatmap_caption(metric: str, how: str, limit: float | None) -> str:
     """What a heatmap's colours mean."""
     if metric == "pass":
         return "The share of passing rows in each cell (green: all pass, red: none)."
-    text = f"The {how} of {METRIC_LABELS.get(metric, metric)} over the rows in each cell"
+    what = METRIC_LABELS.get(metric, metric).split(" [")[0]
+    text = f"The {how} of {what} over the rows in each cell"
     if limit is not None:
         text += (f"; the colour scale is centred on the limit {limit:g} "
                  f"{METRIC_UNITS.get(metric, '')} (white), blue below it, red and framed "
-                 f"above it (fails), clipped at {OVER_LIMIT:g}x the limit")
+                 f"above it (fails), clipped at {OVER_LIMIT:g}× the limit")
     return text + "; grey: no row of the cell entered B(0, r0)."
 
 
