@@ -43,11 +43,13 @@ def metric_unit(name: str) -> str:
 FIGURE_CAPTIONS = {
     "path": "Path in the x-y plane, coloured by mode, with the goal ball B(0, r0), the ε ring, "
             "the start pose, heading arrows and the current's direction; right: near the goal.",
-    "error": "Position error e(t) = |r| with r0 and ε (as the paper's figures (c)).",
+    "error": "Position error e(t) = |r| with r0 and ε (as the paper's figures (c)); right: "
+             "the time after the entry into B(0, r0).",
     "states": "The six states x, y, ψ, u_r, v_r, r against time, shaded by mode (as the "
               "paper's figures (a)); dashed: the desired u_rd and r_d.",
     "modes": "Mode timeline σ(t).",
-    "torques": "Control inputs τ_u and τ_r, shaded by mode.",
+    "torques": "Control inputs τ_u and τ_r, shaded by mode, with ± their peak in the run "
+               "(dashed: the commanded value where actuator limits acted).",
 }
 
 
@@ -70,7 +72,7 @@ def num(v: Any, unit: str = "", digits: int = 4) -> str:
     if isinstance(v, bool):
         return str(v).lower()
     if isinstance(v, dict):
-        return ", ".join(f"{k}: {num(x, '', digits)}" for k, x in v.items()) or "none"
+        return ", ".join(f"{k}: {num(x, unit, digits)}" for k, x in v.items()) or "none"
     if isinstance(v, int):
         return f"{v}{' ' + unit if unit else ''}"
     if not math.isfinite(v):
@@ -337,7 +339,7 @@ th, td { border: 1px solid #ddd; padding: .25em .6em; text-align: left; vertical
 th { background: #f4f4f4; }
 .pass { color: #1a7f37; font-weight: 600; } .fail { color: #cf222e; font-weight: 600; }
 .bad { background: #ffebe9; } figure { margin: 1em 0 1.6em; }
-figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
+figure img { width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { font-size: .9em; color: #555; } pre { background: #f6f8fa; padding: .8em;
 overflow-x: auto; } code { font-size: .92em; }
 """
@@ -362,13 +364,16 @@ def _html_table(head: list[str], rows: list[list[Any]]) -> str:
     return "\n".join(out + ["</tbody></table>"])
 
 
-def _img(path: Path, alt: str) -> str:
-    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-    return f'<img alt="{_h(alt)}" src="data:image/png;base64,{data}">'
+def figure_html(paths: dict[str, Path], alt: str, caption: str) -> str:
+    """A `<figure>` holding the figure's SVG as data: vector (sharp at any zoom and on high-DPI
+    screens) and self-contained (no file next to the page is needed)."""
+    data = base64.b64encode(Path(paths["svg"]).read_bytes()).decode("ascii")
+    return (f'<figure><img alt="{_h(alt)}" src="data:image/svg+xml;base64,{data}">'
+            f"<figcaption>{_h(caption)}</figcaption></figure>")
 
 
 def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -> str:
-    """The report as one self-contained HTML page (figures embedded as PNG data)."""
+    """The report as one self-contained HTML page (figures embedded as SVG data)."""
     ok = sum(s.recheck.passed for s in sections)
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              '<meta name="viewport" content="width=device-width, initial-scale=1">',
@@ -379,8 +384,8 @@ def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -
     if len(sections) > 1:
         parts.append(_html_table(SUMMARY_HEAD, summary_rows(sections)))
     if overlay:
-        parts.append(f"<figure>{_img(overlay['png'], 'position error of every run')}"
-                     "<figcaption>Position error e(t) of every run.</figcaption></figure>")
+        parts.append(figure_html(overlay, "position error of every run",
+                                 "Position error e(t) of every run."))
     for sec in sections:
         rc = sec.recheck
         s = rc.scenario
@@ -405,8 +410,7 @@ def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -
             parts.append("<ul>" + "".join(f"<li>{_h(n)}</li>" for n in notes) + "</ul>")
         parts.append("<h3>Figures</h3>")
         for kind, paths in sec.figures.items():
-            parts.append(f"<figure>{_img(paths['png'], kind)}<figcaption>"
-                         f"{_h(FIGURE_CAPTIONS.get(kind, kind))}</figcaption></figure>")
+            parts.append(figure_html(paths, kind, FIGURE_CAPTIONS.get(kind, kind)))
         parts += ["<h3>Metrics</h3>", _html_table(METRIC_HEAD, metric_rows(rc))]
         parts.append("<details><summary>scenario.yaml (attached to the log)</summary>"
                      f"<pre><code>{_h(rc.log.scenario_text)}</code></pre></details>")
