@@ -135,7 +135,8 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
     log = rc.log
     if quiet:
         extra = "" if rc.passed else f" ({', '.join(rc.verdict.failed + rc.mismatches)})"
-        return [f"{verdict_word(rc)} {s.name}{extra}  [{log.path}]"]
+        return [f"{verdict_word(rc)} {s.name}{extra} (margin {percent(rc.verdict.margin)} on "
+                f"{rc.verdict.tightest})  [{log.path}]"]
     m = rc.metrics
     kinds = {c.name: c.status for c in rc.metric_checks}
 
