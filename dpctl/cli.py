@@ -161,6 +161,9 @@ def run(
     import time
 
     from dpctl import ci
+    from dpctl.startup import import_numba_without_blas_probe
+
+    import_numba_without_blas_probe()
     from dpctl.run import run_loaded
 
     try:

@@ -6,6 +6,9 @@ from __future__ import annotations
 
 
 def _warm() -> None:
+    from dpctl.startup import import_numba_without_blas_probe
+
+    import_numba_without_blas_probe()
     from dpctl.pack import pack
     from dpctl.scenario.models import Scenario
     from dpctl.simulate import simulate_packed

@@ -1,5 +1,10 @@
 """Where a sweep's chunks run: inline, a local process pool (forkserver, kernel preloaded), or
-Dask. Each backend yields `ChunkResult`s as chunks finish."""
+Dask. Each backend takes its tasks from an iterator as it has room for them (a few per worker in
+flight, so that memory does not grow with the sweep) and yields results as chunks finish.
+
+A task is a `ChunkTask` (rows already built and validated, for sweeps expanded at load time) or
+a `RowsTask` (the rows' values only: the worker builds and validates them, for large sweeps).
+"""
 
 from __future__ import annotations
 
@@ -7,11 +12,62 @@ import contextlib
 import os
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 from typing import Any
 
 from dpctl.errors import InputError, Problem
 from dpctl.sweep.chunk import ChunkResult, ChunkTask, run_chunk
+
+#: chunks in flight per worker: enough to keep it busy, few enough that a kill loses little
+IN_FLIGHT_PER_WORKER = 2
+
+
+@dataclass
+class RowsTask:
+    """A chunk of a large sweep as its rows' values: the worker makes and validates the rows."""
+
+    chunk: int
+    start: int  # index of the first row
+    values: list[dict[str, Any]]
+    base: dict[str, Any]  # the base scenario's data, criteria overrides applied
+    sweep_name: str
+    n_rows: int
+    log_failures: bool = False
+
+
+@dataclass
+class InvalidRows:
+    """What a worker returns for a chunk with invalid rows: (row index, validation errors)."""
+
+    chunk: int
+    invalid: list[tuple[int, list[tuple[tuple[Any, ...], str]]]]
+
+
+Task = ChunkTask | RowsTask
+Result = ChunkResult | InvalidRows
+
+
+def run_task(task: Task, json_axes: tuple[str, ...] = ()) -> Result:
+    """Run one chunk (in a worker): make its rows if needed, then one batch kernel call."""
+    if isinstance(task, RowsTask):
+        from dpctl.sweep.expand import build_row
+        from dpctl.sweep.models import Row
+
+        rows: list[Row] = []
+        invalid = []
+        for j, vals in enumerate(task.values):
+            row = build_row(task.base, task.sweep_name, task.n_rows, task.start + j, vals)
+            if isinstance(row, Row):
+                rows.append(row)
+            else:
+                invalid.append((task.start + j, row))
+        if invalid:
+            return InvalidRows(task.chunk, invalid)
+        task = ChunkTask(task.chunk, [r.index for r in rows], [r.scenario_id for r in rows],
+                         [r.values for r in rows], [r.scenario for r in rows],
+                         [r.scenario_json for r in rows], task.log_failures)
+    return run_chunk(task, json_axes)
 
 
 def _watch_parent(main_pid: int, ppid: int) -> None:
@@ -59,29 +115,35 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-Runner = Callable[[list[ChunkTask], tuple[str, ...]], Iterator[ChunkResult]]
+Runner = Callable[[Iterable[Task], tuple[str, ...]], Iterator[Result]]
 
 
-def run_inline(tasks: list[ChunkTask], json_axes: tuple[str, ...]) -> Iterator[ChunkResult]:
+def run_inline(tasks: Iterable[Task], json_axes: tuple[str, ...]) -> Iterator[Result]:
     for t in tasks:
-        yield run_chunk(t, json_axes)
+        yield run_task(t, json_axes)
 
 
-def run_pool(tasks: list[ChunkTask], json_axes: tuple[str, ...], workers: int
-             ) -> Iterator[ChunkResult]:
+def run_pool(tasks: Iterable[Task], json_axes: tuple[str, ...], workers: int
+             ) -> Iterator[Result]:
     """A local process pool; results as chunks finish."""
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp_context(),
                              initializer=_worker_init, initargs=(os.getpid(),))
-    pending = set()
+    pending: set[Any] = set()
     ok = False
     try:
-        queue = list(tasks)
-        # keep a few chunks per worker queued, so that a kill loses little beyond those in flight
-        while queue or pending:
-            while queue and len(pending) < 2 * workers:
-                pending.add(ex.submit(run_chunk, queue.pop(0), json_axes))
+        queue = iter(tasks)
+        more = True
+        while more or pending:
+            while more and len(pending) < IN_FLIGHT_PER_WORKER * workers:
+                task = next(queue, None)
+                if task is None:
+                    more = False
+                else:
+                    pending.add(ex.submit(run_task, task, json_axes))
+            if not pending:
+                break
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 yield fut.result()
@@ -121,19 +183,48 @@ def dask_client(address: str | None, scheduler_file: str | None, workers: int) -
     return distributed.Client(cluster), cluster
 
 
-def run_dask(tasks: list[ChunkTask], json_axes: tuple[str, ...], client: Any, tag: str
-             ) -> Iterator[ChunkResult]:
-    """Chunks as Dask tasks (the kernel must be importable on the workers: install dpctl)."""
+def _warm_dask_worker() -> None:
+    import dpctl.sweep._warm  # noqa: F401  (loads the kernel from numba's cache, once)
+
+
+def run_dask(tasks: Iterable[Task], json_axes: tuple[str, ...], client: Any, tag: str
+             ) -> Iterator[Result]:
+    """Chunks as Dask tasks (the kernel must be importable on the workers: install dpctl).
+
+    Every worker loads the kernel before the first chunk (as the process pool's do), and at
+    most IN_FLIGHT_PER_WORKER chunks per worker thread are submitted at a time.
+    """
     import distributed
 
-    futures = [client.submit(run_chunk, t, json_axes, key=f"dpctl-sweep-{tag}-{t.chunk}",
-                             pure=False) for t in tasks]
+    with contextlib.suppress(Exception):
+        client.run(_warm_dask_worker)
+    try:
+        slots = max(1, sum(client.nthreads().values())) * IN_FLIGHT_PER_WORKER
+    except Exception:  # pragma: no cover - a scheduler that cannot say
+        slots = 2 * IN_FLIGHT_PER_WORKER
+    queue = iter(tasks)
+    running = distributed.as_completed()
+    live: set[Any] = set()
+
+    def submit() -> None:
+        t = next(queue, None)
+        if t is not None:
+            fut = client.submit(run_task, t, json_axes, key=f"dpctl-sweep-{tag}-{t.chunk}",
+                                pure=False)
+            live.add(fut)
+            running.add(fut)
+
     ok = False
     try:
-        for fut in distributed.as_completed(futures):
-            yield fut.result()
+        for _ in range(slots):
+            submit()
+        for fut in running:
+            live.discard(fut)
+            res = fut.result()
+            submit()
+            yield res
         ok = True
     finally:
         if not ok:
             with contextlib.suppress(Exception):
-                client.cancel(futures)
+                client.cancel(list(live))

@@ -23,18 +23,29 @@ import math
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from dpctl import __version__
 from dpctl.errors import InputError, Problem
 from dpctl.scenario.models import Scenario
-from dpctl.sweep.backends import dask_client, default_workers, run_dask, run_inline, run_pool
-from dpctl.sweep.chunk import ChunkResult, ChunkTask, failure_log_bytes
+from dpctl.sweep.backends import (
+    InvalidRows,
+    Result,
+    RowsTask,
+    Task,
+    dask_client,
+    default_workers,
+    run_dask,
+    run_inline,
+    run_pool,
+)
+from dpctl.sweep.chunk import ChunkTask, failure_log_bytes
 from dpctl.sweep.models import Row, Sweep
 from dpctl.sweep.progress import Progress
-from dpctl.sweep.replay import worst_rows, write_replays
-from dpctl.sweep.store import FORMAT, Store, _write_bytes_atomic, table_schema
+from dpctl.sweep.replay import WorstRows, write_replays
+from dpctl.sweep.store import FORMAT, RESULTS, Store, _write_bytes_atomic, table_schema
 
 META = "sweep.json"
 DEFINITION = "sweep.yaml"
@@ -43,11 +54,10 @@ MAX_CHUNK = 200
 
 @dataclass
 class SweepOutcome:
-    """A finished sweep."""
+    """A finished sweep (`table` reads OUT/results.parquet when first asked for)."""
 
     sweep: Sweep
     out_dir: Path
-    table: Any  # pyarrow.Table of every row, index order
     n_rows: int
     n_passed: int
     seconds: float  # wall time of this invocation
@@ -61,6 +71,13 @@ class SweepOutcome:
     def pass_rate(self) -> float:
         return self.n_passed / self.n_rows if self.n_rows else 1.0
 
+    @cached_property
+    def table(self) -> Any:
+        """Every row, in index order, as a pyarrow Table (read from results.parquet)."""
+        import pyarrow.parquet as pq
+
+        return pq.read_table(self.out_dir / RESULTS)
+
 
 def chunk_size_for(n_rows: int, workers: int) -> int:
     """Default chunk size: up to 200 rows, and at least 4 chunks per worker when possible."""
@@ -68,15 +85,27 @@ def chunk_size_for(n_rows: int, workers: int) -> int:
 
 
 def make_tasks(sweep: Sweep, chunk_size: int, todo: Iterable[int], log_failures: bool
-               ) -> list[ChunkTask]:
+               ) -> Iterator[Task]:
+    """The tasks of the chunks in `todo`, made one at a time as a backend asks for them.
+
+    Rows validated at load time travel built (`ChunkTask`); the rows of a large sweep travel as
+    their values (`RowsTask`) and are made and validated by the worker.
+    """
+    from dpctl.sweep.expand import row_base
+
     rows = sweep.rows
-    tasks = []
+    n = len(rows)
+    base = row_base(sweep) if not isinstance(rows, list) else None
     for k in todo:
-        part: list[Row] = rows[k * chunk_size:(k + 1) * chunk_size]
-        tasks.append(ChunkTask(k, [r.index for r in part], [r.scenario_id for r in part],
-                               [r.values for r in part], [r.scenario for r in part],
-                               [r.scenario_json for r in part], log_failures))
-    return tasks
+        lo, hi = k * chunk_size, min(n, (k + 1) * chunk_size)
+        if base is None:
+            part: list[Row] = list(rows[lo:hi])
+            yield ChunkTask(k, [r.index for r in part], [r.scenario_id for r in part],
+                            [r.values for r in part], [r.scenario for r in part],
+                            [r.scenario_json for r in part], log_failures)
+        else:
+            yield RowsTask(k, lo, [sweep.space.values(i) for i in range(lo, hi)], base,
+                           sweep.name, n, log_failures)
 
 
 def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, workers: int
@@ -160,21 +189,25 @@ def run_sweep(
     prog = Progress(sweep.name, n, done_rows, done_pass, enabled=progress, stream=stream)
     tasks = make_tasks(sweep, cs, todo, log_failures)
     own_client = cluster = None
-    if not tasks:
-        results: Iterator[ChunkResult] = iter(())
+    if not todo:
+        results: Iterator[Result] = iter(())
     elif backend == "dask":
         if client is None:
             own_client, cluster = dask_client(address, scheduler_file, n_workers)
             client = own_client
         results = run_dask(tasks, json_axes, client, sweep.fingerprint[:10])
-    elif n_workers == 1 or len(tasks) == 1:
+    elif n_workers == 1 or len(todo) == 1:
         results = run_inline(tasks, json_axes)
     else:
-        results = run_pool(tasks, json_axes, min(n_workers, len(tasks)))
+        results = run_pool(tasks, json_axes, min(n_workers, len(todo)))
 
     rows_run = steps_run = 0
     try:
         for res in results:
+            if isinstance(res, InvalidRows):
+                from dpctl.sweep.expand import row_problems
+
+                raise InputError(row_problems(sweep, res.invalid))
             if res.dpctl_version != __version__:
                 raise InputError([Problem("--backend", 1, 1, "", (
                     f"a worker runs dpctl {res.dpctl_version}, this is {__version__}; install "
@@ -199,25 +232,32 @@ def run_sweep(
                 cluster.close()
         prog.close()
 
-    table = store.merge(n_chunks)
-    n_pass = sum(table["passed"].to_pylist())
     k = sweep.spec.report.worst if worst is None else worst
-    worst_recs = worst_rows(table, k)
+    tracker = WorstRows(k)
+    passed = [0]
+
+    def visit(table: Any) -> None:
+        passed[0] += sum(table["passed"].to_pylist())
+        tracker.add(table)
+
+    store.merge(n_chunks, visit)
+    worst_recs = tracker.rows()
     write_replays(out, sweep.name, worst_recs, sweep.axes)
     if log_failures:
-        _log_missing_failures(out, sweep, table)
-    return SweepOutcome(sweep, out, table, n, n_pass, time.perf_counter() - t0, rows_run,
+        _log_missing_failures(out, sweep, store, n_chunks)
+    return SweepOutcome(sweep, out, n, passed[0], time.perf_counter() - t0, rows_run,
                         steps_run, n_workers, backend, worst_recs)
 
 
-def _log_missing_failures(out: Path, sweep: Sweep, table: Any) -> None:
+def _log_missing_failures(out: Path, sweep: Sweep, store: Store, n_chunks: int) -> None:
     """Logs of failing rows computed by an earlier run without --log-failures."""
     import pyarrow.compute as pc
 
-    failing = table.filter(pc.invert(table["passed"])).select(
-        ["index", "name", "scenario_id", "scenario_json", *sweep.axes]).to_pylist()
-    missing = [r for r in failing if not (out / "failures" / f"{r['name']}.mcap").exists()]
-    for r in missing:
-        s = Scenario.model_validate_json(r["scenario_json"])
-        _write_bytes_atomic(out / "failures" / f"{r['name']}.mcap", failure_log_bytes(s))
-    write_replays(out, sweep.name, missing, sweep.axes, folder="failures")
+    cols = ["index", "name", "scenario_id", "scenario_json", "passed", *sweep.axes]
+    for table in store.chunk_tables(n_chunks, columns=cols):
+        failing = table.filter(pc.invert(table["passed"])).to_pylist()
+        missing = [r for r in failing if not (out / "failures" / f"{r['name']}.mcap").exists()]
+        for r in missing:
+            s = Scenario.model_validate_json(r["scenario_json"])
+            _write_bytes_atomic(out / "failures" / f"{r['name']}.mcap", failure_log_bytes(s))
+        write_replays(out, sweep.name, missing, sweep.axes, folder="failures")

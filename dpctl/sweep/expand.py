@@ -1,19 +1,26 @@
-"""Expansion of a sweep's axes into rows: (varied values, validated Scenario).
+"""Expansion of a sweep's axes into rows: (varied values, validated Scenario), on demand.
 
 Order is part of the format, so that a row index always means the same scenario:
 - grid: the cartesian product in the order of `vary`, the first axis varying slowest;
 - zip: the i-th value of every axis;
 - random: row i draws each axis, in the order of `vary`, from numpy's
   `default_rng([seed, i])`: a row depends on (seed, i) only, not on `samples`.
+
+Row i is a pure function of the sweep and i (`RowSpace.values`, `build_row`), so rows are made
+where and when they are needed: a sweep of up to `EAGER_ROWS` rows is expanded and validated
+whole at load time; a larger one validates a sample at load time (the first rows, and every value
+of every listed axis at least once) and each of its other rows as its chunk is prepared, so that
+its memory and start-up time do not grow with its row count.
 """
 
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
-from typing import Any
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any, overload
 
 from pydantic import ValidationError
 
@@ -22,6 +29,14 @@ from dpctl.scenario.models import Scenario
 from dpctl.sweep.models import MAX_ROWS, Axis, Range, Row, Sweep
 
 Loc = tuple[Any, ...]
+#: sweeps with at most this many rows are expanded and validated whole at load time
+EAGER_ROWS = 10_000
+#: a larger sweep validates this many leading rows at load time (plus every listed value once)
+SAMPLE_ROWS = 500
+#: ... and at most this many rows that cover the listed values of its axes
+COVER_ROWS = 2_000
+#: at most this many positioned problems are listed
+MAX_PROBLEMS = 20
 
 
 def range_values(r: Range) -> list[float | int]:
@@ -45,75 +60,133 @@ def axis_list(axis: Axis) -> list[Any] | None:
     return None
 
 
-def _draw(rng: Any, axis: Axis) -> tuple[Any, str]:
-    """One random value of an axis and the key of its node in the file."""
-    d = axis.distribution
-    if d is None:
-        vals = axis_list(axis)
-        assert vals is not None
-        return vals[int(rng.integers(len(vals)))], "values" if axis.values is not None else "range"
-    if d.uniform is not None:
-        return float(rng.uniform(d.uniform[0], d.uniform[1])), "distribution"
-    if d.normal is not None:
-        return float(rng.normal(d.normal[0], d.normal[1])), "distribution"
-    assert d.choice is not None
-    return d.choice[int(rng.integers(len(d.choice)))], "distribution"
+@dataclass
+class RowSpace:
+    """Every row of a sweep without holding any: row i's values and where they come from.
+
+    The explicit values of each listed axis are computed once; a random row draws its values
+    from `default_rng([seed, i])` in the order of `vary` (one value per axis).
+    """
+
+    combine: str
+    axes: dict[str, Axis]
+    seed: int | None
+    lists: dict[str, list[Any]] = field(default_factory=dict)
+    n: int = 0
+    _strides: dict[str, int] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, sweep: Sweep) -> RowSpace:
+        spec = sweep.spec
+        lists = {p: vals for p, a in spec.vary.items() if (vals := axis_list(a)) is not None}
+        space = cls(spec.combine, dict(spec.vary), spec.seed, lists)
+        paths = list(spec.vary)
+        if spec.combine == "random":
+            assert spec.samples is not None and spec.seed is not None
+            space.n = spec.samples
+        elif spec.combine == "zip":
+            space.n = _zip_length(sweep, lists)
+        else:
+            space.n = math.prod(len(lists[p]) for p in paths)
+            stride = 1
+            for p in reversed(paths):
+                space._strides[p] = stride
+                stride *= len(lists[p])
+        return space
+
+    def values(self, i: int) -> dict[str, Any]:
+        """Row i's value of every axis, in the order of `vary`."""
+        if self.combine == "random":
+            import numpy as np
+
+            rng = np.random.default_rng([self.seed, i])
+            return {p: self._draw(rng, p) for p in self.axes}
+        if self.combine == "zip":
+            return {p: self.lists[p][i] for p in self.axes}
+        return {p: self.lists[p][(i // self._strides[p]) % len(self.lists[p])]
+                for p in self.axes}
+
+    def locs(self, i: int) -> dict[str, Loc]:
+        """Per axis, the node of the sweep file row i's value comes from."""
+        out: dict[str, Loc] = {}
+        for p, ax in self.axes.items():
+            if self.combine == "random":
+                key = ("distribution" if ax.distribution is not None else
+                       "values" if ax.values is not None else "range")
+                out[p] = ("sweep", "vary", p, key)
+            elif ax.values is not None:
+                k = i if self.combine == "zip" else (i // self._strides[p]) % len(self.lists[p])
+                out[p] = ("sweep", "vary", p, "values", k)
+            else:
+                out[p] = ("sweep", "vary", p, "range")
+        return out
+
+    def candidates(self, p: str) -> list[Any]:
+        """Every value axis p can take (a representative float for a continuous distribution)."""
+        d = self.axes[p].distribution
+        if d is None:
+            return self.lists[p]
+        if d.choice is not None:
+            return list(d.choice)
+        return [0.0]
+
+    def cover(self, limit: int) -> list[int]:
+        """Rows in which each listed value of each axis appears at least once (grid and zip)."""
+        if self.combine == "random":
+            return []
+        out: set[int] = set()
+        for p in self.axes:
+            step = 1 if self.combine == "zip" else self._strides[p]
+            out.update(k * step for k in range(len(self.lists[p])))
+            if len(out) >= limit:
+                break
+        return sorted(out)[:limit]
+
+    def _draw(self, rng: Any, p: str) -> Any:
+        d = self.axes[p].distribution
+        if d is None:
+            vals = self.lists[p]
+            return vals[int(rng.integers(len(vals)))]
+        if d.uniform is not None:
+            return float(rng.uniform(d.uniform[0], d.uniform[1]))
+        if d.normal is not None:
+            return float(rng.normal(d.normal[0], d.normal[1]))
+        assert d.choice is not None
+        return d.choice[int(rng.integers(len(d.choice)))]
+
+
+def _zip_length(sweep: Sweep, lists: dict[str, list[Any]]) -> int:
+    paths = list(sweep.spec.vary)
+    lengths = {p: len(lists[p]) for p in paths}
+    first = paths[0]
+    problems = []
+    for p in paths[1:]:
+        if lengths[p] != lengths[first]:
+            line, col = sweep.smap.position(("sweep", "vary", p), key=True)
+            problems.append(Problem(
+                sweep.smap.file, line, col, f"sweep.vary.{p}",
+                f"combine: zip needs axes of equal length: {p} has {lengths[p]} values, "
+                f"{first} has {lengths[first]}"))
+    if problems:
+        raise InputError(problems)
+    return lengths[first]
 
 
 def combinations(sweep: Sweep) -> list[tuple[dict[str, Any], dict[str, Loc]]]:
     """Every row's values and, per axis, where in the sweep file that value comes from."""
-    spec = sweep.spec
-    paths = list(spec.vary)
-    smap = sweep.smap
-    if spec.combine == "random":
-        import numpy as np
+    space = RowSpace.of(sweep)
+    check_size(sweep, space)
+    return [(space.values(i), space.locs(i)) for i in range(space.n)]
 
-        out = []
-        assert spec.samples is not None and spec.seed is not None
-        for i in range(spec.samples):
-            rng = np.random.default_rng([spec.seed, i])
-            vals, locs = {}, {}
-            for p in paths:
-                vals[p], key = _draw(rng, spec.vary[p])
-                locs[p] = ("sweep", "vary", p, key)
-            out.append((vals, locs))
-        return out
 
-    lists = {p: axis_list(spec.vary[p]) or [] for p in paths}
-
-    def loc(p: str, k: int) -> Loc:
-        ax = spec.vary[p]
-        return ("sweep", "vary", p, "values", k) if ax.values is not None else (
-            "sweep", "vary", p, "range")
-
-    if spec.combine == "zip":
-        lengths = {p: len(v) for p, v in lists.items()}
-        if len(set(lengths.values())) > 1:
-            first = paths[0]
-            problems = []
-            for p in paths[1:]:
-                if lengths[p] != lengths[first]:
-                    line, col = smap.position(("sweep", "vary", p), key=True)
-                    problems.append(Problem(
-                        smap.file, line, col, f"sweep.vary.{p}",
-                        f"combine: zip needs axes of equal length: {p} has {lengths[p]} values, "
-                        f"{first} has {lengths[first]}"))
-            raise InputError(problems)
-        n = lengths[paths[0]]
-        return [({p: lists[p][k] for p in paths}, {p: loc(p, k) for p in paths})
-                for k in range(n)]
-
-    total = math.prod(len(v) for v in lists.values())
-    if total > MAX_ROWS:
-        line, col = smap.position(("sweep", "vary"), key=True)
-        raise InputError([Problem(smap.file, line, col, "sweep.vary",
-                                  f"the grid has {total:,} rows (limit {MAX_ROWS:,}); use fewer "
-                                  "values or combine: random")])
-    out = []
-    for ks in itertools.product(*(range(len(lists[p])) for p in paths)):
-        out.append(({p: lists[p][k] for p, k in zip(paths, ks, strict=True)},
-                    {p: loc(p, k) for p, k in zip(paths, ks, strict=True)}))
-    return out
+def check_size(sweep: Sweep, space: RowSpace) -> None:
+    """Refuse, at once, a sweep of more than MAX_ROWS rows, saying how many it has."""
+    if space.n > MAX_ROWS:
+        line, col = sweep.smap.position(("sweep", "vary"), key=True)
+        what = "grid" if space.combine == "grid" else "sweep"
+        raise InputError([Problem(sweep.smap.file, line, col, "sweep.vary",
+                                  f"the {what} has {space.n:,} rows (limit {MAX_ROWS:,}); use "
+                                  "fewer values or combine: random")])
 
 
 def _clean_loc(loc: Any) -> Loc:
@@ -156,7 +229,7 @@ def apply_values(base: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]
     return data
 
 
-def _dumps(d: dict[str, Any]) -> str:
+def _dumps(d: Any) -> str:
     return json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
@@ -197,59 +270,151 @@ def _blame(err_loc: Loc, locs: dict[str, Loc], spec_criteria: bool) -> Loc:
     return ("sweep", "vary")
 
 
-def expand(sweep: Sweep) -> None:
-    """Fill sweep.rows (every row validated with the scenario models) and sweep.fingerprint.
+# -- rows ------------------------------------------------------------------------------------
 
-    Invalid rows are load-time errors positioned on the value that caused them; identical
-    errors of many rows are reported once, with a count.
-    """
-    spec = sweep.spec
-    smap = sweep.smap
-    combos = combinations(sweep)
-    n = len(combos)
+RowErrors = list[tuple[Loc, str]]
+
+
+def row_base(sweep: Sweep) -> dict[str, Any]:
+    """The base scenario's data with the sweep's criteria overrides applied."""
     base = _copy(sweep.base_data)
-    if spec.criteria is not None:
-        over = spec.criteria.model_dump(mode="json", exclude_unset=True)
+    if sweep.spec.criteria is not None:
+        over = sweep.spec.criteria.model_dump(mode="json", exclude_unset=True)
         crit = base.get("criteria")
         base["criteria"] = {**(crit if isinstance(crit, dict) else {}), **over}
+    return base
 
+
+def build_row(base: dict[str, Any], sweep_name: str, n_rows: int, i: int,
+              values: dict[str, Any]) -> Row | RowErrors:
+    """Row i of a sweep, validated with the scenario models, or its validation errors."""
+    data = apply_values(base, values)
+    data["name"] = row_name(sweep_name, i, n_rows)
+    if "description" not in values:
+        data["description"] = f"row {i} of sweep {sweep_name}: {_fmt_values(values)}"
+    try:
+        scen = Scenario.model_validate(data)
+    except ValidationError as exc:
+        return [(_clean_loc(e["loc"]), e["msg"].removeprefix("Value error, "))
+                for e in exc.errors(include_url=False)]
+    full = scen.model_dump(mode="json")
+    return Row(i, values, scen, _hash_of(full), _dumps(full))
+
+
+def row_problems(sweep: Sweep, invalid: list[tuple[int, RowErrors]]) -> list[Problem]:
+    """Positioned problems of invalid rows: identical errors of many rows once, with a count."""
+    space: RowSpace = sweep.space
+    smap = sweep.smap
+    grouped: dict[tuple[int, int, str, str], list[int]] = {}
+    for i, errs in invalid:
+        locs = space.locs(i)
+        for eloc, msg in errs:
+            line, col = smap.position(_blame(eloc, locs, sweep.spec.criteria is not None))
+            key = (line, col, ".".join(map(str, eloc)) or "scenario", msg)
+            grouped.setdefault(key, []).append(i)
+    problems = []
+    for (line, col, fld, msg), hits in grouped.items():
+        i = hits[0]
+        more = f" (and {len(hits) - 1} more rows)" if len(hits) > 1 else ""
+        problems.append(Problem(
+            smap.file, line, col, "sweep.vary",
+            f"row {i} ({_fmt_values(space.values(i))}) is not a valid scenario{more}: "
+            f"{fld}: {msg}"))
+    problems.sort(key=lambda p: (p.line, p.col))
+    if len(problems) > MAX_PROBLEMS:
+        problems = problems[:MAX_PROBLEMS] + [Problem(
+            smap.file, 1, 1, "sweep",
+            f"... and {len(problems) - MAX_PROBLEMS} more kinds of invalid rows")]
+    return problems
+
+
+class LazyRows(Sequence[Row]):
+    """The rows of a large sweep, each built (and validated) when it is asked for."""
+
+    def __init__(self, sweep: Sweep):
+        self._sweep = sweep
+        self._base = row_base(sweep)
+
+    def __len__(self) -> int:
+        return int(self._sweep.space.n)
+
+    @overload
+    def __getitem__(self, i: int) -> Row: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[Row]: ...
+
+    def __getitem__(self, i: int | slice) -> Row | list[Row]:
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(i)
+        i %= n
+        row = build_row(self._base, self._sweep.name, n, i, self._sweep.space.values(i))
+        if not isinstance(row, Row):
+            raise InputError(row_problems(self._sweep, [(i, row)]))
+        return row
+
+    def __iter__(self) -> Iterator[Row]:
+        return (self[i] for i in range(len(self)))
+
+
+def _validate(sweep: Sweep, indices: Sequence[int]) -> list[Row]:
+    base = row_base(sweep)
+    space: RowSpace = sweep.space
     rows: list[Row] = []
-    grouped: dict[tuple[int, int, str, str], list[Any]] = {}
-    for i, (values, locs) in enumerate(combos):
-        data = apply_values(base, values)
-        data["name"] = row_name(spec.name, i, n)
-        if "description" not in values:
-            data["description"] = f"row {i} of sweep {spec.name}: {_fmt_values(values)}"
-        try:
-            scen = Scenario.model_validate(data)
-        except ValidationError as exc:
-            for e in exc.errors(include_url=False):
-                eloc = _clean_loc(e["loc"])
-                node = _blame(eloc, locs, spec.criteria is not None)
-                line, col = smap.position(node)
-                msg = e["msg"].removeprefix("Value error, ")
-                key = (line, col, ".".join(map(str, eloc)) or "scenario", msg)
-                grouped.setdefault(key, []).append((i, values))
-            continue
-        full = scen.model_dump(mode="json")
-        rows.append(Row(i, values, scen, _hash_of(full), _dumps(full)))
+    invalid: list[tuple[int, RowErrors]] = []
+    for i in indices:
+        row = build_row(base, sweep.name, space.n, i, space.values(i))
+        if isinstance(row, Row):
+            rows.append(row)
+        else:
+            invalid.append((i, row))
+    if invalid:
+        raise InputError(row_problems(sweep, invalid))
+    return rows
 
-    if grouped:
-        problems = []
-        for (line, col, fld, msg), hits in grouped.items():
-            i, values = hits[0]
-            more = f" (and {len(hits) - 1} more rows)" if len(hits) > 1 else ""
-            problems.append(Problem(
-                smap.file, line, col, "sweep.vary",
-                f"row {i} ({_fmt_values(values)}) is not a valid scenario{more}: {fld}: {msg}"))
-        problems.sort(key=lambda p: (p.line, p.col))
-        raise InputError(problems[:20] + ([Problem(
-            smap.file, 1, 1, "sweep", f"... and {len(problems) - 20} more kinds of invalid rows")]
-            if len(problems) > 20 else []))
 
-    h = hashlib.sha256(spec.name.encode())
-    for r in rows:
+def fingerprint(sweep: Sweep, first: Row, last: Row) -> str:
+    """What identifies a sweep's rows, without making them: its name, row count, the definition
+    of its rows (base, axes, combination, seed, criteria) and the full scenarios of its first and
+    last rows (which carry every default of this dpctl version)."""
+    spec = sweep.spec.model_dump(mode="json", exclude={"report", "description"})
+    spec["base"] = sweep.base_data
+    h = hashlib.sha256(b"dpctl-sweep-rows/2\0")
+    for part in (spec["name"], str(sweep.space.n), _dumps(spec), first.scenario_json,
+                 last.scenario_json):
+        h.update(part.encode())
         h.update(b"\0")
-        h.update(r.scenario_json.encode())
-    sweep.rows = rows
-    sweep.fingerprint = h.hexdigest()[:20]
+    return h.hexdigest()[:20]
+
+
+def expand(sweep: Sweep) -> None:
+    """Fill sweep.space, sweep.rows and sweep.fingerprint.
+
+    Up to EAGER_ROWS rows: every row is validated now. More: a sample is (see the module
+    docstring), the rest when its chunk is prepared. Invalid rows are positioned on the value
+    that caused them; identical errors of many rows are reported once, with a count.
+    """
+    space = RowSpace.of(sweep)
+    sweep.space = space
+    check_size(sweep, space)
+    n = space.n
+    if n <= EAGER_ROWS:
+        rows = _validate(sweep, range(n))
+        sweep.rows = rows
+        first, last = (rows[0], rows[-1]) if rows else (None, None)
+    else:
+        sample = sorted({*range(SAMPLE_ROWS), *space.cover(COVER_ROWS), n - 1})
+        checked = _validate(sweep, sample)
+        sweep.rows = LazyRows(sweep)
+        first, last = checked[0], checked[-1]
+    if first is None or last is None:  # pragma: no cover - vary has min_length=1
+        raise InputError([Problem(sweep.smap.file, 1, 1, "sweep", "the sweep has no rows")])
+    sweep.fingerprint = fingerprint(sweep, first, last)
+
+
+__all__ = ["EAGER_ROWS", "LazyRows", "RowSpace", "apply_values", "axis_list", "build_row",
+           "canonical_json", "combinations", "expand", "range_values",
+           "row_base", "row_name", "row_problems", "scenario_id"]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -200,7 +201,9 @@ class Row:
 
 @dataclass
 class Sweep:
-    """A validated sweep with every row expanded and validated."""
+    """A validated sweep. `rows` is a list for sweeps of up to `expand.EAGER_ROWS` rows (every
+    row validated at load time), a lazy sequence for larger ones (rows made when asked for);
+    `space` computes any row's values without making it."""
 
     spec: SweepSpec
     file: str
@@ -209,8 +212,9 @@ class Sweep:
     base_data: dict[str, Any]
     base_file: str | None
     raw: dict[str, Any] = field(default_factory=dict)  # the `sweep:` mapping as parsed
-    rows: list[Row] = field(default_factory=list)
+    rows: Sequence[Row] = field(default_factory=list)
     fingerprint: str = ""
+    space: Any = None  # expand.RowSpace
 
     @property
     def name(self) -> str:
@@ -231,7 +235,12 @@ class Sweep:
         key = key.strip()
         if key.isdigit() and int(key) < len(self.rows):
             return self.rows[int(key)]
-        for r in self.rows:
+        tail = key.removeprefix(f"{self.name}-")
+        if tail != key and tail.isdigit() and int(tail) < len(self.rows):
+            row = self.rows[int(tail)]
+            if row.name == key:
+                return row
+        for r in self.rows:  # by scenario_id: every row (slow for a very large sweep)
             if r.name == key or r.scenario_id == key:
                 return r
         hits = [r for r in self.rows if r.scenario_id.startswith(key)] if len(key) >= 4 else []

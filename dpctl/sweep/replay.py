@@ -24,25 +24,53 @@ def replay_header(sweep_name: str, rec: dict[str, Any], axes: list[str]) -> str:
             f"# Varied: {vals}\n# Replay: dpctl run <this file>\n")
 
 
+WORST_COLUMNS = ["index", "name", "scenario_id", "passed", "failed", "eps_after_entry_m",
+                 "eps_limit_m", "t_entry_s", "final_error_m", "diverged"]
+
+
+def _badness(r: dict[str, Any]) -> tuple[Any, ...]:
+    """Sort key, worst first: failing, diverged, most failed criteria, largest eps / limit
+    (never entered counts as infinitely bad), largest final error, then the row index."""
+    eps = r["eps_after_entry_m"]
+    ratio = math.inf if eps is None else eps / r["eps_limit_m"]
+    return (r["passed"], not r["diverged"], -len(r["failed"]), -ratio,
+            -(r["final_error_m"] or 0.0), r["index"])
+
+
+class WorstRows:
+    """The k worst rows of a table seen chunk by chunk: memory bounded by k and one chunk."""
+
+    def __init__(self, k: int):
+        self.k = max(0, k)
+        self._best: list[tuple[tuple[Any, ...], int]] = []
+        self._full: dict[int, dict[str, Any]] = {}
+
+    def add(self, table: Any) -> None:
+        """Consider the rows of one chunk (a pyarrow Table with the results columns)."""
+        import heapq
+
+        if self.k == 0 or table.num_rows == 0:
+            return
+        keys = [(_badness(r), r["index"]) for r in table.select(WORST_COLUMNS).to_pylist()]
+        self._best = heapq.nsmallest(self.k, self._best + keys)
+        keep = {i for _, i in self._best}
+        new = keep - self._full.keys()
+        if new:
+            for r in table.filter(_index_mask(table, new)).to_pylist():
+                self._full[r["index"]] = r
+        self._full = {i: r for i, r in self._full.items() if i in keep}
+
+    def rows(self) -> list[dict[str, Any]]:
+        """The full records of the k worst rows, worst first."""
+        return [self._full[i] for _, i in self._best]
+
+
 def worst_rows(table: Any, k: int) -> list[dict[str, Any]]:
     """The k worst rows: failing first, then most failed criteria, then largest eps / limit
     (never entered counts as infinitely bad), then largest final error."""
-    if k <= 0 or table.num_rows == 0:
-        return []
-    cols = ["index", "name", "scenario_id", "passed", "failed", "eps_after_entry_m",
-            "eps_limit_m", "t_entry_s", "final_error_m", "diverged"]
-    rows = table.select(cols).to_pylist()
-
-    def key(r: dict[str, Any]) -> tuple[Any, ...]:
-        eps = r["eps_after_entry_m"]
-        ratio = math.inf if eps is None else eps / r["eps_limit_m"]
-        return (r["passed"], not r["diverged"], -len(r["failed"]), -ratio,
-                -(r["final_error_m"] or 0.0), r["index"])
-
-    picked = sorted(rows, key=key)[:k]
-    idx = {r["index"] for r in picked}
-    full = {r["index"]: r for r in table.filter(_index_mask(table, idx)).to_pylist()}
-    return [full[r["index"]] for r in picked]
+    tracker = WorstRows(k)
+    tracker.add(table)
+    return tracker.rows()
 
 
 def _index_mask(table: Any, idx: set[int]) -> Any:

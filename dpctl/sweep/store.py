@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,8 @@ def _write_bytes_atomic(path: Path, blob: bytes) -> None:
 
 
 def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
-    """Column type of an axis and whether its cells are JSON text (mixed or nested values)."""
+    """Column type of an axis from the values it can take, and whether its cells are JSON text
+    (mixed or nested values)."""
     import pyarrow as pa
 
     if all(isinstance(v, bool) for v in values):
@@ -52,7 +54,7 @@ def table_schema(sweep: Sweep) -> tuple[Any, tuple[str, ...]]:
               pa.field("scenario_id", pa.string())]
     json_axes = []
     for p in sweep.axes:
-        typ, as_json = _arrow_type([r.values[p] for r in sweep.rows])
+        typ, as_json = _arrow_type(sweep.space.candidates(p))
         fields.append(pa.field(p, typ))
         if as_json:
             json_axes.append(p)
@@ -102,7 +104,7 @@ class Store:
         path = self.chunk_path(k)
         if not path.exists():
             return False
-        try:
+        try:  # the footer only: no row is read
             md = pq.read_metadata(path)
             meta = json.loads(md.metadata[b"dpctl.sweep"])
             return md.num_rows == n_rows and meta["fingerprint"] == fingerprint
@@ -116,18 +118,30 @@ class Store:
                     with contextlib.suppress(OSError):
                         tmp.unlink()
 
-    def merge(self, n_chunks: int) -> Any:
-        import pyarrow as pa
+    def chunk_tables(self, n_chunks: int, columns: list[str] | None = None) -> Iterator[Any]:
+        """Each chunk file's table, in order (one chunk in memory at a time)."""
+        import pyarrow.parquet as pq
+
+        for k in range(n_chunks):
+            yield pq.read_table(self.chunk_path(k), schema=self.schema, columns=columns)
+
+    def merge(self, n_chunks: int, visit: Callable[[Any], None] | None = None) -> int:
+        """Stream the chunk files, in order, into results.parquet (a row group per chunk);
+        `visit` sees each chunk's table on the way. Returns the number of rows."""
         import pyarrow.parquet as pq
 
         from dpctl.atomic import atomic_path
 
-        tables = [pq.read_table(self.chunk_path(k), schema=self.schema) for k in range(n_chunks)]
-        table = pa.concat_tables(tables) if tables else self.schema.empty_table()
-        table = table.replace_schema_metadata(self.schema.metadata)
-        with atomic_path(self.out / RESULTS) as tmp:
-            pq.write_table(table, tmp, compression="zstd")
-        return table
+        n = 0
+        with atomic_path(self.out / RESULTS) as tmp, pq.ParquetWriter(
+                tmp, self.schema, compression="zstd") as writer:
+            for table in self.chunk_tables(n_chunks):
+                table = table.replace_schema_metadata(self.schema.metadata)
+                if visit is not None:
+                    visit(table)
+                writer.write_table(table)
+                n += table.num_rows
+        return n
 
 
 def _nan_safe(v: Any) -> Any:
