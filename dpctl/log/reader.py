@@ -9,6 +9,14 @@ dpctl log, or a log written by a different log format version.
 
 The whole file is read in one pass with CRC validation (chunk CRCs, the data section CRC) and the
 summary section's CRC is checked too, so every byte of the file is covered by a check.
+
+Why not the `mcap` library's reader: its `StreamReader(validate_crcs=True)` checks chunk and
+data-section CRCs and record sizes, but not the summary CRC nor attachment CRCs, and it is
+about 2x slower on a full-rate log (fig8 at 1 kHz, 44,147 messages: 1.95x this parser's time,
+measured by `python benchmarks/bench_reader.py`, which holds the library-based reader with the
+missing checks added). The time goes into building a record object per message and an
+incremental CRC over every small read; this parser keeps one CRC per buffer and reads only the
+fields it needs. The library is still what writes the logs, and the tests read every log with it.
 """
 
 from __future__ import annotations
@@ -412,15 +420,32 @@ def _decode_json(path: Path, topic: str, msgs: list[Any]) -> list[dict[str, Any]
 
 def _rows(path: Path, topic: str, dicts: list[dict[str, Any]], fields: tuple[str, ...],
           convert: dict[str, Any] | None = None) -> np.ndarray:
-    convert = convert or {}
+    out = None
+    if not convert:  # all-numeric rows: one conversion for the whole table
+        import operator
+
+        get = operator.itemgetter(*fields)
+        try:
+            out = np.array([get(d) for d in dicts], dtype=float).reshape(len(dicts), len(fields))
+        except (KeyError, TypeError, ValueError):
+            out = None
+        if out is not None and np.isnan(out).any():  # null (None) cells: the slow path says so
+            out = None
+    if out is None:
+        out = _rows_one_by_one(path, topic, dicts, fields, convert or {})
+    if len(out):
+        out = out[np.argsort(out[:, 0], kind="stable")]
+    return out
+
+
+def _rows_one_by_one(path: Path, topic: str, dicts: list[dict[str, Any]],
+                     fields: tuple[str, ...], convert: dict[str, Any]) -> np.ndarray:
     out = np.zeros((len(dicts), len(fields)))
     for i, d in enumerate(dicts):
         try:
             out[i] = [convert[f](d[f]) if f in convert else float(d[f]) for f in fields]
         except (KeyError, TypeError, ValueError) as exc:
             raise _bad(path, f"corrupted: a {topic} message lacks a valid field ({exc})") from None
-    if len(out):
-        out = out[np.argsort(out[:, 0], kind="stable")]
     return out
 
 
