@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mcap.writer import Writer
 
@@ -15,10 +15,30 @@ from dpctl.core import layout as L
 from dpctl.log.foxglove import foxglove_records
 from dpctl.log.schemas import DPCTL_TOPICS, LOG_FORMAT_VERSION, LOG_PROFILE
 from dpctl.scenario.loader import scenario_to_yaml
-from dpctl.simulate import Trajectory
-from dpctl.verdict import Verdict
+
+if TYPE_CHECKING:
+    from dpctl.simulate import Trajectory
+    from dpctl.verdict import Verdict
 
 _STATE_JSON = "{" + ", ".join(f'"{f}": %r' for f in L.LOG_FIELDS) + "}"
+
+
+def state_messages(samples: Any) -> list[bytes]:
+    """The /dpctl/state JSON of every sample row.
+
+    Finite rows are rendered all at once: one `%` over a template repeated per row (repr of a
+    finite float is valid JSON, and round-trips exactly), split into messages; a non-finite value
+    becomes null, through json.dumps, row by row.
+    """
+    import numpy as np
+
+    if len(samples) == 0:
+        return []
+    if np.isfinite(samples).all():
+        text = ((_STATE_JSON + "\n") * len(samples)) % tuple(samples.ravel().tolist())
+        return text.encode().split(b"\n")[:-1]
+    return [json.dumps({f: _clean(float(v)) for f, v in zip(L.LOG_FIELDS, row, strict=True)}
+                       ).encode() for row in samples]
 
 
 def ns(t: float) -> int:
@@ -51,14 +71,9 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
         # merge samples and events in time order so the file reads well front to back
         messages: list[tuple[int, int, bytes]] = []
         state = chan["/dpctl/state"]
-        rows = traj.samples.tolist()
-        if all(math.isfinite(v) for row in rows for v in row):
-            for row in rows:  # repr of a finite float is valid JSON: a template is 3x faster
-                messages.append((ns(row[L.L_T]), state, (_STATE_JSON % tuple(row)).encode()))
-        else:
-            for row in rows:
-                msg = {f: _clean(float(v)) for f, v in zip(L.LOG_FIELDS, row, strict=True)}
-                messages.append((ns(row[L.L_T]), state, json.dumps(msg).encode()))
+        times = traj.samples[:, L.L_T].tolist()
+        messages += [(ns(t), state, data)
+                     for t, data in zip(times, state_messages(traj.samples), strict=True)]
         for ev in traj.events:
             t = float(ev[L.E_T])
             if ev[L.E_KIND] == L.KIND_MODE:
