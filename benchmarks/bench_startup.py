@@ -1,0 +1,224 @@
+"""Whole-process time of `dpctl run scenarios/paper/fig7.yaml` (warm numba cache) against a
+pure-Python RK4 of the same model, run the same way, and where dpctl's time goes.
+
+Run: python benchmarks/bench_startup.py [--repeats N]
+
+The yardstick (`--pure-python`, below) is this file run as a process: it reads the same scenario
+YAML, integrates the paper's plant under the unknown-current controller (dipolar field, gamma1 to
+gamma3, the switching table, the dynamic level with analytic feedforward) with fixed-step RK4 at
+the same step, re-testing the switching conditions once per step, in plain Python floats: what a
+single run would cost without the compiled kernel. It writes no log. Both commands run
+interleaved, `repeats` times each; the benchmark prints the medians of wall time and of CPU time
+(user + sys, steadier on a loaded machine) and dpctl's ratio to the yardstick (target <= 0.6,
+and <= 0.5 s of wall time on an idle machine).
+
+`--phases` prints the breakdown of one `dpctl run` in a fresh process (imports, validation,
+numba's first dispatch, simulation, log), with numba's BLAS probe skipped as the CLI does, and
+`--phases --with-blas-probe` the same without that (the start-up before it was skipped).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG7 = ROOT / "scenarios" / "paper" / "fig7.yaml"
+
+
+# -- the pure-Python yardstick -----------------------------------------------------------------
+
+def _pymod(a: float, b: float) -> float:
+    return a % b  # Python's float %: the sign of the divisor, as the kernel's wrap
+
+
+def pure_python_run(path: Path) -> dict[str, float]:
+    """fig7-like scenario (unknown current, diagonal plant), fixed-step RK4 in plain Python."""
+    import yaml
+
+    sc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    v, c, ctl = sc["vehicle"], sc["current"], sc["controller"]
+    g = ctl["gains"]
+    m11, m22, m33 = v["m11"], v["m22"], v["m33"]
+    Xu, Xuu, Yv, Yvv, Nr, Nrr = v["Xu"], v["Xuu"], v["Yv"], v["Yvv"], v["Nr"], v["Nrr"]
+    Vc, beta = c["speed_mps"], math.radians(c["direction_deg"])
+    Vn, r0 = ctl["vmax_mps"], ctl["r0_m"]
+    k1, k2, k3, k4, ku, kr = g["k1"], g["k2"], g["k3"], g["k4"], g["ku"], g["kr"]
+    T, dt = sc["simulation"]["duration_s"], sc["simulation"]["dt_s"]
+    cx, cy = Vc * math.cos(beta), Vc * math.sin(beta)
+    u2, u3 = k3 * Vn, -k3 * Vn  # unknown current: sigma 2 and 3 surge set-points
+    pi, two_pi = math.pi, 2 * math.pi
+
+    def rhs(s: list[float], sig: int) -> list[float]:
+        x, y, psi, ur, vr, r = s
+        cp, sp = math.cos(psi), math.sin(psi)
+        xd = ur * cp - vr * sp + cx
+        yd = ur * sp + vr * cp + cy
+        if sig == 1:
+            rn2 = x * x + y * y
+            rn = math.sqrt(rn2)
+            s1 = 1.0 if x * cp + y * sp >= 0.0 else -1.0
+            s2 = 1.0 if x >= 0.0 else -1.0
+            urd = -k1 * s1 * rn - s2 * Vn
+            ffu = -k1 * s1 * (x * xd + y * yd) / rn
+            eraw = psi - 2.0 * math.atan2(y, x)
+            kk = k2
+            dphi = 2.0 * (x * yd - y * xd) / rn2
+        else:
+            urd = u2 if sig == 2 else u3
+            ffu = 0.0
+            eraw = psi
+            kk = k4
+            dphi = 0.0
+        e = _pymod(eraw + pi, two_pi) - pi
+        alpha = -ku * (ur - urd) + ffu
+        beta_r = -kr * (r + kk * e) - kk * (r - dphi)
+        tau_u = m11 * alpha - m22 * vr * r - Xu * ur - Xuu * abs(ur) * ur
+        tau_r = m33 * beta_r - (m11 - m22) * ur * vr - Nr * r - Nrr * abs(r) * r
+        return [xd, yd, r,
+                (m22 * vr * r + Xu * ur + Xuu * abs(ur) * ur + tau_u) / m11,
+                (-m11 * ur * r + Yv * vr + Yvv * abs(vr) * vr) / m22,
+                ((m11 - m22) * ur * vr + Nr * r + Nrr * abs(r) * r + tau_r) / m33]
+
+    def next_sigma(sig: int, x: float, y: float) -> int:
+        inside = x * x + y * y <= r0 * r0
+        for _ in range(3):
+            if sig == 1:
+                n = (2 if x <= 0.0 else 3) if inside else 1
+            else:
+                n = sig if inside else 1
+            if n == sig:
+                break
+            sig = n
+        return sig
+
+    psi0 = math.radians(sc["initial"].get("psi_deg", 0.0))
+    s = [sc["initial"]["x"], sc["initial"]["y"], psi0,
+         -Vc * math.cos(beta - psi0), -Vc * math.sin(beta - psi0), 0.0]
+    sig = 1 if s[0] ** 2 + s[1] ** 2 > r0 * r0 else 3
+    n = int(round(T / dt))
+    h2, h6 = 0.5 * dt, dt / 6.0
+    t_entry, switches = math.nan, 0
+    for k in range(n + 1):
+        ns = next_sigma(sig, s[0], s[1])
+        if ns != sig:
+            switches += 1
+            sig = ns
+        if math.isnan(t_entry) and math.hypot(s[0], s[1]) <= r0 + 1e-12:
+            t_entry = k * dt
+        if k == n:
+            break
+        a = rhs(s, sig)
+        b = rhs([s[i] + h2 * a[i] for i in range(6)], sig)
+        c3 = rhs([s[i] + h2 * b[i] for i in range(6)], sig)
+        d = rhs([s[i] + dt * c3[i] for i in range(6)], sig)
+        s = [s[i] + h6 * (a[i] + 2.0 * b[i] + 2.0 * c3[i] + d[i]) for i in range(6)]
+    return {"t_entry_s": t_entry, "switches": switches, "final_error_m": math.hypot(s[0], s[1])}
+
+
+# -- timing ------------------------------------------------------------------------------------
+
+def timed(cmd: list[str]) -> tuple[float, float, str]:
+    """(wall s, CPU s of the child: user + sys, stdout) of one process."""
+    before = os.times()
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = os.times()
+    if done.returncode not in (0, 1):
+        sys.exit(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
+    cpu = (after.children_user - before.children_user) + (after.children_system
+                                                          - before.children_system)
+    return wall, cpu, done.stdout
+
+
+def phases(with_probe: bool) -> None:
+    """One `dpctl run fig7` in this (fresh) process, phase by phase."""
+    t0 = time.perf_counter()
+    import dpctl.cli  # noqa: F401  (typer, the CLI)
+
+    t1 = time.perf_counter()
+    from dpctl.scenario.loader import load_scenario
+
+    scenario = load_scenario(FIG7)
+    t2 = time.perf_counter()
+    if not with_probe:
+        from dpctl.startup import import_numba_without_blas_probe
+
+        import_numba_without_blas_probe()
+    from dpctl.log.writer import write_log
+    from dpctl.simulate import simulate
+    from dpctl.verdict import evaluate
+
+    t3 = time.perf_counter()
+    simulate(scenario, log_every=10**9)  # numba's first dispatch: the kernel from the cache
+    t4 = time.perf_counter()
+    traj = simulate(scenario)
+    verdict = evaluate(scenario, traj.metrics)
+    t5 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as d:
+        write_log(Path(d) / "fig7.mcap", traj, verdict)
+    t6 = time.perf_counter()
+    print(f"  import the CLI (typer)             {t1 - t0:6.3f} s")
+    print(f"  import + validate the scenario     {t2 - t1:6.3f} s")
+    print(f"  import numba, kernel, writer       {t3 - t2:6.3f} s")
+    print(f"  numba's first dispatch (cache)     {t4 - t3:6.3f} s")
+    print(f"  simulate 40 s at 1 kHz + verdict   {t5 - t4:6.3f} s")
+    print(f"  write the MCAP log                 {t6 - t5:6.3f} s")
+    print(f"  total in process                   {t6 - t0:6.3f} s "
+          f"(scipy.linalg imported: {'scipy.linalg' in sys.modules})")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--pure-python", type=Path, metavar="SCENARIO",
+                    help="run the yardstick on SCENARIO in this process and print its metrics")
+    ap.add_argument("--phases", action="store_true", help="print the breakdown of one run")
+    ap.add_argument("--with-blas-probe", action="store_true",
+                    help="with --phases: let numba import scipy.linalg (as before)")
+    args = ap.parse_args()
+    if args.pure_python is not None:
+        print(pure_python_run(args.pure_python))
+        return
+    if args.phases:
+        phases(args.with_blas_probe)
+        return
+
+    py = sys.executable
+    with tempfile.TemporaryDirectory() as out:
+        dpctl_cmd = [py, "-m", "dpctl.cli", "run", str(FIG7), "--out", out, "--quiet"]
+        yard_cmd = [py, str(Path(__file__).resolve()), "--pure-python", str(FIG7)]
+        timed(dpctl_cmd)  # warm numba's cache (compiles once after an install or an edit)
+        runs: dict[str, list[tuple[float, float]]] = {"dpctl": [], "python": []}
+        for _ in range(args.repeats):
+            w, c, _ = timed(dpctl_cmd)
+            runs["dpctl"].append((w, c))
+            w, c, yard_out = timed(yard_cmd)
+            runs["python"].append((w, c))
+    med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
+           for k, v in runs.items()}
+    (dw, dc), (pw, pc) = med["dpctl"], med["python"]
+    print(f"whole process, median of {args.repeats}, interleaved (wall / CPU user+sys):")
+    print(f"  dpctl run fig7.yaml (warm cache, with its MCAP log)  {dw:6.3f} s / {dc:6.3f} s")
+    print(f"  pure-Python RK4 of the same model (no log)          {pw:6.3f} s / {pc:6.3f} s")
+    print(f"  ratio dpctl / pure Python: wall {dw / pw:.2f}, CPU {dc / pc:.2f} (target <= 0.6)")
+    print(f"  yardstick's result: {yard_out.strip()}")
+    for probe in (False, True):
+        print("breakdown of one run" + (" with numba's BLAS probe (scipy.linalg), as before:"
+                                        if probe else ", as `dpctl run` does it:"))
+        cmd = [py, str(Path(__file__).resolve()), "--phases"] + (
+            ["--with-blas-probe"] if probe else [])
+        print(timed(cmd)[2].rstrip())
+
+
+if __name__ == "__main__":
+    main()
