@@ -10,10 +10,10 @@ which is the worst case for memory growth). Each runs as `dpctl sweep` in its ow
 `--workers` workers; the benchmark samples the memory of the whole process tree (the sweep, the
 forkserver and the workers, from /proc: proportional set size, so that pages the workers share
 with the forkserver count once) every 0.1 s and prints its peak, the time to the first
-finished chunk, and rows/s. A run still going after `--stop-after-s` is stopped with SIGINT
-(what Ctrl-C does). A finished 10^5-row sweep is then resumed (`--resume`, nothing to compute:
-every chunk file is recognised from its footer) and timed, and `dpctl validate` of the largest
-sweep is timed.
+finished chunk, and rows/s. The largest sweep is stopped with SIGINT (what Ctrl-C does) after
+`--stop-after-s`; the others run to the end. A finished 10^5-row sweep is then resumed
+(`--resume`, nothing to compute: every chunk file is recognised from its footer) and timed,
+and `dpctl validate` of the largest sweep is timed.
 
 Dask: the same sweep (`--dask-rows` rows of fig7, 40 s at 1 kHz) through `run_sweep` on the
 process pool and on a LocalCluster with the same number of single-threaded worker processes,
@@ -95,7 +95,10 @@ def tree_memory_bytes(pid: int) -> int:
 def run_sampled(cmd: list[str], stop_after_s: float) -> dict[str, float]:
     """Run cmd, sampling the tree's memory; SIGINT it after stop_after_s. Peak, times."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    # SIGINT as at a terminal, even when this benchmark runs in the background (where the shell
+    # starts it with SIGINT ignored, which its children would inherit)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     peak, stopped = 0, False
     while proc.poll() is None:
         peak = max(peak, tree_memory_bytes(proc.pid))
@@ -132,15 +135,15 @@ def memory_section(args: argparse.Namespace, tmp: Path) -> None:
         f.write_text(sweep_text(f"scale{n}", n, args.duration_s, args.dt_s))
         out = tmp / f"out{n}"
         started = time.time()
+        stop = args.stop_after_s if n == max(args.rows) else float("inf")
         r = run_sampled([*dpctl, "sweep", str(f), "--out", str(out), "--workers",
-                         str(args.workers), "--quiet"], args.stop_after_s)
+                         str(args.workers), "--quiet"], stop)
         done = rows_done(out)
         note = " (stopped)" if r["stopped"] else ""
         print(f"  {n:>9,} {r['peak_mb']:>7.0f} MB {first_chunk_s(out, started):>8.1f}s "
               f"{r['seconds']:>7.1f}s {done:>10,} {done / r['seconds']:>8.0f}{note}")
-        if not r["stopped"] and r["rc"] in (0, 1) and n >= 100_000:
-            resumable = f if resumable is None else resumable
-            resumable_out = out
+        if not r["stopped"] and r["rc"] in (0, 1) and n >= 100_000 and resumable is None:
+            resumable, resumable_out = f, out
     if resumable is not None:
         t0 = time.perf_counter()
         done = subprocess.run([*dpctl, "sweep", str(resumable), "--out", str(resumable_out),
@@ -202,6 +205,7 @@ def main() -> None:
     ap.add_argument("--skip-dask", action="store_true")
     ap.add_argument("--skip-memory", action="store_true")
     args = ap.parse_args()
+    sys.stdout.reconfigure(line_buffering=True)  # type: ignore[union-attr]
     with tempfile.TemporaryDirectory(prefix="dpctl-bench-scale-") as d:
         if not args.skip_memory:
             memory_section(args, Path(d))

@@ -79,6 +79,8 @@ def test_sweep_with_rows_made_by_the_workers_equals_the_eager_one(monkeypatch, t
     # resume: every chunk file is recognised from its footer, nothing is computed again
     again = run_sweep(made, tmp_path / "inline", workers=1, resume=True, progress=False)
     assert again.rows_run == 0 and again.n_passed == eager.n_passed
+    assert [r["index"] for r in again.worst] == [r["index"] for r in eager.worst]
+    assert [r["scenario_json"] for r in again.worst] == [r["scenario_json"] for r in eager.worst]
     assert tables_equal(again.table, eager.table)
 
 

@@ -44,7 +44,7 @@ from dpctl.sweep.backends import (
 from dpctl.sweep.chunk import ChunkTask, failure_log_bytes
 from dpctl.sweep.models import Row, Sweep
 from dpctl.sweep.progress import Progress
-from dpctl.sweep.replay import WorstRows, write_replays
+from dpctl.sweep.replay import WORST_COLUMNS, WorstRows, write_replays
 from dpctl.sweep.store import FORMAT, RESULTS, Store, _write_bytes_atomic, table_schema
 
 META = "sweep.json"
@@ -240,8 +240,12 @@ def run_sweep(
         passed[0] += sum(table["passed"].to_pylist())
         tracker.add(table)
 
-    store.merge(n_chunks, visit)
-    worst_recs = tracker.rows()
+    if rows_run == 0 and store.merged(n_chunks, n, sweep.fingerprint):
+        for table in store.results_batches(WORST_COLUMNS):  # resumed, nothing new: read back
+            visit(table)                                     # the few columns it needs
+    else:
+        store.merge(n_chunks, visit)
+    worst_recs = tracker.rows(store.results_rows)
     write_replays(out, sweep.name, worst_recs, sweep.axes)
     if log_failures:
         _log_missing_failures(out, sweep, store, n_chunks)

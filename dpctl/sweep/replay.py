@@ -4,6 +4,7 @@ for bit, for the worst rows (OUT/replay) and failing rows (OUT/failures)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +47,8 @@ class WorstRows:
         self._full: dict[int, dict[str, Any]] = {}
 
     def add(self, table: Any) -> None:
-        """Consider the rows of one chunk (a pyarrow Table with the results columns)."""
+        """Consider the rows of one chunk: a pyarrow Table with the results columns, or with
+        WORST_COLUMNS only (then `rows` fetches the full records of the worst)."""
         import heapq
 
         if self.k == 0 or table.num_rows == 0:
@@ -55,13 +57,19 @@ class WorstRows:
         self._best = heapq.nsmallest(self.k, self._best + keys)
         keep = {i for _, i in self._best}
         new = keep - self._full.keys()
-        if new:
+        if new and table.num_columns > len(WORST_COLUMNS):
             for r in table.filter(_index_mask(table, new)).to_pylist():
                 self._full[r["index"]] = r
         self._full = {i: r for i, r in self._full.items() if i in keep}
 
-    def rows(self) -> list[dict[str, Any]]:
-        """The full records of the k worst rows, worst first."""
+    def rows(self, fetch: Callable[[set[int]], list[dict[str, Any]]] | None = None
+             ) -> list[dict[str, Any]]:
+        """The full records of the k worst rows, worst first (`fetch` reads the records of
+        the given row indices that were seen without their other columns)."""
+        missing = {i for _, i in self._best} - self._full.keys()
+        if missing:
+            assert fetch is not None, "rows seen by their WORST_COLUMNS only need a fetch"
+            self._full.update((r["index"], r) for r in fetch(missing))
         return [self._full[i] for _, i in self._best]
 
 

@@ -125,6 +125,37 @@ class Store:
         for k in range(n_chunks):
             yield pq.read_table(self.chunk_path(k), schema=self.schema, columns=columns)
 
+    def merged(self, n_chunks: int, n_rows: int, fingerprint: str) -> bool:
+        """True when results.parquet already holds every row of these chunk files (a resumed
+        sweep with nothing left to compute need not write it again)."""
+        import pyarrow.parquet as pq
+
+        path = self.out / RESULTS
+        try:
+            md = pq.read_metadata(path)
+            meta = json.loads(md.metadata[b"dpctl.sweep"])
+            newest = max((self.chunk_path(k).stat().st_mtime for k in range(n_chunks)),
+                         default=0.0)
+            return (md.num_rows == n_rows and meta["fingerprint"] == fingerprint
+                    and path.stat().st_mtime >= newest)
+        except Exception:  # missing or unreadable: merge again
+            return False
+
+    def results_batches(self, columns: list[str]) -> Iterator[Any]:
+        """results.parquet, row group by row group, these columns only."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        for batch in pq.ParquetFile(self.out / RESULTS).iter_batches(columns=columns):
+            yield pa.Table.from_batches([batch])
+
+    def results_rows(self, indices: set[int]) -> list[dict[str, Any]]:
+        """Full records of these row indices, from results.parquet."""
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(self.out / RESULTS, filters=[("index", "in", sorted(indices))])
+        return list(table.to_pylist())
+
     def merge(self, n_chunks: int, visit: Callable[[Any], None] | None = None) -> int:
         """Stream the chunk files, in order, into results.parquet (a row group per chunk);
         `visit` sees each chunk's table on the way. Returns the number of rows."""
