@@ -45,7 +45,14 @@ from dpctl.sweep.chunk import ChunkTask, failure_log_bytes
 from dpctl.sweep.models import Row, Sweep
 from dpctl.sweep.progress import Progress
 from dpctl.sweep.replay import WORST_COLUMNS, WorstRows, write_replays
-from dpctl.sweep.store import FORMAT, RESULTS, Store, _write_bytes_atomic, table_schema
+from dpctl.sweep.store import (
+    FORMAT,
+    RESULTS,
+    Store,
+    _write_bytes_atomic,
+    read_parquet,
+    table_schema,
+)
 
 META = "sweep.json"
 DEFINITION = "sweep.yaml"
@@ -74,9 +81,7 @@ class SweepOutcome:
     @cached_property
     def table(self) -> Any:
         """Every row, in index order, as a pyarrow Table (read from results.parquet)."""
-        import pyarrow.parquet as pq
-
-        return pq.read_table(self.out_dir / RESULTS)
+        return read_parquet(self.out_dir / RESULTS)
 
 
 def chunk_size_for(n_rows: int, workers: int) -> int:
@@ -159,8 +164,6 @@ def run_sweep(
     worst: int | None = None, client: Any = None, stream: Any = None,
 ) -> SweepOutcome:
     """Run (or resume) a sweep into out_dir. See the module docstring for the layout."""
-    import pyarrow.parquet as pq
-
     out = Path(out_dir)
     n_workers = workers if workers is not None else default_workers()
     if n_workers < 1:
@@ -183,7 +186,7 @@ def run_sweep(
     done_pass = 0
     if done_rows:
         for k in set(range(n_chunks)) - set(todo):
-            done_pass += sum(pq.read_table(store.chunk_path(k), columns=["passed"])
+            done_pass += sum(read_parquet(store.chunk_path(k), ["passed"])
                              ["passed"].to_pylist())
 
     prog = Progress(sweep.name, n, done_rows, done_pass, enabled=progress, stream=stream)

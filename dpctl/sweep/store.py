@@ -18,6 +18,15 @@ RESULTS = "results.parquet"
 CHUNKS = "chunks"
 
 
+def read_parquet(path: Path, columns: list[str] | None = None) -> Any:
+    """One Parquet file as a Table. Through ParquetFile, not pq.read_table: the latter imports
+    pyarrow.dataset, and with it pandas (about a second on a loaded machine)."""
+    import pyarrow.parquet as pq
+
+    with pq.ParquetFile(path) as f:
+        return f.read(columns=columns)
+
+
 def _write_bytes_atomic(path: Path, blob: bytes) -> None:
     from dpctl.atomic import atomic_path
 
@@ -120,10 +129,8 @@ class Store:
 
     def chunk_tables(self, n_chunks: int, columns: list[str] | None = None) -> Iterator[Any]:
         """Each chunk file's table, in order (one chunk in memory at a time)."""
-        import pyarrow.parquet as pq
-
         for k in range(n_chunks):
-            yield pq.read_table(self.chunk_path(k), schema=self.schema, columns=columns)
+            yield read_parquet(self.chunk_path(k), columns)
 
     def merged(self, n_chunks: int, n_rows: int, fingerprint: str) -> bool:
         """True when results.parquet already holds every row of these chunk files (a resumed
@@ -150,11 +157,23 @@ class Store:
             yield pa.Table.from_batches([batch])
 
     def results_rows(self, indices: set[int]) -> list[dict[str, Any]]:
-        """Full records of these row indices, from results.parquet."""
+        """Full records of these row indices, from results.parquet (the row groups that hold
+        them, one at a time)."""
+        import pyarrow as pa
+        import pyarrow.compute as pc
         import pyarrow.parquet as pq
 
-        table = pq.read_table(self.out / RESULTS, filters=[("index", "in", sorted(indices))])
-        return list(table.to_pylist())
+        wanted = pa.array(sorted(indices), pa.int64())
+        out: list[dict[str, Any]] = []
+        with pq.ParquetFile(self.out / RESULTS) as f:
+            for g in range(f.num_row_groups):
+                st = f.metadata.row_group(g).column(0).statistics  # the index column
+                if st is not None and st.has_min_max and (st.max < wanted[0].as_py()
+                                                          or st.min > wanted[-1].as_py()):
+                    continue
+                table = f.read_row_group(g)
+                out += table.filter(pc.is_in(table["index"], value_set=wanted)).to_pylist()
+        return out
 
     def merge(self, n_chunks: int, visit: Callable[[Any], None] | None = None) -> int:
         """Stream the chunk files, in order, into results.parquet (a row group per chunk);
