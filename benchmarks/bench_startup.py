@@ -140,15 +140,19 @@ def timed(cmd: list[str]) -> tuple[float, float, str]:
 
 
 def phases(with_probe: bool) -> None:
-    """One `dpctl run fig7` in this (fresh) process, phase by phase."""
-    t0 = time.perf_counter()
+    """One `dpctl run fig7` in this (fresh) process, phase by phase (wall and CPU seconds)."""
+    marks = [(time.perf_counter(), time.process_time())]
+
+    def mark() -> None:
+        marks.append((time.perf_counter(), time.process_time()))
+
     import dpctl.cli  # noqa: F401  (typer, the CLI)
 
-    t1 = time.perf_counter()
+    mark()
     from dpctl.scenario.loader import load_scenario
 
     scenario = load_scenario(FIG7)
-    t2 = time.perf_counter()
+    mark()
     if not with_probe:
         from dpctl.startup import import_numba_without_blas_probe
 
@@ -157,22 +161,23 @@ def phases(with_probe: bool) -> None:
     from dpctl.simulate import simulate
     from dpctl.verdict import evaluate
 
-    t3 = time.perf_counter()
+    mark()
     simulate(scenario, log_every=10**9)  # numba's first dispatch: the kernel from the cache
-    t4 = time.perf_counter()
+    mark()
     traj = simulate(scenario)
     verdict = evaluate(scenario, traj.metrics)
-    t5 = time.perf_counter()
+    mark()
     with tempfile.TemporaryDirectory() as d:
         write_log(Path(d) / "fig7.mcap", traj, verdict)
-    t6 = time.perf_counter()
-    print(f"  import the CLI (typer)             {t1 - t0:6.3f} s")
-    print(f"  import + validate the scenario     {t2 - t1:6.3f} s")
-    print(f"  import numba, kernel, writer       {t3 - t2:6.3f} s")
-    print(f"  numba's first dispatch (cache)     {t4 - t3:6.3f} s")
-    print(f"  simulate 40 s at 1 kHz + verdict   {t5 - t4:6.3f} s")
-    print(f"  write the MCAP log                 {t6 - t5:6.3f} s")
-    print(f"  total in process                   {t6 - t0:6.3f} s "
+    mark()
+    names = ["import the CLI (typer)", "import + validate the scenario",
+             "import numba, kernel, writer", "numba's first dispatch (cache)",
+             "simulate 40 s at 1 kHz + verdict", "write the MCAP log"]
+    print(f"  {'phase':<34} {'wall s':>7} {'CPU s':>7}")
+    for name, (w0, c0), (w1, c1) in zip(names, marks[:-1], marks[1:], strict=True):
+        print(f"  {name:<34} {w1 - w0:7.3f} {c1 - c0:7.3f}")
+    (w0, c0), (w1, c1) = marks[0], marks[-1]
+    print(f"  {'total in process':<34} {w1 - w0:7.3f} {c1 - c0:7.3f}  "
           f"(scipy.linalg imported: {'scipy.linalg' in sys.modules})")
 
 
@@ -218,6 +223,7 @@ def main() -> None:
         cmd = [py, str(Path(__file__).resolve()), "--phases"] + (
             ["--with-blas-probe"] if probe else [])
         print(timed(cmd)[2].rstrip())
+    print("(CPU seconds are steadier than wall seconds when other processes share the cores)")
 
 
 if __name__ == "__main__":
