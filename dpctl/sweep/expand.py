@@ -99,6 +99,7 @@ class RowSpace:
         if self.combine == "random":
             import numpy as np
 
+            assert self.seed is not None
             rng = np.random.default_rng([self.seed, i])
             return {p: self._draw(rng, p) for p in self.axes}
         if self.combine == "zip":
