@@ -23,6 +23,24 @@ if TYPE_CHECKING:
 _STATE_JSON = "{" + ", ".join(f'"{f}": %r' for f in L.LOG_FIELDS) + "}"
 
 
+def state_messages(samples: Any) -> list[bytes]:
+    """The /dpctl/state JSON of every sample row.
+
+    Finite rows are rendered all at once: one `%` over a template repeated per row (repr of a
+    finite float is valid JSON, and round-trips exactly), split into messages; a non-finite value
+    becomes null, through json.dumps, row by row.
+    """
+    import numpy as np
+
+    if len(samples) == 0:
+        return []
+    if np.isfinite(samples).all():
+        text = ((_STATE_JSON + "\n") * len(samples)) % tuple(samples.ravel().tolist())
+        return text.encode().split(b"\n")[:-1]
+    return [json.dumps({f: _clean(float(v)) for f, v in zip(L.LOG_FIELDS, row, strict=True)}
+                       ).encode() for row in samples]
+
+
 def ns(t: float) -> int:
     """Simulation time in seconds to integer nanoseconds (the log time base)."""
     return int(round(t * 1e9))
@@ -48,14 +66,9 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
         # merge samples and events in time order so the file reads well front to back
         messages: list[tuple[int, int, bytes]] = []
         state = chan["/dpctl/state"]
-        rows = traj.samples.tolist()
-        if all(math.isfinite(v) for row in rows for v in row):
-            for row in rows:  # repr of a finite float is valid JSON: a template is 3x faster
-                messages.append((ns(row[L.L_T]), state, (_STATE_JSON % tuple(row)).encode()))
-        else:
-            for row in rows:
-                msg = {f: _clean(float(v)) for f, v in zip(L.LOG_FIELDS, row, strict=True)}
-                messages.append((ns(row[L.L_T]), state, json.dumps(msg).encode()))
+        times = traj.samples[:, L.L_T].tolist()
+        messages += [(ns(t), state, data)
+                     for t, data in zip(times, state_messages(traj.samples), strict=True)]
         for ev in traj.events:
             topic, msg = event_message(ev)
             messages.append((ns(msg["t"]), chan[topic], json.dumps(msg).encode()))

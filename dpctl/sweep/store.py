@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,15 @@ RESULTS = "results.parquet"
 CHUNKS = "chunks"
 
 
+def read_parquet(path: Path, columns: list[str] | None = None) -> Any:
+    """One Parquet file as a Table. Through ParquetFile, not pq.read_table: the latter imports
+    pyarrow.dataset, and with it pandas (about a second on a loaded machine)."""
+    import pyarrow.parquet as pq
+
+    with pq.ParquetFile(path) as f:
+        return f.read(columns=columns)
+
+
 def _write_bytes_atomic(path: Path, blob: bytes) -> None:
     from dpctl.atomic import atomic_path
 
@@ -26,7 +36,8 @@ def _write_bytes_atomic(path: Path, blob: bytes) -> None:
 
 
 def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
-    """Column type of an axis and whether its cells are JSON text (mixed or nested values)."""
+    """Column type of an axis from the values it can take, and whether its cells are JSON text
+    (mixed or nested values)."""
     import pyarrow as pa
 
     if all(isinstance(v, bool) for v in values):
@@ -51,7 +62,7 @@ def table_schema(sweep: Sweep) -> tuple[Any, tuple[str, ...]]:
               pa.field("scenario_id", pa.string())]
     json_axes = []
     for p in sweep.axes:
-        typ, as_json = _arrow_type([r.values[p] for r in sweep.rows])
+        typ, as_json = _arrow_type(sweep.space.candidates(p))
         fields.append(pa.field(p, typ))
         if as_json:
             json_axes.append(p)
@@ -103,7 +114,7 @@ class Store:
         path = self.chunk_path(k)
         if not path.exists():
             return False
-        try:
+        try:  # the footer only: no row is read
             md = pq.read_metadata(path)
             meta = json.loads(md.metadata[b"dpctl.sweep"])
             return md.num_rows == n_rows and meta["fingerprint"] == fingerprint
@@ -117,18 +128,71 @@ class Store:
                     with contextlib.suppress(OSError):
                         tmp.unlink()
 
-    def merge(self, n_chunks: int) -> Any:
+    def chunk_tables(self, n_chunks: int, columns: list[str] | None = None) -> Iterator[Any]:
+        """Each chunk file's table, in order (one chunk in memory at a time)."""
+        for k in range(n_chunks):
+            yield read_parquet(self.chunk_path(k), columns)
+
+    def merged(self, n_chunks: int, n_rows: int, fingerprint: str) -> bool:
+        """True when results.parquet already holds every row of these chunk files (a resumed
+        sweep with nothing left to compute need not write it again)."""
+        import pyarrow.parquet as pq
+
+        path = self.out / RESULTS
+        try:
+            md = pq.read_metadata(path)
+            meta = json.loads(md.metadata[b"dpctl.sweep"])
+            newest = max((self.chunk_path(k).stat().st_mtime for k in range(n_chunks)),
+                         default=0.0)
+            return (md.num_rows == n_rows and meta["fingerprint"] == fingerprint
+                    and path.stat().st_mtime >= newest)
+        except Exception:  # missing or unreadable: merge again
+            return False
+
+    def results_batches(self, columns: list[str]) -> Iterator[Any]:
+        """results.parquet, row group by row group, these columns only."""
         import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        for batch in pq.ParquetFile(self.out / RESULTS).iter_batches(columns=columns):
+            yield pa.Table.from_batches([batch])
+
+    def results_rows(self, indices: set[int]) -> list[dict[str, Any]]:
+        """Full records of these row indices, from results.parquet (the row groups that hold
+        them, one at a time)."""
+        import pyarrow as pa
+        import pyarrow.compute as pc
+        import pyarrow.parquet as pq
+
+        wanted = pa.array(sorted(indices), pa.int64())
+        out: list[dict[str, Any]] = []
+        with pq.ParquetFile(self.out / RESULTS) as f:
+            for g in range(f.num_row_groups):
+                st = f.metadata.row_group(g).column(0).statistics  # the index column
+                if st is not None and st.has_min_max and (st.max < wanted[0].as_py()
+                                                          or st.min > wanted[-1].as_py()):
+                    continue
+                table = f.read_row_group(g)
+                out += table.filter(pc.is_in(table["index"], value_set=wanted)).to_pylist()
+        return out
+
+    def merge(self, n_chunks: int, visit: Callable[[Any], None] | None = None) -> int:
+        """Stream the chunk files, in order, into results.parquet (a row group per chunk);
+        `visit` sees each chunk's table on the way. Returns the number of rows."""
         import pyarrow.parquet as pq
 
         from dpctl.atomic import atomic_path
 
-        tables = [pq.read_table(self.chunk_path(k), schema=self.schema) for k in range(n_chunks)]
-        table = pa.concat_tables(tables) if tables else self.schema.empty_table()
-        table = table.replace_schema_metadata(self.schema.metadata)
-        with atomic_path(self.out / RESULTS) as tmp:
-            pq.write_table(table, tmp, compression="zstd")
-        return table
+        n = 0
+        with atomic_path(self.out / RESULTS) as tmp, pq.ParquetWriter(
+                tmp, self.schema, compression="zstd") as writer:
+            for table in self.chunk_tables(n_chunks):
+                table = table.replace_schema_metadata(self.schema.metadata)
+                if visit is not None:
+                    visit(table)
+                writer.write_table(table)
+                n += table.num_rows
+        return n
 
 
 def _nan_safe(v: Any) -> Any:
