@@ -412,5 +412,5 @@ def expand(sweep: Sweep) -> None:
 
 
 __all__ = ["EAGER_ROWS", "LazyRows", "RowSpace", "apply_values", "axis_list", "build_row",
-           "canonical_json", "combinations", "expand", "range_values",
+           "combinations", "expand", "range_values",
            "row_base", "row_name", "row_problems", "scenario_id"]
