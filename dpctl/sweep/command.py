@@ -93,9 +93,11 @@ def sweep_command(
         n_fail = res.n_rows - res.n_passed
         what = f"worst cases ({n_fail} failing)" if n_fail else "closest to failing (none failed)"
         echo(f"{what}, {len(res.worst)} of {res.n_rows}:")
-        from dpctl.sweep.store import sweep_meta
+        import pyarrow.parquet as pq
 
-        meta = sweep_meta(res.table.schema)
+        from dpctl.sweep.store import RESULTS, sweep_meta
+
+        meta = sweep_meta(pq.read_schema(out / RESULTS))
         for line in worst_lines(res.worst, sweep.axes, out / "replay", meta):
             echo(line)
     echo(f"results: {out / 'results.parquet'}  (report: dpctl report {out})")

@@ -23,19 +23,38 @@ import math
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from dpctl import __version__
 from dpctl.errors import InputError, Problem
 from dpctl.scenario.models import Scenario
-from dpctl.sweep.backends import dask_client, default_workers, run_dask, run_inline, run_pool
-from dpctl.sweep.chunk import ChunkResult, ChunkTask, failure_log_bytes
+from dpctl.sweep.backends import (
+    InvalidRows,
+    Result,
+    RowsTask,
+    Task,
+    dask_client,
+    default_workers,
+    run_dask,
+    run_inline,
+    run_pool,
+)
+from dpctl.sweep.chunk import ChunkTask, failure_log_bytes
 from dpctl.sweep.columns import axis_columns
 from dpctl.sweep.models import Row, Sweep
 from dpctl.sweep.progress import Progress
-from dpctl.sweep.replay import worst_rows, write_replays
-from dpctl.sweep.store import FORMAT, Store, _write_bytes_atomic, sweep_meta, table_schema
+from dpctl.sweep.replay import WORST_COLUMNS, WorstRows, write_replays
+from dpctl.sweep.store import (
+    FORMAT,
+    RESULTS,
+    Store,
+    _write_bytes_atomic,
+    read_parquet,
+    sweep_meta,
+    table_schema,
+)
 
 META = "sweep.json"
 DEFINITION = "sweep.yaml"
@@ -44,11 +63,10 @@ MAX_CHUNK = 200
 
 @dataclass
 class SweepOutcome:
-    """A finished sweep."""
+    """A finished sweep (`table` reads OUT/results.parquet when first asked for)."""
 
     sweep: Sweep
     out_dir: Path
-    table: Any  # pyarrow.Table of every row, index order
     n_rows: int
     n_passed: int
     seconds: float  # wall time of this invocation
@@ -62,6 +80,11 @@ class SweepOutcome:
     def pass_rate(self) -> float:
         return self.n_passed / self.n_rows if self.n_rows else 1.0
 
+    @cached_property
+    def table(self) -> Any:
+        """Every row, in index order, as a pyarrow Table (read from results.parquet)."""
+        return read_parquet(self.out_dir / RESULTS)
+
 
 def chunk_size_for(n_rows: int, workers: int) -> int:
     """Default chunk size: up to 200 rows, and at least 4 chunks per worker when possible."""
@@ -69,15 +92,27 @@ def chunk_size_for(n_rows: int, workers: int) -> int:
 
 
 def make_tasks(sweep: Sweep, chunk_size: int, todo: Iterable[int], log_failures: bool
-               ) -> list[ChunkTask]:
+               ) -> Iterator[Task]:
+    """The tasks of the chunks in `todo`, made one at a time as a backend asks for them.
+
+    Rows validated at load time travel built (`ChunkTask`); the rows of a large sweep travel as
+    their values (`RowsTask`) and are made and validated by the worker.
+    """
+    from dpctl.sweep.expand import row_base
+
     rows = sweep.rows
-    tasks = []
+    n = len(rows)
+    base = row_base(sweep) if not isinstance(rows, list) else None
     for k in todo:
-        part: list[Row] = rows[k * chunk_size:(k + 1) * chunk_size]
-        tasks.append(ChunkTask(k, [r.index for r in part], [r.scenario_id for r in part],
-                               [r.values for r in part], [r.scenario for r in part],
-                               [r.scenario_json for r in part], log_failures))
-    return tasks
+        lo, hi = k * chunk_size, min(n, (k + 1) * chunk_size)
+        if base is None:
+            part: list[Row] = list(rows[lo:hi])
+            yield ChunkTask(k, [r.index for r in part], [r.scenario_id for r in part],
+                            [r.values for r in part], [r.scenario for r in part],
+                            [r.scenario_json for r in part], log_failures)
+        else:
+            yield RowsTask(k, lo, [sweep.space.values(i) for i in range(lo, hi)], base,
+                           sweep.name, n, log_failures)
 
 
 def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, workers: int
@@ -96,7 +131,7 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
             raise InputError([Problem.usage("--out", f"{out} already holds a sweep; pass "
                                       "--resume to continue it, or choose another --out")])
         if meta.get("fingerprint") != sweep.fingerprint:
-            raise InputError([Problem.usage("--out", (
+            raise InputError([Problem.usage("--resume", (
                 f"{out} holds a different sweep ('{meta.get('name')}', {meta.get('rows')} rows, "
                 f"fingerprint {meta.get('fingerprint')}; this one: '{sweep.name}', "
                 f"{len(sweep.rows)} rows, {sweep.fingerprint}); choose another --out"))])
@@ -144,7 +179,7 @@ def run_sweep(
         raise InputError([Problem.usage("--chunk-size", "must be at least 1")])
     if backend not in ("local", "dask"):
         raise InputError([Problem.usage("--backend", f"got an unknown backend '{backend}'; "
-                                        "choose local or dask")])
+                                  "choose local or dask")])
     t0 = time.perf_counter()
     own_client = cluster = None
     if backend == "dask" and client is None:
@@ -167,9 +202,8 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
                   log_failures: bool, progress: bool, worst: int | None, stream: Any,
                   t0: float) -> SweepOutcome:
     """The body of `run_sweep` once the out dir is ready (and the Dask client connected)."""
-    import pyarrow.parquet as pq
-
     schema, layout = table_schema(sweep)
+    meta = sweep_meta(schema)
     store = Store(out, schema)
     store.clean_temporaries()
     n = len(sweep.rows)
@@ -180,23 +214,27 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     done_pass = 0
     if done_rows:
         for k in set(range(n_chunks)) - set(todo):
-            done_pass += sum(pq.read_table(store.chunk_path(k), columns=["passed"])
+            done_pass += sum(read_parquet(store.chunk_path(k), ["passed"])
                              ["passed"].to_pylist())
 
     prog = Progress(sweep.name, n, done_rows, done_pass, enabled=progress, stream=stream)
     tasks = make_tasks(sweep, cs, todo, log_failures)
-    if not tasks:
-        results: Iterator[ChunkResult] = iter(())
+    if not todo:
+        results: Iterator[Result] = iter(())
     elif backend == "dask":
         results = run_dask(tasks, layout, client, sweep.fingerprint[:10])
-    elif n_workers == 1 or len(tasks) == 1:
+    elif n_workers == 1 or len(todo) == 1:
         results = run_inline(tasks, layout)
     else:
-        results = run_pool(tasks, layout, min(n_workers, len(tasks)))
+        results = run_pool(tasks, layout, min(n_workers, len(todo)))
 
     rows_run = steps_run = 0
     try:
         for res in results:
+            if isinstance(res, InvalidRows):
+                from dpctl.sweep.expand import row_problems
+
+                raise InputError(row_problems(sweep, res.invalid))
             if res.dpctl_version != __version__:
                 raise InputError([Problem.usage("--backend", (
                     f"dask: a worker runs dpctl {res.dpctl_version}, this is {__version__}; "
@@ -205,7 +243,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
                 _write_bytes_atomic(out / "failures" / f"{name}.mcap", blob)
             if res.logs:
                 write_replays(out, sweep.name, [r for r in res.records if not r["passed"]],
-                              sweep.axes, sweep_meta(schema), folder="failures")
+                              sweep.axes, meta, folder="failures")
             store.write_chunk(res.chunk, res.records)
             rows_run += len(res.records)
             steps_run += res.steps
@@ -215,27 +253,38 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
             results.close()
         prog.close()
 
-    table = store.merge(n_chunks)
-    n_pass = sum(table["passed"].to_pylist())
     k = sweep.spec.report.worst if worst is None else worst
-    worst_recs = worst_rows(table, k)
-    write_replays(out, sweep.name, worst_recs, sweep.axes, sweep_meta(schema))
+    tracker = WorstRows(k)
+    passed = [0]
+
+    def visit(table: Any) -> None:
+        passed[0] += sum(table["passed"].to_pylist())
+        tracker.add(table)
+
+    if rows_run == 0 and store.merged(n_chunks, n, sweep.fingerprint):
+        for table in store.results_batches(WORST_COLUMNS):  # resumed, nothing new: read back
+            visit(table)                                     # the few columns it needs
+    else:
+        store.merge(n_chunks, visit)
+    worst_recs = tracker.rows(store.results_rows)
+    write_replays(out, sweep.name, worst_recs, sweep.axes, meta)
     if log_failures:
-        _log_missing_failures(out, sweep, table)
-    return SweepOutcome(sweep, out, table, n, n_pass, time.perf_counter() - t0, rows_run,
+        _log_missing_failures(out, sweep, store, n_chunks)
+    return SweepOutcome(sweep, out, n, passed[0], time.perf_counter() - t0, rows_run,
                         steps_run, n_workers, backend, worst_recs)
 
 
-def _log_missing_failures(out: Path, sweep: Sweep, table: Any) -> None:
+def _log_missing_failures(out: Path, sweep: Sweep, store: Store, n_chunks: int) -> None:
     """Logs of failing rows computed by an earlier run without --log-failures."""
     import pyarrow.compute as pc
 
-    meta = sweep_meta(table.schema)
-    failing = table.filter(pc.invert(table["passed"])).select(
-        ["index", "name", "scenario_id", "scenario_json",
-         *(c for a in sweep.axes for c in axis_columns(a, meta))]).to_pylist()
-    missing = [r for r in failing if not (out / "failures" / f"{r['name']}.mcap").exists()]
-    for r in missing:
-        s = Scenario.model_validate_json(r["scenario_json"])
-        _write_bytes_atomic(out / "failures" / f"{r['name']}.mcap", failure_log_bytes(s))
-    write_replays(out, sweep.name, missing, sweep.axes, meta, folder="failures")
+    meta = sweep_meta(store.schema)
+    cols = ["index", "name", "scenario_id", "scenario_json", "passed",
+            *(c for a in sweep.axes for c in axis_columns(a, meta))]
+    for table in store.chunk_tables(n_chunks, columns=cols):
+        failing = table.filter(pc.invert(table["passed"])).to_pylist()
+        missing = [r for r in failing if not (out / "failures" / f"{r['name']}.mcap").exists()]
+        for r in missing:
+            s = Scenario.model_validate_json(r["scenario_json"])
+            _write_bytes_atomic(out / "failures" / f"{r['name']}.mcap", failure_log_bytes(s))
+        write_replays(out, sweep.name, missing, sweep.axes, meta, folder="failures")
