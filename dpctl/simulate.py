@@ -125,7 +125,8 @@ def simulate_inputs(
         inputs.current_direction, inputs.initial_state, inputs.sensor_noise, samples, events,
         hbuf, metrics,
     )
-    return Trajectory(scenario, samples[:ns].copy(), events[:ne].copy(), metrics)
+    return Trajectory(scenario, samples[:ns].copy(), events[:ne].copy(), metrics,
+                      metrics_from_vector(metrics))
 
 
 def simulate(scenario: Scenario, log_every: int | None = None) -> Trajectory:

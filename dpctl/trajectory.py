@@ -138,7 +138,9 @@ class Trajectory:
     events : numpy.ndarray, shape (M, layout.N_EVENT)
         One row per jump (mode switch or gamma1 sgn flip), columns ``dpctl.units.EVENTS``.
     metrics_vector : numpy.ndarray, shape (layout.N_METRICS,)
-        The kernel's metrics, as it returned them (named in `metrics`).
+        The kernel's metrics, as it returned them.
+    metrics : dict
+        The same, named (``dpctl.simulate.metrics_from_vector(metrics_vector)``).
 
     Attributes
     ----------
@@ -156,14 +158,12 @@ class Trajectory:
     names: tuple[str, ...] = L.LOG_FIELDS
 
     def __init__(self, scenario: Scenario, samples: np.ndarray, events: np.ndarray,
-                 metrics_vector: np.ndarray):
-        from dpctl.simulate import metrics_from_vector
-
+                 metrics_vector: np.ndarray, metrics: dict[str, Any]):
         self.scenario = scenario
         self.samples = samples
         self.events = events
         self.metrics_vector = metrics_vector
-        self.metrics = Metrics(metrics_from_vector(metrics_vector))
+        self.metrics = Metrics(metrics)
 
     # -- named access ------------------------------------------------------------------------
 

@@ -266,8 +266,8 @@ def _view_cols(sweep_dir: Path):
     t = pq.read_table(sweep_dir / "results.parquet")
     cols = {c: t[c].to_pylist() for c in t.column_names}
     rate = sweep_report_mod.AxisView("controller.sample_rate_hz",
-                                     cols["controller.sample_rate_hz"], True)
-    speed = sweep_report_mod.AxisView("current.speed_mps", cols["current.speed_mps"], True)
+                                     cols["controller__sample_rate_hz"], True)
+    speed = sweep_report_mod.AxisView("current.speed_mps", cols["current__speed_mps"], True)
     return cols, rate, speed
 
 
