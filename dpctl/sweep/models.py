@@ -287,6 +287,50 @@ def _problems_at(smap: SourceMap, loc: tuple[Any, ...], field_path: str, msg: st
     return Problem(smap.file, line, col, field_path, msg)
 
 
+def resolve_base(
+    base: str | dict[str, Any], smap: SourceMap, file: str, base_dir: Path | None,
+    loc: tuple[str, ...], default_name: str, problems: list[Problem],
+) -> tuple[dict[str, Any] | None, str | None]:
+    """The base scenario's data (a path relative to `file`, or an inline mapping at `loc`) and
+    its file, or None with the problems appended (positioned in the base file or at `loc`).
+
+    Shared by every file kind that names a base scenario (sweeps, falsification, envelopes).
+    """
+    field_path = ".".join(loc)
+    if isinstance(base, str):
+        root = base_dir if base_dir is not None else Path(file).parent
+        bpath = Path(base)
+        if not bpath.is_absolute():
+            bpath = root / bpath
+        try:
+            from dpctl.scenario.loader import scenario_from_text
+
+            btext = read_text(bpath)
+            bdata, _ = parse_yaml(btext, str(bpath))
+            scenario_from_text(btext, str(bpath))  # positioned problems in the base file
+        except InputError as exc:
+            if len(exc.problems) == 1 and exc.problems[0].message == "no such file":
+                problems.append(_problems_at(smap, loc, field_path,
+                                             f"base scenario {bpath} does not exist"))
+            else:
+                problems.extend(exc.problems)
+            return None, str(bpath)
+        kind = next((k for k in ("sweep", "falsify", "envelope") if k in bdata), None)
+        if kind is not None:
+            problems.append(_problems_at(smap, loc, field_path,
+                                         f"{bpath} is a {kind} file; base must be a scenario"))
+            return None, str(bpath)
+        return bdata, str(bpath)
+    bdata = copy.deepcopy(base)
+    bdata.setdefault("name", default_name)
+    try:
+        Scenario.model_validate(bdata)
+    except ValidationError as exc:
+        problems.extend(validation_problems(exc, smap, Scenario, prefix=loc))
+        return None, None
+    return bdata, None
+
+
 def sweep_from_text(text: str, file: str = "<string>", base_dir: Path | None = None) -> Sweep:
     """Validate sweep YAML text, expand and validate every row; raise InputError."""
     from dpctl.sweep.expand import expand
@@ -324,38 +368,8 @@ def sweep_from_text(text: str, file: str = "<string>", base_dir: Path | None = N
             problems.append(_problems_at(smap, ("sweep", "report", "lines"), "sweep.report.lines",
                                          f"'{ln.axis}' is not an axis of this sweep"))
 
-    base_file: str | None = None
-    if isinstance(spec.base, str):
-        root = base_dir if base_dir is not None else Path(file).parent
-        bpath = Path(spec.base)
-        if not bpath.is_absolute():
-            bpath = root / bpath
-        base_file = str(bpath)
-        try:
-            from dpctl.scenario.loader import scenario_from_text
-
-            btext = read_text(bpath)
-            bdata, _ = parse_yaml(btext, str(bpath))
-            scenario_from_text(btext, str(bpath))  # positioned problems in the base file
-        except InputError as exc:
-            if len(exc.problems) == 1 and exc.problems[0].message == "no such file":
-                problems.append(_problems_at(smap, ("sweep", "base"), "sweep.base",
-                                             f"base scenario {bpath} does not exist"))
-            else:
-                problems.extend(exc.problems)
-            bdata = None
-        else:
-            if "sweep" in bdata:
-                problems.append(_problems_at(smap, ("sweep", "base"), "sweep.base",
-                                             f"{bpath} is a sweep file; base must be a scenario"))
-    else:
-        bdata = copy.deepcopy(spec.base)
-        bdata.setdefault("name", spec.name)
-        try:
-            Scenario.model_validate(bdata)
-        except ValidationError as exc:
-            problems.extend(validation_problems(exc, smap, Scenario, prefix=("sweep", "base")))
-            bdata = None
+    bdata, base_file = resolve_base(spec.base, smap, file, base_dir, ("sweep", "base"),
+                                    spec.name, problems)
     if problems or bdata is None:
         problems.sort(key=lambda p: (p.file != file, p.file, p.line, p.col))
         raise InputError(problems)
