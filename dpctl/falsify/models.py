@@ -1,0 +1,411 @@
+"""Falsification and envelope files: pydantic models, loading with positioned errors.
+
+A falsification file is a YAML mapping with one top-level key, `falsify:`; it names a base
+scenario (a path relative to the file, or an inline mapping, exactly as sweeps do), an
+`adversary` (what the search may choose, within bounds) and a `search` (method, budget, seed).
+An envelope file (`envelope:`) names a base scenario, an `axis` (e.g. the current direction) and
+a `limit` (e.g. the current speed) whose largest passing value is sought per axis value.
+
+Both loaders report every problem at once with file:line:col (`InputError`), and check that the
+base scenario with the adversary's extreme choices is a valid scenario, so that a file that
+loads runs.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import Field, ValidationError, field_validator, model_validator
+
+from dpctl.scenario.loader import (
+    InputError,
+    Problem,
+    SourceMap,
+    parse_yaml,
+    read_text,
+    validation_problems,
+)
+from dpctl.scenario.models import Criteria, Scenario
+from dpctl.scenario.types import Finite
+from dpctl.sweep.models import Axis, Strict, check_path, resolve_base
+
+#: criterion names a search may target (see dpctl.verdict)
+CRITERIA = ("finite", "enter_within_s", "eps_m", "heading_tol_deg", "min_dwell_s", "max_tau_u",
+            "max_tau_r")
+METHODS = ("cmaes", "random", "de")
+#: refuse budgets above this (the evaluations table is held in memory)
+MAX_BUDGET = 1_000_000
+
+Interval = tuple[Finite, Finite]
+
+
+def _interval(v: tuple[float, float], what: str) -> tuple[float, float]:
+    if not v[0] <= v[1]:
+        raise ValueError(f"{what}: [lo, hi] needs lo <= hi (got {list(v)})")
+    return v
+
+
+class CurrentAdversary(Strict):
+    """The current as a schedule of pieces the adversary chooses.
+
+    Each piece's direction (and speed) is a decision variable in [0, 1]; rate limits hold by
+    construction: piece k turns by (2u - 1) * max_turn_rate_degps * piece_s from piece k - 1, so
+    every candidate is admissible.
+    """
+
+    pieces: int | None = Field(None, ge=1, le=100_000,
+                               description="number of pieces over the duration (or piece_s)")
+    piece_s: float | None = Field(None, gt=0, allow_inf_nan=False,
+                                  description="duration of each piece, s (or pieces)")
+    speed_mps: Interval | None = Field(
+        None, description="[lo, hi] speed of every piece, m/s (default: [0, vmax_mps], i.e. "
+        "admissible for the unknown-current controller)")
+    direction_deg: Interval = Field(
+        (0.0, 360.0), description="[lo, hi] direction, deg: of the first piece when "
+        "max_turn_rate_degps is set (later pieces turn from it, clipped to the range unless it "
+        "spans the full circle), else of every piece")
+    max_turn_rate_degps: float | None = Field(
+        None, gt=0, allow_inf_nan=False,
+        description="largest direction change per second, deg/s (default: unlimited)")
+    max_speed_rate_mps2: float | None = Field(
+        None, gt=0, allow_inf_nan=False,
+        description="largest speed change per second, m/s^2 (default: unlimited)")
+    interpolation: Literal["hold", "linear"] = Field(
+        "hold", description="hold: each piece constant; linear: interpolate between pieces")
+    allow_inadmissible: bool = Field(
+        False, description="allow speeds above the unknown-current controller's vmax_mps "
+        "(outside the paper's guarantee)")
+
+    @model_validator(mode="after")
+    def _check(self) -> CurrentAdversary:
+        if (self.pieces is None) == (self.piece_s is None):
+            raise ValueError("give exactly one of pieces: N or piece_s: S")
+        _interval(self.direction_deg, "direction_deg")
+        if self.speed_mps is not None:
+            _interval(self.speed_mps, "speed_mps")
+            if self.speed_mps[0] < 0:
+                raise ValueError(f"speed_mps: speeds must be >= 0 (got {list(self.speed_mps)})")
+        return self
+
+
+class Annulus(Strict):
+    """Start positions at distance r_min_m..r_max_m from the goal, any bearing."""
+
+    r_min_m: float = Field(ge=0, allow_inf_nan=False)
+    r_max_m: float = Field(gt=0, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _order(self) -> Annulus:
+        if self.r_min_m > self.r_max_m:
+            raise ValueError(f"r_min_m ({self.r_min_m:g}) must not exceed r_max_m "
+                             f"({self.r_max_m:g})")
+        return self
+
+
+class Box(Strict):
+    """Start positions in an axis-aligned box."""
+
+    x: Interval = Field(description="[lo, hi], m")
+    y: Interval = Field(description="[lo, hi], m")
+
+    @model_validator(mode="after")
+    def _order(self) -> Box:
+        _interval(self.x, "x")
+        _interval(self.y, "y")
+        return self
+
+
+class InitialAdversary(Strict):
+    """The initial pose within a region (annulus or box) and a heading range."""
+
+    annulus: Annulus | None = None
+    box: Box | None = None
+    psi_deg: Interval | None = Field(None, description="[lo, hi] initial heading, deg "
+                                     "(default: the base scenario's)")
+
+    @model_validator(mode="after")
+    def _one_region(self) -> InitialAdversary:
+        if self.annulus is not None and self.box is not None:
+            raise ValueError("give annulus or box, not both")
+        if self.annulus is None and self.box is None and self.psi_deg is None:
+            raise ValueError("give a region (annulus or box) and/or psi_deg")
+        if self.psi_deg is not None:
+            _interval(self.psi_deg, "psi_deg")
+        return self
+
+
+class Adversary(Strict):
+    """What the search may choose."""
+
+    current: CurrentAdversary | None = None
+    initial: InitialAdversary | None = None
+    parameters: dict[str, Interval] = Field(
+        default_factory=dict, description="dotted scenario path -> [lo, hi] (gains, model "
+        "error, vehicle parameters), as in sweeps")
+
+    @model_validator(mode="after")
+    def _something(self) -> Adversary:
+        if self.current is None and self.initial is None and not self.parameters:
+            raise ValueError("the adversary chooses nothing; give current, initial or "
+                             "parameters")
+        for p, v in self.parameters.items():
+            _interval(v, p)
+        return self
+
+
+class Search(Strict):
+    """How to search: method, budget, seed."""
+
+    method: Literal["cmaes", "random", "de"] = Field(
+        "cmaes", description="cmaes (CMA-ES, the cma package), random (uniform sampling, the "
+        "baseline), de (differential evolution DE/rand/1/bin)")
+    budget: int = Field(1000, ge=1, le=MAX_BUDGET, description="simulations at most")
+    seed: int = Field(0, ge=0, description="seed of the search (same seed, same result)")
+    population: int | None = Field(
+        None, ge=2, le=10_000, description="candidates per generation (one kernel batch); "
+        "default: cmaes 4 + 3 ln n, random 20, de max(10, 2 n)")
+    sigma0: float = Field(0.3, gt=0, le=1, description="cmaes: initial step size in the unit "
+                          "cube of decision variables")
+
+
+def _check_targets(v: list[str] | None) -> list[str] | None:
+    if v is None:
+        return v
+    bad = [t for t in v if t not in CRITERIA]
+    if bad:
+        raise ValueError(f"unknown criterion {', '.join(map(repr, bad))}; choose from "
+                         f"{', '.join(CRITERIA)}")
+    if not v:
+        raise ValueError("must name at least one criterion")
+    return v
+
+
+def _safe(v: str) -> str:
+    if any(c in v for c in '/\\:*?"<>|') or v.strip() != v:
+        raise ValueError("name must not contain path separators or : * ? \" < > |")
+    return v
+
+
+class FalsifySpec(Strict):
+    """A falsification: a base scenario, an adversary, a search."""
+
+    name: str = Field(min_length=1, description="short identifier (names the output files)")
+    description: str = ""
+    base: str | dict[str, Any] = Field(
+        description="the base scenario: a path relative to this file, or an inline scenario "
+        "mapping (its name may be omitted)")
+    criteria: Criteria | None = Field(
+        None, description="criteria overrides applied to every candidate (only the keys given)")
+    targets: list[str] | None = Field(
+        None, description="criteria to falsify: the search minimises the smallest of their "
+        "normalised margins (default: every criterion of the scenario)")
+    adversary: Adversary
+    search: Search = Field(default_factory=Search)
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        return _safe(v)
+
+    @field_validator("targets")
+    @classmethod
+    def _targets(cls, v: list[str] | None) -> list[str] | None:
+        return _check_targets(v)
+
+
+class FalsifyFile(Strict):
+    falsify: FalsifySpec
+
+
+class Limit(Strict):
+    """The quantity whose largest passing value is sought, by bracketing and bisection."""
+
+    path: str = Field(description="dotted scenario path, e.g. current.speed_mps")
+    range: Interval = Field(description="[lo, hi] searched")
+    tolerance: float = Field(gt=0, allow_inf_nan=False,
+                             description="bisection stops when the bracket is this narrow")
+    prescan: int = Field(5, ge=2, le=1000, description="evenly spaced points per axis value, "
+                         "lo and hi included, evaluated first to bracket the bound and to "
+                         "detect a non-monotone pass/fail pattern")
+
+    @model_validator(mode="after")
+    def _order(self) -> Limit:
+        if not self.range[0] < self.range[1]:
+            raise ValueError(f"range: [lo, hi] needs lo < hi (got {list(self.range)})")
+        return self
+
+
+class EnvelopeAxis(Axis):
+    """The axis along which the envelope is drawn: a dotted path and its values (or range)."""
+
+    path: str = Field(description="dotted scenario path, e.g. current.direction_deg")
+
+    @model_validator(mode="after")
+    def _no_distribution(self) -> EnvelopeAxis:
+        if self.distribution is not None:
+            raise ValueError("an envelope axis takes values or range, not a distribution")
+        return self
+
+
+class EnvelopeSpec(Strict):
+    """An operating envelope: per axis value, the largest limit value that passes."""
+
+    name: str = Field(min_length=1, description="short identifier")
+    description: str = ""
+    base: str | dict[str, Any] = Field(description="the base scenario (path or inline)")
+    criteria: Criteria | None = Field(None, description="criteria overrides")
+    targets: list[str] | None = Field(
+        None, description="criteria that must pass (default: every criterion of the scenario)")
+    axis: EnvelopeAxis
+    limit: Limit
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        return _safe(v)
+
+    @field_validator("targets")
+    @classmethod
+    def _targets(cls, v: list[str] | None) -> list[str] | None:
+        return _check_targets(v)
+
+
+class EnvelopeFile(Strict):
+    envelope: EnvelopeSpec
+
+
+# -- loaded files ------------------------------------------------------------------------------
+
+@dataclass
+class Loaded:
+    """A validated falsification or envelope file with its base scenario's data."""
+
+    kind: str  # "falsify" or "envelope"
+    spec: Any  # FalsifySpec | EnvelopeSpec
+    file: str
+    smap: SourceMap
+    base_data: dict[str, Any]  # criteria overrides applied
+    base_file: str | None
+    raw: dict[str, Any]
+
+    @property
+    def name(self) -> str:
+        return str(self.spec.name)
+
+    def definition(self) -> dict[str, Any]:
+        """The file as a self-contained mapping (base inlined)."""
+        d = copy.deepcopy(self.raw)
+        d["base"] = copy.deepcopy(self.base_data)
+        d.pop("criteria", None)  # already applied to the base
+        return {self.kind: d}
+
+
+def _at(smap: SourceMap, loc: tuple[Any, ...], msg: str, key: bool = False) -> Problem:
+    line, col = smap.position(loc, key=key)
+    return Problem(smap.file, line, col, ".".join(map(str, loc)), msg)
+
+
+def _paths(kind: str, data: Any) -> list[tuple[tuple[Any, ...], str, bool]]:
+    """(location in the file, dotted scenario path, is a key) of every path the file names."""
+    top = data.get(kind) if isinstance(data, dict) else None
+    if not isinstance(top, dict):
+        return []
+    out: list[tuple[tuple[Any, ...], str, bool]] = []
+    if kind == "falsify":
+        adv = top.get("adversary")
+        params = adv.get("parameters") if isinstance(adv, dict) else None
+        for p in params if isinstance(params, dict) else ():
+            out.append(((kind, "adversary", "parameters", p), str(p), True))
+    else:
+        for section in ("axis", "limit"):
+            sec = top.get(section)
+            if isinstance(sec, dict) and isinstance(sec.get("path"), str):
+                out.append(((kind, section, "path"), sec["path"], False))
+    return out
+
+
+def _overlaps(spec: FalsifySpec) -> list[tuple[tuple[Any, ...], str]]:
+    """Parameters the current or initial adversary already chooses."""
+    adv = spec.adversary
+    taken = []
+    if adv.current is not None:
+        taken.append("current")
+    if adv.initial is not None:
+        taken.append("initial")
+    out = []
+    for p in adv.parameters:
+        for t in taken:
+            if p == t or p.startswith(t + "."):
+                out.append((("falsify", "adversary", "parameters", p),
+                            f"'{p}' is chosen by the adversary's {t} section already"))
+    return out
+
+
+def _load(kind: str, model: Any, text: str, file: str, base_dir: Path | None) -> Loaded:
+    data, smap = parse_yaml(text, file)
+    problems: list[Problem] = []
+    for loc, path, key in _paths(kind, data):
+        msg = check_path(path)
+        if msg is not None:
+            problems.append(_at(smap, loc, msg, key=key))
+    try:
+        spec = model.model_validate(data).__getattribute__(kind)
+    except ValidationError as exc:
+        problems += validation_problems(exc, smap, model)
+        problems.sort(key=lambda p: (p.line, p.col))
+        raise InputError(problems) from None
+    if kind == "falsify":
+        problems += [_at(smap, loc, msg, key=True) for loc, msg in _overlaps(spec)]
+    else:
+        if spec.axis.path == spec.limit.path:
+            problems.append(_at(smap, (kind, "limit", "path"), "must differ from axis.path"))
+    bdata, base_file = resolve_base(spec.base, smap, file, base_dir, (kind, "base"), spec.name,
+                                    problems)
+    if problems or bdata is None:
+        problems.sort(key=lambda p: (p.file != file, p.file, p.line, p.col))
+        raise InputError(problems)
+    if spec.criteria is not None:
+        over = spec.criteria.model_dump(mode="json", exclude_unset=True)
+        crit = bdata.get("criteria")
+        bdata["criteria"] = {**(crit if isinstance(crit, dict) else {}), **over}
+        try:
+            Scenario.model_validate(bdata)
+        except ValidationError as exc:
+            raise InputError(validation_problems(exc, smap, Scenario, prefix=(
+                kind, "criteria"))) from None
+    return Loaded(kind, spec, file, smap, bdata, base_file, data[kind])
+
+
+def falsify_from_text(text: str, file: str = "<string>", base_dir: Path | None = None
+                      ) -> Loaded:
+    """Validate falsification YAML text (the adversary's corners are valid scenarios)."""
+    loaded = _load("falsify", FalsifyFile, text, file, base_dir)
+    from dpctl.falsify.adversary import check_adversary
+
+    check_adversary(loaded)
+    return loaded
+
+
+def envelope_from_text(text: str, file: str = "<string>", base_dir: Path | None = None
+                       ) -> Loaded:
+    """Validate envelope YAML text (every axis value at both ends of the limit is valid)."""
+    loaded = _load("envelope", EnvelopeFile, text, file, base_dir)
+    from dpctl.falsify.envelope import check_envelope
+
+    check_envelope(loaded)
+    return loaded
+
+
+def load_falsify(path: str | Path) -> Loaded:
+    """Load and validate a falsification file."""
+    p = Path(path)
+    return falsify_from_text(read_text(p), str(p))
+
+
+def load_envelope(path: str | Path) -> Loaded:
+    """Load and validate an envelope file."""
+    p = Path(path)
+    return envelope_from_text(read_text(p), str(p))

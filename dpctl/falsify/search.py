@@ -1,0 +1,149 @@
+"""The search loop: ask a generation, build its scenarios, evaluate them as one batch, tell.
+
+The objective is the smallest normalised margin over the targeted criteria (`margins.py`); a
+counterexample is a candidate for which a targeted criterion fails. The loop stops at the
+budget, or after the generation holding the first counterexample when `until_first`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dpctl.falsify.adversary import SearchSpace
+from dpctl.falsify.margins import criterion_margins, objective, target_failed
+from dpctl.falsify.methods import make_method
+from dpctl.falsify.models import CRITERIA
+from dpctl.simulate import metrics_from_vector
+from dpctl.verdict import evaluate
+
+#: metrics copied into the evaluations table
+METRIC_COLUMNS = ("eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m",
+                  "min_error_m", "switches", "steps", "diverged")
+
+
+@dataclass
+class SearchRun:
+    """One finished search: every evaluation in order."""
+
+    method: str
+    seed: int
+    budget: int
+    population: int
+    records: list[dict[str, Any]] = field(default_factory=list)
+    seconds: float = 0.0
+    sim_seconds: float = 0.0  # wall time inside batch evaluations
+
+    @property
+    def sims(self) -> int:
+        return len(self.records)
+
+    @property
+    def best(self) -> dict[str, Any] | None:
+        """The evaluation with the smallest margin (the first of equals)."""
+        if not self.records:
+            return None
+        return min(self.records, key=lambda r: (r["margin"], r["eval"]))
+
+    @property
+    def first_counterexample(self) -> dict[str, Any] | None:
+        return next((r for r in self.records if r["counterexample"]), None)
+
+    def best_so_far(self) -> np.ndarray:
+        """Best margin after each simulation (for the convergence figure)."""
+        return np.minimum.accumulate(np.array([r["margin"] for r in self.records], float))
+
+    def to_dict(self) -> dict[str, Any]:
+        best, first = self.best, self.first_counterexample
+        return {
+            "method": self.method, "seed": self.seed, "budget": self.budget,
+            "population": self.population, "simulations": self.sims,
+            "best_margin": None if best is None else best["margin"],
+            "best_eval": None if best is None else best["eval"],
+            "best_eps_after_entry_m": None if best is None else best["eps_after_entry_m"],
+            "counterexample": first is not None,
+            "first_counterexample_eval": None if first is None else first["eval"],
+            "first_counterexample_simulations": None if first is None else first["eval"] + 1,
+            "seconds": self.seconds,
+            "simulations_per_s": self.sims / self.seconds if self.seconds > 0 else None,
+        }
+
+
+def _record(space: SearchSpace, run: SearchRun, gen: int, u: np.ndarray, scen: Any,
+            mvec: np.ndarray) -> dict[str, Any]:
+    metrics = metrics_from_vector(mvec)
+    verdict = evaluate(scen, metrics)
+    margins = criterion_margins(verdict, metrics, scen.controller.r0_m)
+    targets = space.spec.targets
+    rec: dict[str, Any] = {
+        "eval": run.sims, "method": run.method, "seed": run.seed, "generation": gen,
+        "name": scen.name, "u": [float(x) for x in u],
+    }
+    for path, v in space.physical(u).items():
+        if path == "current":
+            rec["current.speed_mps"] = [r[1] for r in v]
+            rec["current.direction_deg"] = [r[2] for r in v]
+        else:
+            rec[path] = float(v)
+    rec["margin"] = objective(margins, targets)
+    rec["counterexample"] = target_failed(verdict, targets)
+    rec["passed"] = verdict.passed
+    rec["failed"] = verdict.failed
+    for c in CRITERIA:
+        m, n = margins.get(c, (None, None))
+        rec[f"margin_{c}"], rec[f"margin_normalised_{c}"] = m, n
+    for k in METRIC_COLUMNS:
+        rec[k] = metrics.get(k)
+    rec["scenario_json"] = json.dumps(scen.model_dump(mode="json"), sort_keys=True,
+                                      separators=(",", ":"))
+    return rec
+
+
+def run_search(
+    space: SearchSpace, evaluator: Callable[[list[Any]], np.ndarray], *, method: str,
+    budget: int, seed: int, population: int | None = None, sigma0: float = 0.3,
+    until_first: bool = False, progress: bool = False, stream: Any = None,
+) -> SearchRun:
+    """Search `space` with `method` for at most `budget` simulations."""
+    opt = make_method(method, space.dim, seed, population, sigma0)
+    run = SearchRun(method, seed, budget, opt.population)
+    name = space.spec.name
+    out = stream if stream is not None else sys.stderr
+    t0 = time.perf_counter()
+    gen = 0
+    while run.sims < budget:
+        x = opt.ask()
+        x = x[: budget - run.sims]
+        scens = [space.scenario(
+            u, f"{name}-{method}-{run.sims + i:06d}",
+            f"evaluation {run.sims + i} of falsification {name} ({method}, seed {seed}, "
+            f"generation {gen})") for i, u in enumerate(x)]
+        ts = time.perf_counter()
+        mvecs = evaluator(scens)
+        run.sim_seconds += time.perf_counter() - ts
+        recs = []
+        for u, s, m in zip(x, scens, mvecs, strict=True):
+            recs.append(_record(space, run, gen, u, s, m))
+            run.records.append(recs[-1])
+        if len(x) == opt.population:
+            opt.tell(x, np.array([r["margin"] for r in recs], dtype=float))
+        gen += 1
+        if progress:
+            best = run.best
+            first = run.first_counterexample
+            out.write(f"falsify {name} [{method}, seed {seed}]: {run.sims}/{budget} sims, "
+                      f"best margin {best['margin'] if best else math.nan:+.4f}"
+                      + (f", counterexample at sim {first['eval'] + 1}" if first else "")
+                      + "\n")
+            out.flush()
+        if until_first and run.first_counterexample is not None:
+            break
+    run.seconds = time.perf_counter() - t0
+    return run
