@@ -56,15 +56,19 @@ def err(msg: str) -> None:
 
 # -- input discovery -------------------------------------------------------------------------
 
-def is_sweep_file(path: Path) -> bool:
-    """A sweep file is a YAML mapping with a top-level `sweep:` key."""
+#: files that are not scenarios, by their top-level key (each run by `dpctl <key>`)
+FILE_KINDS = ("sweep", "falsify", "envelope")
+
+
+def file_kind(path: Path) -> str | None:
+    """'sweep', 'falsify' or 'envelope' for a YAML mapping with that top-level key, else None."""
     from dpctl.scenario.loader import parse_yaml_lenient, read_text
 
     try:  # lenient: a sweep file with a duplicate key is still a sweep file
         data, _, _ = parse_yaml_lenient(read_text(path), str(path))
     except InputError:
-        return False
-    return isinstance(data, dict) and "sweep" in data
+        return None
+    return next((k for k in FILE_KINDS if k in data), None) if isinstance(data, dict) else None
 
 
 def expand_paths(paths: list[str]) -> list[Path]:
@@ -104,12 +108,13 @@ def _load_for_run(paths: list[str], quiet: bool, no_log: bool) -> list[tuple[Pat
     scenarios = []
     problems: list[Problem] = []
     for f in files:
-        if is_sweep_file(f):
+        kind = file_kind(f)
+        if kind is not None:
             if f.resolve() in explicit:
-                problems.append(Problem(str(f), 1, 1, "sweep",
-                                        "this is a sweep file; run it with `dpctl sweep`"))
+                problems.append(Problem(str(f), 1, 1, kind,
+                                        f"this is a {kind} file; run it with `dpctl {kind}`"))
             elif not quiet:
-                err(f"skipping sweep file {f} (run it with `dpctl sweep`)")
+                err(f"skipping {kind} file {f} (run it with `dpctl {kind}`)")
             continue
         try:
             scenarios.append((f, load_scenario(f)))
@@ -224,10 +229,15 @@ def validate(
     n_ok = 0
     for f in files:
         try:
-            if is_sweep_file(f):
+            kind = file_kind(f)
+            if kind == "sweep":
                 from dpctl.sweep.models import load_sweep
 
                 load_sweep(f)
+            elif kind is not None:
+                from dpctl.falsify import models as fm
+
+                (fm.load_falsify if kind == "falsify" else fm.load_envelope)(f)
             else:
                 load_scenario(f)
             n_ok += 1
@@ -318,6 +328,71 @@ def report(
     from dpctl.report.build import run_report
 
     raise typer.Exit(run_report(paths, out, fmt, quiet=quiet, echo=typer.echo).exit_code)
+
+
+# -- falsification and envelopes (dpctl/falsify) ----------------------------------------------
+
+_Workers = Annotated[int | None, typer.Option("--workers",
+                                              help="worker processes (default: the CPU count)")]
+_Backend = Annotated[str, typer.Option("--backend", help="local (process pool) or dask")]
+_Address = Annotated[str | None, typer.Option("--address", help="Dask scheduler address")]
+_SchedFile = Annotated[str | None, typer.Option("--scheduler-file", help="Dask scheduler file")]
+_Force = Annotated[bool, typer.Option("--force", help="replace an earlier output of the same "
+                                      "command in --out")]
+_Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="no progress lines")]
+
+
+@app.command()
+def falsify(
+    file: Annotated[Path, typer.Argument(help="falsification file (a YAML mapping with a "
+                                         "falsify: key)")],
+    out: Annotated[Path | None, typer.Option("--out", help="folder for the results")] = None,
+    budget: Annotated[int | None, typer.Option("--budget", help="simulations at most")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="seed of the search")] = None,
+    method: Annotated[str | None, typer.Option("--method", help="cmaes, random or de")] = None,
+    until_first: Annotated[bool, typer.Option(
+        "--until-first", help="stop after the generation holding the first counterexample")
+    ] = False,
+    minimise: Annotated[bool, typer.Option(
+        "--minimise", help="use the whole budget to push the margin down (the default)")
+    ] = False,
+    baseline: Annotated[str | None, typer.Option(
+        "--baseline", help="also run this baseline (random) on the same budget and seed")
+    ] = None,
+    workers: _Workers = None, backend: _Backend = "local", address: _Address = None,
+    scheduler_file: _SchedFile = None, force: _Force = False, quiet: _Quiet = False,
+) -> None:
+    """Search the adversary's choices for a counterexample; exit 1 if one is found.
+
+    Exit codes: 0 no counterexample within the budget, 1 a counterexample
+    was found (the worst is in --out), 2 invalid input or usage.
+    """
+    from dpctl.falsify.command import falsify_command
+
+    raise typer.Exit(falsify_command(
+        file, out, budget=budget, seed=seed, method=method, workers=workers, backend=backend,
+        address=address, scheduler_file=scheduler_file, until_first=until_first,
+        minimise=minimise, baseline=baseline, force=force, quiet=quiet, echo=typer.echo))
+
+
+@app.command()
+def envelope(
+    file: Annotated[Path, typer.Argument(help="envelope file (a YAML mapping with an "
+                                         "envelope: key)")],
+    out: Annotated[Path | None, typer.Option("--out", help="folder for the results")] = None,
+    workers: _Workers = None, backend: _Backend = "local", address: _Address = None,
+    scheduler_file: _SchedFile = None, force: _Force = False, quiet: _Quiet = False,
+) -> None:
+    """Per axis value, the largest limit value that passes, by bracketing and bisection.
+
+    Exit codes: 0 done (non-monotone brackets are reported, not hidden),
+    2 invalid input or usage.
+    """
+    from dpctl.falsify.envelope import envelope_command
+
+    raise typer.Exit(envelope_command(
+        file, out, workers=workers, backend=backend, address=address,
+        scheduler_file=scheduler_file, force=force, quiet=quiet, echo=typer.echo))
 
 
 # -- entry point -----------------------------------------------------------------------------

@@ -19,6 +19,9 @@ from dpctl.scenario.loader import InputError, Problem
 from dpctl.scenario.models import Scenario
 from dpctl.sweep import engine
 
+#: a scenario's canonical JSON as a scenario file (`dpctl run` replays it bit for bit)
+scenario_yaml = engine.scenario_yaml
+
 
 class BatchEvaluator:
     """Metrics vectors of scenario batches, in input order whatever the backend.

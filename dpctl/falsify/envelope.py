@@ -1,0 +1,245 @@
+"""Operating envelopes: per axis value, the largest limit value for which the scenario passes.
+
+For every axis value a coarse pre-scan of `prescan` evenly spaced limit values (lo and hi
+included) comes first; the bound is bracketed between the last pass below the first fail and
+that fail, then bisected until the bracket is at most `tolerance` wide. All axis values' points
+of one step go to the kernel as one batch. A pass above a fail in the pre-scan is a non-monotone
+bracket: it is reported (the bound is then the first failure from below, not the largest pass).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from dpctl.falsify.margins import criterion_margins, objective, target_failed
+from dpctl.falsify.models import EnvelopeSpec, Loaded, load_envelope
+from dpctl.scenario.loader import InputError, Problem
+from dpctl.scenario.models import Scenario
+from dpctl.simulate import metrics_from_vector
+from dpctl.sweep.expand import apply_values, axis_list
+from dpctl.verdict import evaluate
+
+
+def axis_values(spec: EnvelopeSpec) -> list[Any]:
+    vals = axis_list(spec.axis)
+    assert vals is not None
+    return vals
+
+
+def envelope_scenario(loaded: Loaded, a: Any, b: float, name: str) -> Scenario:
+    spec: EnvelopeSpec = loaded.spec
+    data = apply_values(loaded.base_data, {spec.axis.path: a, spec.limit.path: float(b)})
+    data["name"] = name
+    data["description"] = f"envelope {loaded.name}: {spec.axis.path} = {a}, " \
+                          f"{spec.limit.path} = {b:.12g}"
+    return Scenario.model_validate(data)
+
+
+def check_envelope(loaded: Loaded) -> None:
+    """Every axis value with the limit at lo and at hi must be a valid scenario."""
+    spec: EnvelopeSpec = loaded.spec
+    problems = []
+    for a in axis_values(spec):
+        for b in spec.limit.range:
+            try:
+                envelope_scenario(loaded, a, b, loaded.name)
+            except ValidationError as exc:
+                e = exc.errors(include_url=False)[0]
+                where = ".".join(str(p) for p in e["loc"] if "[" not in str(p))
+                sec = "axis" if where.startswith(spec.axis.path) else "limit"
+                line, col = loaded.smap.position(("envelope", sec))
+                problems.append(Problem(loaded.file, line, col, f"envelope.{sec}", (
+                    f"{spec.axis.path} = {a}, {spec.limit.path} = {b:g} is not a valid "
+                    f"scenario: {where}: {e['msg'].removeprefix('Value error, ')}")))
+                break
+        if problems:
+            break
+    if problems:
+        raise InputError(problems)
+
+
+@dataclass
+class Column:
+    """The search along the limit at one axis value."""
+
+    axis_value: Any
+    lo: float | None = None  # largest value known to pass (below the first fail)
+    hi: float | None = None  # smallest value known to fail
+    status: str = "bracketed"  # bracketed | passes_everywhere | fails_at_lo
+    non_monotone: bool = False
+    anomalies: list[float] = field(default_factory=list)  # passes above the first fail
+
+    def row(self, tol: float) -> dict[str, Any]:
+        return {"axis_value": self.axis_value, "bound": self.lo,
+                "first_fail": self.hi, "status": self.status,
+                "width": None if self.lo is None or self.hi is None else self.hi - self.lo,
+                "converged": self.status != "bracketed" or (
+                    self.hi is not None and self.lo is not None and self.hi - self.lo <= tol),
+                "non_monotone": self.non_monotone,
+                "passes_above_fail": list(self.anomalies)}
+
+
+@dataclass
+class EnvelopeResult:
+    rows: list[dict[str, Any]]
+    points: list[dict[str, Any]]
+    iterations: int
+    seconds: float
+
+
+def run_envelope(loaded: Loaded, evaluator: Callable[[list[Scenario]], np.ndarray],
+                 progress: Callable[[str], None] | None = None) -> EnvelopeResult:
+    """Pre-scan, bracket and bisect every axis value (one kernel batch per step)."""
+    spec: EnvelopeSpec = loaded.spec
+    lo, hi = spec.limit.range
+    tol = spec.limit.tolerance
+    cols = [Column(a) for a in axis_values(spec)]
+    points: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+
+    def judge(pairs: list[tuple[int, float]], phase: str, it: int) -> list[bool]:
+        scens = [envelope_scenario(loaded, cols[i].axis_value, b,
+                                   f"{loaded.name}-{len(points) + k:06d}")
+                 for k, (i, b) in enumerate(pairs)]
+        mvecs = evaluator(scens)
+        out = []
+        for (i, b), s, m in zip(pairs, scens, mvecs, strict=True):
+            metrics = metrics_from_vector(m)
+            verdict = evaluate(s, metrics)
+            margins = criterion_margins(verdict, metrics, s.controller.r0_m)
+            ok = not target_failed(verdict, spec.targets)
+            points.append({"axis_value": cols[i].axis_value, "limit_value": float(b),
+                           "passed": ok, "margin": objective(margins, spec.targets),
+                           "phase": phase, "iteration": it, "failed": verdict.failed,
+                           "eps_after_entry_m": metrics["eps_after_entry_m"]})
+            out.append(ok)
+        return out
+
+    grid = [float(v) for v in np.linspace(lo, hi, spec.limit.prescan)]
+    pairs = [(i, b) for i in range(len(cols)) for b in grid]
+    ok = judge(pairs, "prescan", 0)
+    for i, c in enumerate(cols):
+        res = ok[i * len(grid):(i + 1) * len(grid)]
+        first = next((k for k, r in enumerate(res) if not r), None)
+        if first is None:
+            c.status, c.lo = "passes_everywhere", hi
+        elif first == 0:
+            c.status, c.hi = "fails_at_lo", lo
+        else:
+            c.lo, c.hi = grid[first - 1], grid[first]
+        if first is not None:
+            c.anomalies = [grid[k] for k in range(first + 1, len(grid)) if res[k]]
+            c.non_monotone = bool(c.anomalies)
+    it = 0
+    while True:
+        active = [i for i, c in enumerate(cols) if c.status == "bracketed"
+                  and c.hi is not None and c.lo is not None and c.hi - c.lo > tol]
+        if not active:
+            break
+        it += 1
+        mids = [(i, 0.5 * (cols[i].lo + cols[i].hi)) for i in active]  # type: ignore[operator]
+        for (i, b), passed in zip(mids, judge(mids, "bisect", it), strict=True):
+            if passed:
+                cols[i].lo = b
+            else:
+                cols[i].hi = b
+        if progress is not None:
+            progress(f"envelope {loaded.name}: bisection step {it}, {len(active)} brackets "
+                     f"wider than {tol:g}")
+    return EnvelopeResult([c.row(tol) for c in cols], points, it, time.perf_counter() - t0)
+
+
+def paper_bound(loaded: Loaded) -> tuple[float | None, str]:
+    """The limit the paper's guarantee implies for a current-speed envelope, and its label."""
+    base = Scenario.model_validate(loaded.base_data)
+    c = base.controller
+    if loaded.spec.limit.path != "current.speed_mps":
+        return None, ""
+    if not c.knows_current and c.vmax_mps is not None:
+        return c.vmax_mps, f"paper: guaranteed for speeds <= vmax = {c.vmax_mps:g} m/s"
+    return None, "paper: no speed bound for a known constant current"
+
+
+def _fmt(v: Any) -> str:
+    return "n/a" if v is None else f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+def envelope_command(
+    file: Path, out: Path | None, *, workers: int | None = None, backend: str = "local",
+    address: str | None = None, scheduler_file: str | None = None, force: bool = False,
+    quiet: bool = False, echo: Callable[[str], None] = print,
+) -> int:
+    """Run the envelope command; return the exit code (InputError for bad input)."""
+    import sys
+
+    from dpctl.atomic import write_text_atomic
+    from dpctl.falsify.batch import BatchEvaluator
+    from dpctl.falsify.output import (
+        html_page,
+        md_table,
+        prepare_out,
+        write_definition,
+        write_figure,
+        write_json,
+        write_table,
+    )
+    from dpctl.falsify.plots import envelope_figure
+
+    if out is None:
+        raise InputError([Problem("--out", 1, 1, "", "give the results folder: --out DIR")])
+    loaded = load_envelope(file)
+    spec: EnvelopeSpec = loaded.spec
+    prepare_out(out, "envelope", force)
+    write_definition(out, loaded)
+
+    def say(msg: str) -> None:
+        if not quiet:
+            sys.stderr.write(msg + "\n")
+
+    with BatchEvaluator(workers, backend, address, scheduler_file) as ev:
+        res = run_envelope(loaded, ev, say)
+    bound, label = paper_bound(loaded)
+    write_table(out / "points.parquet", res.points)
+    head = [spec.axis.path, f"largest pass ({spec.limit.path})", "first fail", "status",
+            "non-monotone"]
+    rows = [[_fmt(r["axis_value"]), _fmt(r["bound"]), _fmt(r["first_fail"]), r["status"],
+             ("yes: passes at " + ", ".join(f"{v:.4g}" for v in r["passes_above_fail"]))
+             if r["non_monotone"] else "no"] for r in res.rows]
+    write_text_atomic(out / "envelope.csv", "\n".join(
+        [",".join(["axis_value", "bound", "first_fail", "status", "non_monotone"])]
+        + [",".join(map(str, (r["axis_value"], r["bound"], r["first_fail"], r["status"],
+                              r["non_monotone"]))) for r in res.rows]) + "\n")
+    fig = write_figure(out / "envelope.png", envelope_figure(
+        res.rows, res.points, spec.axis.path, spec.limit.path, bound, label,
+        f"{loaded.name}: largest passing {spec.limit.path} (tolerance {spec.limit.tolerance:g})"))
+    n_odd = sum(r["non_monotone"] for r in res.rows)
+    text = (f"{len(res.rows)} axis values, {len(res.points)} simulations, {res.iterations} "
+            f"bisection steps, tolerance {spec.limit.tolerance:g}; non-monotone brackets: "
+            f"{n_odd}")
+    lines = [f"# Envelope {loaded.name}", "", spec.description or "", "",
+             f"- file: {loaded.file}", f"- {text}", f"- {label}" if label else "", "",
+             *md_table(head, rows), f"![envelope]({fig.name})", ""]
+    write_text_atomic(out / "summary.md", "\n".join(lines))
+    write_text_atomic(out / "summary.html", html_page(f"Envelope {loaded.name}", [
+        ("p", spec.description or ""), ("p", text), ("p", label), ("table", (head, rows)),
+        ("img", fig)]))
+    write_json(out / "envelope.json", {
+        "name": loaded.name, "file": loaded.file, "axis": spec.axis.path,
+        "limit": spec.limit.path, "tolerance": spec.limit.tolerance,
+        "paper_bound": bound, "rows": res.rows, "simulations": len(res.points),
+        "iterations": res.iterations, "seconds": res.seconds, "workers": ev.workers,
+        "non_monotone": n_odd,
+    })
+    for line in md_table(head, rows):
+        echo(line)
+    echo(f"{loaded.name}: {text}; {res.seconds:.1f} s; results: {out / 'summary.md'}")
+    if n_odd:
+        echo(f"NOTE {n_odd} non-monotone bracket(s): a pass above a fail (see the table)")
+    return 0
