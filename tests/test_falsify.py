@@ -69,7 +69,7 @@ def test_fig7_adversary_is_the_issues_case() -> None:
     ("    current: {pieces: 4, piece_s: 1.0}\n", "f.yaml:11:14", "exactly one of pieces"),
     ("    current: {pieces: 4, speed_mps: [0.0, 0.2]}\n", "f.yaml:11:37",
      "above the controller's bound vmax_mps"),
-    ("    current: {pieces: 4, direction_deg: [90, 0]}\n", "f.yaml:11:14", "lo <= hi"),
+    ("    current: {pieces: 4, direction_deg: [90, 0]}\n", "f.yaml:11:41", "lo <= hi"),
     ("    curent: {pieces: 4}\n", "f.yaml:11:5", "did you mean 'current'"),
     ("    parameters: {controller.gains.kk1: [0.1, 0.3]}\n", "f.yaml:11:18",
      "did you mean 'controller.gains.k1'"),

@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from dpctl.falsify.models import CurrentAdversary, FalsifySpec, Loaded
-from dpctl.scenario.loader import InputError, Problem
+from dpctl.scenario.loader import InputError, Problem, error_message
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.expand import apply_values
 
@@ -247,7 +247,7 @@ def check_adversary(loaded: Loaded) -> None:
                 elif top in ("current", "initial"):
                     loc = (*loc, top)
                 line, col = smap.position(loc)
-                msg = e["msg"].removeprefix("Value error, ")
+                msg = error_message(e)
                 problems.append(Problem(loaded.file, line, col, ".".join(map(str, loc)), (
                     f"with every decision variable at {corner:g} the scenario is invalid: "
                     f"{where}: {msg}")))

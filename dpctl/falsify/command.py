@@ -91,12 +91,13 @@ def _summary(loaded: Loaded, runs: list[SearchRun], replay: dict[str, Any],
     verdict = (f"counterexample found: worst margin {main.best['margin']:+.4f}"
                if found else f"no counterexample within {main.budget} simulations")
     targets = ", ".join(spec.targets) if spec.targets else "every criterion of the scenario"
+    same = "bit for bit" if replay["identical"] else "DIFFERENT"
     lines = [f"# Falsification {loaded.name}", "", spec.description or "", "",
              f"- file: {loaded.file}", f"- targets: {targets}",
              f"- decision variables: {len(runs[0].records[0]['u']) if main.records else 0}",
              f"- outcome: **{verdict}**",
              f"- worst scenario: {replay['yaml']} (log {replay['log']}); `dpctl run` gives "
-             f"margin {replay['margin']:+.6g} ({'bit for bit' if replay['identical'] else 'DIFFERENT'}"
+             f"margin {replay['margin']:+.6g} ({same}"
              f"; {'passes' if replay['passed'] else 'fails: ' + ', '.join(replay['failed'])})",
              "", *md_table(head, rows), f"![convergence]({fig.name})", ""]
     html = html_page(f"Falsification {loaded.name}", [

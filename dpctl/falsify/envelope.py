@@ -20,7 +20,7 @@ from pydantic import ValidationError
 
 from dpctl.falsify.margins import criterion_margins, objective, target_failed
 from dpctl.falsify.models import EnvelopeSpec, Loaded, load_envelope
-from dpctl.scenario.loader import InputError, Problem
+from dpctl.scenario.loader import InputError, Problem, error_message
 from dpctl.scenario.models import Scenario
 from dpctl.simulate import metrics_from_vector
 from dpctl.sweep.expand import apply_values, axis_list
@@ -54,10 +54,11 @@ def check_envelope(loaded: Loaded) -> None:
                 e = exc.errors(include_url=False)[0]
                 where = ".".join(str(p) for p in e["loc"] if "[" not in str(p))
                 sec = "axis" if where.startswith(spec.axis.path) else "limit"
-                line, col = loaded.smap.position(("envelope", sec))
+                line, col = loaded.smap.position(("envelope", sec, "range") if sec == "limit"
+                                                 else ("envelope", sec))
                 problems.append(Problem(loaded.file, line, col, f"envelope.{sec}", (
                     f"{spec.axis.path} = {a}, {spec.limit.path} = {b:g} is not a valid "
-                    f"scenario: {where}: {e['msg'].removeprefix('Value error, ')}")))
+                    f"scenario: {where}: {error_message(e)}")))
                 break
         if problems:
             break

@@ -46,6 +46,9 @@ class RandomSearch:
         pass
 
 
+EXTRA_OPTS: dict = {}  # EXPERIMENT
+
+
 class CMAES:
     def __init__(self, dim: int, seed: int, population: int | None, sigma0: float):
         import cma
@@ -56,6 +59,7 @@ class CMAES:
                 "verb_disp": 0}
         if population is not None:
             opts["popsize"] = population
+        opts.update(EXTRA_OPTS)
         self.es = cma.CMAEvolutionStrategy(np.full(dim + self.pad, 0.5), sigma0, opts)
         self.population = int(self.es.popsize)
         self._asked: list[np.ndarray] = []

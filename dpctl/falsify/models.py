@@ -16,9 +16,9 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, Field, ValidationError, field_validator, model_validator
 
 from dpctl.scenario.loader import (
     InputError,
@@ -39,13 +39,14 @@ METHODS = ("cmaes", "random", "de")
 #: refuse budgets above this (the evaluations table is held in memory)
 MAX_BUDGET = 1_000_000
 
-Interval = tuple[Finite, Finite]
-
-
-def _interval(v: tuple[float, float], what: str) -> tuple[float, float]:
+def _ordered(v: tuple[float, float]) -> tuple[float, float]:
     if not v[0] <= v[1]:
-        raise ValueError(f"{what}: [lo, hi] needs lo <= hi (got {list(v)})")
+        raise ValueError(f"[lo, hi] needs lo <= hi (got {list(v)})")
     return v
+
+
+#: a closed range [lo, hi] (lo == hi: a fixed value, no decision variable)
+Interval = Annotated[tuple[Finite, Finite], AfterValidator(_ordered)]
 
 
 class CurrentAdversary(Strict):
@@ -83,11 +84,8 @@ class CurrentAdversary(Strict):
     def _check(self) -> CurrentAdversary:
         if (self.pieces is None) == (self.piece_s is None):
             raise ValueError("give exactly one of pieces: N or piece_s: S")
-        _interval(self.direction_deg, "direction_deg")
-        if self.speed_mps is not None:
-            _interval(self.speed_mps, "speed_mps")
-            if self.speed_mps[0] < 0:
-                raise ValueError(f"speed_mps: speeds must be >= 0 (got {list(self.speed_mps)})")
+        if self.speed_mps is not None and self.speed_mps[0] < 0:
+            raise ValueError(f"speed_mps: speeds must be >= 0 (got {list(self.speed_mps)})")
         return self
 
 
@@ -111,11 +109,6 @@ class Box(Strict):
     x: Interval = Field(description="[lo, hi], m")
     y: Interval = Field(description="[lo, hi], m")
 
-    @model_validator(mode="after")
-    def _order(self) -> Box:
-        _interval(self.x, "x")
-        _interval(self.y, "y")
-        return self
 
 
 class InitialAdversary(Strict):
@@ -132,8 +125,6 @@ class InitialAdversary(Strict):
             raise ValueError("give annulus or box, not both")
         if self.annulus is None and self.box is None and self.psi_deg is None:
             raise ValueError("give a region (annulus or box) and/or psi_deg")
-        if self.psi_deg is not None:
-            _interval(self.psi_deg, "psi_deg")
         return self
 
 
@@ -151,8 +142,6 @@ class Adversary(Strict):
         if self.current is None and self.initial is None and not self.parameters:
             raise ValueError("the adversary chooses nothing; give current, initial or "
                              "parameters")
-        for p, v in self.parameters.items():
-            _interval(v, p)
         return self
 
 
@@ -231,11 +220,12 @@ class Limit(Strict):
                          "lo and hi included, evaluated first to bracket the bound and to "
                          "detect a non-monotone pass/fail pattern")
 
-    @model_validator(mode="after")
-    def _order(self) -> Limit:
-        if not self.range[0] < self.range[1]:
-            raise ValueError(f"range: [lo, hi] needs lo < hi (got {list(self.range)})")
-        return self
+    @field_validator("range")
+    @classmethod
+    def _order(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not v[0] < v[1]:
+            raise ValueError(f"[lo, hi] needs lo < hi (got {list(v)})")
+        return v
 
 
 class EnvelopeAxis(Axis):
