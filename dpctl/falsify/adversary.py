@@ -247,7 +247,7 @@ def check_adversary(loaded: Loaded) -> None:
                 elif top in ("current", "initial"):
                     loc = (*loc, top)
                 line, col = smap.position(loc)
-                msg = error_message(e)
+                msg = error_message(dict(e))
                 problems.append(Problem(loaded.file, line, col, ".".join(map(str, loc)), (
                     f"with every decision variable at {corner:g} the scenario is invalid: "
                     f"{where}: {msg}")))

@@ -86,15 +86,15 @@ def _summary(loaded: Loaded, runs: list[SearchRun], replay: dict[str, Any],
                      "n/a" if eps is None else f"{eps:.4f}",
                      d["first_counterexample_simulations"] or "none",
                      f"{d['simulations_per_s']:.1f}" if d["simulations_per_s"] else "n/a"])
-    main = runs[0]
     found = any(r.first_counterexample is not None for r in runs)
-    verdict = (f"counterexample found: worst margin {main.best['margin']:+.4f}"
-               if found else f"no counterexample within {main.budget} simulations")
+    worst = min(r["margin"] for run in runs for r in run.records)
+    verdict = (f"counterexample found: worst margin {worst:+.4f}" if found
+               else f"no counterexample within {runs[0].budget} simulations")
     targets = ", ".join(spec.targets) if spec.targets else "every criterion of the scenario"
     same = "bit for bit" if replay["identical"] else "DIFFERENT"
     lines = [f"# Falsification {loaded.name}", "", spec.description or "", "",
              f"- file: {loaded.file}", f"- targets: {targets}",
-             f"- decision variables: {len(runs[0].records[0]['u']) if main.records else 0}",
+             f"- decision variables: {len(runs[0].records[0]['u'])}",
              f"- outcome: **{verdict}**",
              f"- worst scenario: {replay['yaml']} (log {replay['log']}); `dpctl run` gives "
              f"margin {replay['margin']:+.6g} ({same}"

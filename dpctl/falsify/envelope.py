@@ -58,7 +58,7 @@ def check_envelope(loaded: Loaded) -> None:
                                                  else ("envelope", sec))
                 problems.append(Problem(loaded.file, line, col, f"envelope.{sec}", (
                     f"{spec.axis.path} = {a}, {spec.limit.path} = {b:g} is not a valid "
-                    f"scenario: {where}: {error_message(e)}")))
+                    f"scenario: {where}: {error_message(dict(e))}")))
                 break
         if problems:
             break

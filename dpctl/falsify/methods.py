@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -46,30 +46,54 @@ class RandomSearch:
         pass
 
 
-EXTRA_OPTS: dict = {}  # EXPERIMENT
-
-
 class CMAES:
-    def __init__(self, dim: int, seed: int, population: int | None, sigma0: float):
-        import cma
+    """CMA-ES started from the best of a uniform sample, restarted there when it converges.
 
-        self.dim = dim
+    Generations 0..WARM-1 are uniform draws (`default_rng([seed, g])`); CMA-ES then starts with
+    its mean at the best point so far and step `sigma0`, and starts again from the best point
+    so far whenever it stops (its step below 1e-3, or cma's own stopping rules).
+    """
+
+    WARM = 4
+
+    def __init__(self, dim: int, seed: int, population: int | None, sigma0: float):
+        self.dim, self.seed, self.sigma0 = dim, seed, sigma0
         self.pad = max(0, 2 - dim)  # cma needs at least two dimensions
-        opts = {"bounds": [0.0, 1.0], "seed": seed + 1, "verbose": -9, "verb_log": 0,
-                "verb_disp": 0}
-        if population is not None:
-            opts["popsize"] = population
-        opts.update(EXTRA_OPTS)
-        self.es = cma.CMAEvolutionStrategy(np.full(dim + self.pad, 0.5), sigma0, opts)
-        self.population = int(self.es.popsize)
+        self.population = population or 4 + int(3 * math.log(max(dim + self.pad, 2)))
+        self.gen = 0
+        self.restarts = 0
+        self.es: Any = None
+        self.best_x: np.ndarray | None = None
+        self.best_f = math.inf
         self._asked: list[np.ndarray] = []
 
+    def _start(self) -> None:
+        import cma
+
+        assert self.best_x is not None
+        opts = {"bounds": [0.0, 1.0], "seed": self.seed * 1000 + self.restarts + 1,
+                "popsize": self.population, "verbose": -9, "verb_log": 0, "verb_disp": 0,
+                "tolx": 1e-3}
+        x0 = np.r_[self.best_x, np.full(self.pad, 0.5)]
+        self.es = cma.CMAEvolutionStrategy(np.clip(x0, 1e-3, 1 - 1e-3), self.sigma0, opts)
+        self.restarts += 1
+
     def ask(self) -> np.ndarray:
+        g = self.gen
+        self.gen += 1
+        if g < self.WARM:
+            return np.random.default_rng([self.seed, g]).random((self.population, self.dim))
+        if self.es is None or self.es.stop():
+            self._start()
         self._asked = self.es.ask()
         return np.clip(np.array(self._asked)[:, :self.dim], 0.0, 1.0)
 
     def tell(self, x: np.ndarray, f: np.ndarray) -> None:
-        self.es.tell(self._asked, [float(v) for v in f])
+        i = int(np.argmin(f))
+        if f[i] < self.best_f:
+            self.best_f, self.best_x = float(f[i]), x[i].copy()
+        if self.gen > self.WARM:
+            self.es.tell(self._asked, [float(v) for v in f])
 
 
 class DifferentialEvolution:
@@ -117,9 +141,3 @@ def make_method(name: str, dim: int, seed: int, population: int | None = None,
     """An optimiser from the registry (names: cmaes, random, de)."""
     return METHODS[name](dim, seed, population, sigma0)
 
-
-def default_population(name: str, dim: int) -> int:
-    """The generation size a method uses when none is given."""
-    if name == "cmaes":
-        return 4 + int(3 * math.log(max(dim, 2)))
-    return make_method(name, dim, 0).population
