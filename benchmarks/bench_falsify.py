@@ -126,7 +126,7 @@ def main() -> int:
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
     from dpctl.falsify.batch import BatchEvaluator
-    from dpctl.sweep.engine import default_workers
+    from dpctl.sweep.backends import default_workers
 
     workers = args.workers or default_workers()
     doc: dict = {"workers": workers, "budget": args.budget}

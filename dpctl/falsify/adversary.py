@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from dpctl.errors import InputError, Problem
 from dpctl.falsify.models import CurrentAdversary, FalsifySpec, Loaded
-from dpctl.scenario.loader import InputError, Problem, error_message
+from dpctl.scenario.loader import error_message
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.expand import apply_values
 

@@ -1,9 +1,9 @@
 """Evaluating batches of scenarios with the sweep's kernel entry and backends.
 
-Every batch goes through `dpctl.sweep.engine.run_chunk` (one `simulate_packed` call per chunk,
+Every batch goes through the sweep's `run_chunk` (one `simulate_packed` call per chunk,
 bit for bit what `dpctl run` computes), inline, in a persistent process pool started like the
 sweep's (warm forkserver workers), or on Dask. This module is the only place the falsification
-and envelope commands touch the sweep engine.
+and envelope commands touch the sweep's chunk runner and backends.
 """
 
 from __future__ import annotations
@@ -15,12 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from dpctl.scenario.loader import InputError, Problem
+from dpctl.errors import InputError, Problem
 from dpctl.scenario.models import Scenario
-from dpctl.sweep import engine
+from dpctl.sweep import backends
+from dpctl.sweep.chunk import ChunkTask, run_chunk
+from dpctl.sweep.replay import scenario_yaml
 
-#: a scenario's canonical JSON as a scenario file (`dpctl run` replays it bit for bit)
-scenario_yaml = engine.scenario_yaml
+__all__ = ["BatchEvaluator", "scenario_yaml"]
 
 
 class BatchEvaluator:
@@ -32,7 +33,7 @@ class BatchEvaluator:
     def __init__(self, workers: int | None = None, backend: str = "local",
                  address: str | None = None, scheduler_file: str | None = None,
                  client: Any = None):
-        self.workers = workers if workers is not None else engine.default_workers()
+        self.workers = workers if workers is not None else backends.default_workers()
         if self.workers < 1:
             raise InputError([Problem("--workers", 1, 1, "", "must be at least 1")])
         if backend not in ("local", "dask"):
@@ -47,15 +48,15 @@ class BatchEvaluator:
 
     def __enter__(self) -> BatchEvaluator:
         if self.backend == "dask" and self.client is None:
-            self.client, cluster = engine.dask_client(self._address, self._scheduler_file,
+            self.client, cluster = backends.dask_client(self._address, self._scheduler_file,
                                                       self.workers)
             self._own = [self.client, cluster]
         elif self.backend == "local" and self.workers > 1:
             from concurrent.futures import ProcessPoolExecutor
 
             self._pool = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=engine.mp_context(),
-                initializer=engine._worker_init, initargs=(os.getpid(),))
+                max_workers=self.workers, mp_context=backends.mp_context(),
+                initializer=backends._worker_init, initargs=(os.getpid(),))
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -66,14 +67,14 @@ class BatchEvaluator:
                 with contextlib.suppress(Exception):
                     obj.close()
 
-    def _tasks(self, scenarios: list[Scenario]) -> list[engine.ChunkTask]:
+    def _tasks(self, scenarios: list[Scenario]) -> list[ChunkTask]:
         n = len(scenarios)
         size = max(1, math.ceil(n / self.workers))
         tasks = []
         for k, start in enumerate(range(0, n, size)):
             part = scenarios[start:start + size]
             idx = list(range(start, start + len(part)))
-            tasks.append(engine.ChunkTask(k, idx, [""] * len(part), [{}] * len(part), part,
+            tasks.append(ChunkTask(k, idx, [""] * len(part), [{}] * len(part), part,
                                           [""] * len(part)))
         return tasks
 
@@ -82,15 +83,15 @@ class BatchEvaluator:
         tasks = self._tasks(scenarios)
         self._batches += 1
         if self._pool is not None and len(tasks) > 1:
-            futures = [self._pool.submit(engine.run_chunk, t) for t in tasks]
+            futures = [self._pool.submit(run_chunk, t) for t in tasks]
             results = [f.result() for f in futures]
         elif self.client is not None:
-            futures = [self.client.submit(engine.run_chunk, t, pure=False,
+            futures = [self.client.submit(run_chunk, t, pure=False,
                                           key=f"dpctl-batch-{os.getpid()}-{self._batches}-"
                                           f"{t.chunk}") for t in tasks]
             results = self.client.gather(futures)
         else:
-            results = [engine.run_chunk(t) for t in tasks]
+            results = [run_chunk(t) for t in tasks]
         out = np.zeros((len(scenarios), 0))
         rows: dict[int, list[float]] = {}
         for res in results:

@@ -11,9 +11,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from dpctl.errors import InputError, Problem
 from dpctl.falsify.models import METHODS, Loaded, load_falsify
 from dpctl.falsify.search import SearchRun, run_search
-from dpctl.scenario.loader import InputError, Problem
 
 EXIT_NONE, EXIT_FOUND = 0, 1
 

@@ -18,9 +18,10 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from dpctl.errors import InputError, Problem
 from dpctl.falsify.margins import criterion_margins, objective, target_failed
 from dpctl.falsify.models import EnvelopeSpec, Loaded, load_envelope
-from dpctl.scenario.loader import InputError, Problem, error_message
+from dpctl.scenario.loader import error_message
 from dpctl.scenario.models import Scenario
 from dpctl.simulate import metrics_from_vector
 from dpctl.sweep.expand import apply_values, axis_list

@@ -20,9 +20,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, Field, ValidationError, field_validator, model_validator
 
+from dpctl.errors import InputError, Problem
 from dpctl.scenario.loader import (
-    InputError,
-    Problem,
     SourceMap,
     parse_yaml,
     read_text,

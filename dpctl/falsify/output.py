@@ -29,8 +29,8 @@ import yaml
 
 from dpctl import __version__
 from dpctl.atomic import atomic_path, write_text_atomic
+from dpctl.errors import InputError, Problem
 from dpctl.falsify.models import Loaded
-from dpctl.scenario.loader import InputError, Problem
 
 
 def prepare_out(out: Path, kind: str, force: bool) -> None:
