@@ -92,11 +92,10 @@ def throughput(workers: int, n: int) -> dict:  # type: ignore[no-untyped-def]
     from dpctl.sweep.models import sweep_from_text
 
     space = space_for(45)
+    t0 = time.perf_counter()  # both timings include starting the worker pool
     with BatchEvaluator(workers=workers) as ev:
-        ev([space.scenario(space.dim * [0.5], "warm")] * workers)  # start the pool
-        t0 = time.perf_counter()
         run = run_search(space, ev, method="random", budget=n, seed=99)
-        t_falsify = time.perf_counter() - t0
+    t_falsify = time.perf_counter() - t0
     currents = [json.loads(r["scenario_json"])["current"] for r in run.records]
     base = json.loads(run.records[0]["scenario_json"])
     base.pop("name")
@@ -122,6 +121,7 @@ def main() -> int:
     ap.add_argument("--skip-compare", action="store_true")
     ap.add_argument("--skip-rate", action="store_true")
     ap.add_argument("--skip-throughput", action="store_true")
+    ap.add_argument("--throughput-n", type=int, default=1000)
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
@@ -156,8 +156,8 @@ def main() -> int:
                 print(f"largest R without a counterexample: {env['largest_pass']:g} deg/s "
                       f"(counterexample at {env['smallest_fail']:g} deg/s)")
     if not args.skip_throughput:
-        print(f"\nthroughput, {workers} workers, the same 1,000 scenarios:")
-        doc["throughput"] = tp = throughput(workers, 1000)
+        print(f"\nthroughput, {workers} workers, the same {args.throughput_n:,} scenarios:")
+        doc["throughput"] = tp = throughput(workers, args.throughput_n)
         print(f"falsify {tp['falsify_sims_per_s']:.1f} sims/s, sweep "
               f"{tp['sweep_scenarios_per_s']:.1f} scenarios/s: ratio {tp['ratio']:.2f} "
               f"(same metrics: {tp['same_metrics']})")
