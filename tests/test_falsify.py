@@ -268,3 +268,20 @@ def test_margin_is_continuous_across_the_pass_fail_boundary() -> None:
     typical = np.median(steps)
     for i in flips:
         assert steps[i] <= max(5 * typical, 0.02), (speeds[i], margins[i], margins[i + 1])
+
+
+def test_shipped_files_validate_against_the_exported_schemas() -> None:
+    import jsonschema
+    import yaml
+
+    for kind in ("falsify", "envelope"):
+        schema = json.loads((ROOT / "schemas" / f"{kind}.schema.json").read_text())
+        jsonschema.Draft202012Validator.check_schema(schema)
+        validator = jsonschema.Draft202012Validator(schema)
+        files = sorted((ROOT / "scenarios" / kind).glob("*.yaml"))
+        assert files
+        for p in files:
+            data = yaml.safe_load(p.read_text())
+            assert not list(validator.iter_errors(data)), p.name
+        data[kind]["nonsense"] = 1
+        assert list(validator.iter_errors(data))

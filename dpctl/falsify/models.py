@@ -398,3 +398,30 @@ def load_envelope(path: str | Path) -> Loaded:
     """Load and validate an envelope file."""
     p = Path(path)
     return envelope_from_text(read_text(p), str(p))
+
+
+def _file_schema(model: Any, kind: str, spec_name: str) -> dict[str, Any]:
+    """JSON Schema of a file kind whose base is a path or an inline scenario (as in sweeps)."""
+    schema = model.model_json_schema()
+    scen = Scenario.model_json_schema()
+    defs = schema.setdefault("$defs", {})
+    for k, v in scen.pop("$defs", {}).items():
+        defs.setdefault(k, v)
+    scen["required"] = [k for k in scen.get("required", []) if k != "name"]
+    defs["Scenario"] = scen
+    defs[spec_name]["properties"]["base"]["anyOf"] = [
+        {"type": "string", "description": f"path relative to the {kind} file"},
+        {"$ref": "#/$defs/Scenario"}]
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["$id"] = f"https://dpctl.dev/schemas/{kind}.schema.json"
+    return dict(schema)
+
+
+def falsify_schema() -> dict[str, Any]:
+    """JSON Schema of falsification files."""
+    return _file_schema(FalsifyFile, "falsify", "FalsifySpec")
+
+
+def envelope_schema() -> dict[str, Any]:
+    """JSON Schema of envelope files."""
+    return _file_schema(EnvelopeFile, "envelope", "EnvelopeSpec")

@@ -29,6 +29,10 @@ def all_schemas() -> dict[str, dict[str, Any]]:
         pass
     else:
         out["sweep.schema.json"] = sweep_schema()
+    from dpctl.falsify.models import envelope_schema, falsify_schema
+
+    out["falsify.schema.json"] = falsify_schema()
+    out["envelope.schema.json"] = envelope_schema()
     return out
 
 
