@@ -106,6 +106,13 @@ def _record(space: SearchSpace, run: SearchRun, gen: int, u: np.ndarray, scen: A
     return rec
 
 
+def _progress_line(run: SearchRun, name: str) -> str:
+    best, first = run.best, run.first_counterexample
+    return (f"falsify {name} [{run.method}, seed {run.seed}]: {run.sims}/{run.budget} sims, "
+            f"best margin {best['margin'] if best else math.nan:+.4f}"
+            + (f", counterexample at sim {first['eval'] + 1}" if first else ""))
+
+
 def run_search(
     space: SearchSpace, evaluator: Callable[[list[Any]], np.ndarray], *, method: str,
     budget: int, seed: int, population: int | None = None, sigma0: float = 0.3,
@@ -116,15 +123,14 @@ def run_search(
     run = SearchRun(method, seed, budget, opt.population)
     name = space.spec.name
     out = stream if stream is not None else sys.stderr
-    t0 = time.perf_counter()
+    t0 = last = time.perf_counter()
     gen = 0
     while run.sims < budget:
         x = opt.ask()
         x = x[: budget - run.sims]
-        scens = [space.scenario(
-            u, f"{name}-{method}-{run.sims + i:06d}",
+        scens = [space.scenario(u, f"{name}-{method}-{run.sims + i:06d}", (
             f"evaluation {run.sims + i} of falsification {name} ({method}, seed {seed}, "
-            f"generation {gen})") for i, u in enumerate(x)]
+            f"generation {gen})")) for i, u in enumerate(x)]
         ts = time.perf_counter()
         mvecs = evaluator(scens)
         run.sim_seconds += time.perf_counter() - ts
@@ -135,15 +141,12 @@ def run_search(
         if len(x) == opt.population:
             opt.tell(x, np.array([r["margin"] for r in recs], dtype=float))
         gen += 1
-        if progress:
-            best = run.best
-            first = run.first_counterexample
-            out.write(f"falsify {name} [{method}, seed {seed}]: {run.sims}/{budget} sims, "
-                      f"best margin {best['margin'] if best else math.nan:+.4f}"
-                      + (f", counterexample at sim {first['eval'] + 1}" if first else "")
-                      + "\n")
+        stop = until_first and run.first_counterexample is not None
+        if progress and (stop or run.sims >= budget or time.perf_counter() - last >= 2.0):
+            last = time.perf_counter()
+            out.write(_progress_line(run, name) + "\n")
             out.flush()
-        if until_first and run.first_counterexample is not None:
+        if stop:
             break
     run.seconds = time.perf_counter() - t0
     return run
