@@ -15,7 +15,7 @@ from dpctl.cli import main
 from dpctl.errors import InputError
 from dpctl.falsify.adversary import build_problem
 from dpctl.falsify.batch import BatchEvaluator
-from dpctl.falsify.margins import criterion_margins, objective
+from dpctl.falsify.margins import objective
 from dpctl.falsify.methods import METHODS, make_method
 from dpctl.falsify.models import falsify_from_text, load_falsify
 from dpctl.falsify.search import run_search
@@ -244,7 +244,7 @@ def test_no_counterexample_exits_0_and_until_first_stops_early(tmp_path: Path) -
 
 
 def test_margin_is_continuous_across_the_pass_fail_boundary() -> None:
-    """Fig. 7 short, eps = 0.2 m, the current speed stepped by 1 mm/s across the speed at which
+    """Fig. 7 short, eps = 0.2 m, the current speed stepped by 4 mm/s across the speed at which
     eps fails: the overall margin changes sign where the verdict does, without a jump larger
     than the neighbouring steps'."""
     text = falsify_text(eps=0.2, adversary="    parameters: {current.speed_mps: [0.0, 0.4]}\n")
@@ -257,7 +257,7 @@ def test_margin_is_continuous_across_the_pass_fail_boundary() -> None:
 
         metrics = metrics_from_vector(m)
         v = evaluate(s, metrics)
-        margins.append(objective(criterion_margins(v, metrics, 0.15), ["eps_m"]))
+        margins.append(objective(v, ["eps_m"]))
         passed.append(not [c for c in v.criteria if c.name == "eps_m" and not c.passed])
     margins_a = np.array(margins)
     assert all(math.isfinite(m) for m in margins)

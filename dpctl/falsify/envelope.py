@@ -19,7 +19,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from dpctl.errors import InputError, Problem
-from dpctl.falsify.margins import criterion_margins, objective, target_failed
+from dpctl.falsify.margins import objective, target_failed
 from dpctl.falsify.models import EnvelopeSpec, Loaded, load_envelope
 from dpctl.scenario.loader import error_message
 from dpctl.scenario.models import Scenario
@@ -115,10 +115,9 @@ def run_envelope(loaded: Loaded, evaluator: Callable[[list[Scenario]], np.ndarra
         for (i, b), s, m in zip(pairs, scens, mvecs, strict=True):
             metrics = metrics_from_vector(m)
             verdict = evaluate(s, metrics)
-            margins = criterion_margins(verdict, metrics, s.controller.r0_m)
             ok = not target_failed(verdict, spec.targets)
             points.append({"axis_value": cols[i].axis_value, "limit_value": float(b),
-                           "passed": ok, "margin": objective(margins, spec.targets),
+                           "passed": ok, "margin": objective(verdict, spec.targets),
                            "phase": phase, "iteration": it, "failed": verdict.failed,
                            "eps_after_entry_m": metrics["eps_after_entry_m"]})
             out.append(ok)

@@ -20,6 +20,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, Field, ValidationError, field_validator, model_validator
 
+from dpctl.criteria import NAMES
 from dpctl.errors import InputError, Problem
 from dpctl.scenario.loader import (
     SourceMap,
@@ -31,9 +32,6 @@ from dpctl.scenario.models import Criteria, Scenario
 from dpctl.scenario.types import Finite
 from dpctl.sweep.models import Axis, Strict, check_path, resolve_base
 
-#: criterion names a search may target (see dpctl.verdict)
-CRITERIA = ("finite", "enter_within_s", "eps_m", "heading_tol_deg", "min_dwell_s", "max_tau_u",
-            "max_tau_r")
 METHODS = ("cmaes", "random", "de")
 #: refuse budgets above this (the evaluations table is held in memory)
 MAX_BUDGET = 1_000_000
@@ -162,10 +160,10 @@ class Search(Strict):
 def _check_targets(v: list[str] | None) -> list[str] | None:
     if v is None:
         return v
-    bad = [t for t in v if t not in CRITERIA]
+    bad = [t for t in v if t not in NAMES]
     if bad:
         raise ValueError(f"unknown criterion {', '.join(map(repr, bad))}; choose from "
-                         f"{', '.join(CRITERIA)}")
+                         f"{', '.join(NAMES)}")
     if not v:
         raise ValueError("must name at least one criterion")
     return v

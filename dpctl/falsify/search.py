@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
+from dpctl.criteria import NAMES
 from dpctl.falsify.adversary import SearchSpace
 from dpctl.falsify.margins import criterion_margins, objective, target_failed
 from dpctl.falsify.methods import make_method
-from dpctl.falsify.models import CRITERIA
 from dpctl.simulate import metrics_from_vector
 from dpctl.verdict import evaluate
 
@@ -80,7 +80,7 @@ def _record(space: SearchSpace, run: SearchRun, gen: int, u: np.ndarray, scen: A
             mvec: np.ndarray) -> dict[str, Any]:
     metrics = metrics_from_vector(mvec)
     verdict = evaluate(scen, metrics)
-    margins = criterion_margins(verdict, metrics, scen.controller.r0_m)
+    margins = criterion_margins(verdict)
     targets = space.spec.targets
     rec: dict[str, Any] = {
         "eval": run.sims, "method": run.method, "seed": run.seed, "generation": gen,
@@ -92,11 +92,11 @@ def _record(space: SearchSpace, run: SearchRun, gen: int, u: np.ndarray, scen: A
             rec["current.direction_deg"] = [r[2] for r in v]
         else:
             rec[path] = float(v)
-    rec["margin"] = objective(margins, targets)
+    rec["margin"] = objective(verdict, targets)
     rec["counterexample"] = target_failed(verdict, targets)
     rec["passed"] = verdict.passed
     rec["failed"] = verdict.failed
-    for c in CRITERIA:
+    for c in NAMES:
         m, n = margins.get(c, (None, None))
         rec[f"margin_{c}"], rec[f"margin_normalised_{c}"] = m, n
     for k in METRIC_COLUMNS:
