@@ -48,7 +48,7 @@ def envelope_figure(rows: list[dict[str, Any]], points: list[dict[str, Any]], ax
     any) as a dashed line.
     """
     polar = axis_path.endswith("direction_deg")
-    fig = plt.figure(figsize=(6.4, 6.0) if polar else (7.5, 4.5))
+    fig = plt.figure(figsize=(6.6, 7.2) if polar else (7.5, 4.5))
     ax = fig.add_subplot(111, projection="polar" if polar else None)
 
     def th(v: float) -> float:
@@ -75,7 +75,11 @@ def envelope_figure(rows: list[dict[str, Any]], points: list[dict[str, Any]], ax
         ax.set_xlabel(axis_path)
         ax.set_ylabel(limit_path)
         ax.grid(alpha=0.3)
-    ax.set_title(title + ("" if not polar else f"\nradius: {limit_path}"), fontsize=10)
-    ax.legend(fontsize=7, loc="upper right", bbox_to_anchor=(1.15, 1.12) if polar else None)
+    note = f"\n{bound_label}" if paper_bound is None and bound_label else ""
+    ax.set_title(title + ("" if not polar else f"\nradius: {limit_path}") + note, fontsize=9)
+    if polar:
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=2)
+    else:
+        ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
