@@ -15,7 +15,7 @@ from dpctl.cli import main
 from dpctl.errors import InputError
 from dpctl.falsify.adversary import build_problem
 from dpctl.falsify.batch import BatchEvaluator
-from dpctl.falsify.margins import objective
+from dpctl.falsify.margins import judged_of_verdict, objective
 from dpctl.falsify.methods import METHODS, make_method
 from dpctl.falsify.models import falsify_from_text, load_falsify
 from dpctl.falsify.search import run_search
@@ -257,7 +257,7 @@ def test_margin_is_continuous_across_the_pass_fail_boundary() -> None:
 
         metrics = metrics_from_vector(m)
         v = evaluate(s, metrics)
-        margins.append(objective(v, ["eps_m"]))
+        margins.append(objective(judged_of_verdict(v), ["eps_m"]))
         passed.append(not [c for c in v.criteria if c.name == "eps_m" and not c.passed])
     margins_a = np.array(margins)
     assert all(math.isfinite(m) for m in margins)

@@ -139,8 +139,9 @@ class SearchSpace:
                 i += 1
         return out
 
-    def scenario_data(self, u: np.ndarray, name: str, description: str) -> dict[str, Any]:
-        phys = self.physical(u)
+    def data_of(self, phys: dict[str, Any], name: str, description: str) -> dict[str, Any]:
+        """The scenario mapping of physical choices (see `physical`)."""
+        phys = dict(phys)
         rows = phys.pop("current", None)
         data = apply_values(self.loaded.base_data, phys)
         if rows is not None:
@@ -156,7 +157,7 @@ class SearchSpace:
 
     def scenario(self, u: np.ndarray, name: str, description: str = "") -> Scenario:
         """The validated scenario the decision variables u choose."""
-        return Scenario.model_validate(self.scenario_data(u, name, description))
+        return Scenario.model_validate(self.data_of(self.physical(u), name, description))
 
 
 def _current_plan(loaded: Loaded, adv: CurrentAdversary, problems: list[Problem]

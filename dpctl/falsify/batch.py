@@ -1,9 +1,13 @@
-"""Evaluating batches of scenarios with the sweep's kernel entry and backends.
+"""Evaluating batches of candidate scenarios with the sweep's kernel entry and backends.
 
-Every batch goes through the sweep's `run_chunk` (one `simulate_packed` call per chunk,
-bit for bit what `dpctl run` computes), inline, in a persistent process pool started like the
-sweep's (warm forkserver workers), or on Dask. This module is the only place the falsification
-and envelope commands touch the sweep's chunk runner and backends.
+A batch is a list of scenario mappings. Each worker validates its chunk's scenarios, runs them
+through the sweep's `run_chunk` (one `simulate_packed` call, bit for bit what `dpctl run`
+computes; the verdict with its margins judged there too) and returns the sweep's results rows
+plus the normalised margins, the objective and the counterexample flag of the targets. So the
+parent only proposes candidates and reads rows: the expensive steps run in parallel.
+Backends: inline, a persistent process pool started like the sweep's (warm forkserver
+workers), or Dask. This module is the only place falsify and envelope touch the sweep's chunk
+runner and backends.
 """
 
 from __future__ import annotations
@@ -13,19 +17,53 @@ import math
 import os
 from typing import Any
 
-import numpy as np
+from pydantic import ValidationError
 
 from dpctl.errors import InputError, Problem
+from dpctl.falsify.margins import counterexample, judged_of_row, objective
+from dpctl.scenario.loader import error_message
 from dpctl.scenario.models import Scenario
 from dpctl.sweep import backends
 from dpctl.sweep.chunk import ChunkTask, run_chunk
 from dpctl.sweep.replay import scenario_yaml
 
-__all__ = ["BatchEvaluator", "scenario_yaml"]
+__all__ = ["BatchEvaluator", "InvalidCandidateError", "evaluate_chunk", "scenario_yaml"]
+
+
+class InvalidCandidateError(ValueError):
+    """A candidate that is not a valid scenario: `index` in its batch, and why."""
+
+    def __init__(self, index: int, message: str):
+        super().__init__(f"candidate {index}: {message}")
+        self.index, self.message = index, message
+
+
+def evaluate_chunk(chunk: int, start: int, datas: list[dict[str, Any]],
+                   targets: list[str] | None) -> list[dict[str, Any]]:
+    """Validate, simulate and judge one chunk (in a worker); rows in input order."""
+    scens = []
+    for i, d in enumerate(datas):
+        try:
+            scens.append(Scenario.model_validate(d))
+        except ValidationError as exc:
+            e = exc.errors(include_url=False)[0]
+            where = ".".join(str(p) for p in e["loc"] if "[" not in str(p))
+            raise InvalidCandidateError(start + i, f"{where}: {error_message(dict(e))}") from None
+    n = len(scens)
+    task = ChunkTask(chunk, list(range(start, start + n)), [""] * n, [{}] * n, scens,
+                     [s.model_dump_json() for s in scens])
+    rows = run_chunk(task).records
+    for row, s in zip(rows, scens, strict=True):
+        judged = judged_of_row(row, s)
+        for name, (_, norm) in judged.items():
+            row[f"margin_normalised_{name}"] = norm
+        row["objective"] = objective(judged, targets)
+        row["counterexample"] = counterexample(judged, targets)
+    return rows
 
 
 class BatchEvaluator:
-    """Metrics vectors of scenario batches, in input order whatever the backend.
+    """Results rows of candidate batches, in input order whatever the backend.
 
     Use as a context manager (the pool or Dask client is closed on exit).
     """
@@ -49,7 +87,7 @@ class BatchEvaluator:
     def __enter__(self) -> BatchEvaluator:
         if self.backend == "dask" and self.client is None:
             self.client, cluster = backends.dask_client(self._address, self._scheduler_file,
-                                                      self.workers)
+                                                        self.workers)
             self._own = [self.client, cluster]
         elif self.backend == "local" and self.workers > 1:
             from concurrent.futures import ProcessPoolExecutor
@@ -67,36 +105,25 @@ class BatchEvaluator:
                 with contextlib.suppress(Exception):
                     obj.close()
 
-    def _tasks(self, scenarios: list[Scenario]) -> list[ChunkTask]:
-        n = len(scenarios)
-        size = max(1, math.ceil(n / self.workers))
-        tasks = []
-        for k, start in enumerate(range(0, n, size)):
-            part = scenarios[start:start + size]
-            idx = list(range(start, start + len(part)))
-            tasks.append(ChunkTask(k, idx, [""] * len(part), [{}] * len(part), part,
-                                          [""] * len(part)))
-        return tasks
+    def __call__(self, datas: list[dict[str, Any]], targets: list[str] | None = None
+                 ) -> list[dict[str, Any]]:
+        """Results rows of the candidates `datas` (scenario mappings), in their order.
 
-    def __call__(self, scenarios: list[Scenario]) -> np.ndarray:
-        """Metrics vectors (rows, in the order of `scenarios`)."""
-        tasks = self._tasks(scenarios)
+        Raises InvalidCandidateError for a mapping that is not a valid scenario.
+        """
+        n = len(datas)
+        size = max(1, math.ceil(n / self.workers))
+        parts = [(k, start, datas[start:start + size], targets)
+                 for k, start in enumerate(range(0, n, size))]
         self._batches += 1
-        if self._pool is not None and len(tasks) > 1:
-            futures = [self._pool.submit(run_chunk, t) for t in tasks]
-            results = [f.result() for f in futures]
+        if self._pool is not None and len(parts) > 1:
+            futures = [self._pool.submit(evaluate_chunk, *p) for p in parts]
+            chunks = [f.result() for f in futures]
         elif self.client is not None:
-            futures = [self.client.submit(run_chunk, t, pure=False,
-                                          key=f"dpctl-batch-{os.getpid()}-{self._batches}-"
-                                          f"{t.chunk}") for t in tasks]
-            results = self.client.gather(futures)
+            futures = [self.client.submit(evaluate_chunk, *p, pure=False,
+                                          key=f"dpctl-batch-{os.getpid()}-{self._batches}-{p[0]}")
+                       for p in parts]
+            chunks = self.client.gather(futures)
         else:
-            results = [run_chunk(t) for t in tasks]
-        out = np.zeros((len(scenarios), 0))
-        rows: dict[int, list[float]] = {}
-        for res in results:
-            for rec in res.records:
-                rows[rec["index"]] = rec["metrics_vector"]
-        if rows:
-            out = np.array([rows[i] for i in range(len(scenarios))], dtype=float)
-        return out
+            chunks = [evaluate_chunk(*p) for p in parts]
+        return [row for chunk in chunks for row in chunk]

@@ -54,7 +54,7 @@ def replay_worst(loaded: Loaded, run: SearchRun, out: Path) -> dict[str, Any]:
     """Write the worst scenario's YAML and MCAP log; check that the replay gives the margin."""
     from dpctl.atomic import write_text_atomic
     from dpctl.falsify.batch import scenario_yaml
-    from dpctl.falsify.margins import objective
+    from dpctl.falsify.margins import judged_of_verdict, objective
     from dpctl.run import run_loaded
 
     scen = worst_scenario(loaded, run)
@@ -62,7 +62,7 @@ def replay_worst(loaded: Loaded, run: SearchRun, out: Path) -> dict[str, Any]:
     write_text_atomic(yaml_path, scenario_yaml(json.dumps(scen.model_dump(mode="json")), (
         f"# {scen.description}.\n# Replay: dpctl run {yaml_path.name}\n")))
     res = run_loaded(scen, out)
-    replay = objective(res.verdict, loaded.spec.targets)
+    replay = objective(judged_of_verdict(res.verdict), loaded.spec.targets)
     best = run.best
     assert best is not None
     return {"yaml": yaml_path.name, "log": None if res.log is None else Path(res.log).name,

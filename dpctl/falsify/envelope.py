@@ -19,13 +19,12 @@ import numpy as np
 from pydantic import ValidationError
 
 from dpctl.errors import InputError, Problem
-from dpctl.falsify.margins import objective, target_failed
+from dpctl.falsify.batch import InvalidCandidateError
 from dpctl.falsify.models import EnvelopeSpec, Loaded, load_envelope
+from dpctl.falsify.search import Evaluator
 from dpctl.scenario.loader import error_message
 from dpctl.scenario.models import Scenario
-from dpctl.simulate import metrics_from_vector
 from dpctl.sweep.expand import apply_values, axis_list
-from dpctl.verdict import evaluate
 
 
 def axis_values(spec: EnvelopeSpec) -> list[Any]:
@@ -34,13 +33,14 @@ def axis_values(spec: EnvelopeSpec) -> list[Any]:
     return vals
 
 
-def envelope_scenario(loaded: Loaded, a: Any, b: float, name: str) -> Scenario:
+def envelope_data(loaded: Loaded, a: Any, b: float, name: str) -> dict[str, Any]:
+    """The scenario mapping of one envelope point (axis value a, limit value b)."""
     spec: EnvelopeSpec = loaded.spec
     data = apply_values(loaded.base_data, {spec.axis.path: a, spec.limit.path: float(b)})
     data["name"] = name
     data["description"] = f"envelope {loaded.name}: {spec.axis.path} = {a}, " \
                           f"{spec.limit.path} = {b:.12g}"
-    return Scenario.model_validate(data)
+    return data
 
 
 def check_envelope(loaded: Loaded) -> None:
@@ -50,7 +50,7 @@ def check_envelope(loaded: Loaded) -> None:
     for a in axis_values(spec):
         for b in spec.limit.range:
             try:
-                envelope_scenario(loaded, a, b, loaded.name)
+                Scenario.model_validate(envelope_data(loaded, a, b, loaded.name))
             except ValidationError as exc:
                 e = exc.errors(include_url=False)[0]
                 where = ".".join(str(p) for p in e["loc"] if "[" not in str(p))
@@ -96,7 +96,7 @@ class EnvelopeResult:
     seconds: float
 
 
-def run_envelope(loaded: Loaded, evaluator: Callable[[list[Scenario]], np.ndarray],
+def run_envelope(loaded: Loaded, evaluator: Evaluator,
                  progress: Callable[[str], None] | None = None) -> EnvelopeResult:
     """Pre-scan, bracket and bisect every axis value (one kernel batch per step)."""
     spec: EnvelopeSpec = loaded.spec
@@ -107,19 +107,22 @@ def run_envelope(loaded: Loaded, evaluator: Callable[[list[Scenario]], np.ndarra
     t0 = time.perf_counter()
 
     def judge(pairs: list[tuple[int, float]], phase: str, it: int) -> list[bool]:
-        scens = [envelope_scenario(loaded, cols[i].axis_value, b,
-                                   f"{loaded.name}-{len(points) + k:06d}")
+        datas = [envelope_data(loaded, cols[i].axis_value, b,
+                               f"{loaded.name}-{len(points) + k:06d}")
                  for k, (i, b) in enumerate(pairs)]
-        mvecs = evaluator(scens)
+        try:
+            rows = evaluator(datas, spec.targets)
+        except InvalidCandidateError as exc:
+            line, col = loaded.smap.position(("envelope", "limit", "range"))
+            raise InputError([Problem(loaded.file, line, col, "envelope.limit.range", (
+                f"a point inside the range is not a valid scenario: {exc.message}"))]) from None
         out = []
-        for (i, b), s, m in zip(pairs, scens, mvecs, strict=True):
-            metrics = metrics_from_vector(m)
-            verdict = evaluate(s, metrics)
-            ok = not target_failed(verdict, spec.targets)
+        for (i, b), row in zip(pairs, rows, strict=True):
+            ok = not row["counterexample"]
             points.append({"axis_value": cols[i].axis_value, "limit_value": float(b),
-                           "passed": ok, "margin": objective(verdict, spec.targets),
-                           "phase": phase, "iteration": it, "failed": verdict.failed,
-                           "eps_after_entry_m": metrics["eps_after_entry_m"]})
+                           "passed": ok, "margin": row["objective"], "phase": phase,
+                           "iteration": it, "failed": row["failed"],
+                           "eps_after_entry_m": row["eps_after_entry_m"]})
             out.append(ok)
         return out
 

@@ -7,7 +7,6 @@ budget, or after the generation holding the first counterexample when `until_fir
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -18,11 +17,13 @@ from typing import Any
 import numpy as np
 
 from dpctl.criteria import NAMES
+from dpctl.errors import InputError, Problem
 from dpctl.falsify.adversary import SearchSpace
-from dpctl.falsify.margins import criterion_margins, objective, target_failed
+from dpctl.falsify.batch import InvalidCandidateError
 from dpctl.falsify.methods import make_method
-from dpctl.simulate import metrics_from_vector
-from dpctl.verdict import evaluate
+
+#: evaluates a batch of scenario mappings for the targets (see `batch.BatchEvaluator`)
+Evaluator = Callable[[list[dict[str, Any]], list[str] | None], list[dict[str, Any]]]
 
 #: metrics copied into the evaluations table
 METRIC_COLUMNS = ("eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m",
@@ -76,33 +77,29 @@ class SearchRun:
         }
 
 
-def _record(space: SearchSpace, run: SearchRun, gen: int, u: np.ndarray, scen: Any,
-            mvec: np.ndarray) -> dict[str, Any]:
-    metrics = metrics_from_vector(mvec)
-    verdict = evaluate(scen, metrics)
-    margins = criterion_margins(verdict)
-    targets = space.spec.targets
+def _record(run: SearchRun, gen: int, u: np.ndarray, phys: dict[str, Any],
+            row: dict[str, Any]) -> dict[str, Any]:
+    """One evaluation for the table, from the worker's results row."""
     rec: dict[str, Any] = {
         "eval": run.sims, "method": run.method, "seed": run.seed, "generation": gen,
-        "name": scen.name, "u": [float(x) for x in u],
+        "name": row["name"], "u": [float(x) for x in u],
     }
-    for path, v in space.physical(u).items():
+    for path, v in phys.items():
         if path == "current":
             rec["current.speed_mps"] = [r[1] for r in v]
             rec["current.direction_deg"] = [r[2] for r in v]
         else:
             rec[path] = float(v)
-    rec["margin"] = objective(verdict, targets)
-    rec["counterexample"] = target_failed(verdict, targets)
-    rec["passed"] = verdict.passed
-    rec["failed"] = verdict.failed
+    rec["margin"] = row["objective"]
+    rec["counterexample"] = row["counterexample"]
+    rec["passed"] = row["passed"]
+    rec["failed"] = row["failed"]
     for c in NAMES:
-        m, n = margins.get(c, (None, None))
-        rec[f"margin_{c}"], rec[f"margin_normalised_{c}"] = m, n
+        rec[f"margin_{c}"] = row.get(f"margin_{c}")
+        rec[f"margin_normalised_{c}"] = row.get(f"margin_normalised_{c}")
     for k in METRIC_COLUMNS:
-        rec[k] = metrics.get(k)
-    rec["scenario_json"] = json.dumps(scen.model_dump(mode="json"), sort_keys=True,
-                                      separators=(",", ":"))
+        rec[k] = row.get(k)
+    rec["scenario_json"] = row["scenario_json"]
     return rec
 
 
@@ -113,8 +110,21 @@ def _progress_line(run: SearchRun, name: str) -> str:
             + (f", counterexample at sim {first['eval'] + 1}" if first else ""))
 
 
+def _evaluate(space: SearchSpace, evaluator: Evaluator, datas: list[dict[str, Any]]
+              ) -> list[dict[str, Any]]:
+    """The evaluator's rows; an invalid candidate is an input error of the adversary."""
+    try:
+        return evaluator(datas, space.spec.targets)
+    except InvalidCandidateError as exc:
+        smap = space.loaded.smap
+        line, col = smap.position(("falsify", "adversary"), key=True)
+        raise InputError([Problem(smap.file, line, col, "falsify.adversary", (
+            f"the adversary chose an invalid scenario: {exc.message}; narrow the ranges"))]
+        ) from None
+
+
 def run_search(
-    space: SearchSpace, evaluator: Callable[[list[Any]], np.ndarray], *, method: str,
+    space: SearchSpace, evaluator: Evaluator, *, method: str,
     budget: int, seed: int, population: int | None = None, sigma0: float = 0.3,
     until_first: bool = False, progress: bool = False, stream: Any = None,
 ) -> SearchRun:
@@ -126,17 +136,17 @@ def run_search(
     t0 = last = time.perf_counter()
     gen = 0
     while run.sims < budget:
-        x = opt.ask()
-        x = x[: budget - run.sims]
-        scens = [space.scenario(u, f"{name}-{method}-{run.sims + i:06d}", (
+        x = opt.ask()[: budget - run.sims]
+        phys = [space.physical(u) for u in x]
+        datas = [space.data_of(p, f"{name}-{method}-{run.sims + i:06d}", (
             f"evaluation {run.sims + i} of falsification {name} ({method}, seed {seed}, "
-            f"generation {gen})")) for i, u in enumerate(x)]
+            f"generation {gen})")) for i, p in enumerate(phys)]
         ts = time.perf_counter()
-        mvecs = evaluator(scens)
+        rows = _evaluate(space, evaluator, datas)
         run.sim_seconds += time.perf_counter() - ts
         recs = []
-        for u, s, m in zip(x, scens, mvecs, strict=True):
-            recs.append(_record(space, run, gen, u, s, m))
+        for u, p, row in zip(x, phys, rows, strict=True):
+            recs.append(_record(run, gen, u, p, row))
             run.records.append(recs[-1])
         if len(x) == opt.population:
             opt.tell(x, np.array([r["margin"] for r in recs], dtype=float))
