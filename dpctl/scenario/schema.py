@@ -23,14 +23,10 @@ def all_schemas() -> dict[str, dict[str, Any]]:
     out = {"scenario.schema.json": scenario_schema()}
     for name, factory in DPCTL_TOPICS.values():
         out[f"{name}.schema.json"] = factory()
-    try:
-        from dpctl.sweep.models import sweep_schema
-    except ImportError:  # pragma: no cover - the sweep room is optional at this stage
-        pass
-    else:
-        out["sweep.schema.json"] = sweep_schema()
     from dpctl.falsify.models import envelope_schema, falsify_schema
+    from dpctl.sweep.models import sweep_schema
 
+    out["sweep.schema.json"] = sweep_schema()
     out["falsify.schema.json"] = falsify_schema()
     out["envelope.schema.json"] = envelope_schema()
     return out
