@@ -355,6 +355,12 @@ def _message(err: dict[str, Any]) -> str:
     return msg
 
 
+def error_message(err: dict[str, Any]) -> str:
+    """The words dpctl uses for one pydantic error (an item of `ValidationError.errors()`);
+    used where a generated scenario is reported against the file that generated it."""
+    return _message(err)
+
+
 def _description(model: type[BaseModel], loc: Loc) -> str:
     parent = _model_at(model, loc[:-1])
     info = parent.model_fields.get(str(loc[-1])) if parent is not None else None
