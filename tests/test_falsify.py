@@ -285,3 +285,18 @@ def test_shipped_files_validate_against_the_exported_schemas() -> None:
             assert not list(validator.iter_errors(data)), p.name
         data[kind]["nonsense"] = 1
         assert list(validator.iter_errors(data))
+
+
+def test_dask_backend_gives_the_same_search() -> None:
+    import distributed  # in the test extra: a missing Dask fails, it does not skip
+
+    space = build_problem(falsify_from_text(falsify_text()))
+    with BatchEvaluator(workers=1) as ev:
+        inline = run_search(space, ev, method="de", budget=12, seed=2, population=6)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client, \
+            BatchEvaluator(workers=2, backend="dask", client=client) as ev:
+        dask = run_search(space, ev, method="de", budget=12, seed=2, population=6)
+    assert [r["margin"] for r in inline.records] == [r["margin"] for r in dask.records]
+    assert [r["u"] for r in inline.records] == [r["u"] for r in dask.records]
