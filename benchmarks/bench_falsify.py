@@ -29,7 +29,7 @@ FILE = ROOT / "scenarios" / "falsify" / "fig7-adversarial-current.yaml"
 
 def space_for(rate: float):  # type: ignore[no-untyped-def]
     from dpctl.falsify.adversary import build_problem
-    from dpctl.falsify.models import falsify_from_text
+    from dpctl.falsify.load import falsify_from_text
 
     text = FILE.read_text().replace("max_turn_rate_degps: 45", f"max_turn_rate_degps: {rate}")
     return build_problem(falsify_from_text(text, str(FILE)))

@@ -244,9 +244,9 @@ def validate(
 
                 load_sweep(f)
             elif kind is not None:
-                from dpctl.falsify import models as fm
+                from dpctl.falsify import load as fl
 
-                (fm.load_falsify if kind == "falsify" else fm.load_envelope)(f)
+                (fl.load_falsify if kind == "falsify" else fl.load_envelope)(f)
             else:
                 load_scenario(f)
             n_ok += 1
@@ -429,7 +429,7 @@ def envelope(
     Exit codes: 0 done (non-monotone brackets are reported, not hidden),
     2 invalid input or usage.
     """
-    from dpctl.falsify.envelope import envelope_command
+    from dpctl.falsify.command import envelope_command
 
     raise typer.Exit(envelope_command(
         file, out, workers=workers, backend=backend, address=address,

@@ -13,7 +13,7 @@ from dpctl.cli import main
 from dpctl.errors import InputError
 from dpctl.falsify.batch import BatchEvaluator
 from dpctl.falsify.envelope import run_envelope
-from dpctl.falsify.models import envelope_from_text, load_envelope
+from dpctl.falsify.load import envelope_from_text, load_envelope
 from dpctl.sweep.engine import run_sweep
 from dpctl.sweep.models import sweep_from_text
 

@@ -15,9 +15,9 @@ from dpctl.cli import main
 from dpctl.errors import InputError
 from dpctl.falsify.adversary import build_problem
 from dpctl.falsify.batch import BatchEvaluator
+from dpctl.falsify.load import falsify_from_text, load_falsify
 from dpctl.falsify.margins import judged_of_verdict, objective
 from dpctl.falsify.methods import METHODS, make_method
-from dpctl.falsify.models import falsify_from_text, load_falsify
 from dpctl.falsify.search import run_search
 from dpctl.simulate import simulate_many
 from dpctl.verdict import evaluate

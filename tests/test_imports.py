@@ -226,6 +226,7 @@ KNOWN_BACK_EDGES = {
         "all_schemas() gathers every schema file; fix: all_schemas/write_schemas in a room "
         "above scenario, log and sweep (e.g. dpctl/schemas.py)",
     ("dpctl.scenario.schema", "dpctl.sweep.models"): "the same all_schemas()",
+    ("dpctl.scenario.schema", "dpctl.falsify.models"): "the same all_schemas()",
 }
 
 

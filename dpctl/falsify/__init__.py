@@ -1,6 +1,6 @@
 """Falsification (`dpctl falsify`) and operating envelopes (`dpctl envelope`).
 
-    from dpctl.falsify.models import load_falsify
+    from dpctl.falsify.load import load_falsify
     from dpctl.falsify.adversary import build_problem
     from dpctl.falsify.batch import BatchEvaluator
     from dpctl.falsify.search import run_search

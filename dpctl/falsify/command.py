@@ -1,6 +1,8 @@
-"""`dpctl falsify`: the command's logic (dpctl/cli.py only parses the options).
+"""`dpctl falsify` and `dpctl envelope`: the commands' logic (dpctl/cli.py only parses the
+options).
 
-Exit codes: 0 no counterexample within the budget, 1 a counterexample was found, 2 bad input.
+Exit codes of falsify: 0 no counterexample within the budget, 1 a counterexample was found,
+2 bad input. Envelope: 0 done (non-monotone brackets are reported), 2 bad input.
 """
 
 from __future__ import annotations
@@ -12,7 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from dpctl.errors import InputError, Problem
-from dpctl.falsify.models import METHODS, Loaded, load_falsify
+from dpctl.falsify.envelope import paper_bound, run_envelope
+from dpctl.falsify.load import load_envelope, load_falsify
+from dpctl.falsify.models import METHODS, EnvelopeSpec, Loaded
 from dpctl.falsify.search import SearchRun, run_search
 
 EXIT_NONE, EXIT_FOUND = 0, 1
@@ -178,3 +182,80 @@ def falsify_command(
           f"no counterexample within {s.budget} simulations") + f" ({loaded.name})")
     return EXIT_FOUND if found else EXIT_NONE
 
+
+def _fmt(v: Any) -> str:
+    return "n/a" if v is None else f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+def envelope_command(
+    file: Path, out: Path | None, *, workers: int | None = None, backend: str = "local",
+    address: str | None = None, scheduler_file: str | None = None, force: bool = False,
+    quiet: bool = False, echo: Callable[[str], None] = print,
+) -> int:
+    """Run the envelope command; return the exit code (InputError for bad input)."""
+    import sys
+
+    from dpctl.atomic import write_text_atomic
+    from dpctl.falsify.batch import BatchEvaluator
+    from dpctl.falsify.output import (
+        html_page,
+        md_table,
+        prepare_out,
+        write_definition,
+        write_figure,
+        write_json,
+        write_table,
+    )
+    from dpctl.falsify.plots import envelope_figure
+
+    if out is None:
+        raise InputError([Problem("--out", 1, 1, "", "give the results folder: --out DIR")])
+    loaded = load_envelope(file)
+    spec: EnvelopeSpec = loaded.spec
+    prepare_out(out, "envelope", force)
+    write_definition(out, loaded)
+
+    def say(msg: str) -> None:
+        if not quiet:
+            sys.stderr.write(msg + "\n")
+
+    with BatchEvaluator(workers, backend, address, scheduler_file) as ev:
+        res = run_envelope(loaded, ev, say)
+    bound, label = paper_bound(loaded)
+    write_table(out / "points.parquet", res.points)
+    head = [spec.axis.path, f"largest pass ({spec.limit.path})", "first fail", "status",
+            "non-monotone"]
+    rows = [[_fmt(r["axis_value"]), _fmt(r["bound"]), _fmt(r["first_fail"]), r["status"],
+             ("yes: passes at " + ", ".join(f"{v:.4g}" for v in r["passes_above_fail"]))
+             if r["non_monotone"] else "no"] for r in res.rows]
+    write_text_atomic(out / "envelope.csv", "\n".join(
+        [",".join(["axis_value", "bound", "first_fail", "status", "non_monotone"])]
+        + [",".join(map(str, (r["axis_value"], r["bound"], r["first_fail"], r["status"],
+                              r["non_monotone"]))) for r in res.rows]) + "\n")
+    fig = write_figure(out / "envelope.png", envelope_figure(
+        res.rows, res.points, spec.axis.path, spec.limit.path, bound, label,
+        f"{loaded.name}: largest passing {spec.limit.path} (tolerance {spec.limit.tolerance:g})"))
+    n_odd = sum(r["non_monotone"] for r in res.rows)
+    text = (f"{len(res.rows)} axis values, {len(res.points)} simulations, {res.iterations} "
+            f"bisection steps, tolerance {spec.limit.tolerance:g}; non-monotone brackets: "
+            f"{n_odd}")
+    lines = [f"# Envelope {loaded.name}", "", spec.description or "", "",
+             f"- file: {loaded.file}", f"- {text}", f"- {label}" if label else "", "",
+             *md_table(head, rows), f"![envelope]({fig.name})", ""]
+    write_text_atomic(out / "summary.md", "\n".join(lines))
+    write_text_atomic(out / "summary.html", html_page(f"Envelope {loaded.name}", [
+        ("p", spec.description or ""), ("p", text), ("p", label), ("table", (head, rows)),
+        ("img", fig)]))
+    write_json(out / "envelope.json", {
+        "name": loaded.name, "file": loaded.file, "axis": spec.axis.path,
+        "limit": spec.limit.path, "tolerance": spec.limit.tolerance,
+        "paper_bound": bound, "rows": res.rows, "simulations": len(res.points),
+        "iterations": res.iterations, "seconds": res.seconds, "workers": ev.workers,
+        "non_monotone": n_odd,
+    })
+    for line in md_table(head, rows):
+        echo(line)
+    echo(f"{loaded.name}: {text}; {res.seconds:.1f} s; results: {out / 'summary.md'}")
+    if n_odd:
+        echo(f"NOTE {n_odd} non-monotone bracket(s): a pass above a fail (see the table)")
+    return 0

@@ -25,7 +25,6 @@ from dpctl.errors import InputError, Problem
 from dpctl.scenario.loader import (
     SourceMap,
     parse_yaml,
-    read_text,
     validation_problems,
 )
 from dpctl.scenario.models import Criteria, Scenario
@@ -331,7 +330,8 @@ def _overlaps(spec: FalsifySpec) -> list[tuple[tuple[Any, ...], str]]:
     return out
 
 
-def _load(kind: str, model: Any, text: str, file: str, base_dir: Path | None) -> Loaded:
+def load_kind(kind: str, model: Any, text: str, file: str, base_dir: Path | None) -> Loaded:
+    """Validate a file of this kind (positioned problems) and resolve its base scenario."""
     data, smap = parse_yaml(text, file)
     problems: list[Problem] = []
     for loc, path, key in _paths(kind, data):
@@ -364,38 +364,6 @@ def _load(kind: str, model: Any, text: str, file: str, base_dir: Path | None) ->
             raise InputError(validation_problems(exc, smap, Scenario, prefix=(
                 kind, "criteria"))) from None
     return Loaded(kind, spec, file, smap, bdata, base_file, data[kind])
-
-
-def falsify_from_text(text: str, file: str = "<string>", base_dir: Path | None = None
-                      ) -> Loaded:
-    """Validate falsification YAML text (the adversary's corners are valid scenarios)."""
-    loaded = _load("falsify", FalsifyFile, text, file, base_dir)
-    from dpctl.falsify.adversary import check_adversary
-
-    check_adversary(loaded)
-    return loaded
-
-
-def envelope_from_text(text: str, file: str = "<string>", base_dir: Path | None = None
-                       ) -> Loaded:
-    """Validate envelope YAML text (every axis value at both ends of the limit is valid)."""
-    loaded = _load("envelope", EnvelopeFile, text, file, base_dir)
-    from dpctl.falsify.envelope import check_envelope
-
-    check_envelope(loaded)
-    return loaded
-
-
-def load_falsify(path: str | Path) -> Loaded:
-    """Load and validate a falsification file."""
-    p = Path(path)
-    return falsify_from_text(read_text(p), str(p))
-
-
-def load_envelope(path: str | Path) -> Loaded:
-    """Load and validate an envelope file."""
-    p = Path(path)
-    return envelope_from_text(read_text(p), str(p))
 
 
 def _file_schema(model: Any, kind: str, spec_name: str) -> dict[str, Any]:

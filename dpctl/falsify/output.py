@@ -7,12 +7,12 @@ Falsification::
     OUT/evaluations.parquet   every evaluation: decision variables, physical values, margins
     OUT/<name>-worst.yaml     the worst scenario found: `dpctl run` replays it bit for bit
     OUT/<name>-worst.mcap     its log
-    OUT/convergence.png       best margin vs simulations (and the random baseline's)
+    OUT/convergence.png/.svg  best margin vs simulations (and the random baseline's)
     OUT/summary.md, summary.html
 
 Envelope::
 
-    OUT/envelope.yaml, envelope.json, points.parquet, envelope.csv, envelope.png,
+    OUT/envelope.yaml, envelope.json, points.parquet, envelope.csv, envelope.png/.svg,
     OUT/summary.md, summary.html
 
 An out folder must be new or empty; with `force` it may hold an earlier output of the same
@@ -77,10 +77,12 @@ def write_table(path: Path, records: list[dict[str, Any]]) -> Path:
 
 
 def write_figure(path: Path, fig: Any) -> Path:
+    """The figure as PNG at `path` and as SVG beside it (the HTML page embeds the SVG)."""
     import matplotlib.pyplot as plt
 
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
+    for p, fmt in ((path, "png"), (path.with_suffix(".svg"), "svg")):
+        with atomic_path(p) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=110)
     plt.close(fig)
     return path
 
@@ -93,7 +95,7 @@ def md_table(head: list[str], rows: list[list[Any]]) -> list[str]:
 
 def html_page(title: str, blocks: list[tuple[str, Any]]) -> str:
     """A self-contained HTML page: blocks of ("h2"|"p"|"table"|"img", content)."""
-    from dpctl.report.render import _h, _html_table, _img
+    from dpctl.report.render import _h, _html_table, figure_html
 
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              f"<title>{_h(title)}</title>",
@@ -105,7 +107,8 @@ def html_page(title: str, blocks: list[tuple[str, Any]]) -> str:
         if kind == "table":
             parts.append(_html_table(*content))
         elif kind == "img":
-            parts.append(_img(content, content.name))
+            parts.append(figure_html({"svg": content.with_suffix(".svg")}, content.name,
+                                     content.stem))
         else:
             parts.append(f"<{kind}>{_h(content)}</{kind}>")
     parts.append("</body></html>")
