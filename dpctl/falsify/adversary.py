@@ -101,7 +101,7 @@ class SearchSpace:
 
     @property
     def spec(self) -> FalsifySpec:
-        return self.loaded.spec  # type: ignore[no-any-return]
+        return self.loaded.spec
 
     @property
     def dim(self) -> int:
