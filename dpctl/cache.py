@@ -46,7 +46,8 @@ CACHE_SUFFIXES = (".nbi", ".nbc")
 #: when the index exists (a load; under heavy load it can take a second or two, but a stale
 #: index means a compile)
 NOTICE_AFTER_S = {"cold": 0.2, "unknown": 2.0, "warm": 10.0}
-#: what the notice says a compile takes (measured 21-45 s on a 2-core machine)
+#: what the notice says a compile takes (measured 21 s on an idle 2-core machine, 33-35 s of CPU
+#: under heavy load)
 COMPILE_ESTIMATE = "about half a minute"
 
 
