@@ -1,14 +1,18 @@
-"""Kernel speed on the paper's fig7 and the whole-process time of `dpctl run`.
+"""Kernel speed on the paper's fig7 against the C yardstick, and the whole-process `dpctl run`.
 
-Run: python benchmarks/bench_kernel.py [--repeats N]
-Prints medians over repeats (the machine is noisy; compare figures from one run only).
-Targets (issue 2): >= 3 M RK4 steps/s after compilation (40 s at 1 kHz in <= 13 ms) and
-`dpctl run scenarios/paper/fig7.yaml` in <= 1.0 s with a warm cache.
+Run: python benchmarks/bench_kernel.py [--rounds N] [--skip-process]
+
+The C yardstick (benchmarks/yardstick/refsim.c, plain C99 RK4 of the same model without event
+location or logs: a lower bound) is built with `gcc -std=c99 -O2 -ffp-contract=off` into a
+temporary directory when gcc is present. dpctl's kernel (fig7, 40 s at 1 kHz, no log) and the C
+binary are timed interleaved, round after round, and the medians compared: the machine is noisy,
+only the ratio measured in one run means anything. Target (issue 12): kernel <= 1.25x the C time.
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import statistics
 import subprocess
 import sys
@@ -20,30 +24,57 @@ import numpy as np
 
 from dpctl.core import layout as L
 from dpctl.core.kernel import simulate_one
-from dpctl.pack import pack
+from dpctl.pack import KernelInputs, pack
 from dpctl.scenario.loader import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG7 = ROOT / "scenarios" / "paper" / "fig7.yaml"
+YARDSTICK = ROOT / "benchmarks" / "yardstick" / "refsim.c"
+KERNEL_TARGET = 1.25
 
 
-def kernel_seconds(repeats: int) -> tuple[float, int]:
-    inputs = pack(load_scenario(FIG7))
+def build_yardstick(tmp: Path) -> Path | None:
+    """Compile refsim.c into tmp; None (and say why) without gcc or when the build fails."""
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        print("C yardstick: gcc not found, timing dpctl's kernel only", flush=True)
+        return None
+    exe = tmp / "refsim"
+    cmd = [gcc, "-std=c99", "-O2", "-ffp-contract=off", "-o", str(exe), str(YARDSTICK), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        print(f"C yardstick: build failed ({res.stderr.strip()[:200]}), kernel only", flush=True)
+        return None
+    return exe
+
+
+def yardstick_output(exe: Path, *args: str) -> dict[str, str]:
+    """key=value lines of one refsim run."""
+    out = subprocess.run([str(exe), *args], check=True, capture_output=True, text=True).stdout
+    return dict(line.split("=", 1) for line in out.splitlines() if "=" in line)
+
+
+def c_seconds(exe: Path, reps: int) -> list[float]:
+    """Wall times of the C RK4 loop on fig7 (40 s at 1 kHz), timed inside the binary."""
+    out = yardstick_output(exe, "scenario=fig7", "dt=1e-3", f"reps={reps}")
+    return [float(v) for v in out["wall_s_each"].split(",")]
+
+
+def kernel_timer(inputs: KernelInputs):
+    """A function timing one no-log kernel run of `inputs` (compiled or loaded on first call)."""
     samples = np.zeros((0, L.N_LOG))
     events = np.zeros((0, L.N_EVENT))
     hbuf = np.zeros(10_000)
     metrics = np.zeros(L.N_METRICS)
 
-    def once() -> float:
+    def once() -> tuple[float, int]:
         t0 = time.perf_counter()
         simulate_one(inputs.plant, inputs.controller, inputs.settings, inputs.current_t,
                      inputs.current_speed, inputs.current_direction, inputs.initial_state,
                      inputs.sensor_noise, samples, events, hbuf, metrics)
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, int(metrics[L.M_STEPS])
 
-    once()  # compile or load from cache
-    times = [once() for _ in range(repeats)]
-    return statistics.median(times), int(metrics[L.M_STEPS])
+    return once
 
 
 def process_seconds(repeats: int) -> float:
@@ -59,16 +90,38 @@ def process_seconds(repeats: int) -> float:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--repeats", type=int, default=20)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rounds", type=int, default=10, help="interleaved rounds (default 10)")
+    ap.add_argument("--per-round", type=int, default=5, help="runs of each per round")
+    ap.add_argument("--skip-process", action="store_true", help="skip the whole-process timing")
     args = ap.parse_args()
-    sec, steps = kernel_seconds(args.repeats)
-    print(f"kernel, fig7 (40 s at 1 kHz, {steps} RK4 sub-steps incl. event cuts): "
-          f"median {sec * 1e3:.2f} ms -> {steps / sec / 1e6:.2f} M steps/s "
-          f"(target >= 3 M steps/s, <= 13 ms)")
-    proc = process_seconds(max(3, args.repeats // 4))
-    print(f"whole process, `dpctl run fig7.yaml` (warm cache, incl. MCAP log): "
-          f"median {proc:.3f} s (target <= 1.0 s)")
+
+    once = kernel_timer(pack(load_scenario(FIG7)))
+    t0 = time.perf_counter()
+    _, steps = once()
+    print(f"first kernel call (compile or cache load): {time.perf_counter() - t0:.2f} s")
+    with tempfile.TemporaryDirectory(prefix="dpctl-bench-") as tmp:
+        exe = build_yardstick(Path(tmp))
+        k_times: list[float] = []
+        c_times: list[float] = []
+        for _ in range(args.rounds):
+            k_times += [once()[0] for _ in range(args.per_round)]
+            if exe is not None:
+                c_times += c_seconds(exe, args.per_round)
+    k = statistics.median(k_times)
+    print(f"kernel, fig7 (40 s at 1 kHz, no log, {steps} RK4 sub-steps incl. event cuts): "
+          f"median {k * 1e3:.2f} ms over {len(k_times)} runs -> {steps / k / 1e6:.2f} M steps/s")
+    if c_times:
+        c = statistics.median(c_times)
+        ratio = k / c
+        print(f"C yardstick, same case, interleaved: median {c * 1e3:.2f} ms over "
+              f"{len(c_times)} runs -> {40_000 / c / 1e6:.2f} M steps/s")
+        print(f"kernel / C = {ratio:.2f}x (target <= {KERNEL_TARGET}x: "
+              f"{'met' if ratio <= KERNEL_TARGET else 'NOT met'})")
+    if not args.skip_process:
+        proc = process_seconds(5)
+        print(f"whole process, `dpctl run fig7.yaml` (warm cache, incl. MCAP log): "
+              f"median {proc:.3f} s")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,11 @@ start pose), with every worker and with one.
     python benchmarks/bench_sweep.py --n 2000 --skip-one
 
 Prints wall time, scenarios/s and scenario-steps/s (kernel steps actually integrated per wall
-second, summed over scenarios). Target on the 2-core machine: >= 8 M scenario-steps/s.
+second, summed over scenarios), and the same against the C yardstick
+(benchmarks/yardstick/refsim.c, built with gcc into a temporary directory when gcc is present):
+its one-core batch figure (`batch=1000`, fig7 over 1000 current directions) is measured in the
+same run, before and after the sweep, and the sweep's figure is quoted as a fraction of two C
+cores. Target (issue 12): sweep >= 1.5x the C one-core figure (75 % of two C cores).
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+SWEEP_TARGET = 1.5  # x the C one-core batch figure
 
 SWEEP = """\
 sweep:
@@ -55,6 +60,18 @@ def show(r: dict[str, float]) -> None:
           f"({r['steps']:,} steps; {r['passed']:,} passed)", flush=True)
 
 
+def c_batch_steps_per_s(tmp: Path) -> float | None:
+    """The C yardstick's one-core scenario-steps/s (fig7 x 1000 directions), or None."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_kernel import build_yardstick, yardstick_output
+
+    exe = build_yardstick(tmp)
+    if exe is None:
+        return None
+    out = yardstick_output(exe, "scenario=fig7", "dt=1e-3", "batch=1000")
+    return float(out["scenario_steps_per_s"])
+
+
 def main() -> int:
     from dpctl.sweep.engine import default_workers
 
@@ -71,16 +88,23 @@ def main() -> int:
         f.write_text(SWEEP.format(base=ROOT / "scenarios" / "paper" / "fig7.yaml", n=args.n))
         print(f"bench_sweep: {args.n:,} fig7-like scenarios, 40 s at 1 kHz "
               f"({args.n * 40_000 / 1e6:.0f} M nominal steps)", flush=True)
+        c_before = c_batch_steps_per_s(tmp)
         results = [one(f, tmp / "all", args.workers, args.chunk_size)]
         show(results[0])
+        c_after = c_batch_steps_per_s(tmp)
         if not args.skip_one and args.workers != 1:
             results.append(one(f, tmp / "one", 1, args.chunk_size))
             show(results[1])
             print(f"  scaling: {results[1]['wall'] / results[0]['wall']:.2f}x with "
                   f"{args.workers} workers")
         best = results[0]["steps"] / results[0]["wall"]
-        print(f"target >= 8 M scenario-steps/s: {'met' if best >= 8e6 else 'NOT met'} "
-              f"({best / 1e6:.2f} M)")
+        if c_before is not None and c_after is not None:
+            c = 0.5 * (c_before + c_after)
+            ratio = best / c
+            print(f"C yardstick one-core batch: {c_before / 1e6:.2f} M before, "
+                  f"{c_after / 1e6:.2f} M after the sweep (scenario-steps/s)")
+            print(f"sweep / C one core = {ratio:.2f}x = {ratio / 2:.0%} of two C cores "
+                  f"(target >= {SWEEP_TARGET}x: {'met' if ratio >= SWEEP_TARGET else 'NOT met'})")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0
