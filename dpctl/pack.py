@@ -125,10 +125,7 @@ def pack(scenario: Scenario) -> KernelInputs:
     c = scenario.controller
     model = c.model
     ctrl = np.zeros(L.N_CTRL)
-    for slot, name in zip(
-        (L.C_M11, L.C_M22, L.C_M33, L.C_XU, L.C_XUU, L.C_NR, L.C_NRR),
-        ("m11", "m22", "m33", "Xu", "Xuu", "Nr", "Nrr"), strict=True,
-    ):
+    for slot, name in enumerate(L.CONTROLLER_MODEL_FIELDS, start=L.C_M11):
         own = getattr(model, name) if model is not None else None
         pct = getattr(c.model_error_pct, name) if c.model_error_pct is not None else None
         if own is not None:
@@ -138,7 +135,7 @@ def pack(scenario: Scenario) -> KernelInputs:
         else:
             ctrl[slot] = getattr(v, name)
     g = c.gains
-    ctrl[L.C_K1:L.C_KR + 1] = [g.k1, g.k2, g.k3, g.k4, g.k5, g.ku, g.kr]
+    ctrl[L.C_K1:L.C_K1 + len(L.GAIN_FIELDS)] = [getattr(g, name) for name in L.GAIN_FIELDS]
     ctrl[L.C_R0] = c.r0_m
     ctrl[L.C_KNOWN] = 1.0 if c.knows_current else 0.0
     # the bound is all an unknown-current controller gets; a known one may use it for worst_case

@@ -104,8 +104,8 @@ def call_control(c, sigma, s1, s2, state, ground, kv=math.nan, kb=math.nan):
     ug = xd * math.cos(psi) + yd * math.sin(psi)
     vg = -xd * math.sin(psi) + yd * math.cos(psi)
     e0 = K.wrap(K.heading_error_raw(c, sigma, x, y, psi, math.cos(kb), math.sin(kb)))
-    return K.control(c, sigma, s1, s2, e0, x, y, psi, ur, vr, w, ug, vg, xd, yd, kv,
-                     math.cos(kb), math.sin(kb))
+    return K.control(c, sigma, s1, s2, e0, K.State(x, y, psi, ur, vr, w),
+                     K.Ground(ug, vg, xd, yd), K.Known(kv, math.cos(kb), math.sin(kb)))
 
 
 def test_gamma1_hand_worked() -> None:
@@ -166,18 +166,20 @@ def test_feedback_linearisation_and_feedforward(x, y, psi, ur, vr, w, sigma, bet
     s2 = K.sgn(px * x + py * y)
     kcb, ksb = (math.cos(beta), math.sin(beta))
     e0 = K.wrap(K.heading_error_raw(c, sigma, x, y, psi, kcb, ksb))
-    out = K.closed_loop(P, c, 0.0, x, y, psi, ur, vr, w, sigma, s1, s2, e0, 0.0, vc, beta,
-                        0.0, 0.0, kcb, ksb, False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    xd, yd, psid, urdot, vrdot, wdot, tau_u, tau_r, urd, wd, ug, vg, _, _, _, _ = out
+    mode = K.Mode(sigma, s1, s2, e0)
+    seg = K.Segment(0.0, vc, beta, 0.0, 0.0, kcb, ksb)
+    hold = K.Hold(False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    out = K.closed_loop(P, c, 0.0, K.State(x, y, psi, ur, vr, w), mode, seg, hold)
+    xd, yd, psid, urdot, vrdot, wdot = out.d
+    urd, wd = out.u_rd, out.r_d
     # d/dt of the commands along the flow, by central differences (sgn branches held)
     h = 1e-6
 
     def cmd(sign: float) -> tuple[float, float]:
         q = (x + sign * h * xd, y + sign * h * yd, psi + sign * h * psid, ur + sign * h * urdot,
              vr + sign * h * vrdot, w + sign * h * wdot)
-        o = K.closed_loop(P, c, 0.0, *q, sigma, s1, s2, e0, 0.0, vc, beta, 0.0, 0.0, kcb, ksb,
-                          False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        return o[8], o[9]
+        o = K.closed_loop(P, c, 0.0, K.State(*q), mode, seg, hold)
+        return o.u_rd, o.r_d
 
     (u_p, r_p), (u_m, r_m) = cmd(1.0), cmd(-1.0)
     durd = (u_p - u_m) / (2 * h)
@@ -219,8 +221,9 @@ def test_velocity_feedback_options_hand_worked(mode: int) -> None:
     c = ctrl(False, C_VEL_FEEDBACK=float(mode))
     x, y, psi, ur, vr, w, ug, vg = 0.05, 0.02, 0.3, 0.11, -0.04, 0.2, 0.07, 0.03
     e = K.wrap(psi)
-    tau_u, tau_r, urd, wd = K.control(c, 3, 1.0, 1.0, e, x, y, psi, ur, vr, w, ug, vg, 0.0, 0.0,
-                                      math.nan, math.nan, math.nan)
+    tau_u, tau_r, urd, wd = K.control(c, 3, 1.0, 1.0, e, K.State(x, y, psi, ur, vr, w),
+                                      K.Ground(ug, vg, 0.0, 0.0),
+                                      K.Known(math.nan, math.nan, math.nan))
     m11, m22, m33 = c[L.C_M11], c[L.C_M22], c[L.C_M33]
     Xu, Xuu, Nr, Nrr = c[L.C_XU], c[L.C_XUU], c[L.C_NR], c[L.C_NRR]
     vmax = c[L.C_VMAX]

@@ -5,24 +5,38 @@ Everything here is numba-compiled and takes flat float arrays laid out by `dpctl
 integrates one scenario; `simulate_batch` loops it over many scenarios with logging switched
 off, so a sweep row and a single run share every instruction.
 
-Integration: fixed-step classical RK4 on the grid t_k = k dt.
+Names. The continuous state is `State(x, y, psi, ur, vr, r)`, as in the log: `r` is the yaw
+rate (rad/s); the position error |(x, y)| is `pos` / `pos_err` (`rn` inside gamma1). Values
+that travel together are named tuples, which numba compiles to plain registers: `Segment` (the
+current-schedule segment), `Mode` (the held discrete state), `Hold` (sampled control's
+zero-order hold), `Point` (one closed-loop evaluation), `Running` (the per-step metrics, kept
+in registers and written to the metrics vector once, at the end).
+
+Integration: fixed-step classical RK4 on the grid t_k = k dt. One grid step is:
+
+    control sample (sampled control only) -> closed-loop evaluation at the start (k1)
+    -> running metrics and log row -> RK4 sub-step -> guard check at its end
+    -> crossing bisection (if a guard changed) -> jump -> metrics of the accepted sub-step
 
 Continuous-time control (the paper's setting). Inside a (sub-)step the discrete state is frozen:
 the mode sigma, the two held sgn() branches of gamma1 and the branch of the wrapped heading
 error. At the end of each sub-step the guards are re-tested on the new state; when one has
 changed, the crossing is bracketed by bisection on re-integration from the sub-step's start (to
-`S_EVENT_TOL` seconds), the state is advanced exactly to the crossing, the jump is applied there
-and integration goes on to the same grid point. All guards are re-read at the crossing, so
-surfaces crossed at one instant are all handled together.
+`S_EVENT_TOL` seconds, at most MAX_HALVINGS halvings, never below a few ulps of t), the state is
+advanced exactly to the crossing, the jump is applied there and integration goes on to the same
+grid point. All guards are re-read at the crossing, so surfaces crossed at one instant are all
+handled together.
 
 Sampled control (an option). The controller runs at sample instants j Ts on measurements (truth +
 noise + bias); its switching decisions and torques are made there and held (zero-order hold)
-while the plant integrates; actuator magnitude and rate limits apply to the held torques.
+while the plant integrates; actuator magnitude and rate limits apply to the held torques. Its
+jumps are recorded with timing TIMING_SAMPLE.
 """
 
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -31,6 +45,34 @@ from dpctl.core import layout as L
 
 TWO_PI = 2.0 * math.pi
 INV_TWO_PI = 1.0 / TWO_PI
+#: the crossing bisection halves its bracket at most this often (2^-64 of a step: far below
+#: any tolerance), and never below TOL_ULPS ulps of the time itself
+MAX_HALVINGS = 64
+TOL_ULPS = 4.0
+EPS = 2.220446049250313e-16  # float64 machine epsilon
+
+#: the continuous state (and its time derivative): position, heading, relative velocities, yaw
+#: rate r
+State = namedtuple("State", ("x", "y", "psi", "ur", "vr", "r"))
+#: one segment of the current schedule: start time, speed, direction, their slopes, and the
+#: direction's cos/sin at the start
+Segment = namedtuple("Segment", ("t0", "v0", "b0", "dv", "db", "cb0", "sb0"))
+#: the held discrete state: mode sigma, gamma1's sgn branches, heading-error branch
+Mode = namedtuple("Mode", ("sigma", "s1", "s2", "e"))
+#: sampled control's zero-order hold (on = sampled control): applied and commanded torques
+Hold = namedtuple("Hold", ("on", "tau_u", "tau_r", "u_rd", "r_d", "tau_u_cmd", "tau_r_cmd"))
+#: what the controller knows of the current: speed, cos/sin of its direction (NaN if unknown)
+Known = namedtuple("Known", ("v", "cb", "sb"))
+#: ground velocities: body frame (u, v) and world frame (xd, yd)
+Ground = namedtuple("Ground", ("u", "v", "xd", "yd"))
+#: one closed-loop evaluation: the derivative d = State', the torques applied and commanded,
+#: the commands u_rd, r_d, ground velocities, heading error e on the held branch, r . h
+Point = namedtuple("Point", ("d", "tau_u", "tau_r", "u_rd", "r_d", "u", "v", "tau_u_cmd",
+                             "tau_r_cmd", "e", "rh"))
+#: the per-step metrics, carried in registers through the loop
+Running = namedtuple("Running", (
+    "steps", "time1", "time2", "time3", "eps", "max_pos", "peak_u", "peak_r", "peak_u_cmd",
+    "peak_r_cmd", "max_speed", "sat_u", "sat_r", "err2_sum", "err2_count", "min_pos2"))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -137,21 +179,30 @@ def continue_branch(raw: float, e_prev: float) -> float:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def known_current(C: np.ndarray, vc: float, cbc: float, sbc: float) -> Known:
+    """What the controller is told of the current: all of it if known, else NaN (never read)."""
+    if C[L.C_KNOWN] > 0.5:
+        return Known(vc, cbc, sbc)
+    return Known(math.nan, math.nan, math.nan)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def control(
-    C: np.ndarray, sigma: int, s1: float, s2: float, e: float,
-    x: float, y: float, psi: float, ur: float, vr: float, w: float,
-    ug: float, vg: float, xd: float, yd: float, kv: float, kcb: float, ksb: float,
+    C: np.ndarray, sigma: int, s1: float, s2: float, e: float, s: State, vel: Ground, kn: Known
 ) -> tuple[float, float, float, float]:
     """Kinematic law gamma_sigma plus the dynamic level (8)-(9): returns tau_u, tau_r, u_rd, r_d.
 
     `e` is the active law's heading error (psi minus its target, on the held branch).
-    Measured inputs only: pose, relative velocities (ur, vr, w), body-frame ground velocities
-    (ug, vg), world-frame ground velocity (xd, yd). The current enters only through (kv, kcb,
-    ksb), which the kernel sets to NaN unless the scenario gives the controller the current.
+    Measured inputs only: the state `s` (pose and relative velocities), the ground velocities
+    `vel`. The current enters only through `kn` (`known_current`: NaN unless the scenario gives
+    the controller the current).
     """
     known = C[L.C_KNOWN] > 0.5
     vmax = C[L.C_VMAX]
-    vn = kv if known else vmax
+    vn = kn.v if known else vmax
+    x = s.x
+    y = s.y
+    r = s.r
     if sigma == 1:
         k1 = C[L.C_K1]
         k2 = C[L.C_K2]
@@ -159,19 +210,19 @@ def control(
         rn = math.sqrt(rn2)
         inv_rn2 = 1.0 / rn2
         urd = -k1 * s1 * rn - s2 * vn
-        wd = -k2 * e
-        durd = -k1 * s1 * (x * xd + y * yd) * (rn * inv_rn2)
-        theta_dot = (x * yd - y * xd) * inv_rn2
-        dwd = -k2 * (w - 2.0 * theta_dot)
+        rd = -k2 * e
+        durd = -k1 * s1 * (x * vel.xd + y * vel.yd) * (rn * inv_rn2)
+        theta_dot = (x * vel.yd - y * vel.xd) * inv_rn2
+        drd = -k2 * (r - 2.0 * theta_dot)
     elif sigma == 2:
         k = C[L.C_K4]
         if known:
-            urd = -C[L.C_K3] * sgn(kcb) * vn
+            urd = -C[L.C_K3] * sgn(kn.cb) * vn
         else:
             urd = C[L.C_K3] * vmax
-        wd = -k * e
+        rd = -k * e
         durd = 0.0
-        dwd = -k * w
+        drd = -k * r
     else:
         if known:
             urd = 0.0
@@ -179,191 +230,240 @@ def control(
         else:
             urd = -C[L.C_K3] * vmax
             k = C[L.C_K5] if C[L.C_GAMMA3_USE_K5] > 0.5 else C[L.C_K4]
-        wd = -k * e
+        rd = -k * e
         durd = 0.0
-        dwd = -k * w
+        drd = -k * r
     fb = int(C[L.C_VEL_FEEDBACK])
     if fb == L.VEL_RELATIVE:
-        uf = ur
-        vf = vr
-        ut = ur
+        uf = s.ur
+        vf = s.vr
+        ut = s.ur
     elif fb == L.VEL_GROUND:
-        uf = ug
-        vf = vg
-        ut = ug
+        uf = vel.u
+        vf = vel.v
+        ut = vel.u
     else:  # the paper's footnote: worst-case relative velocities in (8) only
-        uf = abs(ug + vmax)
-        vf = abs(vg + vmax)
-        ut = ur
+        uf = abs(vel.u + vmax)
+        vf = abs(vel.v + vmax)
+        ut = s.ur
     alpha = -C[L.C_KU] * (ut - urd) + durd
-    beta = -C[L.C_KR] * (w - wd) + dwd
+    beta = -C[L.C_KR] * (r - rd) + drd
     m11 = C[L.C_M11]
     m22 = C[L.C_M22]
-    tau_u = m11 * alpha - m22 * vf * w - C[L.C_XU] * uf - C[L.C_XUU] * abs(uf) * uf
-    tau_r = (C[L.C_M33] * beta - (m11 - m22) * uf * vf - C[L.C_NR] * w
-             - C[L.C_NRR] * abs(w) * w)
-    return tau_u, tau_r, urd, wd
+    tau_u = m11 * alpha - m22 * vf * r - C[L.C_XU] * uf - C[L.C_XUU] * abs(uf) * uf
+    tau_r = (C[L.C_M33] * beta - (m11 - m22) * uf * vf - C[L.C_NR] * r
+             - C[L.C_NRR] * abs(r) * r)
+    return tau_u, tau_r, urd, rd
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def plant_accelerations(
-    P: np.ndarray, ur: float, vr: float, w: float, tau_u: float, tau_r: float
+    P: np.ndarray, ur: float, vr: float, r: float, tau_u: float, tau_r: float
 ) -> tuple[float, float, float]:
     """d/dt (u_r, v_r, r) from M nu_r' = f (paper eq. 1; off-diagonal form of Fig. 10)."""
     m11 = P[L.P_M11]
     m22 = P[L.P_M22]
     m23 = P[L.P_M23]
-    f1 = (m22 * vr + m23 * w) * w + P[L.P_XU] * ur + P[L.P_XUU] * abs(ur) * ur + tau_u
-    f2 = -m11 * ur * w + P[L.P_YV] * vr + P[L.P_YR] * w + P[L.P_YVV] * abs(vr) * vr
-    f3 = ((m11 - m22) * ur * vr - m23 * ur * w + P[L.P_NV] * vr + P[L.P_NR] * w
-          + P[L.P_NRR] * abs(w) * w + tau_r)
+    f1 = (m22 * vr + m23 * r) * r + P[L.P_XU] * ur + P[L.P_XUU] * abs(ur) * ur + tau_u
+    f2 = -m11 * ur * r + P[L.P_YV] * vr + P[L.P_YR] * r + P[L.P_YVV] * abs(vr) * vr
+    f3 = ((m11 - m22) * ur * vr - m23 * ur * r + P[L.P_NV] * vr + P[L.P_NR] * r
+          + P[L.P_NRR] * abs(r) * r + tau_r)
     return (f1 * P[L.P_INV_M11], P[L.P_I22] * f2 - P[L.P_I23] * f3,
             P[L.P_I33] * f3 - P[L.P_I23] * f2)
 
 
-@njit(cache=True, error_model="numpy")
-def current_at(
-    t: float, seg_t: float, v0: float, b0: float, dv: float, db: float
-) -> tuple[float, float]:
-    """True current (speed, direction) at t inside one schedule segment (linear in t)."""
-    return v0 + dv * (t - seg_t), b0 + db * (t - seg_t)
-
+# --- the current schedule ------------------------------------------------------------------
 
 @njit(cache=True, error_model="numpy")
-def schedule_segment(cur_t, cur_v, cur_b, seg: int, linear: bool):
-    """Segment `seg` of the current schedule: (start time, speed, direction, d speed/dt,
-    d direction/dt, cos and sin of the direction at its start)."""
+def schedule_segment(cur_t, cur_v, cur_b, i: int, linear: bool) -> Segment:
+    """Segment i of the current schedule. A linear segment too short for finite slopes (e.g.
+    5e-324 s) is taken as a step at its start."""
     dv = 0.0
     db = 0.0
-    if linear and seg + 1 < cur_t.shape[0]:
-        span = cur_t[seg + 1] - cur_t[seg]
-        dv = (cur_v[seg + 1] - cur_v[seg]) / span
-        db = (cur_b[seg + 1] - cur_b[seg]) / span
-    b0 = cur_b[seg]
-    return cur_t[seg], cur_v[seg], b0, dv, db, math.cos(b0), math.sin(b0)
+    if linear and i + 1 < cur_t.shape[0]:
+        span = cur_t[i + 1] - cur_t[i]
+        dv = (cur_v[i + 1] - cur_v[i]) / span
+        db = (cur_b[i + 1] - cur_b[i]) / span
+        if not (math.isfinite(dv) and math.isfinite(db)):
+            dv = 0.0
+            db = 0.0
+    b0 = cur_b[i]
+    return Segment(cur_t[i], cur_v[i], b0, dv, db, math.cos(b0), math.sin(b0))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def current_vector(
-    t: float, seg_t: float, v0: float, b0: float, dv: float, db: float, cb0: float, sb0: float
-) -> tuple[float, float, float]:
+def current_at(t: float, seg: Segment) -> tuple[float, float]:
+    """True current (speed, direction) at t inside the segment (linear in t)."""
+    return seg.v0 + seg.dv * (t - seg.t0), seg.b0 + seg.db * (t - seg.t0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def current_vector(t: float, seg: Segment) -> tuple[float, float, float]:
     """True current speed and cos/sin of its direction at t (trig reused when constant)."""
-    vc = v0 + dv * (t - seg_t)
-    if db == 0.0:
-        return vc, cb0, sb0
-    bc = b0 + db * (t - seg_t)
+    vc = seg.v0 + seg.dv * (t - seg.t0)
+    if seg.db == 0.0:
+        return vc, seg.cb0, seg.sb0
+    bc = seg.b0 + seg.db * (t - seg.t0)
     return vc, math.cos(bc), math.sin(bc)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def closed_loop(
-    P: np.ndarray, C: np.ndarray, t: float, x: float, y: float, psi: float, ur: float,
-    vr: float, w: float, sigma: int, s1: float, s2: float, e_prev: float,
-    seg_t: float, v0: float, b0: float, dv: float, db: float, cb0: float, sb0: float,
-    held: bool, hold_u: float, hold_r: float, hold_urd: float, hold_rd: float,
-    hold_cu: float, hold_cr: float,
-):
-    """Right-hand side of the closed loop; also returns the torques and commands at this point.
-
-    Continuous control (`held` false): the law on the true state, saturated to the actuator
-    limits. Sampled control (`held` true): the torques held since the last control sample.
-    Returns (x', y', psi', u_r', v_r', r', tau_u, tau_r, u_rd, r_d, u, v, tau_u_cmd, tau_r_cmd,
-    e, r . [cos psi, sin psi]) where e is the heading error continued on the held branch.
-    """
-    vc, cbc, sbc = current_vector(t, seg_t, v0, b0, dv, db, cb0, sb0)
-    cpsi = math.cos(psi)
-    spsi = math.sin(psi)
-    xd = ur * cpsi - vr * spsi + vc * cbc
-    yd = ur * spsi + vr * cpsi + vc * sbc
-    ug = xd * cpsi + yd * spsi
-    vg = -xd * spsi + yd * cpsi
-    if held:
-        cmd_u = hold_cu
-        cmd_r = hold_cr
-        tau_u = hold_u
-        tau_r = hold_r
-        urd = hold_urd
-        wd = hold_rd
-        e = e_prev
-    else:
-        if C[L.C_KNOWN] > 0.5:
-            kv = vc
-            kcb = cbc
-            ksb = sbc
-        else:
-            kv = math.nan
-            kcb = math.nan
-            ksb = math.nan
-        e = continue_branch(heading_error_raw(C, sigma, x, y, psi, kcb, ksb), e_prev)
-        cmd_u, cmd_r, urd, wd = control(
-            C, sigma, s1, s2, e, x, y, psi, ur, vr, w, ug, vg, xd, yd, kv, kcb, ksb
-        )
-        tau_u = clip(cmd_u, -P[L.P_TAU_U_MAX], P[L.P_TAU_U_MAX])
-        tau_r = clip(cmd_r, -P[L.P_TAU_R_MAX], P[L.P_TAU_R_MAX])
-    dur, dvr, dw = plant_accelerations(P, ur, vr, w, tau_u, tau_r)
-    return (xd, yd, w, dur, dvr, dw, tau_u, tau_r, urd, wd, ug, vg, cmd_u, cmd_r, e,
-            x * cpsi + y * spsi)
-
-
-@njit(cache=True, error_model="numpy")
-def rk4(
-    P, C, t, h, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db, cb0, sb0,
-    held, hu, hr, hurd, hrd, hcu, hcr, k1x, k1y, k1p, k1u, k1v, k1w,
-):
-    """One classical RK4 step of length h with the discrete state frozen; k1 given."""
-    h2 = 0.5 * h
-    a = closed_loop(P, C, t + h2, x + h2 * k1x, y + h2 * k1y, psi + h2 * k1p, ur + h2 * k1u,
-                    vr + h2 * k1v, w + h2 * k1w, sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db,
-                    cb0, sb0, held, hu, hr, hurd, hrd, hcu, hcr)
-    b = closed_loop(P, C, t + h2, x + h2 * a[0], y + h2 * a[1], psi + h2 * a[2],
-                    ur + h2 * a[3], vr + h2 * a[4], w + h2 * a[5], sigma, s1, s2, e_prev,
-                    seg_t, v0, b0, dv, db, cb0, sb0, held, hu, hr, hurd, hrd, hcu, hcr)
-    c = closed_loop(P, C, t + h, x + h * b[0], y + h * b[1], psi + h * b[2], ur + h * b[3],
-                    vr + h * b[4], w + h * b[5], sigma, s1, s2, e_prev, seg_t, v0, b0, dv, db,
-                    cb0, sb0, held, hu, hr, hurd, hrd, hcu, hcr)
-    h6 = h / 6.0
-    return (
-        x + h6 * (k1x + 2.0 * (a[0] + b[0]) + c[0]),
-        y + h6 * (k1y + 2.0 * (a[1] + b[1]) + c[1]),
-        psi + h6 * (k1p + 2.0 * (a[2] + b[2]) + c[2]),
-        ur + h6 * (k1u + 2.0 * (a[3] + b[3]) + c[3]),
-        vr + h6 * (k1v + 2.0 * (a[4] + b[4]) + c[4]),
-        w + h6 * (k1w + 2.0 * (a[5] + b[5]) + c[5]),
-    )
-
-
-@njit(cache=True, error_model="numpy")
-def known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0) -> tuple[float, float]:
+def known_direction(C: np.ndarray, t: float, seg: Segment) -> tuple[float, float]:
     """cos/sin of the current direction if the controller knows it, else NaN."""
     if C[L.C_KNOWN] > 0.5:
-        _, cbc, sbc = current_vector(t, seg_t, v0, b0, dv, db, cb0, sb0)
+        _, cbc, sbc = current_vector(t, seg)
         return cbc, sbc
     return math.nan, math.nan
 
 
-@njit(cache=True, error_model="numpy")
-def guard_changed(C, sigma, s1, s2, e_prev, x, y, psi, kcb, ksb) -> bool:
-    """Has the state crossed a surface the held discrete state depends on? (The bisection's
-    test; at step ends `jump_pending` asks the same from the end point's evaluation.)"""
-    e = continue_branch(heading_error_raw(C, sigma, x, y, psi, kcb, ksb), e_prev)
-    return jump_pending(C, sigma, s1, s2, x, y, e, x * math.cos(psi) + y * math.sin(psi),
-                        kcb, ksb)
+# --- the continuous flow -------------------------------------------------------------------
+
+@njit(cache=True, error_model="numpy", inline="always")
+def closed_loop(
+    P: np.ndarray, C: np.ndarray, t: float, s: State, mode: Mode, seg: Segment, hold: Hold
+) -> Point:
+    """Right-hand side of the closed loop at (t, s), with the torques and commands there.
+
+    Continuous control (`hold.on` false): the law on the true state, saturated to the actuator
+    limits, with the heading error continued on the branch `mode.e`. Sampled control: the
+    torques held since the last control sample.
+    """
+    vc, cbc, sbc = current_vector(t, seg)
+    cpsi = math.cos(s.psi)
+    spsi = math.sin(s.psi)
+    xd = s.ur * cpsi - s.vr * spsi + vc * cbc
+    yd = s.ur * spsi + s.vr * cpsi + vc * sbc
+    ug = xd * cpsi + yd * spsi
+    vg = -xd * spsi + yd * cpsi
+    if hold.on:
+        cmd_u = hold.tau_u_cmd
+        cmd_r = hold.tau_r_cmd
+        tau_u = hold.tau_u
+        tau_r = hold.tau_r
+        urd = hold.u_rd
+        rd = hold.r_d
+        e = mode.e
+    else:
+        kn = known_current(C, vc, cbc, sbc)
+        e = continue_branch(heading_error_raw(C, mode.sigma, s.x, s.y, s.psi, kn.cb, kn.sb),
+                            mode.e)
+        cmd_u, cmd_r, urd, rd = control(C, mode.sigma, mode.s1, mode.s2, e, s,
+                                        Ground(ug, vg, xd, yd), kn)
+        tau_u = clip(cmd_u, -P[L.P_TAU_U_MAX], P[L.P_TAU_U_MAX])
+        tau_r = clip(cmd_r, -P[L.P_TAU_R_MAX], P[L.P_TAU_R_MAX])
+    dur, dvr, dr = plant_accelerations(P, s.ur, s.vr, s.r, tau_u, tau_r)
+    return Point(State(xd, yd, s.r, dur, dvr, dr), tau_u, tau_r, urd, rd, ug, vg, cmd_u, cmd_r,
+                 e, s.x * cpsi + s.y * spsi)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def jump_pending(C, sigma, s1, s2, x, y, e, rh, kcb, ksb) -> bool:
-    """guard_changed, from what closed_loop already computed at the point (e and r . h)."""
+def moved(s: State, h: float, d: State) -> State:
+    """s + h d, component by component."""
+    return State(s.x + h * d.x, s.y + h * d.y, s.psi + h * d.psi, s.ur + h * d.ur,
+                 s.vr + h * d.vr, s.r + h * d.r)
+
+
+@njit(cache=True, error_model="numpy")
+def rk4(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment, hold: Hold,
+        k1: State) -> State:
+    """One classical RK4 step of length h with the discrete state frozen; k1 = s' given."""
+    h2 = 0.5 * h
+    a = closed_loop(P, C, t + h2, moved(s, h2, k1), mode, seg, hold).d
+    b = closed_loop(P, C, t + h2, moved(s, h2, a), mode, seg, hold).d
+    c = closed_loop(P, C, t + h, moved(s, h, b), mode, seg, hold).d
+    h6 = h / 6.0
+    return State(
+        s.x + h6 * (k1.x + 2.0 * (a.x + b.x) + c.x),
+        s.y + h6 * (k1.y + 2.0 * (a.y + b.y) + c.y),
+        s.psi + h6 * (k1.psi + 2.0 * (a.psi + b.psi) + c.psi),
+        s.ur + h6 * (k1.ur + 2.0 * (a.ur + b.ur) + c.ur),
+        s.vr + h6 * (k1.vr + 2.0 * (a.vr + b.vr) + c.vr),
+        s.r + h6 * (k1.r + 2.0 * (a.r + b.r) + c.r),
+    )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def finite(s: State) -> bool:
+    return (math.isfinite(s.x) and math.isfinite(s.y) and math.isfinite(s.psi)
+            and math.isfinite(s.ur) and math.isfinite(s.vr) and math.isfinite(s.r))
+
+
+# --- guards and the crossing bisection -----------------------------------------------------
+
+@njit(cache=True, error_model="numpy", inline="always")
+def jump_pending(C, mode: Mode, x: float, y: float, e: float, rh: float, kcb: float,
+                 ksb: float) -> bool:
+    """Has the state crossed a surface the held discrete state depends on? From the point's
+    position, its heading error on the held branch `e` and r . [cos psi, sin psi] = `rh`."""
     if e >= math.pi or e < -math.pi:
         return True
+    sigma = mode.sigma
     if next_sigma(C, sigma, region_of(C, x, y, kcb, ksb)) != sigma:
         return True
     if sigma == 1:
-        if sgn(rh) != s1:
+        if sgn(rh) != mode.s1:
             return True
         px, py, _ = dipole_moment(C, kcb, ksb)
-        if sgn(px * x + py * y) != s2:
+        if sgn(px * x + py * y) != mode.s2:
             return True
     return False
+
+
+@njit(cache=True, error_model="numpy")
+def guard_changed(C, mode: Mode, s: State, kcb: float, ksb: float) -> bool:
+    """`jump_pending` at a state the closed loop was not evaluated at (the bisection's test)."""
+    e = continue_branch(heading_error_raw(C, mode.sigma, s.x, s.y, s.psi, kcb, ksb), mode.e)
+    return jump_pending(C, mode, s.x, s.y, e, s.x * math.cos(s.psi) + s.y * math.sin(s.psi),
+                        kcb, ksb)
+
+
+@njit(cache=True, error_model="numpy")
+def locate_crossing(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment,
+                    hold: Hold, k1: State, tol: float) -> float:
+    """Bracket the first guard change in (t, t + h] by bisection on re-integration from s.
+
+    Returns the bracket's upper end hi (h if the bracket never moved). The bracket is halved
+    at most MAX_HALVINGS times, and never below a few ulps of the time itself, whatever `tol`.
+    """
+    tol = max(tol, TOL_ULPS * EPS * (t + h))
+    lo = 0.0
+    hi = h
+    for _ in range(MAX_HALVINGS):
+        if not hi - lo > tol:
+            break
+        mid = 0.5 * (lo + hi)
+        if not (lo < mid < hi):
+            break
+        kcb, ksb = known_direction(C, t + mid, seg)
+        if guard_changed(C, mode, rk4(P, C, t, mid, s, mode, seg, hold, k1), kcb, ksb):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+# --- discrete dynamics ---------------------------------------------------------------------
+
+@njit(cache=True, error_model="numpy", inline="always")
+def mode_of(D: np.ndarray) -> Mode:
+    """The held discrete state as one value."""
+    return Mode(int(D[L.D_SIGMA]), D[L.D_S1], D[L.D_S2], D[L.D_E])
+
+
+@njit(cache=True, error_model="numpy")
+def initial_discrete(C: np.ndarray, s: State, kcb: float, ksb: float) -> np.ndarray:
+    """The discrete state at t = 0: sigma = 1 outside B(0, r0), else 3; branches from s."""
+    r0 = C[L.C_R0]
+    D = np.zeros(L.N_DISC)
+    sigma = 1 if s.x * s.x + s.y * s.y > r0 * r0 else 3
+    D[L.D_SIGMA] = sigma
+    D[L.D_S1] = sgn(s.x * math.cos(s.psi) + s.y * math.sin(s.psi))
+    px, py, _ = dipole_moment(C, kcb, ksb)
+    D[L.D_S2] = sgn(px * s.x + py * s.y)
+    D[L.D_E] = wrap(heading_error_raw(C, sigma, s.x, s.y, s.psi, kcb, ksb))
+    D[L.D_T_LAST_SWITCH] = math.nan
+    D[L.D_ENTERED] = 0.0 if sigma == 1 else 1.0
+    return D
 
 
 @njit(cache=True, error_model="numpy")
@@ -444,6 +544,199 @@ def apply_jump(C, D, t, xm, ym, psim, kcb, ksb, x, y, psi, timing, continuous, e
     D[L.D_E] = wrap(heading_error_raw(C, new_sigma, xm, ym, psim, kcb, ksb))
 
 
+# --- sampled control -----------------------------------------------------------------------
+
+@njit(cache=True, error_model="numpy", inline="always")
+def measure(S: np.ndarray, noise: np.ndarray, j: int, ch: int, value: float) -> float:
+    """Sensor channel `ch` at control sample j: truth + std * N(0, 1) draw + bias."""
+    z = noise[j, ch] if j < noise.shape[0] else 0.0
+    return value + S[L.S_SENSOR_STD + ch] * z + S[L.S_SENSOR_BIAS + ch]
+
+
+@njit(cache=True, error_model="numpy")
+def control_sample(P, C, S, t: float, s: State, seg: Segment, noise, j: int, D, hold: Hold,
+                   events, hbuf, metrics) -> tuple[Hold, tuple[float, float, float]]:
+    """Control sample j at time t: measure, switch (on the measurement), command, limit, hold.
+
+    Returns the new zero-order hold and the measured pose (x, y, psi).
+    """
+    ts = S[L.S_CONTROL_PERIOD]
+    vc, cbc, sbc = current_vector(t, seg)
+    cps = math.cos(s.psi)
+    sps = math.sin(s.psi)
+    xd = s.ur * cps - s.vr * sps + vc * cbc
+    yd = s.ur * sps + s.vr * cps + vc * sbc
+    m = State(measure(S, noise, j, 0, s.x), measure(S, noise, j, 1, s.y),
+              measure(S, noise, j, 2, s.psi), measure(S, noise, j, 3, s.ur),
+              measure(S, noise, j, 4, s.vr), measure(S, noise, j, 5, s.r))
+    um = measure(S, noise, j, 6, xd * cps + yd * sps)
+    vm = measure(S, noise, j, 7, -xd * sps + yd * cps)
+    cpm = math.cos(m.psi)
+    spm = math.sin(m.psi)
+    kcb, ksb = known_direction(C, t, seg)
+    apply_jump(C, D, t, m.x, m.y, m.psi, kcb, ksb, s.x, s.y, s.psi, L.TIMING_SAMPLE, False,
+               events, hbuf, metrics)
+    mode = mode_of(D)
+    kv = vc if C[L.C_KNOWN] > 0.5 else math.nan
+    cu, cr, urd, rd = control(C, mode.sigma, mode.s1, mode.s2, mode.e, m,
+                              Ground(um, vm, um * cpm - vm * spm, um * spm + vm * cpm),
+                              Known(kv, kcb, ksb))
+    du = P[L.P_TAU_U_RATE] * ts
+    dr = P[L.P_TAU_R_RATE] * ts
+    tau_u = clip(clip(cu, hold.tau_u - du, hold.tau_u + du), -P[L.P_TAU_U_MAX], P[L.P_TAU_U_MAX])
+    tau_r = clip(clip(cr, hold.tau_r - dr, hold.tau_r + dr), -P[L.P_TAU_R_MAX], P[L.P_TAU_R_MAX])
+    metrics[L.M_CONTROL_SAMPLES] += 1.0
+    return Hold(True, tau_u, tau_r, urd, rd, cu, cr), (m.x, m.y, m.psi)
+
+
+# --- logging -------------------------------------------------------------------------------
+
+@njit(cache=True, error_model="numpy", inline="always")
+def log_row(row, t: float, s: State, f: Point, sigma: int, vc: float, bc: float,
+            meas: tuple[float, float, float]) -> None:
+    """One logged sample (columns `layout.LOG_FIELDS`)."""
+    row[L.L_T] = t
+    row[L.L_X] = s.x
+    row[L.L_Y] = s.y
+    row[L.L_PSI] = s.psi
+    row[L.L_UR] = s.ur
+    row[L.L_VR] = s.vr
+    row[L.L_R] = s.r
+    row[L.L_U] = f.u
+    row[L.L_V] = f.v
+    row[L.L_TAU_U] = f.tau_u
+    row[L.L_TAU_R] = f.tau_r
+    row[L.L_URD] = f.u_rd
+    row[L.L_RD] = f.r_d
+    row[L.L_SIGMA] = sigma
+    row[L.L_POS_ERR] = math.sqrt(s.x * s.x + s.y * s.y)
+    row[L.L_CUR_SPEED] = vc
+    row[L.L_CUR_DIR] = bc
+    row[L.L_TAU_U_CMD] = f.tau_u_cmd
+    row[L.L_TAU_R_CMD] = f.tau_r_cmd
+    row[L.L_X_MEAS] = meas[0]
+    row[L.L_Y_MEAS] = meas[1]
+    row[L.L_PSI_MEAS] = meas[2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fill_event_torques(events, first: int, n_events: int, f: Point) -> int:
+    """The torques just after the jumps of this instant go into their event rows."""
+    n = min(n_events, events.shape[0])
+    for i in range(first, n):
+        events[i, L.E_TAU_U] = f.tau_u
+        events[i, L.E_TAU_R] = f.tau_r
+        events[i, L.E_TAU_U_CMD] = f.tau_u_cmd
+        events[i, L.E_TAU_R_CMD] = f.tau_r_cmd
+    return n
+
+
+# --- metrics -------------------------------------------------------------------------------
+
+@njit(cache=True, error_model="numpy", inline="always")
+def at_point(run: Running, f: Point, vc: float, s: State, on_grid: bool,
+             entered: bool) -> Running:
+    """Running metrics at an accepted point: peaks, current speed, grid-point error sums."""
+    p2 = s.x * s.x + s.y * s.y
+    min_pos2 = run.min_pos2
+    err2_sum = run.err2_sum
+    err2_count = run.err2_count
+    if on_grid:  # the points a full-rate log holds
+        min_pos2 = min(min_pos2, p2)
+        if entered:
+            err2_sum += p2
+            err2_count += 1
+    return Running(
+        run.steps, run.time1, run.time2, run.time3, run.eps, run.max_pos,
+        max(run.peak_u, abs(f.tau_u)), max(run.peak_r, abs(f.tau_r)),
+        max(run.peak_u_cmd, abs(f.tau_u_cmd)), max(run.peak_r_cmd, abs(f.tau_r_cmd)),
+        max(run.max_speed, abs(vc)), run.sat_u, run.sat_r, err2_sum, err2_count, min_pos2)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def counted_step(run: Running, f: Point, h: float) -> Running:
+    """One more RK4 sub-step of length h from the point f: count and saturated time."""
+    sat_u = run.sat_u + h if f.tau_u != f.tau_u_cmd else run.sat_u
+    sat_r = run.sat_r + h if f.tau_r != f.tau_r_cmd else run.sat_r
+    return Running(
+        run.steps + 1, run.time1, run.time2, run.time3, run.eps, run.max_pos, run.peak_u,
+        run.peak_r, run.peak_u_cmd, run.peak_r_cmd, run.max_speed, sat_u, sat_r, run.err2_sum,
+        run.err2_count, run.min_pos2)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def accepted_step(run: Running, sigma: int, dt_mode: float, pos: float, was_entered: bool,
+                  entered: bool, eps_entry: float) -> Running:
+    """An accepted sub-step of dt_mode in mode sigma ending at |r| = pos: time in mode, max |r|
+    and max |r| since the first entry (which starts at eps_entry when this step entered)."""
+    time1 = run.time1 + dt_mode if sigma == 1 else run.time1
+    time2 = run.time2 + dt_mode if sigma == 2 else run.time2
+    time3 = run.time3 + dt_mode if sigma == 3 else run.time3
+    eps = run.eps
+    if entered:
+        if not was_entered:
+            eps = eps_entry
+        if pos > eps:
+            eps = pos
+    return Running(
+        run.steps, time1, time2, time3, eps, max(run.max_pos, pos), run.peak_u, run.peak_r,
+        run.peak_u_cmd, run.peak_r_cmd, run.max_speed, run.sat_u, run.sat_r, run.err2_sum,
+        run.err2_count, run.min_pos2)
+
+
+@njit(cache=True, error_model="numpy")
+def init_metrics(metrics) -> None:
+    for i in range(L.N_METRICS):
+        metrics[i] = 0.0
+    for i in (L.M_T_ENTRY, L.M_EPS_AFTER_ENTRY, L.M_MIN_DWELL, L.M_HEADING_END3_MEDIAN,
+              L.M_HEADING_END3_MAX, L.M_RMS_ERROR):
+        metrics[i] = math.nan
+    metrics[L.M_MIN_ERROR] = math.inf
+
+
+@njit(cache=True, error_model="numpy")
+def finish_metrics(C, D, metrics, hbuf, run: Running, s: State, sigma: int, t: float,
+                   status: int, entered: bool) -> None:
+    """Write the running metrics and the end-of-run ones into the metrics vector."""
+    n_h = int(D[L.D_N_H])
+    if sigma == 3 and status == L.STATUS_OK:
+        metrics[L.M_SIGMA3_TOTAL] += 1.0
+        if n_h < hbuf.shape[0]:
+            hbuf[n_h] = abs(wrap(s.psi))
+            n_h += 1
+    metrics[L.M_HEADING_END3_COUNT] = n_h
+    if n_h > 0:
+        metrics[L.M_HEADING_END3_MEDIAN] = np.median(hbuf[:n_h])
+        metrics[L.M_HEADING_END3_MAX] = np.max(hbuf[:n_h])
+    if entered:
+        metrics[L.M_EPS_AFTER_ENTRY] = run.eps
+    metrics[L.M_STEPS] = run.steps
+    metrics[L.M_TIME_IN_MODE] = run.time1
+    metrics[L.M_TIME_IN_MODE + 1] = run.time2
+    metrics[L.M_TIME_IN_MODE + 2] = run.time3
+    metrics[L.M_ERR2_SUM] = run.err2_sum
+    metrics[L.M_ERR2_COUNT] = run.err2_count
+    if run.err2_count > 0:
+        metrics[L.M_RMS_ERROR] = math.sqrt(run.err2_sum / run.err2_count)
+    metrics[L.M_MIN_ERROR] = min(math.sqrt(run.min_pos2), metrics[L.M_MIN_ERROR])
+    metrics[L.M_FINAL_ERROR] = math.sqrt(s.x * s.x + s.y * s.y)
+    metrics[L.M_PEAK_TAU_U] = run.peak_u
+    metrics[L.M_PEAK_TAU_R] = run.peak_r
+    metrics[L.M_PEAK_TAU_U_CMD] = run.peak_u_cmd
+    metrics[L.M_PEAK_TAU_R_CMD] = run.peak_r_cmd
+    metrics[L.M_STATUS] = status
+    metrics[L.M_T_STOP] = t
+    metrics[L.M_MAX_POS_ERR] = run.max_pos
+    metrics[L.M_MAX_CURRENT_SPEED] = run.max_speed
+    if C[L.C_KNOWN] < 0.5 and run.max_speed > C[L.C_VMAX] * (1.0 + 1e-12):
+        metrics[L.M_CURRENT_ABOVE_BOUND] = 1.0
+    if t > 0.0:
+        metrics[L.M_SAT_FRACTION_U] = run.sat_u / t
+        metrics[L.M_SAT_FRACTION_R] = run.sat_r / t
+
+
+# --- the integration loop ------------------------------------------------------------------
+
 @njit(cache=True, error_model="numpy", nogil=True)
 def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf, metrics):
     """Integrate one scenario. Returns (number of logged samples, number of logged events).
@@ -467,312 +760,144 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     continuous = not sampled
     n_cur = cur_t.shape[0]
     n_steps = int(math.ceil(t_end / dt - 1e-9))
-    snap = 1e-9 * dt
-    max_samples = samples.shape[0]
+    snap = 1e-9 * dt  # a time event within snap of the grid point is taken at the grid point
     r0 = C[L.C_R0]
-    rate_u = P[L.P_TAU_U_RATE]
-    rate_r = P[L.P_TAU_R_RATE]
-    max_u = P[L.P_TAU_U_MAX]
-    max_r = P[L.P_TAU_R_MAX]
-
-    for i in range(L.N_METRICS):
-        metrics[i] = 0.0
-    metrics[L.M_T_ENTRY] = math.nan
-    metrics[L.M_EPS_AFTER_ENTRY] = math.nan
-    metrics[L.M_MIN_DWELL] = math.nan
-    metrics[L.M_HEADING_END3_MEDIAN] = math.nan
-    metrics[L.M_HEADING_END3_MAX] = math.nan
-    metrics[L.M_RMS_ERROR] = math.nan
-    metrics[L.M_MIN_ERROR] = math.inf
-
-    ring = np.full(cap, -math.inf)
+    init_metrics(metrics)
+    ring = np.full(cap, -math.inf)  # times of the last `cap` located events (Zeno guard)
     ring_pos = 0
 
-    # current schedule segment
-    seg = 0
-    seg_t, v0, b0, dv, db, cb0, sb0 = schedule_segment(cur_t, cur_v, cur_b, seg, linear)
-
-    x, y, psi, ur, vr, w = y0[0], y0[1], y0[2], y0[3], y0[4], y0[5]
-    kcb, ksb = known_direction(C, 0.0, seg_t, v0, b0, dv, db, cb0, sb0)
-    D = np.zeros(L.N_DISC)
-    sigma = 1 if x * x + y * y > r0 * r0 else 3
-    D[L.D_SIGMA] = sigma
-    D[L.D_S1] = sgn(x * math.cos(psi) + y * math.sin(psi))
-    px, py, _ = dipole_moment(C, kcb, ksb)
-    D[L.D_S2] = sgn(px * x + py * y)
-    D[L.D_E] = wrap(heading_error_raw(C, sigma, x, y, psi, kcb, ksb))
-    D[L.D_T_LAST_SWITCH] = math.nan
-    if sigma != 1:
-        D[L.D_ENTERED] = 1.0
+    i_seg = 0
+    seg = schedule_segment(cur_t, cur_v, cur_b, i_seg, linear)
+    s = State(y0[0], y0[1], y0[2], y0[3], y0[4], y0[5])
+    kcb, ksb = known_direction(C, 0.0, seg)
+    D = initial_discrete(C, s, kcb, ksb)
+    mode = mode_of(D)
+    entered = D[L.D_ENTERED] > 0.0
+    pos = math.sqrt(s.x * s.x + s.y * s.y)
+    if entered:
         metrics[L.M_T_ENTRY] = 0.0
-        metrics[L.M_EPS_AFTER_ENTRY] = math.sqrt(x * x + y * y)
-        metrics[L.M_MIN_ERROR] = metrics[L.M_EPS_AFTER_ENTRY]
-    s1 = D[L.D_S1]
-    s2 = D[L.D_S2]
-    e_prev = D[L.D_E]
+        metrics[L.M_MIN_ERROR] = pos
+    run = Running(0, 0.0, 0.0, 0.0, pos, pos, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0,
+                  math.inf)
 
-    # sampled control: held commands, applied torques, last measurement
     j_sample = 0
     next_sample = 0.0 if sampled else math.inf
-    hold_u = 0.0
-    hold_r = 0.0
-    hold_urd = 0.0
-    hold_rd = 0.0
-    cmd_u_h = 0.0
-    cmd_r_h = 0.0
-    xm, ym, psim = x, y, psi
-    n_noise = noise.shape[0]
-
+    hold = Hold(sampled, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    meas = (s.x, s.y, s.psi)  # the controller's last measured pose (sampled control)
+    f = closed_loop(P, C, 0.0, s, mode, seg, hold)
     f_ok = False
     ev_filled = 0
     n_samples = 0
     status = L.STATUS_OK
     t = 0.0
-    max_pos = math.sqrt(x * x + y * y)
-    peak_u = 0.0
-    peak_r = 0.0
-    peak_cu = 0.0
-    peak_cr = 0.0
-    max_speed = 0.0
-    sat_u = 0.0
-    sat_r = 0.0
-    err2_sum = 0.0  # x^2 + y^2 summed over the grid points after entry, in time order
-    err2_count = 0
-    min_pos2 = math.inf
 
     for k in range(n_steps + 1):
         t1 = min((k + 1) * dt, t_end)
         last = k == n_steps
         while True:
             if sampled and t >= next_sample - snap and not last:
-                # a control sample: measure, switch, command, limit, hold
-                vc_s, cbs, sbs = current_vector(t, seg_t, v0, b0, dv, db, cb0, sb0)
-                cps = math.cos(psi)
-                sps = math.sin(psi)
-                xd_t = ur * cps - vr * sps + vc_s * cbs
-                yd_t = ur * sps + vr * cps + vc_s * sbs
-                meas = np.empty(L.N_SENSOR)
-                truth = (x, y, psi, ur, vr, w, xd_t * cps + yd_t * sps, -xd_t * sps + yd_t * cps)
-                for ch in range(L.N_SENSOR):
-                    z = noise[j_sample, ch] if j_sample < n_noise else 0.0
-                    meas[ch] = (truth[ch] + S[L.S_SENSOR_STD + ch] * z
-                                + S[L.S_SENSOR_BIAS + ch])
-                xm, ym, psim = meas[0], meas[1], meas[2]
-                cpm = math.cos(psim)
-                spm = math.sin(psim)
-                xdm = meas[6] * cpm - meas[7] * spm
-                ydm = meas[6] * spm + meas[7] * cpm
-                kcs, kss = known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0)
-                apply_jump(C, D, t, xm, ym, psim, kcs, kss, x, y, psi, L.TIMING_SAMPLE, False,
-                           events, hbuf, metrics)
-                sigma = int(D[L.D_SIGMA])
-                s1 = D[L.D_S1]
-                s2 = D[L.D_S2]
-                e_prev = D[L.D_E]
-                kv = vc_s if C[L.C_KNOWN] > 0.5 else math.nan
-                cu, cr, hold_urd, hold_rd = control(
-                    C, sigma, s1, s2, e_prev, xm, ym, psim, meas[3], meas[4], meas[5], meas[6],
-                    meas[7], xdm, ydm, kv, kcs, kss)
-                cmd_u_h = cu
-                cmd_r_h = cr
-                hold_u = clip(clip(cu, hold_u - rate_u * ts, hold_u + rate_u * ts), -max_u, max_u)
-                hold_r = clip(clip(cr, hold_r - rate_r * ts, hold_r + rate_r * ts), -max_r, max_r)
-                metrics[L.M_CONTROL_SAMPLES] += 1.0
+                hold, meas = control_sample(P, C, S, t, s, seg, noise, j_sample, D, hold,
+                                            events, hbuf, metrics)
+                mode = mode_of(D)
                 j_sample += 1
                 next_sample = j_sample * ts
                 f_ok = False
-            # next time event inside this grid step: a current breakpoint or a control sample
-            # (a time event within snap of the grid point is taken at the grid point)
+            # the sub-step ends at the grid point, or before it at a time event
             t_stop = t1
-            if seg + 1 < n_cur and cur_t[seg + 1] < t_stop - snap:
-                t_stop = cur_t[seg + 1]
+            if i_seg + 1 < n_cur and cur_t[i_seg + 1] < t_stop - snap:
+                t_stop = cur_t[i_seg + 1]
             if next_sample < t_stop - snap:
                 t_stop = next_sample
             if not f_ok:
-                f = closed_loop(P, C, t, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                                seg_t, v0, b0, dv, db, cb0, sb0,
-                                sampled, hold_u, hold_r, hold_urd, hold_rd, cmd_u_h, cmd_r_h)
+                f = closed_loop(P, C, t, s, mode, seg, hold)
                 f_ok = True
-                # the torques just after the jumps of this instant go into their event rows
-                n_ev = min(int(D[L.D_N_EVENTS]), events.shape[0])
-                for i_ev in range(ev_filled, n_ev):
-                    events[i_ev, L.E_TAU_U] = f[6]
-                    events[i_ev, L.E_TAU_R] = f[7]
-                    events[i_ev, L.E_TAU_U_CMD] = f[12]
-                    events[i_ev, L.E_TAU_R_CMD] = f[13]
-                ev_filled = n_ev
-            peak_u = max(peak_u, abs(f[6]))
-            peak_r = max(peak_r, abs(f[7]))
-            peak_cu = max(peak_cu, abs(f[12]))
-            peak_cr = max(peak_cr, abs(f[13]))
-            vc_now, bc_now = current_at(t, seg_t, v0, b0, dv, db)
-            max_speed = max(max_speed, abs(vc_now))
+                ev_filled = fill_event_torques(events, ev_filled, int(D[L.D_N_EVENTS]), f)
+            vc, bc = current_at(t, seg)
             on_grid = t == k * dt or (last and t >= t_end)
-            if on_grid:  # the points a full-rate log holds
-                p2 = x * x + y * y
-                min_pos2 = min(min_pos2, p2)
-                if D[L.D_ENTERED] > 0.0:
-                    err2_sum += p2
-                    err2_count += 1
-            if n_samples < max_samples and (
+            run = at_point(run, f, vc, s, on_grid, entered)
+            if n_samples < samples.shape[0] and (
                 (k % log_every == 0 and t == k * dt) or (last and t >= t_end)
             ):
-                row = samples[n_samples]
-                row[L.L_T] = t
-                row[L.L_X] = x
-                row[L.L_Y] = y
-                row[L.L_PSI] = psi
-                row[L.L_UR] = ur
-                row[L.L_VR] = vr
-                row[L.L_R] = w
-                row[L.L_U] = f[10]
-                row[L.L_V] = f[11]
-                row[L.L_TAU_U] = f[6]
-                row[L.L_TAU_R] = f[7]
-                row[L.L_URD] = f[8]
-                row[L.L_RD] = f[9]
-                row[L.L_SIGMA] = sigma
-                row[L.L_POS_ERR] = math.sqrt(x * x + y * y)
-                row[L.L_CUR_SPEED] = vc_now
-                row[L.L_CUR_DIR] = bc_now
-                row[L.L_TAU_U_CMD] = f[12]
-                row[L.L_TAU_R_CMD] = f[13]
-                row[L.L_X_MEAS] = xm if sampled else x
-                row[L.L_Y_MEAS] = ym if sampled else y
-                row[L.L_PSI_MEAS] = psim if sampled else psi
+                log_row(samples[n_samples], t, s, f, mode.sigma, vc, bc,
+                        meas if sampled else (s.x, s.y, s.psi))
                 n_samples += 1
             if last or t >= t_end:
                 break
+
+            # RK4 with the discrete state frozen; the end point's evaluation serves the guards
+            # and, if nothing jumps, as the next sub-step's first stage
             h = t_stop - t
-            if f[6] != f[12]:
-                sat_u += h
-            if f[7] != f[13]:
-                sat_r += h
-            n1 = rk4(P, C, t, h, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                     seg_t, v0, b0, dv, db, cb0, sb0, sampled, hold_u, hold_r, hold_urd, hold_rd,
-                     cmd_u_h, cmd_r_h, f[0], f[1], f[2], f[3], f[4], f[5])
-            metrics[L.M_STEPS] += 1.0
-            ok = True
-            for q in n1:
-                if not math.isfinite(q):
-                    ok = False
-            if not ok:
+            run = counted_step(run, f, h)
+            s_end = rk4(P, C, t, h, s, mode, seg, hold, f.d)
+            if not finite(s_end):
                 status = L.STATUS_NONFINITE
                 break
             t_new = t_stop
             timing = L.TIMING_LOCATED
-            # the end point's evaluation serves the guards and, if nothing jumps, as the next
-            # sub-step's first RK4 stage
-            f1 = closed_loop(P, C, t_stop, n1[0], n1[1], n1[2], n1[3], n1[4], n1[5], sigma,
-                             s1, s2, e_prev, seg_t, v0, b0, dv, db, cb0, sb0,
-                             sampled, hold_u, hold_r, hold_urd, hold_rd, cmd_u_h, cmd_r_h)
-            e_cont = f1[14]
-            kcb1, ksb1 = known_direction(C, t_stop, seg_t, v0, b0, dv, db, cb0, sb0)
-            jump = continuous and jump_pending(C, sigma, s1, s2, n1[0], n1[1], e_cont, f1[15],
-                                               kcb1, ksb1)
+            f1 = closed_loop(P, C, t_stop, s_end, mode, seg, hold)
+            kcb, ksb = known_direction(C, t_stop, seg)
+            jump = continuous and jump_pending(C, mode, s_end.x, s_end.y, f1.e, f1.rh, kcb, ksb)
             if jump:
                 if t_stop - ring[ring_pos] >= 1.0:
-                    lo = 0.0
-                    hi = h
-                    while hi - lo > tol:
-                        mid = 0.5 * (lo + hi)
-                        m = rk4(P, C, t, mid, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                                seg_t, v0, b0, dv, db, cb0, sb0, False, 0.0, 0.0, 0.0, 0.0,
-                                0.0, 0.0, f[0], f[1], f[2], f[3], f[4], f[5])
-                        kcbm, ksbm = known_direction(C, t + mid, seg_t, v0, b0, dv, db,
-                                                     cb0, sb0)
-                        if guard_changed(C, sigma, s1, s2, e_prev, m[0], m[1], m[2],
-                                         kcbm, ksbm):
-                            hi = mid
-                        else:
-                            lo = mid
+                    hi = locate_crossing(P, C, t, h, s, mode, seg, hold, f.d, tol)
                     if hi < h:
-                        n1 = rk4(P, C, t, hi, x, y, psi, ur, vr, w, sigma, s1, s2, e_prev,
-                                 seg_t, v0, b0, dv, db, cb0, sb0, False, 0.0, 0.0, 0.0, 0.0,
-                                 0.0, 0.0, f[0], f[1], f[2], f[3], f[4], f[5])
+                        s_end = rk4(P, C, t, hi, s, mode, seg, hold, f.d)
                         t_new = t + hi
-                        kcb1, ksb1 = known_direction(C, t_new, seg_t, v0, b0, dv, db, cb0, sb0)
+                        kcb, ksb = known_direction(C, t_new, seg)
                     ring[ring_pos] = t_new
                     ring_pos = (ring_pos + 1) % cap
                     metrics[L.M_EVENTS_LOCATED] += 1.0
                 else:
                     timing = L.TIMING_STEP_END
                     metrics[L.M_EVENTS_CAPPED] += 1.0
-            # advance
-            if jump:
                 f_ok = False
             else:
                 f = f1
-            metrics[L.M_TIME_IN_MODE + sigma - 1] += t_new - t
-            x_old, y_old, t_old = x, y, t
-            x, y, psi, ur, vr, w = n1
+
+            # accept the sub-step
+            sigma_step = mode.sigma
+            dt_step = t_new - t
+            s_old = s
+            t_old = t
+            s = s_end
             t = t_new
-            pos2 = x * x + y * y
+            pos2 = s.x * s.x + s.y * s.y
             if pos2 > sanity2:
+                # the time in mode counts this sub-step; |r| metrics stop before it
+                run = accepted_step(run, sigma_step, dt_step, -math.inf, entered, entered, 0.0)
                 status = L.STATUS_LEFT_SANITY_RADIUS
                 break
             pos = math.sqrt(pos2)
-            max_pos = max(max_pos, pos)
+            eps_entry = pos
             if sampled and D[L.D_ENTERED] == 0.0 and pos2 <= r0 * r0:
                 # first true entry: interpolate |r|^2 linearly inside the sub-step
-                p_old = x_old * x_old + y_old * y_old
+                p_old = s_old.x * s_old.x + s_old.y * s_old.y
                 frac = (p_old - r0 * r0) / (p_old - pos2) if p_old > pos2 else 1.0
                 D[L.D_ENTERED] = 1.0
                 metrics[L.M_T_ENTRY] = t_old + frac * (t - t_old)
-                metrics[L.M_EPS_AFTER_ENTRY] = r0
                 metrics[L.M_MIN_ERROR] = r0
-            if seg + 1 < n_cur and t >= cur_t[seg + 1] - snap:
-                seg += 1
-                seg_t, v0, b0, dv, db, cb0, sb0 = schedule_segment(cur_t, cur_v, cur_b, seg,
-                                                                   linear)
-                kcb1, ksb1 = known_direction(C, t, seg_t, v0, b0, dv, db, cb0, sb0)
+                eps_entry = r0
+            if i_seg + 1 < n_cur and t >= cur_t[i_seg + 1] - snap:
+                i_seg += 1
+                seg = schedule_segment(cur_t, cur_v, cur_b, i_seg, linear)
+                kcb, ksb = known_direction(C, t, seg)
                 jump = continuous
                 f_ok = False
             if jump:
-                apply_jump(C, D, t, x, y, psi, kcb1, ksb1, x, y, psi, timing, True, events,
-                           hbuf, metrics)
-                sigma = int(D[L.D_SIGMA])
-                s1 = D[L.D_S1]
-                s2 = D[L.D_S2]
-                e_prev = D[L.D_E]
+                apply_jump(C, D, t, s.x, s.y, s.psi, kcb, ksb, s.x, s.y, s.psi, timing, True,
+                           events, hbuf, metrics)
+                mode = mode_of(D)
             elif continuous:
-                e_prev = e_cont
-            if D[L.D_ENTERED] > 0.0 and pos > metrics[L.M_EPS_AFTER_ENTRY]:
-                metrics[L.M_EPS_AFTER_ENTRY] = pos
+                mode = Mode(mode.sigma, mode.s1, mode.s2, f1.e)
+            was_entered = entered
+            entered = D[L.D_ENTERED] > 0.0
+            run = accepted_step(run, sigma_step, dt_step, pos, was_entered, entered, eps_entry)
             if t >= t1:
                 break
         if status != L.STATUS_OK:
             break
 
-    n_h = int(D[L.D_N_H])
-    if sigma == 3 and n_h < hbuf.shape[0] and status == L.STATUS_OK:
-        hbuf[n_h] = abs(wrap(psi))
-        n_h += 1
-    if sigma == 3 and status == L.STATUS_OK:
-        metrics[L.M_SIGMA3_TOTAL] += 1.0
-    metrics[L.M_HEADING_END3_COUNT] = n_h
-    metrics[L.M_ERR2_SUM] = err2_sum
-    metrics[L.M_ERR2_COUNT] = err2_count
-    if err2_count > 0:
-        metrics[L.M_RMS_ERROR] = math.sqrt(err2_sum / err2_count)
-    metrics[L.M_MIN_ERROR] = min(math.sqrt(min_pos2), metrics[L.M_MIN_ERROR])
-    if n_h > 0:
-        metrics[L.M_HEADING_END3_MEDIAN] = np.median(hbuf[:n_h])
-        metrics[L.M_HEADING_END3_MAX] = np.max(hbuf[:n_h])
-    metrics[L.M_FINAL_ERROR] = math.sqrt(x * x + y * y)
-    metrics[L.M_PEAK_TAU_U] = peak_u
-    metrics[L.M_PEAK_TAU_R] = peak_r
-    metrics[L.M_PEAK_TAU_U_CMD] = peak_cu
-    metrics[L.M_PEAK_TAU_R_CMD] = peak_cr
-    metrics[L.M_STATUS] = status
-    metrics[L.M_T_STOP] = t
-    metrics[L.M_MAX_POS_ERR] = max_pos
-    metrics[L.M_MAX_CURRENT_SPEED] = max_speed
-    if C[L.C_KNOWN] < 0.5 and max_speed > C[L.C_VMAX] * (1.0 + 1e-12):
-        metrics[L.M_CURRENT_ABOVE_BOUND] = 1.0
-    if t > 0.0:
-        metrics[L.M_SAT_FRACTION_U] = sat_u / t
-        metrics[L.M_SAT_FRACTION_R] = sat_r / t
+    finish_metrics(C, D, metrics, hbuf, run, s, mode.sigma, t, status, entered)
     return n_samples, int(D[L.D_N_EVENTS])
 
 
