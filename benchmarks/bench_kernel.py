@@ -6,12 +6,15 @@ The C yardstick (benchmarks/yardstick/refsim.c, plain C99 RK4 of the same model 
 location or logs: a lower bound) is built with `gcc -std=c99 -O2 -ffp-contract=off` into a
 temporary directory when gcc is present. dpctl's kernel (fig7, 40 s at 1 kHz, no log) and the C
 binary are timed interleaved, round after round, and the medians compared: the machine is noisy,
-only the ratio measured in one run means anything. Target (issue 12): kernel <= 1.25x the C time.
+only the ratio measured in one run means anything; the CPU-time ratio (thread CPU time of the
+kernel, rusage of the C process) is the one that holds up on a loaded machine. Target (issue 12):
+kernel <= 1.25x the C time.
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import shutil
 import statistics
 import subprocess
@@ -54,10 +57,14 @@ def yardstick_output(exe: Path, *args: str) -> dict[str, str]:
     return dict(line.split("=", 1) for line in out.splitlines() if "=" in line)
 
 
-def c_seconds(exe: Path, reps: int) -> list[float]:
-    """Wall times of the C RK4 loop on fig7 (40 s at 1 kHz), timed inside the binary."""
+def c_seconds(exe: Path, reps: int) -> tuple[list[float], float]:
+    """Wall times of the C RK4 loop on fig7 (40 s at 1 kHz), timed inside the binary, and the
+    process's CPU time per repetition (user + system from rusage; includes its tiny start-up)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     out = yardstick_output(exe, "scenario=fig7", "dt=1e-3", f"reps={reps}")
-    return [float(v) for v in out["wall_s_each"].split(",")]
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime) / reps
+    return [float(v) for v in out["wall_s_each"].split(",")], cpu
 
 
 def kernel_timer(inputs: KernelInputs):
@@ -67,12 +74,15 @@ def kernel_timer(inputs: KernelInputs):
     hbuf = np.zeros(10_000)
     metrics = np.zeros(L.N_METRICS)
 
-    def once() -> tuple[float, int]:
+    def once() -> tuple[float, float, int]:
+        """(wall s, CPU s of this thread, RK4 sub-steps) of one run."""
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         simulate_one(inputs.plant, inputs.controller, inputs.settings, inputs.current_t,
                      inputs.current_speed, inputs.current_direction, inputs.initial_state,
                      inputs.sensor_noise, samples, events, hbuf, metrics)
-        return time.perf_counter() - t0, int(metrics[L.M_STEPS])
+        t1 = time.perf_counter()
+        return t1 - t0, time.thread_time() - c0, int(metrics[L.M_STEPS])
 
     return once
 
@@ -98,26 +108,36 @@ def main() -> None:
 
     once = kernel_timer(pack(load_scenario(FIG7)))
     t0 = time.perf_counter()
-    _, steps = once()
+    steps = once()[2]
     print(f"first kernel call (compile or cache load): {time.perf_counter() - t0:.2f} s")
     with tempfile.TemporaryDirectory(prefix="dpctl-bench-") as tmp:
         exe = build_yardstick(Path(tmp))
-        k_times: list[float] = []
-        c_times: list[float] = []
+        k_wall: list[float] = []
+        k_cpu: list[float] = []
+        c_wall: list[float] = []
+        c_cpu: list[float] = []
         for _ in range(args.rounds):
-            k_times += [once()[0] for _ in range(args.per_round)]
+            for _ in range(args.per_round):
+                w, c, _ = once()
+                k_wall.append(w)
+                k_cpu.append(c)
             if exe is not None:
-                c_times += c_seconds(exe, args.per_round)
-    k = statistics.median(k_times)
+                w_list, c = c_seconds(exe, args.per_round)
+                c_wall += w_list
+                c_cpu.append(c)
+    kw = statistics.median(k_wall)
+    kc = statistics.median(k_cpu)
     print(f"kernel, fig7 (40 s at 1 kHz, no log, {steps} RK4 sub-steps incl. event cuts): "
-          f"median {k * 1e3:.2f} ms over {len(k_times)} runs -> {steps / k / 1e6:.2f} M steps/s")
-    if c_times:
-        c = statistics.median(c_times)
-        ratio = k / c
-        print(f"C yardstick, same case, interleaved: median {c * 1e3:.2f} ms over "
-              f"{len(c_times)} runs -> {40_000 / c / 1e6:.2f} M steps/s")
-        print(f"kernel / C = {ratio:.2f}x (target <= {KERNEL_TARGET}x: "
-              f"{'met' if ratio <= KERNEL_TARGET else 'NOT met'})")
+          f"median {kw * 1e3:.2f} ms wall, {kc * 1e3:.2f} ms CPU over {len(k_wall)} runs "
+          f"-> {steps / kw / 1e6:.2f} M steps/s")
+    if c_wall:
+        cw = statistics.median(c_wall)
+        cc = statistics.median(c_cpu)
+        print(f"C yardstick, same case, interleaved: median {cw * 1e3:.2f} ms wall, "
+              f"{cc * 1e3:.2f} ms CPU (per repetition) -> {40_000 / cw / 1e6:.2f} M steps/s")
+        for what, ratio in (("wall", kw / cw), ("CPU", kc / cc)):
+            print(f"kernel / C ({what} time) = {ratio:.2f}x (target <= {KERNEL_TARGET}x: "
+                  f"{'met' if ratio <= KERNEL_TARGET else 'NOT met'})")
     if not args.skip_process:
         proc = process_seconds(5)
         print(f"whole process, `dpctl run fig7.yaml` (warm cache, incl. MCAP log): "

@@ -112,9 +112,8 @@ def test_bisection_is_bounded_whatever_the_tolerance() -> None:
     hi = K.locate_crossing(inputs.plant, inputs.controller, 0.0, 0.1, s, mode, seg, hold, k1,
                            0.0)
     assert 0.0 < hi <= 0.1
-    assert K.guard_changed(inputs.controller, mode,
-                           K.rk4(inputs.plant, inputs.controller, 0.0, hi, s, mode, seg, hold,
-                                 k1), math.nan, math.nan)
+    end, f = K.step(inputs.plant, inputs.controller, 0.0, hi, hi, s, mode, seg, hold, k1)
+    assert K.jump_pending(inputs.controller, mode, end.x, end.y, f.e, f.rh, math.nan, math.nan)
 
 
 def test_a_subnormal_linear_schedule_segment_gives_no_nan() -> None:

@@ -75,30 +75,30 @@ Running = namedtuple("Running", (
     "peak_r_cmd", "max_speed", "sat_u", "sat_r", "err2_sum", "err2_count", "min_pos2"))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def sgn(a: float) -> float:
     """The paper's sign: +1 for a >= 0, -1 for a < 0."""
     return 1.0 if a >= 0.0 else -1.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def wrap(a: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     return a - TWO_PI * math.floor((a + math.pi) * INV_TWO_PI)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def clip(a: float, lo: float, hi: float) -> float:
     return lo if a < lo else (hi if a > hi else a)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def dipole_direction(x: float, y: float, phi_p: float) -> float:
     """Direction of F(r) = 2 (p.r) r - p (r.r): 2 atan2(y, x) - phi_p (lambda = 2)."""
     return 2.0 * math.atan2(y, x) - phi_p
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def dipole_moment(C: np.ndarray, kcb: float, ksb: float) -> tuple[float, float, float]:
     """Dipole moment p = (px, py) and phi_p the controller uses.
 
@@ -113,7 +113,7 @@ def dipole_moment(C: np.ndarray, kcb: float, ksb: float) -> tuple[float, float, 
     return 1.0, 0.0, 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def side(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> float:
     """Side function s(r): known current r . vhat, unknown current -x. s >= 0 is A / G1."""
     if C[L.C_KNOWN] > 0.5:
@@ -121,7 +121,7 @@ def side(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> float:
     return -x
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def region_of(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> int:
     """Region code A, B (outside the goal ball) or G1, G2 (inside)."""
     r0 = C[L.C_R0]
@@ -131,7 +131,7 @@ def region_of(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> int:
     return L.REGION_G1 if downstream else L.REGION_G2
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
     """The hysteresis table of EQUATIONS.md section 3, applied until it no longer changes."""
     known = C[L.C_KNOWN] > 0.5
@@ -158,7 +158,7 @@ def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
     return sigma
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def heading_error_raw(
     C: np.ndarray, sigma: int, x: float, y: float, psi: float, kcb: float, ksb: float
 ) -> float:
@@ -172,13 +172,13 @@ def heading_error_raw(
     return psi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def continue_branch(raw: float, e_prev: float) -> float:
     """The heading error on the branch held since the last accepted point (continuous in time)."""
     return e_prev + wrap(raw - e_prev)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def known_current(C: np.ndarray, vc: float, cbc: float, sbc: float) -> Known:
     """What the controller is told of the current: all of it if known, else NaN (never read)."""
     if C[L.C_KNOWN] > 0.5:
@@ -186,7 +186,7 @@ def known_current(C: np.ndarray, vc: float, cbc: float, sbc: float) -> Known:
     return Known(math.nan, math.nan, math.nan)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def control(
     C: np.ndarray, sigma: int, s1: float, s2: float, e: float, s: State, vel: Ground, kn: Known
 ) -> tuple[float, float, float, float]:
@@ -256,7 +256,7 @@ def control(
     return tau_u, tau_r, urd, rd
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def plant_accelerations(
     P: np.ndarray, ur: float, vr: float, r: float, tau_u: float, tau_r: float
 ) -> tuple[float, float, float]:
@@ -291,13 +291,13 @@ def schedule_segment(cur_t, cur_v, cur_b, i: int, linear: bool) -> Segment:
     return Segment(cur_t[i], cur_v[i], b0, dv, db, math.cos(b0), math.sin(b0))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def current_at(t: float, seg: Segment) -> tuple[float, float]:
     """True current (speed, direction) at t inside the segment (linear in t)."""
     return seg.v0 + seg.dv * (t - seg.t0), seg.b0 + seg.db * (t - seg.t0)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def current_vector(t: float, seg: Segment) -> tuple[float, float, float]:
     """True current speed and cos/sin of its direction at t (trig reused when constant)."""
     vc = seg.v0 + seg.dv * (t - seg.t0)
@@ -307,7 +307,7 @@ def current_vector(t: float, seg: Segment) -> tuple[float, float, float]:
     return vc, math.cos(bc), math.sin(bc)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def known_direction(C: np.ndarray, t: float, seg: Segment) -> tuple[float, float]:
     """cos/sin of the current direction if the controller knows it, else NaN."""
     if C[L.C_KNOWN] > 0.5:
@@ -356,14 +356,14 @@ def closed_loop(
                  e, s.x * cpsi + s.y * spsi)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def moved(s: State, h: float, d: State) -> State:
     """s + h d, component by component."""
     return State(s.x + h * d.x, s.y + h * d.y, s.psi + h * d.psi, s.ur + h * d.ur,
                  s.vr + h * d.vr, s.r + h * d.r)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def rk4(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment, hold: Hold,
         k1: State) -> State:
     """One classical RK4 step of length h with the discrete state frozen; k1 = s' given."""
@@ -382,7 +382,21 @@ def rk4(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment, hold: Hold
     )
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+#: the closed loop as a called function: the evaluation after a jump or a control sample
+evaluate = njit(cache=True, error_model="numpy")(closed_loop.py_func)
+
+
+@njit(cache=True, error_model="numpy")
+def step(P, C, t: float, h: float, t_to: float, s: State, mode: Mode, seg: Segment, hold: Hold,
+         k1: State) -> tuple[State, Point]:
+    """RK4 from (t, s) over h, and the closed loop at its end t_to (= t + h as the caller rounds
+    it): the end point's evaluation serves the guards and, if nothing jumps, as the next step's
+    k1. The one compiled copy of the four evaluations a step takes (main loop and bisection)."""
+    end = rk4(P, C, t, h, s, mode, seg, hold, k1)
+    return end, closed_loop(P, C, t_to, end, mode, seg, hold)
+
+
+@njit(cache=True, error_model="numpy")
 def finite(s: State) -> bool:
     return (math.isfinite(s.x) and math.isfinite(s.y) and math.isfinite(s.psi)
             and math.isfinite(s.ur) and math.isfinite(s.vr) and math.isfinite(s.r))
@@ -390,7 +404,7 @@ def finite(s: State) -> bool:
 
 # --- guards and the crossing bisection -----------------------------------------------------
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def jump_pending(C, mode: Mode, x: float, y: float, e: float, rh: float, kcb: float,
                  ksb: float) -> bool:
     """Has the state crossed a surface the held discrete state depends on? From the point's
@@ -410,14 +424,6 @@ def jump_pending(C, mode: Mode, x: float, y: float, e: float, rh: float, kcb: fl
 
 
 @njit(cache=True, error_model="numpy")
-def guard_changed(C, mode: Mode, s: State, kcb: float, ksb: float) -> bool:
-    """`jump_pending` at a state the closed loop was not evaluated at (the bisection's test)."""
-    e = continue_branch(heading_error_raw(C, mode.sigma, s.x, s.y, s.psi, kcb, ksb), mode.e)
-    return jump_pending(C, mode, s.x, s.y, e, s.x * math.cos(s.psi) + s.y * math.sin(s.psi),
-                        kcb, ksb)
-
-
-@njit(cache=True, error_model="numpy")
 def locate_crossing(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment,
                     hold: Hold, k1: State, tol: float) -> float:
     """Bracket the first guard change in (t, t + h] by bisection on re-integration from s.
@@ -434,8 +440,9 @@ def locate_crossing(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment
         mid = 0.5 * (lo + hi)
         if not (lo < mid < hi):
             break
+        m, fm = step(P, C, t, mid, t + mid, s, mode, seg, hold, k1)
         kcb, ksb = known_direction(C, t + mid, seg)
-        if guard_changed(C, mode, rk4(P, C, t, mid, s, mode, seg, hold, k1), kcb, ksb):
+        if jump_pending(C, mode, m.x, m.y, fm.e, fm.rh, kcb, ksb):
             hi = mid
         else:
             lo = mid
@@ -444,7 +451,7 @@ def locate_crossing(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment
 
 # --- discrete dynamics ---------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def mode_of(D: np.ndarray) -> Mode:
     """The held discrete state as one value."""
     return Mode(int(D[L.D_SIGMA]), D[L.D_S1], D[L.D_S2], D[L.D_E])
@@ -574,8 +581,8 @@ def control_sample(P, C, S, t: float, s: State, seg: Segment, noise, j: int, D, 
     cpm = math.cos(m.psi)
     spm = math.sin(m.psi)
     kcb, ksb = known_direction(C, t, seg)
-    apply_jump(C, D, t, m.x, m.y, m.psi, kcb, ksb, s.x, s.y, s.psi, L.TIMING_SAMPLE, False,
-               events, hbuf, metrics)
+    apply_jump(C, D, t, m.x, m.y, m.psi, kcb, ksb, s.x, s.y, s.psi, L.TIMING_SAMPLE,
+               not hold.on, events, hbuf, metrics)  # hold.on: a runtime False, not a literal
     mode = mode_of(D)
     kv = vc if C[L.C_KNOWN] > 0.5 else math.nan
     cu, cr, urd, rd = control(C, mode.sigma, mode.s1, mode.s2, mode.e, m,
@@ -591,7 +598,7 @@ def control_sample(P, C, S, t: float, s: State, seg: Segment, noise, j: int, D, 
 
 # --- logging -------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def log_row(row, t: float, s: State, f: Point, sigma: int, vc: float, bc: float,
             meas: tuple[float, float, float]) -> None:
     """One logged sample (columns `layout.LOG_FIELDS`)."""
@@ -619,7 +626,7 @@ def log_row(row, t: float, s: State, f: Point, sigma: int, vc: float, bc: float,
     row[L.L_PSI_MEAS] = meas[2]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def fill_event_torques(events, first: int, n_events: int, f: Point) -> int:
     """The torques just after the jumps of this instant go into their event rows."""
     n = min(n_events, events.shape[0])
@@ -633,7 +640,7 @@ def fill_event_torques(events, first: int, n_events: int, f: Point) -> int:
 
 # --- metrics -------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def at_point(run: Running, f: Point, vc: float, s: State, on_grid: bool,
              entered: bool) -> Running:
     """Running metrics at an accepted point: peaks, current speed, grid-point error sums."""
@@ -653,7 +660,7 @@ def at_point(run: Running, f: Point, vc: float, s: State, on_grid: bool,
         max(run.max_speed, abs(vc)), run.sat_u, run.sat_r, err2_sum, err2_count, min_pos2)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def counted_step(run: Running, f: Point, h: float) -> Running:
     """One more RK4 sub-step of length h from the point f: count and saturated time."""
     sat_u = run.sat_u + h if f.tau_u != f.tau_u_cmd else run.sat_u
@@ -664,7 +671,7 @@ def counted_step(run: Running, f: Point, h: float) -> Running:
         run.err2_count, run.min_pos2)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def accepted_step(run: Running, sigma: int, dt_mode: float, pos: float, was_entered: bool,
                   entered: bool, eps_entry: float) -> Running:
     """An accepted sub-step of dt_mode in mode sigma ending at |r| = pos: time in mode, max |r|
@@ -682,6 +689,30 @@ def accepted_step(run: Running, sigma: int, dt_mode: float, pos: float, was_ente
         run.steps, time1, time2, time3, eps, max(run.max_pos, pos), run.peak_u, run.peak_r,
         run.peak_u_cmd, run.peak_r_cmd, run.max_speed, run.sat_u, run.sat_r, run.err2_sum,
         run.err2_count, run.min_pos2)
+
+
+@njit(cache=True, error_model="numpy")
+def sift_down(a, start: int, end: int) -> None:
+    root = start
+    while 2 * root + 1 <= end:
+        child = 2 * root + 1
+        if child + 1 <= end and a[child] < a[child + 1]:
+            child += 1
+        if a[root] < a[child]:
+            a[root], a[child] = a[child], a[root]
+            root = child
+        else:
+            return
+
+
+@njit(cache=True, error_model="numpy")
+def heapsort(a, n: int) -> None:
+    """Sort a[:n] ascending in place (the median's; np.median costs seconds of compile)."""
+    for start in range((n - 2) // 2, -1, -1):
+        sift_down(a, start, n - 1)
+    for end in range(n - 1, 0, -1):
+        a[0], a[end] = a[end], a[0]
+        sift_down(a, 0, end - 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -706,8 +737,13 @@ def finish_metrics(C, D, metrics, hbuf, run: Running, s: State, sigma: int, t: f
             n_h += 1
     metrics[L.M_HEADING_END3_COUNT] = n_h
     if n_h > 0:
-        metrics[L.M_HEADING_END3_MEDIAN] = np.median(hbuf[:n_h])
-        metrics[L.M_HEADING_END3_MAX] = np.max(hbuf[:n_h])
+        heapsort(hbuf, n_h)  # hbuf is scratch
+        half = n_h // 2
+        if n_h % 2 == 0:
+            metrics[L.M_HEADING_END3_MEDIAN] = (hbuf[half - 1] + hbuf[half]) / 2
+        else:
+            metrics[L.M_HEADING_END3_MEDIAN] = hbuf[half]
+        metrics[L.M_HEADING_END3_MAX] = hbuf[n_h - 1]
     if entered:
         metrics[L.M_EPS_AFTER_ENTRY] = run.eps
     metrics[L.M_STEPS] = run.steps
@@ -784,7 +820,6 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     next_sample = 0.0 if sampled else math.inf
     hold = Hold(sampled, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     meas = (s.x, s.y, s.psi)  # the controller's last measured pose (sampled control)
-    f = closed_loop(P, C, 0.0, s, mode, seg, hold)
     f_ok = False
     ev_filled = 0
     n_samples = 0
@@ -809,7 +844,7 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
             if next_sample < t_stop - snap:
                 t_stop = next_sample
             if not f_ok:
-                f = closed_loop(P, C, t, s, mode, seg, hold)
+                f = evaluate(P, C, t, s, mode, seg, hold)
                 f_ok = True
                 ev_filled = fill_event_torques(events, ev_filled, int(D[L.D_N_EVENTS]), f)
             vc, bc = current_at(t, seg)
@@ -824,24 +859,22 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
             if last or t >= t_end:
                 break
 
-            # RK4 with the discrete state frozen; the end point's evaluation serves the guards
-            # and, if nothing jumps, as the next sub-step's first stage
+            # RK4 with the discrete state frozen, and the guards at the end point
             h = t_stop - t
             run = counted_step(run, f, h)
-            s_end = rk4(P, C, t, h, s, mode, seg, hold, f.d)
+            s_end, f1 = step(P, C, t, h, t_stop, s, mode, seg, hold, f.d)
             if not finite(s_end):
                 status = L.STATUS_NONFINITE
                 break
             t_new = t_stop
             timing = L.TIMING_LOCATED
-            f1 = closed_loop(P, C, t_stop, s_end, mode, seg, hold)
             kcb, ksb = known_direction(C, t_stop, seg)
             jump = continuous and jump_pending(C, mode, s_end.x, s_end.y, f1.e, f1.rh, kcb, ksb)
             if jump:
                 if t_stop - ring[ring_pos] >= 1.0:
                     hi = locate_crossing(P, C, t, h, s, mode, seg, hold, f.d, tol)
                     if hi < h:
-                        s_end = rk4(P, C, t, hi, s, mode, seg, hold, f.d)
+                        s_end, _ = step(P, C, t, hi, t + hi, s, mode, seg, hold, f.d)
                         t_new = t + hi
                         kcb, ksb = known_direction(C, t_new, seg)
                     ring[ring_pos] = t_new
@@ -884,8 +917,8 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
                 jump = continuous
                 f_ok = False
             if jump:
-                apply_jump(C, D, t, s.x, s.y, s.psi, kcb, ksb, s.x, s.y, s.psi, timing, True,
-                           events, hbuf, metrics)
+                apply_jump(C, D, t, s.x, s.y, s.psi, kcb, ksb, s.x, s.y, s.psi, timing,
+                           continuous, events, hbuf, metrics)
                 mode = mode_of(D)
             elif continuous:
                 mode = Mode(mode.sigma, mode.s1, mode.s2, f1.e)
