@@ -186,7 +186,7 @@ def known_current(C: np.ndarray, vc: float, cbc: float, sbc: float) -> Known:
     return Known(math.nan, math.nan, math.nan)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def control(
     C: np.ndarray, sigma: int, s1: float, s2: float, e: float, s: State, vel: Ground, kn: Known
 ) -> tuple[float, float, float, float]:
