@@ -208,7 +208,7 @@ def test_shipped_files_name_their_schema_on_the_first_line() -> None:
     assert len(files) >= 10
     for f in files:
         first = f.read_text().splitlines()[0]
-        kind = "sweep" if f.parent.name == "sweeps" else "scenario"
+        kind = {"paper": "scenario", "sweeps": "sweep"}.get(f.parent.name, f.parent.name)
         assert first == f"# yaml-language-server: $schema=../../schemas/{kind}.schema.json", f
         target = (f.parent / first.split("=", 1)[1]).resolve()
         assert target == (SCHEMAS / f"{kind}.schema.json").resolve() and target.exists()

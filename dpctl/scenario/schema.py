@@ -270,12 +270,15 @@ def all_schemas() -> dict[str, dict[str, Any]]:
     out = {"scenario.schema.json": scenario_schema()}
     for name, factory in DPCTL_TOPICS.values():
         out[f"{name}.schema.json"] = factory()
+    from dpctl.falsify.models import envelope_schema, falsify_schema
     from dpctl.sweep.models import sweep_schema
 
     example = {"sweep": {"name": "ci-small", "base": "../paper/fig7.yaml", "combine": "grid",
                          "vary": {"current.direction_deg": {"range": {
                              "start": 0, "stop": 315, "step": 45}}}}}
     out["sweep.schema.json"] = standardise(sweep_schema(), example)
+    out["falsify.schema.json"] = standardise(falsify_schema())
+    out["envelope.schema.json"] = standardise(envelope_schema())
     return out
 
 
