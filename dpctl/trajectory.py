@@ -13,7 +13,7 @@ The arrays stay what the kernel and the log writer use (`samples`, `events`,
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -101,7 +101,7 @@ def flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def metrics_frame(rows: list[dict[str, Any]], names: list[str] | None = None) -> pd.DataFrame:
+def metrics_frame(rows: Sequence[Mapping[str, Any]], names: list[str] | None = None) -> pd.DataFrame:
     """A DataFrame of flat metrics, one row per run (`names` as the ``name`` column), with
     typed columns (nullable floats for metrics that may be None) and units in ``attrs``."""
     pd = _pandas()
