@@ -85,7 +85,7 @@ class Metrics(dict[str, Any]):
         return f"Metrics({shown}, ... {len(self)} metrics)"
 
 
-def flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
+def flat_metrics(metrics: Mapping[str, Any]) -> dict[str, Any]:
     """The metrics as flat scalar columns: ``transitions`` -> ``transitions_1_2`` ... (0 when
     absent), ``time_in_mode_s`` -> ``time_in_mode_s_1`` ...; units: `units.flat_metric_units`."""
     out: dict[str, Any] = {}
@@ -101,7 +101,8 @@ def flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def metrics_frame(rows: Sequence[Mapping[str, Any]], names: list[str] | None = None) -> pd.DataFrame:
+def metrics_frame(rows: Sequence[Mapping[str, Any]],
+                  names: list[str] | None = None) -> pd.DataFrame:
     """A DataFrame of flat metrics, one row per run (`names` as the ``name`` column), with
     typed columns (nullable floats for metrics that may be None) and units in ``attrs``."""
     pd = _pandas()
