@@ -89,7 +89,7 @@ def throughput(workers: int, n: int) -> dict:  # type: ignore[no-untyped-def]
     from dpctl.falsify.batch import BatchEvaluator
     from dpctl.falsify.search import run_search
     from dpctl.sweep.engine import run_sweep
-    from dpctl.sweep.models import sweep_from_text
+    from dpctl.sweep.load import sweep_from_text
 
     space = space_for(45)
     t0 = time.perf_counter()  # both timings include starting the worker pool

@@ -161,7 +161,7 @@ def dask_section(args: argparse.Namespace, tmp: Path) -> None:
     import distributed
 
     from dpctl.sweep.engine import run_sweep
-    from dpctl.sweep.models import sweep_from_text
+    from dpctl.sweep.load import sweep_from_text
 
     f = tmp / "dask.yaml"
     f.write_text(sweep_text("dask", args.dask_rows, 40.0, 0.001))

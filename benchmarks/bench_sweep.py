@@ -41,7 +41,7 @@ sweep:
 
 def one(sweep_file: Path, out: Path, workers: int, chunk: int | None) -> dict[str, float]:
     from dpctl.sweep.engine import run_sweep
-    from dpctl.sweep.models import load_sweep
+    from dpctl.sweep.load import load_sweep
 
     t0 = time.perf_counter()
     sweep = load_sweep(sweep_file)

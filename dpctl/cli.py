@@ -290,7 +290,7 @@ def validate(
         try:
             kind = file_kind(f)
             if kind == "sweep":
-                from dpctl.sweep.models import load_sweep
+                from dpctl.sweep.load import load_sweep
 
                 load_sweep(f)
             elif kind is not None:
@@ -317,7 +317,7 @@ def schema(
         "(dpctl.State, dpctl.ModeSwitch, dpctl.SignFlip)", metavar="NAME")] = "scenario",
 ) -> None:
     """Print the JSON Schema of scenario files (or write all schemas to a folder)."""
-    from dpctl.scenario.schema import all_schemas, dumps, write_schemas
+    from dpctl.schemas import all_schemas, dumps, write_schemas
 
     if write is not None:
         for p in write_schemas(write):

@@ -15,7 +15,7 @@ from dpctl.falsify.batch import BatchEvaluator
 from dpctl.falsify.envelope import run_envelope
 from dpctl.falsify.load import envelope_from_text, load_envelope
 from dpctl.sweep.engine import run_sweep
-from dpctl.sweep.models import sweep_from_text
+from dpctl.sweep.load import sweep_from_text
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "scenarios" / "envelope").glob("*.yaml"))

@@ -17,7 +17,7 @@ from dpctl.cli import main
 from dpctl.errors import InputError
 from dpctl.scenario.loader import load_scenario, scenario_from_text
 from dpctl.scenario.models import Scenario
-from dpctl.sweep.models import load_sweep
+from dpctl.sweep.load import load_sweep
 
 HERE = Path(__file__).resolve().parent
 CORPUS = HERE / "malformed"

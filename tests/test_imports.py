@@ -215,19 +215,8 @@ def test_no_module_level_cycle_between_rooms() -> None:
 
 #: deferred imports that still close a cycle, each with why it is left and how it goes away
 #: (the test fails on any other, and on these once they are gone: then drop the entry)
-KNOWN_INSIDE_ROOM = {
-    ("dpctl.sweep.expand", "dpctl.sweep.models"):
-        "models.sweep_from_text calls expand.expand, expand builds models' Row and Sweep; fix: "
-        "the load pipeline (sweep_from_text, load_sweep) in its own dpctl/sweep/load.py "
-        "(left while the sweep loading is being rewritten in parallel)",
-}
-KNOWN_BACK_EDGES = {
-    ("dpctl.scenario.schema", "dpctl.log.schemas"):
-        "all_schemas() gathers every schema file; fix: all_schemas/write_schemas in a room "
-        "above scenario, log and sweep (e.g. dpctl/schemas.py)",
-    ("dpctl.scenario.schema", "dpctl.sweep.models"): "the same all_schemas()",
-    ("dpctl.scenario.schema", "dpctl.falsify.models"): "the same all_schemas()",
-}
+KNOWN_INSIDE_ROOM: dict[tuple[str, str], str] = {}
+KNOWN_BACK_EDGES: dict[tuple[str, str], str] = {}
 
 
 def _reaches(graph: dict[str, set[str]], a: str, b: str) -> bool:

@@ -30,7 +30,7 @@ from dpctl.scenario.loader import load_scenario  # noqa: E402
 from dpctl.simulate import simulate  # noqa: E402
 from dpctl.sweep import report as sweep_report_mod  # noqa: E402
 from dpctl.sweep.engine import run_sweep  # noqa: E402
-from dpctl.sweep.models import load_sweep  # noqa: E402
+from dpctl.sweep.load import load_sweep  # noqa: E402
 from dpctl.verdict import evaluate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -90,7 +90,7 @@ def test_verdict_and_sweep_columns_follow_the_registry(tmp_path) -> None:
     cols = criterion_columns(v)
     assert set(cols) == ({f"pass_{n}" for n in criteria.NAMES}
                          | {f"margin_{n}" for n in criteria.NAMES} | {"margin"})
-    from dpctl.sweep.models import load_sweep
+    from dpctl.sweep.load import load_sweep
     from dpctl.sweep.store import table_schema
 
     p = tmp_path / "sw.yaml"

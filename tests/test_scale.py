@@ -16,7 +16,7 @@ import pytest
 from dpctl.errors import InputError
 from dpctl.sweep import expand
 from dpctl.sweep.engine import run_sweep
-from dpctl.sweep.models import sweep_from_text
+from dpctl.sweep.load import sweep_from_text
 from dpctl.sweep.replay import WorstRows, worst_rows
 from dpctl.sweep.store import tables_equal
 

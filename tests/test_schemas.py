@@ -8,7 +8,7 @@ from pathlib import Path
 import jsonschema
 import yaml
 
-from dpctl.scenario.schema import all_schemas, dumps
+from dpctl.schemas import all_schemas, dumps
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMAS = ROOT / "schemas"

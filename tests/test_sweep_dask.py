@@ -8,7 +8,7 @@ import distributed  # in the test extra: a missing Dask fails, it does not skip
 
 from dpctl.cli import main
 from dpctl.sweep.engine import run_sweep
-from dpctl.sweep.models import load_sweep
+from dpctl.sweep.load import load_sweep
 from dpctl.sweep.store import tables_equal
 
 SWEEP = """\

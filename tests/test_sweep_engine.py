@@ -15,7 +15,7 @@ from dpctl.errors import InputError
 from dpctl.run import run_scenario
 from dpctl.simulate import simulate
 from dpctl.sweep.engine import run_sweep
-from dpctl.sweep.models import load_sweep
+from dpctl.sweep.load import load_sweep
 from dpctl.sweep.progress import Progress
 from dpctl.sweep.store import tables_equal
 

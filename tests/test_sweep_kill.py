@@ -13,7 +13,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 from dpctl.sweep.engine import run_sweep
-from dpctl.sweep.models import load_sweep
+from dpctl.sweep.load import load_sweep
 from dpctl.sweep.store import tables_equal
 
 SWEEP = """\

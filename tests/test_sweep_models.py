@@ -11,7 +11,8 @@ import yaml
 from dpctl.cli import main
 from dpctl.errors import InputError
 from dpctl.sweep.expand import range_values
-from dpctl.sweep.models import Range, load_sweep, sweep_from_text, sweep_schema
+from dpctl.sweep.load import load_sweep, sweep_from_text
+from dpctl.sweep.models import Range, sweep_schema
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "scenarios" / "sweeps"

@@ -11,7 +11,7 @@ import pytest
 
 from dpctl.simulate import simulate
 from dpctl.sweep.engine import run_sweep
-from dpctl.sweep.models import load_sweep
+from dpctl.sweep.load import load_sweep
 from dpctl.sweep.store import base_parameters
 from dpctl.trajectory import flat_metrics
 

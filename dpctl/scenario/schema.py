@@ -22,10 +22,8 @@ form (``'-1e1 %'``).
 from __future__ import annotations
 
 import copy
-import json
 import re
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 from dpctl.scenario.models import Scenario
@@ -261,34 +259,3 @@ def standardise(schema: dict[str, Any], example: dict[str, Any] | None = None
 def scenario_schema() -> dict[str, Any]:
     """The JSON Schema of scenario files (``schemas/scenario.schema.json``)."""
     return standardise(Scenario.model_json_schema(), EXAMPLE)
-
-
-def all_schemas() -> dict[str, dict[str, Any]]:
-    """File name -> schema, for everything under `schemas/`."""
-    from dpctl.log.schemas import DPCTL_TOPICS
-
-    out = {"scenario.schema.json": scenario_schema()}
-    for name, factory in DPCTL_TOPICS.values():
-        out[f"{name}.schema.json"] = factory()
-    from dpctl.falsify.models import envelope_schema, falsify_schema
-    from dpctl.sweep.models import sweep_schema
-
-    example = {"sweep": {"name": "ci-small", "base": "../paper/fig7.yaml", "combine": "grid",
-                         "vary": {"current.direction_deg": {"range": {
-                             "start": 0, "stop": 315, "step": 45}}}}}
-    out["sweep.schema.json"] = standardise(sweep_schema(), example)
-    out["falsify.schema.json"] = standardise(falsify_schema())
-    out["envelope.schema.json"] = standardise(envelope_schema())
-    return out
-
-
-def dumps(schema: dict[str, Any]) -> str:
-    return json.dumps(schema, indent=2, sort_keys=False) + "\n"
-
-
-def write_schemas(directory: str | Path) -> list[Path]:
-    """(Re)generate every schema file in `directory`."""
-    from dpctl.atomic import write_text_atomic
-
-    d = Path(directory)
-    return [write_text_atomic(d / name, dumps(s)) for name, s in all_schemas().items()]

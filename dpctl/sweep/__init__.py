@@ -12,10 +12,14 @@ __all__ = ["load_sweep", "run_sweep", "sweep_report", "sweep_schema"]
 
 
 def __getattr__(name: str) -> Any:  # lazy: `dpctl validate` never imports the kernel
-    if name in ("load_sweep", "sweep_schema"):
-        from dpctl.sweep import models
+    if name == "load_sweep":
+        from dpctl.sweep.load import load_sweep
 
-        return getattr(models, name)
+        return load_sweep
+    if name == "sweep_schema":
+        from dpctl.sweep.models import sweep_schema
+
+        return sweep_schema
     if name == "run_sweep":
         from dpctl.sweep.engine import run_sweep
 

@@ -56,7 +56,7 @@ def sweep_command(
     echo: Callable[[str], None] = print,
 ) -> int:
     """Run the sweep command; return the exit code (InputError for bad input)."""
-    from dpctl.sweep.models import load_sweep
+    from dpctl.sweep.load import load_sweep
 
     rate_required = parse_rate(require_pass_rate)
     sweep = load_sweep(file)

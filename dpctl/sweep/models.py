@@ -3,9 +3,9 @@
 A sweep file is a YAML mapping with one top-level key, `sweep:`. It names a base scenario (a
 path relative to the sweep file, or an inline scenario mapping) and the axes to vary, each
 addressed by a dotted path into the scenario (`current.direction_deg`, `controller.gains.k1`,
-`initial`). `load_sweep(path)` validates the file, expands every row and validates each generated
-scenario with the scenario models, so a sweep that loads runs; problems are reported all at once
-with file:line:col (see `dpctl.scenario.loader.InputError`).
+`initial`). `dpctl.sweep.load.load_sweep(path)` validates the file, expands every row and
+validates each generated scenario with the scenario models, so a sweep that loads runs; problems
+are reported all at once with file:line:col (see `dpctl.errors.InputError`).
 """
 
 from __future__ import annotations
@@ -338,61 +338,6 @@ def resolve_base(
         problems.extend(validation_problems(exc, smap, Scenario, prefix=loc))
         return None, None
     return bdata, None
-
-
-def sweep_from_text(text: str, file: str = "<string>", base_dir: Path | None = None) -> Sweep:
-    """Validate sweep YAML text, expand and validate every row; raise InputError."""
-    from dpctl.sweep.expand import expand
-
-    data, smap = parse_yaml(text, file)
-    problems: list[Problem] = []
-    raw_vary = data.get("sweep", {}).get("vary") if isinstance(data.get("sweep"), dict) else None
-    for path in raw_vary if isinstance(raw_vary, dict) else ():
-        msg = check_path(str(path))
-        if msg is not None:
-            problems.append(_problems_at(smap, ("sweep", "vary", path), f"sweep.vary.{path}",
-                                         msg, key=True))
-    try:
-        spec = SweepFile.model_validate(data).sweep
-    except ValidationError as exc:
-        problems += validation_problems(exc, smap, SweepFile)
-        problems.sort(key=lambda p: (p.line, p.col))
-        raise InputError(problems) from None
-
-    for i, axis in enumerate(spec.vary.values()):
-        path = list(spec.vary)[i]
-        if axis.distribution is not None and spec.combine != "random":
-            problems.append(_problems_at(
-                smap, ("sweep", "vary", path, "distribution"), f"sweep.vary.{path}.distribution",
-                f"a distribution needs combine: random (this sweep combines by {spec.combine});"
-                " use values or range"))
-    for hm in spec.report.heatmaps or []:
-        for ax in (hm.x, hm.y):
-            if ax not in spec.vary:
-                problems.append(_problems_at(smap, ("sweep", "report", "heatmaps"),
-                                             "sweep.report.heatmaps",
-                                             f"'{ax}' is not an axis of this sweep"))
-    for ln in spec.report.lines or []:
-        if ln.axis not in spec.vary:
-            problems.append(_problems_at(smap, ("sweep", "report", "lines"), "sweep.report.lines",
-                                         f"'{ln.axis}' is not an axis of this sweep"))
-
-    bdata, base_file = resolve_base(spec.base, smap, file, base_dir, ("sweep", "base"),
-                                    spec.name, problems)
-    if problems or bdata is None:
-        problems.sort(key=lambda p: (p.file != file, p.file, p.line, p.col))
-        raise InputError(problems)
-
-    sweep = Sweep(spec=spec, file=file, text=text, smap=smap, base_data=bdata,
-                  base_file=base_file, raw=data["sweep"])
-    expand(sweep)  # fills rows and fingerprint; raises InputError on invalid rows
-    return sweep
-
-
-def load_sweep(path: str | Path) -> Sweep:
-    """Load, validate and expand a sweep file."""
-    p = Path(path)
-    return sweep_from_text(read_text(p), str(p))
 
 
 def sweep_schema() -> dict[str, Any]:

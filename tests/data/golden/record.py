@@ -69,7 +69,7 @@ def case_name(path: Path) -> str:
 
 def sweep_rows() -> list[dict]:
     from dpctl.sweep.expand import expand
-    from dpctl.sweep.models import load_sweep
+    from dpctl.sweep.load import load_sweep
 
     docs = []
     for f in sorted((ROOT / "scenarios" / "sweeps").glob("*.yaml")):
