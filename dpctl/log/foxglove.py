@@ -23,8 +23,16 @@ from typing import Any
 
 import numpy as np
 
-from dpctl.core import layout as L
+from dpctl.log.schemas import EVENT_COLUMN, FLIP_HEADING, KIND_MODE, REGION_NAMES, STATE_COLUMN
 from dpctl.modes import APPROACH, MODES
+
+#: columns of a state row, by name (`dpctl.log.schemas.STATE_FIELDS`)
+COL_T, COL_X, COL_Y, COL_PSI, COL_SIGMA = (
+    STATE_COLUMN[f] for f in ("t", "x", "y", "psi", "sigma"))
+#: columns of a kernel event row, by name (`dpctl.log.schemas.EVENT_FIELDS`)
+EV_FROM, EV_KIND, EV_LOCATED, EV_POS_ERR, EV_PSI, EV_REGION, EV_T, EV_TO = (
+    EVENT_COLUMN[f] for f in ("from", "kind", "located", "pos_err", "psi", "region", "t", "to"))
+
 
 FRAME_WORLD = "map"
 FRAME_BODY = "base_link"
@@ -149,18 +157,18 @@ def goal_scene(t_ns: int, r0: float, eps: float, current: tuple[float, float] | 
 
 
 def _switch_text(t: float, ev: np.ndarray) -> tuple[int, str]:
-    a, b = int(ev[L.E_FROM]), int(ev[L.E_TO])
-    region = L.REGION_NAMES[int(ev[L.E_REGION])]
+    a, b = int(ev[EV_FROM]), int(ev[EV_TO])
+    region = REGION_NAMES[int(ev[EV_REGION])]
     text = (f"sigma {a} -> {b} at t = {t:.6f} s in region {region}: now {SIGMA_NAMES[b]}; "
-            f"|r| = {ev[L.E_POS_ERR]:.4f} m, psi = {math.degrees(ev[L.E_PSI]):.2f} deg")
-    if ev[L.E_LOCATED] < 0.5:
+            f"|r| = {ev[EV_POS_ERR]:.4f} m, psi = {math.degrees(ev[EV_PSI]):.2f} deg")
+    if ev[EV_LOCATED] < 0.5:
         return WARNING, text + " (not located: Zeno guard, applied at the step end)"
     return INFO, text
 
 
 def _flip_text(t: float, ev: np.ndarray) -> str:
-    which = ("sgn(r . heading)" if ev[L.E_KIND] == L.KIND_FLIP_HEADING_SIGN else "sgn(p . r)")
-    return (f"{which} flipped {int(ev[L.E_FROM]):+d} -> {int(ev[L.E_TO]):+d} at t = {t:.6f} s "
+    which = ("sgn(r . heading)" if ev[EV_KIND] == FLIP_HEADING else "sgn(p . r)")
+    return (f"{which} flipped {int(ev[EV_FROM]):+d} -> {int(ev[EV_TO]):+d} at t = {t:.6f} s "
             "(u_rd jumps)")
 
 
@@ -168,7 +176,7 @@ def _pose_indices(samples: np.ndarray) -> list[int]:
     """Samples that get a /vehicle/pose and /tf message: at most POSE_MAX_RATE_HZ, and the last."""
     if len(samples) == 0:
         return []
-    t = samples[:, L.L_T]
+    t = samples[:, COL_T]
     gap = 1.0 / POSE_MAX_RATE_HZ - 1e-9
     out = [0]
     for i in range(1, len(t)):
@@ -188,7 +196,7 @@ def _path_instants(samples: np.ndarray) -> list[tuple[int, list[int]]]:
     """
     if len(samples) == 0:
         return []
-    t = samples[:, L.L_T]
+    t = samples[:, COL_T]
     span = max(float(t[-1] - t[0]), 1e-9)
     spacing = max(0.05, span / PATH_MAX_POSES)
     period = max(0.5, span / PATH_MAX_MESSAGES)
@@ -232,8 +240,8 @@ def foxglove_messages(traj: Any, verdict: Any) -> list[tuple[int, str, bytes]]:
     s = traj.scenario
     samples = traj.samples
     out: list[tuple[int, str, bytes]] = []
-    t_all = [log_time_ns(float(t)) for t in samples[:, L.L_T]]
-    poses = [_pose_json(float(r[L.L_X]), float(r[L.L_Y]), float(r[L.L_PSI])) for r in samples]
+    t_all = [log_time_ns(float(t)) for t in samples[:, COL_T]]
+    poses = [_pose_json(float(r[COL_X]), float(r[COL_Y]), float(r[COL_PSI])) for r in samples]
     for i in _pose_indices(samples):
         t_ns = t_all[i]
         st = _stamp_json(t_ns)
@@ -257,14 +265,14 @@ def foxglove_messages(traj: Any, verdict: Any) -> list[tuple[int, str, bytes]]:
     cur = None if s.current is None else (s.current.speed_mps, s.current_direction_rad)
     put(0, "/goal", goal_scene(0, s.controller.r0_m, s.eps_m, cur))
     known = "known" if s.controller.knows_current else "unknown"
-    sigma0 = int(samples[0, L.L_SIGMA]) if len(samples) else APPROACH
+    sigma0 = int(samples[0, COL_SIGMA]) if len(samples) else APPROACH
     put(0, "/controller/log", log_message(
         0, INFO, f"start: scenario {s.name}, {known} current, sigma = {sigma0} "
                  f"({SIGMA_NAMES[sigma0]}), r0 = {s.controller.r0_m:g} m, eps = {s.eps_m:g} m"))
     for ev in traj.events:
-        t = float(ev[L.E_T])
+        t = float(ev[EV_T])
         t_ns = log_time_ns(t)
-        if ev[L.E_KIND] == L.KIND_MODE:
+        if ev[EV_KIND] == KIND_MODE:
             level, text = _switch_text(t, ev)
         else:
             level, text = DEBUG, _flip_text(t, ev)

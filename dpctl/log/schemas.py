@@ -29,7 +29,15 @@ FLIP_FIELDS: tuple[str, ...] = tuple("which" if f == "kind" else f for f in EVEN
                                      if f not in ("region", "psi", "pos_err"))
 #: /dpctl/flip `which`, by the kernel's event kind
 FLIP_WHICH = {_layout.KIND_FLIP_HEADING_SIGN: "heading", _layout.KIND_FLIP_DIPOLE_SIGN: "dipole"}
-_COLUMN = {f: i for i, f in enumerate(EVENT_FIELDS)}
+#: a kernel event row's kind: a mode switch (the others are the sgn() flips of FLIP_WHICH)
+KIND_MODE = _layout.KIND_MODE
+FLIP_HEADING = _layout.KIND_FLIP_HEADING_SIGN
+#: an event row's `region` code -> its name
+REGION_NAMES: tuple[str, ...] = _layout.REGION_NAMES
+#: column of each field in a state row (`Trajectory.samples`) and in a kernel event row
+STATE_COLUMN = {f: i for i, f in enumerate(STATE_FIELDS)}
+EVENT_COLUMN = {f: i for i, f in enumerate(EVENT_FIELDS)}
+_COLUMN = EVENT_COLUMN
 
 
 def event_message(row: Sequence[float]) -> tuple[str, dict[str, Any]]:

@@ -11,16 +11,26 @@ from mcap.writer import Writer
 
 from dpctl import __version__
 from dpctl.atomic import atomic_path
-from dpctl.core import layout as L
 from dpctl.log.foxglove import foxglove_records
-from dpctl.log.schemas import DPCTL_TOPICS, LOG_FORMAT_VERSION, LOG_PROFILE, event_message
+from dpctl.log.schemas import (
+    DPCTL_TOPICS,
+    LOG_FORMAT_VERSION,
+    LOG_PROFILE,
+    STATE_COLUMN,
+    STATE_FIELDS,
+    event_message,
+)
 from dpctl.scenario.loader import scenario_to_yaml
+
+#: the time column of a state row
+COL_T = STATE_COLUMN["t"]
+
 
 if TYPE_CHECKING:
     from dpctl.simulate import Trajectory
     from dpctl.verdict import Verdict
 
-_STATE_JSON = "{" + ", ".join(f'"{f}": %r' for f in L.LOG_FIELDS) + "}"
+_STATE_JSON = "{" + ", ".join(f'"{f}": %r' for f in STATE_FIELDS) + "}"
 
 
 def state_messages(samples: Any) -> list[bytes]:
@@ -37,7 +47,7 @@ def state_messages(samples: Any) -> list[bytes]:
     if np.isfinite(samples).all():
         text = ((_STATE_JSON + "\n") * len(samples)) % tuple(samples.ravel().tolist())
         return text.encode().split(b"\n")[:-1]
-    return [json.dumps({f: _clean(float(v)) for f, v in zip(L.LOG_FIELDS, row, strict=True)}
+    return [json.dumps({f: _clean(float(v)) for f, v in zip(STATE_FIELDS, row, strict=True)}
                        ).encode() for row in samples]
 
 
@@ -81,7 +91,7 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
         # merge samples and events in time order so the file reads well front to back
         messages: list[tuple[int, int, bytes]] = []
         state = chan["/dpctl/state"]
-        times = traj.samples[:, L.L_T].tolist()
+        times = traj.samples[:, COL_T].tolist()
         messages += [(ns(t), state, data)
                      for t, data in zip(times, state_messages(traj.samples), strict=True)]
         for ev in traj.events:
@@ -99,7 +109,7 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
             "dpctl_version": __version__,
             "scenario": traj.scenario.name,
             "log_every_steps": str(int(round(
-                (traj.samples[1, L.L_T] - traj.samples[0, L.L_T]) / traj.scenario.simulation.dt_s
+                (traj.samples[1, COL_T] - traj.samples[0, COL_T]) / traj.scenario.simulation.dt_s
             ))) if len(traj.samples) > 1 else "1",
             "dt_s": repr(traj.scenario.simulation.dt_s),
         })

@@ -33,9 +33,14 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Wedge  # noqa: E402
 
 from dpctl.atomic import atomic_path  # noqa: E402
-from dpctl.core import layout as L  # noqa: E402
 from dpctl.log.reader import LogData  # noqa: E402
+from dpctl.log.schemas import STATE_COLUMN, STATE_FIELDS  # noqa: E402
 from dpctl.modes import MODES  # noqa: E402
+
+#: columns of a state row, by name (`dpctl.log.schemas.STATE_FIELDS`)
+COL_T, COL_X, COL_Y, COL_PSI, COL_SIGMA, COL_POS_ERR = (
+    STATE_COLUMN[f] for f in ("t", "x", "y", "psi", "sigma", "pos_err"))
+
 
 MODE_COLORS = {m.number: m.colour for m in MODES}
 MODE_LABELS = {m.number: m.label for m in MODES}
@@ -76,11 +81,11 @@ def mode_intervals(log: LogData) -> list[tuple[float, float, int]]:
     """(start, end, sigma) of every interval between switches, from the exact switch times."""
     S = log.samples
     out = []
-    t0, sig = float(S[0, L.L_T]), int(S[0, L.L_SIGMA])
+    t0, sig = float(S[0, COL_T]), int(S[0, COL_SIGMA])
     for ev in log.modes:
         out.append((t0, float(ev[0]), sig))
         t0, sig = float(ev[0]), int(ev[2])
-    out.append((t0, float(S[-1, L.L_T]), sig))
+    out.append((t0, float(S[-1, COL_T]), sig))
     return out
 
 
@@ -153,9 +158,9 @@ def save_figure(fig: Figure, out_dir: str | Path, stem: str) -> dict[str, Path]:
 def _path_points(log: LogData, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
     """x, y of the samples inside [t0, t1] plus the exact switch points at both ends."""
     S = log.samples
-    t = S[:, L.L_T]
+    t = S[:, COL_T]
     sel = (t >= t0) & (t <= t1)
-    xs, ys = list(S[sel, L.L_X]), list(S[sel, L.L_Y])
+    xs, ys = list(S[sel, COL_X]), list(S[sel, COL_Y])
     ev = log.modes
     if len(ev):
         at0 = ev[ev[:, 0] == t0]
@@ -237,7 +242,7 @@ def _draw_path(ax: Any, log: LogData, arrows: int, zoom: bool) -> None:
         ax.plot(log.modes[:, 4], log.modes[:, 5], linestyle="none", marker="o", markersize=3,
                 markerfacecolor="white", markeredgecolor="black", markeredgewidth=0.7, zorder=4)
     S = log.samples
-    x, y, psi, sigmas = S[:, L.L_X], S[:, L.L_Y], S[:, L.L_PSI], S[:, L.L_SIGMA]
+    x, y, psi, sigmas = S[:, COL_X], S[:, COL_Y], S[:, COL_PSI], S[:, COL_SIGMA]
     lim = 1.6 * eps
     idx = np.flatnonzero((np.abs(x) <= lim) & (np.abs(y) <= lim)) if zoom else np.arange(len(S))
     if len(idx) > 1 and arrows:
@@ -293,9 +298,9 @@ def path_figure(log: LogData) -> Figure:
     az = fig.add_subplot(gs[0, 1])
     side = fig.add_subplot(gs[0, 2])
     _draw_path(ax, log, arrows=16, zoom=False)
-    x0, y0, p0 = S[0, L.L_X], S[0, L.L_Y], S[0, L.L_PSI]
-    xs = np.r_[S[:, L.L_X], -eps, eps]
-    ys = np.r_[S[:, L.L_Y], -eps, eps]
+    x0, y0, p0 = S[0, COL_X], S[0, COL_Y], S[0, COL_PSI]
+    xs = np.r_[S[:, COL_X], -eps, eps]
+    ys = np.r_[S[:, COL_Y], -eps, eps]
     span = max(np.ptp(xs), np.ptp(ys))
     ax.plot([x0], [y0], marker="s", color="black", markersize=6, zorder=6)
     ax.annotate("", xy=(x0 + 0.12 * span * math.cos(p0), y0 + 0.12 * span * math.sin(p0)),
@@ -317,7 +322,7 @@ def path_figure(log: LogData) -> Figure:
     az.set_ylim(-lim, lim)
     az.set_title(f"near the goal (|x|, |y| ≤ {lim:.2g} m)")
 
-    present = {int(v) for v in np.unique(S[:, L.L_SIGMA])} | {int(v) for v in log.modes[:, 2]}
+    present = {int(v) for v in np.unique(S[:, COL_SIGMA])} | {int(v) for v in log.modes[:, 2]}
     handles = [*mode_legend_handles(present),
                Patch(facecolor=BALL_COLOR, alpha=0.3, edgecolor=BALL_COLOR,
                      label=f"B(0, r0), r0 = {s.controller.r0_m:g} m"),
@@ -351,21 +356,21 @@ def error_figure(log: LogData) -> Figure:
     fig, (ax, side) = plt.subplots(1, 2, figsize=(11, 3.8), width_ratios=[2.3, 1])
     iv = mode_intervals(log)
     shade_modes(ax, iv)
-    t, e = envelope(S[:, L.L_T], S[:, L.L_POS_ERR])
+    t, e = envelope(S[:, COL_T], S[:, COL_POS_ERR])
     _error_lines(ax, t, e, r0, eps, labels=True)
     entry = log.modes[log.modes[:, 1] == 1, 0] if len(log.modes) else np.zeros(0)
-    if int(S[0, L.L_SIGMA]) == 1 and len(entry):
+    if int(S[0, COL_SIGMA]) == 1 and len(entry):
         ax.axvline(entry[0], **LINE_STYLES["entry"], label=f"entry t = {entry[0]:.3f} s")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("position error |r| [m]")
-    ax.set_xlim(S[0, L.L_T], S[-1, L.L_T])
+    ax.set_xlim(S[0, COL_T], S[-1, COL_T])
     ax.set_ylim(bottom=0)
     ax.set_title(_title(log, "position error"))
     present = {sg for _, _, sg in iv}
-    entered = len(entry) > 0 or int(S[0, L.L_SIGMA]) != 1
-    after = S[:, L.L_T] >= (entry[0] if len(entry) else S[0, L.L_T])
+    entered = len(entry) > 0 or int(S[0, COL_SIGMA]) != 1
+    after = S[:, COL_T] >= (entry[0] if len(entry) else S[0, COL_T])
     if entered and after.any():
-        ti, ei = envelope(S[after, L.L_T], S[after, L.L_POS_ERR])
+        ti, ei = envelope(S[after, COL_T], S[after, COL_POS_ERR])
         shade_modes(side, [(a, b, sg) for a, b, sg in iv if b >= ti[0]])
         _error_lines(side, ti, ei, r0, eps, labels=False)
         side.set_xlim(ti[0], ti[-1])
@@ -395,13 +400,13 @@ def states_figure(log: LogData) -> Figure:
     S = log.samples
     fig, axes = plt.subplots(3, 2, figsize=(11, 7.2), sharex=True)
     iv = mode_intervals(log)
-    t = S[:, L.L_T]
+    t = S[:, COL_T]
     for ax, (name, label, scale, ref) in zip(axes.flat, STATE_PANELS, strict=True):
         shade_modes(ax, iv)
-        tt, yy = envelope(t, S[:, L.LOG_FIELDS.index(name)] * scale)
+        tt, yy = envelope(t, S[:, STATE_FIELDS.index(name)] * scale)
         ax.plot(tt, yy, **LINE_STYLES["state"])
         if ref is not None:
-            tr, yr = envelope(t, S[:, L.LOG_FIELDS.index(ref)] * scale)
+            tr, yr = envelope(t, S[:, STATE_FIELDS.index(ref)] * scale)
             ax.plot(tr, yr, **LINE_STYLES["desired"])
         ax.set_ylabel(label)
         ax.set_xlim(t[0], t[-1])
@@ -425,7 +430,7 @@ def modes_figure(log: LogData) -> Figure:
     ax.step(ts, ss, where="post", color="black", linewidth=0.7)
     ax.set_yticks(list(MODE_LABELS), list(MODE_LABELS.values()))
     ax.set_ylim(min(MODE_LABELS) - 0.5, max(MODE_LABELS) + 0.5)
-    ax.set_xlim(S[0, L.L_T], S[-1, L.L_T])
+    ax.set_xlim(S[0, COL_T], S[-1, COL_T])
     ax.set_xlabel("t [s]")
     ax.set_ylabel("mode σ")
     n = len(log.modes)
@@ -441,7 +446,7 @@ def torques_figure(log: LogData) -> Figure:
     """tau_u and tau_r against time with mode shading and the peaks."""
     S = log.samples
     iv = mode_intervals(log)
-    t = S[:, L.L_T]
+    t = S[:, COL_T]
     fig, axes = plt.subplots(2, 1, figsize=(11, 5), sharex=True)
     stored = log.stored_metrics
     limited = False
@@ -449,8 +454,8 @@ def torques_figure(log: LogData) -> Figure:
                                                    ("tau_r", "τ_r", "N m", "peak_tau_r")),
                                             strict=True):
         shade_modes(ax, iv)
-        applied = S[:, L.LOG_FIELDS.index(name)]
-        commanded = S[:, L.LOG_FIELDS.index(name + "_cmd")]
+        applied = S[:, STATE_FIELDS.index(name)]
+        commanded = S[:, STATE_FIELDS.index(name + "_cmd")]
         if not np.array_equal(applied, commanded):  # actuator limits acted: show both
             limited = True
             tc, yc = envelope(t, commanded)
@@ -481,7 +486,7 @@ def overlay_figure(logs: list[tuple[str, LogData]]) -> Figure:
     bounds: dict[tuple[float, float], None] = {}
     for k, (label, log) in enumerate(logs):
         S = log.samples
-        t, e = envelope(S[:, L.L_T], S[:, L.L_POS_ERR])
+        t, e = envelope(S[:, COL_T], S[:, COL_POS_ERR])
         ax.plot(t, e, color=cmap(k % 10), linewidth=1.1, label=label)
         bounds[(log.scenario.controller.r0_m, log.scenario.eps_m)] = None
     for r0, eps in bounds:
