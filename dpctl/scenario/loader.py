@@ -29,6 +29,10 @@ Loc = tuple[str | int, ...]
 
 #: a document that expands (through aliases) to more nodes than this is refused
 MAX_NODES = 200_000
+#: a document nested deeper than this is refused while it is parsed
+MAX_DEPTH = 64
+#: a YAML file (scenario or sweep) larger than this is refused before it is parsed (bytes)
+MAX_YAML_BYTES = 4 * 2**20
 
 
 @dataclass
@@ -59,6 +63,38 @@ class SourceMap:
 
 
 # -- YAML ------------------------------------------------------------------------------------
+
+class _LimitError(Exception):
+    """The document broke a size limit while it was composed."""
+
+    def __init__(self, mark: Any, message: str):
+        super().__init__(message)
+        self.mark, self.message = mark, message
+
+
+class _GuardedLoader(yaml.SafeLoader):
+    """The safe loader, counting nodes and nesting depth while it composes: a document that is
+    too large or too deep is refused before it is built (and before Python's recursion limit)."""
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self._nodes = 0
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:  # type: ignore[override]
+        self._nodes += 1
+        if self._nodes > MAX_NODES:
+            raise _LimitError(self.peek_event().start_mark, f"the document holds more than "
+                         f"{MAX_NODES} values; a dpctl file is much smaller: split it")
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise _LimitError(self.peek_event().start_mark, f"nested more than {MAX_DEPTH} "
+                             "levels deep; a dpctl file needs a handful: flatten it")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
 
 def _mark(node: yaml.Node) -> tuple[int, int]:
     return node.start_mark.line + 1, node.start_mark.column + 1
@@ -162,8 +198,17 @@ def parse_yaml_lenient(text: str, file: str) -> tuple[Any, SourceMap, list[Probl
     """Parse YAML text into plain data, a source map and the problems that still let the data
     be read (duplicate keys: the last one is kept). Raise InputError on anything worse."""
     smap = SourceMap(file)
+    if len(text) > MAX_YAML_BYTES:
+        raise InputError([Problem(file, 1, 1, "", f"{len(text)} characters, more than the "
+                                  f"{MAX_YAML_BYTES} a dpctl YAML file may hold")])
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=_GuardedLoader)
+    except _LimitError as exc:
+        m = exc.mark
+        raise InputError([Problem(file, m.line + 1, m.column + 1, "", exc.message)]) from None
+    except RecursionError:
+        raise InputError([Problem(file, 1, 1, "", f"nested too deeply (more than {MAX_DEPTH} "
+                                  "levels); flatten it")]) from None
     except yaml.MarkedYAMLError as exc:
         raise InputError([_yaml_problem(exc, file)]) from None
     except yaml.YAMLError as exc:
@@ -312,7 +357,10 @@ def _message(err: dict[str, Any]) -> str:
         if value is None:
             return "is empty; expected a mapping of keys to values"
         return f"must be a mapping of keys to values{got}"
-    if kind == "finite_number":
+    nonfinite = isinstance(value, float) and not math.isfinite(value) or (
+        isinstance(value, str) and value.strip().lower().lstrip("+-.") in ("nan", "inf"))
+    if kind == "finite_number" or (nonfinite and kind in (
+            "greater_than", "greater_than_equal", "less_than", "less_than_equal")):
         return f"must be a finite number{got}; .nan and .inf are not allowed"
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
@@ -430,21 +478,73 @@ def validation_problems(
 
 # -- files -----------------------------------------------------------------------------------
 
-def read_text(path: Path) -> str:
-    """Read a UTF-8 text file or raise InputError naming it."""
+def _open_problem(path: Path, exc: OSError) -> Problem:
+    import errno
+
+    from dpctl.paths import link_problem
+
+    if exc.errno == errno.ELOOP:
+        return Problem(str(path), 1, 1, "", "is a symbolic link loop (it points back to "
+                       "itself); fix or remove the link")
+    if isinstance(exc, FileNotFoundError):
+        why = link_problem(path)
+        return Problem(str(path), 1, 1, "", why or "no such file")
+    if isinstance(exc, IsADirectoryError):
+        return Problem(str(path), 1, 1, "", "is a directory, not a file")
+    return Problem(str(path), 1, 1, "", f"cannot read: {exc.strerror}")
+
+
+def read_bytes(path: Path, max_bytes: int, what: str = "file") -> bytes:
+    """The bytes of a regular file of at most max_bytes, or InputError naming it. FIFOs,
+    devices and sockets are refused without blocking; nothing beyond the cap is read."""
+    import os
+    import stat
+
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError([Problem(str(path), 1, 1, "", "no such file")]) from None
-    except IsADirectoryError:
-        raise InputError([Problem(str(path), 1, 1, "", "is a directory, not a file")]) from None
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise InputError([_open_problem(path, exc)]) from None
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise InputError([Problem(str(path), 1, 1, "", "is a directory, not a file")])
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a named pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a device"
+                    if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "a socket"
+                    if stat.S_ISSOCK(st.st_mode) else "not a regular file")
+            raise InputError([Problem(str(path), 1, 1, "", f"is {kind}; a {what} must be a "
+                                      "regular file")])
+        if st.st_size > max_bytes:
+            raise InputError([Problem(str(path), 1, 1, "", f"{st.st_size} bytes, more than the "
+                                      f"{max_bytes} a {what} may hold")])
+        chunks, total = [], 0
+        while total <= max_bytes:
+            block = os.read(fd, min(1 << 20, max_bytes + 1 - total))
+            if not block:
+                break
+            chunks.append(block)
+            total += len(block)
+        if total > max_bytes:  # it grew while read
+            raise InputError([Problem(str(path), 1, 1, "", f"more than the {max_bytes} bytes a "
+                                      f"{what} may hold")])
+        return b"".join(chunks)
+    except OSError as exc:
+        raise InputError([_open_problem(path, exc)]) from None
+    finally:
+        os.close(fd)
+
+
+def read_text(path: Path, max_bytes: int = MAX_YAML_BYTES, what: str = "YAML file") -> str:
+    """Read a UTF-8 text file (a regular file of at most max_bytes) or raise InputError."""
+    path = Path(path)
+    data = read_bytes(path, max_bytes, what)
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        head = path.read_bytes()[:exc.start]
+        head = data[:exc.start]
         line, col = head.count(b"\n") + 1, exc.start - (head.rfind(b"\n") + 1) + 1
         raise InputError([Problem(str(path), line, col, "", f"not UTF-8 text ({exc.reason} "
                                   f"at byte {exc.start}); save the file as UTF-8")]) from None
-    except OSError as exc:
-        raise InputError([Problem(str(path), 1, 1, "", f"cannot read: {exc.strerror}")]) from None
     return text[1:] if text.startswith("\ufeff") else text
 
 
@@ -477,10 +577,10 @@ def _read_schedule_file(scenario: Scenario, file: str, smap: SourceMap) -> None:
     path = (base / sch.file) if not Path(sch.file).is_absolute() else Path(sch.file)
     line, col = smap.position(loc)
     try:
-        rows = read_schedule_csv(path)
-    except FileNotFoundError:
-        raise InputError([Problem(file, line, col, ".".join(loc),
-                                  f"no such file {str(path)!r}")]) from None
+        rows = read_schedule_csv(path, scenario.simulation.max_current_samples)
+    except InputError as exc:
+        raise InputError([Problem(file, line, col, ".".join(loc), f"{p.file}: {p.message}")
+                          for p in exc.problems]) from None
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         raise InputError([Problem(file, line, col, ".".join(loc), str(exc))]) from None
     sch.rows = rows

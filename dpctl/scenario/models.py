@@ -193,11 +193,14 @@ class Vehicle(Strict):
     @staticmethod
     def _rule_inertia_positive_definite(v: Any) -> Iterator[tuple[Loc, str]]:
         m22, m33, m23 = num(v.m22), num(v.m33), num(v.m23)
-        if m22 > 0 and m33 > 0 and m22 * m33 - m23**2 <= 0:
+        if m22 <= 0 or m33 <= 0:
+            return
+        # compared as |m23| against sqrt(m22) sqrt(m33): no product can overflow
+        bound = math.sqrt(m22) * math.sqrt(m33)
+        if abs(m23) >= bound * (1 - 1e-12) or m22 * m33 - m23 * m23 <= 0:
             yield ("m23",), (
                 "makes the sway-yaw inertia block [[m22, m23], [m23, m33]] singular or "
-                f"indefinite (m22*m33 - m23^2 = {m22 * m33 - m23**2:.4g} <= 0); use "
-                f"|m23| < {math.sqrt(m22 * m33):.4g}"
+                f"indefinite (m22*m33 - m23^2 <= 0); use |m23| < {bound:.4g}"
             )
 
 
@@ -210,7 +213,8 @@ class CurrentVariation(Strict):
         "plus a zero-mean uniform deviation in [-half_width_deg, +half_width_deg], redrawn every "
         "hold_s seconds from a seeded generator (the paper's Fig. 9)",
     )
-    half_width_deg: NonNegative = Field(45.0, description="half-width of the deviation, deg")
+    half_width_deg: NonNegative = Field(
+        45.0, le=180.0, description="half-width of the deviation, deg")
     hold_s: Positive = Field(0.5, description="how long each draw is held, s")
     seed: Int = Field(1, ge=0, description="seed of numpy's default_rng")
     gauss_markov: GaussMarkov | None = Field(
@@ -358,38 +362,99 @@ class Initial(Strict):
     )
 
 
-class Simulation(Strict):
-    """Integration horizon, step and logging."""
+#: bytes of one logged sample held in memory (dpctl.core.layout.N_LOG float64 columns)
+LOG_ROW_BYTES = 22 * 8
+#: bytes of one row of sensor noise draws (dpctl.core.layout.N_SENSOR float64 columns)
+NOISE_ROW_BYTES = 8 * 8
 
-    duration_s: Positive = Field(description="simulated time, s")
-    dt_s: Positive = Field(0.001, description="RK4 step, s")
+
+class Simulation(Strict):
+    """Integration horizon, step and logging; and the resource limits a run is checked against
+    before it starts (raise them if you mean it)."""
+
+    duration_s: Positive = Field(le=1e9, description="simulated time, s")
+    dt_s: Positive = Field(0.001, description="RK4 step, s (at least 1e-9)")
     log_rate_hz: Positive = Field(
-        100.0, description="rate of /dpctl/state samples in the log, Hz (capped at 1/dt_s; "
-        "metrics are always computed at every step)"
+        100.0, ge=1e-6, le=1e9, description="rate of /dpctl/state samples in the log, Hz "
+        "(capped at 1/dt_s; metrics are always computed at every step)"
     )
     max_events_per_s: Int = Field(
-        200, ge=1, description="Zeno guard: at most this many located events in any 1 s window; "
-        "beyond it jumps are applied at step ends and counted as events_capped"
+        200, ge=1, le=100_000, description="Zeno guard: at most this many located events in "
+        "any 1 s window; beyond it jumps are applied at step ends and counted as events_capped"
     )
     sanity_radius_m: Positive = Field(
-        100.0, description="a run that leaves this radius is stopped and judged diverged, m"
+        100.0, le=1e12,
+        description="a run that leaves this radius is stopped and judged diverged, m"
     )
     event_tolerance_s: Positive = Field(
-        1e-11, le=1e-9, description="width to which each crossing time is bracketed, s"
+        1e-11, le=1e-9, description="width to which each crossing time is bracketed, s (at "
+        "least 1e-12 * min(dt_s, 1 s): finer is below float resolution)"
     )
+    max_steps: Int = Field(
+        500_000_000, ge=1, description="resource limit: at most this many RK4 steps "
+        "(duration_s / dt_s)")
+    max_log_mb: Positive = Field(
+        500.0, description="resource limit: at most this many MB of logged samples in memory "
+        f"({LOG_ROW_BYTES} bytes per sample)")
+    max_current_samples: Int = Field(
+        5_000_000, ge=1, description="resource limit: at most this many current samples "
+        "(uniform_deviation draws, Gauss-Markov samples, schedule rows)")
+    max_noise_samples: Int = Field(
+        5_000_000, ge=1, description="resource limit: at most this many sensor noise draws "
+        f"(one per control sample, {NOISE_ROW_BYTES} bytes each)")
 
     @staticmethod
     def _rule_step_fits(v: Any) -> Iterator[tuple[Loc, str]]:
         dt, duration = num(v.dt_s), num(v.duration_s)
         if dt <= 0 or duration <= 0:
             return
+        if dt < 1e-9:
+            yield ("dt_s",), f"must be >= 1e-9 s (got {dt:g}); use e.g. dt_s: 0.001"
+            return
         if dt >= duration:
             yield ("dt_s",), (
                 f"the time step ({dt:g} s) must be smaller than duration_s ({duration:g} s); "
                 "use e.g. dt_s: 0.001")
-        elif duration / dt > 5e8:
+            return
+        steps = duration / dt
+        limit = num(v.max_steps)
+        if steps > limit:
             yield ("dt_s",), (
-                f"duration_s / dt_s = {duration / dt:.3g} steps exceeds 5e8; use a larger dt_s")
+                f"duration_s / dt_s = {steps:.4g} steps exceeds simulation.max_steps = "
+                f"{limit:.4g}; use a larger dt_s or a shorter duration_s (or raise max_steps if "
+                "you mean it)")
+            return
+        rate = num(v.log_rate_hz)
+        if rate <= 0:
+            return
+        every = max(1.0, round(1.0 / (rate * dt))) if rate * dt > 0 else steps
+        mb = (steps / every + 2) * LOG_ROW_BYTES / 1e6
+        if mb > num(v.max_log_mb):
+            yield ("log_rate_hz",), (
+                f"the log would hold {steps / every + 2:.4g} samples = {mb:.4g} MB, more than "
+                f"simulation.max_log_mb = {num(v.max_log_mb):g}; lower log_rate_hz or the "
+                "duration (or raise max_log_mb if you mean it)")
+
+    @staticmethod
+    def _rule_tolerance_resolvable(v: Any) -> Iterator[tuple[Loc, str]]:
+        tol, dt = num(v.event_tolerance_s), num(v.dt_s)
+        floor = 1e-12 * min(dt, 1.0)
+        if 0 < tol < floor:
+            yield ("event_tolerance_s",), (
+                f"{tol:g} s is below 1e-12 * dt_s = {floor:g} s, finer than floating point "
+                "can bracket a crossing; use at least that (default 1e-11)")
+
+
+def current_samples(kind: str, duration_s: float, hold_s: float, sample_s: float | None,
+                    n_rows: int | None) -> float:
+    """How many current samples a variation needs (float: inf when a period underflows)."""
+    if kind == "uniform_deviation":
+        return duration_s / hold_s if hold_s > 0 else math.inf
+    if kind == "gauss_markov" and sample_s is not None:
+        return (duration_s / sample_s if sample_s > 0 else math.inf) + 2
+    if kind == "schedule" and n_rows is not None:
+        return float(n_rows)
+    return 1.0
 
 
 class Criteria(Strict):
@@ -448,10 +513,11 @@ class Scenario(Strict):
     @field_validator("name")
     @classmethod
     def _safe_name(cls, v: str) -> str:
-        if any(c in v for c in '/\\:*?"<>|') or v.strip() != v:
-            raise ValueError(
-                "must not contain / \\ : * ? \" < > | nor start or end with a space (it names "
-                "the log file)")
+        from dpctl.paths import name_problem
+
+        why = name_problem(v)
+        if why is not None:
+            raise ValueError(why)
         return v
 
     @staticmethod
@@ -484,6 +550,38 @@ class Scenario(Strict):
             yield ("controller", "sample_rate_hz"), (
                 f"the control period 1/{num(rate):g} s is shorter than simulation.dt_s "
                 f"({dt:g} s); lower the rate or the step")
+
+    @staticmethod
+    def _rule_current_samples_fit(v: Any) -> Iterator[tuple[Loc, str]]:
+        if v.current is None:
+            return
+        var = v.current.variation
+        kind = var.kind
+        duration, limit = num(v.simulation.duration_s), num(v.simulation.max_current_samples)
+        gm, sch = var.gauss_markov, var.schedule
+        sample_s = num(gm.sample_s) if kind == "gauss_markov" and gm is not None else None
+        rows = sch.rows if kind == "schedule" and sch is not None else None
+        n = current_samples(kind, duration, num(var.hold_s) if kind == "uniform_deviation"
+                            else 1.0, sample_s, len(rows) if isinstance(rows, list) else None)
+        if n > limit:
+            where = {"uniform_deviation": ("hold_s",), "gauss_markov": ("gauss_markov",
+                     "sample_s"), "schedule": ("schedule",)}[kind]
+            yield ("current", "variation", *where), (
+                f"needs {n:.4g} current samples over duration_s = {duration:g} s, more than "
+                f"simulation.max_current_samples = {limit:.4g}; use a longer period (or raise "
+                "max_current_samples if you mean it)")
+
+    @staticmethod
+    def _rule_noise_samples_fit(v: Any) -> Iterator[tuple[Loc, str]]:
+        if v.sensors is None or v.controller.sample_rate_hz is None:
+            return
+        n = num(v.simulation.duration_s) * num(v.controller.sample_rate_hz) + 1
+        limit = num(v.simulation.max_noise_samples)
+        if n > limit:
+            yield ("controller", "sample_rate_hz"), (
+                f"with sensors, {n:.4g} noise draws (duration_s * sample_rate_hz) exceed "
+                f"simulation.max_noise_samples = {limit:.4g}; lower the rate or the duration "
+                "(or raise max_noise_samples if you mean it)")
 
     @staticmethod
     def _rule_eps_covers_ball(v: Any) -> Iterator[tuple[Loc, str]]:

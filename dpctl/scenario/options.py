@@ -76,7 +76,8 @@ class Sensors(_Strict):
 
     noise_std: SensorNoise = Field(default_factory=SensorNoise)
     bias: SensorBias = Field(default_factory=SensorBias)
-    seed: int = Field(0, ge=0, description="seed of numpy's default_rng for the noise")
+    seed: int = Field(0, ge=0, le=2**63 - 1,
+                      description="seed of numpy's default_rng for the noise")
 
 
 # -- model error ------------------------------------------------------------------------------
@@ -139,7 +140,7 @@ class GaussMarkov(_Strict):
     speed: GaussMarkovSpeed | None = None
     direction: GaussMarkovDirection | None = None
     sample_s: Positive = Field(0.1, description="sampling period of the process, s")
-    seed: int = Field(0, ge=0, description="seed of numpy's default_rng")
+    seed: int = Field(0, ge=0, le=2**63 - 1, description="seed of numpy's default_rng")
 
 
 class Schedule(_Strict):
@@ -171,33 +172,57 @@ def check_schedule_rows(rows: list[tuple[float, float, float]]) -> None:
             raise ValueError(f"schedule times must increase (t_s {t1} follows {t0})")
 
 
-def read_schedule_csv(path: Path) -> list[tuple[float, float, float]]:
-    """Rows of a schedule CSV; raises ValueError naming the line that is wrong."""
-    text = path.read_text(encoding="utf-8")
+#: a schedule CSV larger than this is refused before it is read (bytes)
+MAX_SCHEDULE_BYTES = 256 * 2**20
+
+
+def _excerpt(rec: list[str], width: int = 40) -> str:
+    """A short, truncated excerpt of a CSV row (an error never echoes a whole line)."""
+    text = ",".join(rec)
+    return repr(text if len(text) <= width else text[:width - 3] + "...")
+
+
+def read_schedule_csv(path: Path, max_rows: int | None = None
+                      ) -> list[tuple[float, float, float]]:
+    """Rows of a schedule CSV; raises ValueError naming the line that is wrong.
+
+    Only a regular file of at most MAX_SCHEDULE_BYTES is read, and at most `max_rows` rows
+    (a longer table is refused at the first row too many)."""
+    from dpctl.scenario.loader import read_text
+
+    text = read_text(path, max_bytes=MAX_SCHEDULE_BYTES, what="schedule CSV")
     reader = csv.reader(io.StringIO(text))
     rows: list[tuple[float, float, float]] = []
-    for lineno, rec in enumerate(reader, 1):
-        if not rec or all(not c.strip() for c in rec) or rec[0].lstrip().startswith("#"):
-            continue
-        if lineno == 1 and not _is_number(rec[0]):
-            continue  # header
-        if len(rec) != 3:
-            raise ValueError(f"{path}:{lineno}: expected 3 columns t_s,speed_mps,direction_deg,"
-                             f" got {len(rec)}")
-        try:
-            t, v, d = (float(c) for c in rec)
-        except ValueError:
-            raise ValueError(f"{path}:{lineno}: not a number in {rec}") from None
-        if not all(math.isfinite(q) for q in (t, v, d)) or v < 0:
-            raise ValueError(f"{path}:{lineno}: need finite numbers and speed >= 0, got {rec}")
-        rows.append((t, v, d))
+    try:
+        for lineno, rec in enumerate(reader, 1):
+            if not rec or all(not c.strip() for c in rec) or rec[0].lstrip().startswith("#"):
+                continue
+            if lineno == 1 and not _is_number(rec[0]):
+                continue  # header
+            if len(rec) != 3:
+                raise ValueError(f"{path}:{lineno}: expected 3 columns t_s,speed_mps,"
+                                 f"direction_deg, got {len(rec)} (line starts {_excerpt(rec)})")
+            try:
+                t, v, d = (float(c) for c in rec)
+            except ValueError:
+                raise ValueError(f"{path}:{lineno}: not a number in the line starting "
+                                 f"{_excerpt(rec)}") from None
+            if not all(math.isfinite(q) for q in (t, v, d)) or v < 0:
+                raise ValueError(f"{path}:{lineno}: need finite numbers and speed >= 0, got "
+                                 f"{_excerpt(rec)}")
+            rows.append((t, v, d))
+            if max_rows is not None and len(rows) > max_rows:
+                raise ValueError(f"{path}:{lineno}: more than simulation.max_current_samples = "
+                                 f"{max_rows} rows; shorten the schedule (or raise the limit)")
+    except csv.Error as exc:
+        raise ValueError(f"{path}:{reader.line_num}: not CSV ({exc})") from None
     check_schedule_rows(rows)
     return rows
 
 
 def _is_number(s: str) -> bool:
     try:
-        float(s)
+        float(s.lstrip("\ufeff"))
     except ValueError:
         return False
     return True

@@ -15,10 +15,29 @@ def no_bool(v: Any) -> Any:
     return v
 
 
+def whole(v: Any) -> Any:
+    """A whole number written as 1e6, 1.0e18 or 2000.0 (YAML reads unquoted 1e6 as text) is
+    that integer; anything else is left for pydantic to judge."""
+    no_bool(v)
+    if isinstance(v, str | float):
+        from decimal import Decimal, InvalidOperation
+
+        try:
+            d = Decimal(v.strip() if isinstance(v, str) else repr(v))
+        except (InvalidOperation, ValueError):
+            return v
+        if d.is_finite() and abs(d) < Decimal(10) ** 30 and d == d.to_integral_value():
+            return int(d)
+    return v
+
+
+#: the largest whole number a file may give (a signed 64-bit integer: Parquet, numpy)
+INT_MAX = 2**63 - 1
+
 _Num = Annotated[float, BeforeValidator(no_bool)]
 Finite = Annotated[_Num, Field(allow_inf_nan=False)]
 Positive = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
 Negative = Annotated[_Num, Field(lt=0, allow_inf_nan=False)]
 NonPositive = Annotated[_Num, Field(le=0, allow_inf_nan=False)]
 NonNegative = Annotated[_Num, Field(ge=0, allow_inf_nan=False)]
-Int = Annotated[int, BeforeValidator(no_bool)]
+Int = Annotated[int, BeforeValidator(whole), Field(le=INT_MAX)]

@@ -159,8 +159,11 @@ class SweepSpec(Strict):
     @field_validator("name")
     @classmethod
     def _safe_name(cls, v: str) -> str:
-        if any(c in v for c in '/\\:*?"<>|') or v.strip() != v:
-            raise ValueError("name must not contain path separators or : * ? \" < > |")
+        from dpctl.paths import name_problem
+
+        why = name_problem(v)
+        if why is not None:
+            raise ValueError(why)
         return v
 
     @model_validator(mode="after")
@@ -336,7 +339,8 @@ def sweep_from_text(text: str, file: str = "<string>", base_dir: Path | None = N
 
             btext = read_text(bpath)
             bdata, _ = parse_yaml(btext, str(bpath))
-            scenario_from_text(btext, str(bpath))  # positioned problems in the base file
+            if not isinstance(bdata, dict) or "sweep" not in bdata:
+                scenario_from_text(btext, str(bpath))  # positioned problems in the base file
         except InputError as exc:
             if len(exc.problems) == 1 and exc.problems[0].message == "no such file":
                 problems.append(_problems_at(smap, ("sweep", "base"), "sweep.base",
