@@ -207,7 +207,7 @@ def junit_xml(outcomes: Iterable[Outcome], summary: Mapping[str, list[str]] | No
             if bad:
                 e = ET.SubElement(case, "error", {"message": _x(f"internal error: {o.error}"),
                                                   "type": "InternalError"})
-                e.text = _x(o.trace or o.error)
+                e.text = _x(o.error)  # the traceback stays behind --debug
             else:
                 ET.SubElement(case, "skipped", {"message": _x(o.skipped or "not run")})
         notes = list(o.result.verdict.notes) if o.result is not None else []
@@ -342,22 +342,31 @@ def on_github(env: Mapping[str, str] | None = None) -> bool:
 # -- the end of a run ------------------------------------------------------------------------
 
 def write_outputs(outcomes: list[Outcome], json_file: Path | None, junit_file: Path | None,
-                  summary: Mapping[str, list[str]] | None = None) -> list[str]:
-    """Write --json and --junit (atomically), append the step summary; return the workflow
-    commands to print (none unless on GitHub Actions)."""
+                  summary: Mapping[str, list[str]] | None = None
+                  ) -> tuple[list[str], list[Problem]]:
+    """Write --json and --junit (atomically, each on its own: one that fails does not stop the
+    other), append the step summary; return the workflow commands to print (none unless on
+    GitHub Actions) and a problem per output that could not be written."""
     import json
 
-    if json_file is not None:
-        write_text_atomic(json_file, json.dumps(results_document(outcomes), indent=2) + "\n")
-    if junit_file is not None:
-        write_text_atomic(junit_file, junit_xml(outcomes, summary))
+    failed: list[Problem] = []
+    for opt, target, text in (
+            ("--json", json_file, lambda: json.dumps(results_document(outcomes), indent=2) + "\n"),
+            ("--junit", junit_file, lambda: junit_xml(outcomes, summary))):
+        if target is None:
+            continue
+        try:
+            write_text_atomic(target, text())
+        except OSError as exc:
+            failed.append(Problem(str(target), 1, 1, opt,
+                                  f"cannot write: {exc.strerror or exc}"))
     try:
         append_step_summary(step_summary(outcomes))
     except OSError as exc:  # the runner's file; a run's verdict must not depend on it
         import sys
 
         print(f"warning: cannot append to GITHUB_STEP_SUMMARY: {exc}", file=sys.stderr)
-    return run_annotations(outcomes) if on_github() else []
+    return (run_annotations(outcomes) if on_github() else []), failed
 
 
 def results_document(outcomes: list[Outcome]) -> dict[str, Any]:

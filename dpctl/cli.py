@@ -51,7 +51,31 @@ def _main(
 
 
 def err(msg: str) -> None:
-    typer.echo(msg, err=True)
+    try:
+        typer.echo(msg, err=True)
+    except BrokenPipeError:
+        _quiet_stream(sys.stderr)
+
+
+def _quiet_stream(stream: Any) -> None:
+    """After EPIPE: point the stream's descriptor at /dev/null, so that later writes and the
+    final flush are silent (what Unix tools do: stop printing, finish the job)."""
+    try:
+        fd = stream.fileno()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+
+
+def echo(msg: str) -> None:
+    """Print a line on stdout; a closed pipe (`dpctl run ... | head -1`) ends the printing
+    quietly, the command goes on and still writes its files."""
+    try:
+        typer.echo(msg)
+    except BrokenPipeError:
+        _quiet_stream(sys.stdout)
 
 
 # -- input discovery -------------------------------------------------------------------------
@@ -161,24 +185,26 @@ def run(
     import time
 
     from dpctl import ci
+    from dpctl.errors import OutputError
     from dpctl.run import run_loaded
 
     try:
-        for opt, target in (("--junit", junit_file), ("--json", json_file)):
-            if target is not None and target.is_dir():
-                raise InputError([Problem(str(target), 1, 1, opt,
-                                          "is a folder; give the file to write")])
         scenarios = _load_for_run(paths, quiet, no_log)
+        _check_run_outputs(scenarios, None if no_log else out, json_file, junit_file)
     except InputError as exc:
         ci.report_input_errors(exc.problems, junit_file)
         raise
 
     outcomes = [ci.Outcome(str(f), s) for f, s in scenarios]
     printed: dict[str, list[str]] = {}
+    output_problems: list[Problem] = []
     for i, o in enumerate(outcomes):
         t0 = time.perf_counter()
         try:
             o.result = run_loaded(o.scenario, None if no_log else out, o.file)
+        except OutputError as exc:  # simulated, but its log could not be written
+            o.result = exc.result
+            output_problems.extend(exc.problems)
         except Exception as exc:  # one broken run must not hide the others' results
             o.error = f"{type(exc).__name__}: {exc}"
             o.trace = traceback.format_exc()
@@ -191,25 +217,57 @@ def run(
             r = o.result
             printed[o.file] = summary_lines(r)
             if quiet:
-                typer.echo(f"{'PASS' if r.passed else 'FAIL'} {o.name}"
-                           + ("" if r.passed else f" ({', '.join(r.verdict.failed)})"))
+                echo(f"{'PASS' if r.passed else 'FAIL'} {o.name}"
+                     + ("" if r.passed else f" ({', '.join(r.verdict.failed)})"))
             else:
-                typer.echo("\n".join(printed[o.file]))
+                echo("\n".join(printed[o.file]))
         if fail_fast and o.status != "pass" and i + 1 < len(outcomes):
             for rest in outcomes[i + 1:]:
                 rest.skipped = f"not run: --fail-fast stopped after {o.name} failed"
             err(f"--fail-fast: {o.name} failed; skipping {len(outcomes) - i - 1} scenario(s)")
             break
-    for line in ci.write_outputs(outcomes, json_file, junit_file, printed):
-        typer.echo(line)
+    lines, failed = ci.write_outputs(outcomes, json_file, junit_file, printed)
+    output_problems.extend(failed)
+    for line in lines:
+        echo(line)
     n_pass = sum(o.status == "pass" for o in outcomes)
     n_skip = sum(o.status == "skipped" for o in outcomes)
     if len(outcomes) > 1 or quiet:
-        typer.echo(f"{n_pass}/{len(outcomes)} scenarios passed"
-                   + (f" ({n_skip} skipped)" if n_skip else ""))
+        echo(f"{n_pass}/{len(outcomes)} scenarios passed"
+             + (f" ({n_skip} skipped)" if n_skip else ""))
+    if output_problems:
+        raise OutputError(output_problems)
     if any(o.status == "error" for o in outcomes):
         raise typer.Exit(EXIT_INTERNAL)
     raise typer.Exit(EXIT_PASS if n_pass == len(outcomes) else EXIT_FAIL)
+
+
+def _check_run_outputs(scenarios: list[tuple[Path, Any]], out: Path | None,
+                       json_file: Path | None, junit_file: Path | None) -> None:
+    """Before anything is simulated: every output location writable, no output an input or
+    another output (exit 2 naming the path)."""
+    from dpctl.paths import check_distinct, check_output_dir, check_output_file
+    from dpctl.run import log_path
+
+    problems: list[Problem] = []
+    outputs: dict[str, Path] = {}
+    for opt, target in (("--json", json_file), ("--junit", junit_file)):
+        if target is not None:
+            problems += check_output_file(target, opt)
+            outputs[opt] = target
+    if out is not None:
+        problems += check_output_dir(out, "--out")
+        for f, s in scenarios:
+            outputs[f"log of {f}"] = log_path(s, out)
+    inputs = [f for f, _ in scenarios]
+    for _, s in scenarios:
+        sch = s.current.variation.schedule if s.current is not None else None
+        src = getattr(sch, "_source", None)
+        if src is not None:
+            inputs.append(Path(src))
+    problems += check_distinct(outputs, inputs)
+    if problems:
+        raise InputError(problems)
 
 
 @app.command()
@@ -235,7 +293,7 @@ def validate(
             problems.extend(exc.problems)
     if problems:
         raise InputError(problems)
-    typer.echo(f"{n_ok} file(s) valid")
+    echo(f"{n_ok} file(s) valid")
 
 
 @app.command()
@@ -315,15 +373,30 @@ def report(
 
     Exit 0 all pass and agree with the run, 1 a failure or disagreement, 2 a bad log.
     """
+    from dpctl.paths import check_output_dir
     from dpctl.report.build import run_report
 
-    raise typer.Exit(run_report(paths, out, fmt, quiet=quiet, echo=typer.echo).exit_code)
+    bad_out = check_output_dir(out, "--out")
+    if bad_out:
+        raise InputError(bad_out)
+    raise typer.Exit(run_report(paths, out, fmt, quiet=quiet, echo=echo).exit_code)
 
 
 # -- entry point -----------------------------------------------------------------------------
 
+#: signals that end a command like SIGTERM does: temporaries removed, exit 128 + signal number
+TERMINATING = ("SIGTERM", "SIGHUP", "SIGQUIT")
+
+
 def _on_sigterm(signum: int, frame: Any) -> None:
-    raise SystemExit(143)
+    raise SystemExit(128 + signum)
+
+
+def _install_signal_handlers() -> None:
+    for name in TERMINATING:
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            signal.signal(sig, _on_sigterm)
 
 
 def _is_usage_error(exc: Exception) -> bool:
@@ -336,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
     """Console entry point: map errors to exit codes, never show a traceback unless --debug."""
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
-    signal.signal(signal.SIGTERM, _on_sigterm)
+    _install_signal_handlers()
     try:
         returned = app(args, standalone_mode=False)
         code = returned if isinstance(returned, int) else EXIT_PASS
@@ -370,7 +443,10 @@ def main(argv: list[str] | None = None) -> int:
                 traceback.print_exc()
             err(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)")
             code = EXIT_INTERNAL
-    sys.stdout.flush()
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _quiet_stream(sys.stdout)
     return code
 
 
@@ -381,8 +457,11 @@ def entry() -> None:
     teardown of numba's and LLVM's objects saves about a quarter of a second per command.
     """
     code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (BrokenPipeError, ValueError):
+            _quiet_stream(stream)
     os._exit(code)
 
 

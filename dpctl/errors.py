@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["InputError", "Problem"]
+__all__ = ["InputError", "OutputError", "Problem"]
 
 
 @dataclass(frozen=True)
@@ -31,3 +31,12 @@ class InputError(Exception):
     def __init__(self, problems: list[Problem]):
         self.problems = problems
         super().__init__("\n".join(str(p) for p in problems))
+
+
+class OutputError(InputError):
+    """An output could not be written (exit 2, naming the path). `result` is what was computed
+    before (e.g. the run whose log could not be written), if anything."""
+
+    def __init__(self, problems: list[Problem], result: object = None):
+        super().__init__(problems)
+        self.result = result

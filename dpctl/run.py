@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from dpctl import __version__
+from dpctl.errors import OutputError, Problem
 from dpctl.log.writer import write_log
 from dpctl.scenario.loader import load_scenario
 from dpctl.scenario.models import Scenario
@@ -42,16 +45,60 @@ class RunResult:
         }
 
 
+T = TypeVar("T")
+
+#: how often (s) the main thread wakes while the kernel runs, to let signal handlers run
+POLL_S = 0.05
+
+
+def interruptible(fn: Callable[..., T], *args: Any) -> T:
+    """fn(*args) in a worker thread, the main thread waiting in short slices: a signal handler
+    (SIGTERM, SIGINT, ...) then runs within POLL_S even during a long nogil kernel call, and
+    the exception it raises propagates from here (the worker is a daemon: it dies with the
+    process). Outside the main thread fn is simply called."""
+    if threading.current_thread() is not threading.main_thread():
+        return fn(*args)
+    box: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            box["value"] = fn(*args)
+        except BaseException as exc:  # re-raised in the caller's thread
+            box["error"] = exc
+
+    worker = threading.Thread(target=target, name="dpctl-kernel", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(POLL_S)
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
+def log_path(scenario: Scenario, out_dir: str | Path) -> Path:
+    """Where `run_loaded` writes the log of `scenario` (a sanitised name under out_dir)."""
+    from dpctl.paths import output_under
+
+    return output_under(Path(out_dir), scenario.name, ".mcap")
+
+
 def run_loaded(
     scenario: Scenario, out_dir: str | Path | None = "runs", file: str | None = None
 ) -> RunResult:
-    """Simulate and judge a validated scenario; write its log into out_dir (None: no log)."""
-    traj = simulate(scenario)
+    """Simulate and judge a validated scenario; write its log into out_dir (None: no log).
+
+    A log that cannot be written raises OutputError carrying the finished RunResult."""
+    traj = interruptible(simulate, scenario)
     verdict = evaluate(scenario, traj.metrics)
-    log = None
+    result = RunResult(scenario, file, traj, verdict, None)
     if out_dir is not None:
-        log = write_log(Path(out_dir) / f"{scenario.name}.mcap", traj, verdict)
-    return RunResult(scenario, file, traj, verdict, log)
+        path = log_path(scenario, out_dir)
+        try:
+            result.log = write_log(path, traj, verdict)
+        except OSError as exc:
+            raise OutputError([Problem(str(path), 1, 1, "--out", f"cannot write the log: "
+                                       f"{exc.strerror or exc}")], result) from None
+    return result
 
 
 def run_scenario(path: str | Path, out_dir: str | Path | None = "runs") -> RunResult:

@@ -585,6 +585,7 @@ def _read_schedule_file(scenario: Scenario, file: str, smap: SourceMap) -> None:
         raise InputError([Problem(file, line, col, ".".join(loc), str(exc))]) from None
     sch.rows = rows
     sch.file = None
+    sch._source = str(path)
     scenario._schedule_from_file = True
 
 

@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr, model_validator
 from pydantic_core import PydanticCustomError
 
 from dpctl.scenario.types import Finite, NonNegative, Positive, no_bool
@@ -152,6 +152,8 @@ class Schedule(_Strict):
     rows: list[tuple[Finite, NonNegative, Finite]] | None = Field(
         None, description="[[t_s, speed_mps, direction_deg], ...], first t_s = 0, increasing")
     file: str | None = Field(None, description="CSV file with the rows instead")
+    #: the CSV file the rows were read from (set by the loader)
+    _source: str | None = PrivateAttr(None)
 
     @model_validator(mode="after")
     def _check(self) -> Schedule:
