@@ -83,7 +83,7 @@ def _relpath(file: str) -> str:
                 or os.getcwd())
     try:
         return p.resolve().relative_to(root.resolve()).as_posix()
-    except ValueError:
+    except (ValueError, RuntimeError, OSError):  # outside the workspace, or a link loop
         return p.as_posix()
 
 

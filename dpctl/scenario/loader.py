@@ -437,7 +437,7 @@ def validation_problems(
     for loc, branched, err in located:
         kind = err["type"]
         rel = loc[len(prefix):]
-        field_path = ".".join(map(str, loc))
+        field_path = ".".join(excerpt(p) for p in loc)
         if branched and loc in deeper:
             continue  # a branch that failed at the top, while another branch went deeper
         if kind == "extra_forbidden":
@@ -447,7 +447,7 @@ def validation_problems(
             guess = difflib.get_close_matches(str(loc[-1]), choices, n=1, cutoff=0.6)
             hint = f"; did you mean '{guess[0]}'?" if guess else (
                 f"; allowed keys: {', '.join(choices)}" if choices else "")
-            msg = f"unknown key '{loc[-1]}'{hint}"
+            msg = f"unknown key '{excerpt(loc[-1])}'{hint}"
         elif kind == "missing":
             parent_choices = _model_at(model, rel[:-1])
             typos = [k for p, k in unknown if p == loc[:-1]]
@@ -548,9 +548,26 @@ def read_text(path: Path, max_bytes: int = MAX_YAML_BYTES, what: str = "YAML fil
     return text[1:] if text.startswith("\ufeff") else text
 
 
+def excerpt(value: Any, width: int = 32) -> str:
+    """A short, truncated excerpt of a value read from a file (errors never echo more)."""
+    text = str(value)
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def not_a_scenario(data: dict[Any, Any]) -> str:
+    """The one problem of a YAML mapping that holds no scenario key at all (e.g. some other
+    file given by mistake): its content is not echoed beyond a short excerpt of one key."""
+    first = next(iter(data), "")
+    keys = ", ".join(list(Scenario.model_fields)[:7])
+    return (f"not a dpctl scenario: none of its keys is a scenario key ({keys}, ...); its "
+            f"first key starts {excerpt(first, 16)!r}")
+
+
 def scenario_from_text(text: str, file: str = "<string>") -> Scenario:
     """Validate scenario YAML text; raise InputError with positioned problems."""
     data, smap, problems = parse_yaml_lenient(text, file)
+    if not any(isinstance(k, str) and k in Scenario.model_fields for k in data):
+        raise InputError([Problem(file, 1, 1, "", not_a_scenario(data))])
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BeforeValidator, Field
+from pydantic import AfterValidator, BeforeValidator, Field
 from pydantic_core import PydanticCustomError
 
 
@@ -34,7 +34,13 @@ def whole(v: Any) -> Any:
 #: the largest whole number a file may give (a signed 64-bit integer: Parquet, numpy)
 INT_MAX = 2**63 - 1
 
-_Num = Annotated[float, BeforeValidator(no_bool)]
+def _no_negative_zero(v: float) -> float:
+    """-0.0 read as 0.0 (numpy's uniform(-w, w) refuses w = -0.0, and no dpctl value means
+    anything by the sign of a zero)."""
+    return v + 0.0
+
+
+_Num = Annotated[float, BeforeValidator(no_bool), AfterValidator(_no_negative_zero)]
 Finite = Annotated[_Num, Field(allow_inf_nan=False)]
 Positive = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
 Negative = Annotated[_Num, Field(lt=0, allow_inf_nan=False)]
