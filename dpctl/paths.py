@@ -68,6 +68,7 @@ def expand_paths(
 
 def link_problem(p: Path) -> str | None:
     """'is a symbolic link loop' / 'is a dangling symbolic link' for a broken link, else None."""
+    p = Path(p)
     if not p.is_symlink() or p.exists():
         return None
     try:

@@ -416,12 +416,21 @@ def _rows(path: Path, topic: str, dicts: list[dict[str, Any]], fields: tuple[str
     out = np.zeros((len(dicts), len(fields)))
     for i, d in enumerate(dicts):
         try:
-            out[i] = [convert[f](d[f]) if f in convert else float(d[f]) for f in fields]
+            out[i] = [convert[f](d[f]) if f in convert else _float(d[f]) for f in fields]
         except (KeyError, TypeError, ValueError) as exc:
             raise _bad(path, f"corrupted: a {topic} message lacks a valid field ({exc})") from None
     if len(out):
         out = out[np.argsort(out[:, 0], kind="stable")]
     return out
+
+
+def _float(v: Any) -> float:
+    """A logged number; null (what the writer stores for NaN/inf of a non-finite run) is NaN."""
+    if v is None:
+        return math.nan
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise TypeError(f"{type(v).__name__} where a number belongs")
+    return float(v)
 
 
 def _json_field(path: Path, record: str, key: str, value: str) -> Any:

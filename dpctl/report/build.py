@@ -101,6 +101,23 @@ def _section_ids(rechecks: list[Any]) -> list[str]:
     return ids
 
 
+def read_checked_log(path: Path) -> Any:
+    """A log read and validated for the report: a regular file of a sane size, every field
+    the report reads well-typed and in range; InputError (a bad log) otherwise."""
+    from dpctl.log.checks import check_log_file, validate_log
+    from dpctl.log.reader import read_log
+
+    check_log_file(path)
+    try:
+        log = read_log(path)
+    except (TypeError, ValueError, KeyError, AttributeError, OverflowError, IndexError,
+            RecursionError) as exc:  # valid CRCs around content of the wrong shape
+        raise InputError([Problem(str(path), 1, 1, "", f"corrupted: a field of the wrong type "
+                                  f"or range ({type(exc).__name__})")]) from None
+    validate_log(log)
+    return log
+
+
 @dataclass
 class ReportResult:
     sections: list[Any]
@@ -115,7 +132,7 @@ def run_report(
 ) -> ReportResult:
     """Everything `dpctl report` does. Raises InputError for bad input before writing."""
     from dpctl.atomic import write_text_atomic
-    from dpctl.log.reader import read_log
+    from dpctl.log.checks import consistency_checks
     from dpctl.report import render
     from dpctl.report.recompute import recheck
 
@@ -142,13 +159,15 @@ def run_report(
     for i, p in enumerate(inputs.logs, 1):
         bar.step(i - 1, f"reading {p.name}")
         try:
-            logs.append(read_log(p))
+            logs.append(read_checked_log(p))
         except InputError as exc:
             problems.extend(exc.problems)
     if problems:
         bar.clear()
         raise InputError(problems)
     rechecks = [recheck(log) for log in logs]
+    for rc in rechecks:  # samples that contradict the attached scenario: a mismatch
+        rc.metric_checks.extend(consistency_checks(rc.log))
     sections = [render.Section(sid, rc) for sid, rc in zip(_section_ids(rechecks), rechecks,
                                                            strict=True)]
     want_pages = any(f in fmts for f in ("md", "html"))

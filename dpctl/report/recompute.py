@@ -195,8 +195,10 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
                 cands.append(float(fp.max()))
         m["eps_after_entry_m"] = max(cands)
     kinds["eps_after_entry_m"] = BOUND
+    # a stopped run's final state (at the stop) is not among the logged samples: the last
+    # logged one stands in for it
     m["final_error_m"] = float(pos[-1])
-    kinds["final_error_m"] = BOUND if diverged else EXACT
+    kinds["final_error_m"] = APPROX if diverged else EXACT
     allpos = [float(pos.max())]
     if len(modes):
         allpos.append(float(modes[:, 7].max()))
@@ -225,10 +227,12 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
     for ev in modes:
         tim[sig] += float(ev[0]) - prev
         prev, sig = float(ev[0]), int(ev[2])
-    tim[sig] += t_last - prev
+    tim[sig] += max(t_last - prev, 0.0)  # a stopped run may switch after its last sample
     m["time_in_mode_s"] = {str(k): v for k, v in tim.items()}
     for k in ("switches", "transitions", "min_dwell_s", "time_in_mode_s"):
         kinds[k] = EXACT
+    if diverged:  # the time after the last logged instant up to the stop is not in the log
+        kinds["time_in_mode_s"] = BOUND
 
     # |wrap(psi)| at every switch leaving sigma=3, and at the end if the run ends in sigma=3
     head = [abs(wrap(float(p))) for p in modes[modes[:, 1] == 3, 6]] if len(modes) else []
@@ -306,7 +310,13 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
     return m, kinds
 
 
+def _nan_none(v: Any) -> Any:
+    """NaN as None: the writer stores a NaN metric as null."""
+    return None if isinstance(v, float) and math.isnan(v) else v
+
+
 def _same(a: Any, b: Any, rel: float = 0.0) -> bool:
+    a, b = _nan_none(a), _nan_none(b)
     if a is None or b is None:
         return a is None and b is None
     if isinstance(a, dict) and isinstance(b, dict):
@@ -335,7 +345,11 @@ def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
                            "interpolated between logged samples; exact only at full rate")
     if kind in (BOUND, SAMPLED) and stored is not None and rec is not None:
         try:
-            lower = float(rec) <= float(stored) * (1 + REL_TOL) + 1e-300
+            if isinstance(rec, dict) and isinstance(stored, dict):
+                lower = rec.keys() == stored.keys() and all(
+                    float(rec[k]) <= float(stored[k]) * (1 + REL_TOL) + 1e-12 for k in rec)
+            else:
+                lower = float(rec) <= float(stored) * (1 + REL_TOL) + 1e-300
         except (TypeError, ValueError):
             lower = False
         if lower:

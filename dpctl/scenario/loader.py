@@ -28,11 +28,11 @@ from dpctl.scenario.models import RULE_ERROR, Scenario
 Loc = tuple[str | int, ...]
 
 #: a document that expands (through aliases) to more nodes than this is refused
-MAX_NODES = 200_000
+MAX_NODES = 50_000
 #: a document nested deeper than this is refused while it is parsed
 MAX_DEPTH = 64
 #: a YAML file (scenario or sweep) larger than this is refused before it is parsed (bytes)
-MAX_YAML_BYTES = 4 * 2**20
+MAX_YAML_BYTES = 2**20
 
 
 @dataclass
