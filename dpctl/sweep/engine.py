@@ -28,9 +28,10 @@ from typing import Any
 
 from dpctl import __version__
 from dpctl.errors import InputError, Problem
+from dpctl.paths import output_under
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.backends import dask_client, default_workers, run_dask, run_inline, run_pool
-from dpctl.sweep.chunk import ChunkResult, ChunkTask, failure_log_bytes
+from dpctl.sweep.chunk import CRITERIA, ChunkResult, ChunkTask, failure_log_bytes
 from dpctl.sweep.models import Row, Sweep
 from dpctl.sweep.progress import Progress
 from dpctl.sweep.replay import worst_rows, write_replays
@@ -94,12 +95,15 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
         if not resume:
             raise InputError([Problem(str(out), 1, 1, "--out", "already holds a sweep; pass "
                                       "--resume to continue it, or choose another --out")])
+        if not isinstance(meta, dict):
+            raise InputError([Problem(str(meta_path), 1, 1, "", "corrupted: not a JSON "
+                                      "object; choose another --out")])
         if meta.get("fingerprint") != sweep.fingerprint:
             raise InputError([Problem(str(out), 1, 1, "--resume", (
                 f"holds a different sweep ('{meta.get('name')}', {meta.get('rows')} rows, "
                 f"fingerprint {meta.get('fingerprint')}; this one: '{sweep.name}', "
                 f"{len(sweep.rows)} rows, {sweep.fingerprint}); choose another --out"))])
-        return int(meta["chunk_size"])
+        return _resumed_chunk_size(meta_path, meta, len(sweep.rows))
     if out.exists() and not out.is_dir():
         raise InputError([Problem(str(out), 1, 1, "--out", "exists and is not a folder")])
     if out.exists() and any(out.iterdir()):
@@ -123,6 +127,57 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
     return cs
 
 
+def chunk_passes(path: Path, schema: Any, rows: list[Row]) -> int | None:
+    """How many rows of a finished chunk file passed, if the file is what this sweep computes
+    for those rows (schema, index, name and scenario_id of every row, and verdict columns
+    that agree with each other); None if it is not (it is then computed again)."""
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+        if table.schema.remove_metadata() != schema.remove_metadata():
+            return None
+        cols = table.select(["index", "name", "scenario_id", "passed", "failed",
+                             *(f"pass_{c}" for c in CRITERIA)]).to_pylist()
+    except Exception:  # unreadable: compute it again
+        return None
+    if len(cols) != len(rows):
+        return None
+    n_pass = 0
+    for rec, row in zip(cols, rows, strict=True):
+        if (rec["index"], rec["name"], rec["scenario_id"]) != (row.index, row.name,
+                                                               row.scenario_id):
+            return None
+        verdicts = [rec[f"pass_{c}"] for c in CRITERIA if rec[f"pass_{c}"] is not None]
+        failed = rec["failed"]
+        if not isinstance(rec["passed"], bool) or failed is None or rec["passed"] != (
+                not failed) or rec["passed"] != all(verdicts) or len(failed) != sum(
+                not v for v in verdicts):
+            return None
+        n_pass += rec["passed"]
+    return n_pass
+
+
+def _resumed_chunk_size(meta_path: Path, meta: dict[str, Any], n_rows: int) -> int:
+    """The chunk size sweep.json records, checked: a whole number >= 1 agreeing with its
+    row and chunk counts (an edited sweep.json must not decide which results are kept)."""
+    cs, rows, chunks = meta.get("chunk_size"), meta.get("rows"), meta.get("chunks")
+
+    def whole(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    if not (whole(cs) and cs >= 1):
+        why = f"chunk_size = {str(cs)[:24]!r} is not a whole number >= 1"
+    elif not (whole(rows) and rows == n_rows):
+        why = f"rows = {str(rows)[:24]!r} does not match the sweep's {n_rows} rows"
+    elif not (whole(chunks) and chunks == math.ceil(n_rows / cs)):
+        why = f"chunks = {str(chunks)[:24]!r} does not match {n_rows} rows of {cs}"
+    else:
+        return cs
+    raise InputError([Problem(str(meta_path), 1, 1, "", f"corrupted: {why}; restore the file "
+                              "or choose another --out")])
+
+
 def run_sweep(
     sweep: Sweep, out_dir: str | Path, *, workers: int | None = None, backend: str = "local",
     address: str | None = None, scheduler_file: str | None = None, resume: bool = False,
@@ -130,7 +185,6 @@ def run_sweep(
     worst: int | None = None, client: Any = None, stream: Any = None,
 ) -> SweepOutcome:
     """Run (or resume) a sweep into out_dir. See the module docstring for the layout."""
-    import pyarrow.parquet as pq
 
     out = Path(out_dir)
     n_workers = workers if workers is not None else default_workers()
@@ -149,13 +203,17 @@ def run_sweep(
     n = len(sweep.rows)
     n_chunks = math.ceil(n / cs)
     sizes = [min(cs, n - k * cs) for k in range(n_chunks)]
-    todo = [k for k in range(n_chunks) if not store.valid_chunk(k, sizes[k], sweep.fingerprint)]
-    done_rows = n - sum(sizes[k] for k in todo)
     done_pass = 0
-    if done_rows:
-        for k in set(range(n_chunks)) - set(todo):
-            done_pass += sum(pq.read_table(store.chunk_path(k), columns=["passed"])
-                             ["passed"].to_pylist())
+    todo = []
+    for k in range(n_chunks):
+        passed = None
+        if store.valid_chunk(k, sizes[k], sweep.fingerprint):
+            passed = chunk_passes(store.chunk_path(k), schema, sweep.rows[k * cs:k * cs + cs])
+        if passed is None:
+            todo.append(k)  # missing, unreadable or not what this sweep computes: again
+        else:
+            done_pass += passed
+    done_rows = n - sum(sizes[k] for k in todo)
 
     prog = Progress(sweep.name, n, done_rows, done_pass, enabled=progress, stream=stream)
     tasks = make_tasks(sweep, cs, todo, log_failures)
@@ -180,7 +238,7 @@ def run_sweep(
                     f"a worker runs dpctl {res.dpctl_version}, this is {__version__}; install "
                     "the same version everywhere"))])
             for name, blob in res.logs.items():  # logs first: a chunk file implies its logs
-                _write_bytes_atomic(out / "failures" / f"{name}.mcap", blob)
+                _write_bytes_atomic(output_under(out, name, ".mcap", "failures"), blob)
             if res.logs:
                 write_replays(out, sweep.name, [r for r in res.records if not r["passed"]],
                               sweep.axes, folder="failures")
@@ -216,8 +274,10 @@ def _log_missing_failures(out: Path, sweep: Sweep, table: Any) -> None:
 
     failing = table.filter(pc.invert(table["passed"])).select(
         ["index", "name", "scenario_id", "scenario_json", *sweep.axes]).to_pylist()
-    missing = [r for r in failing if not (out / "failures" / f"{r['name']}.mcap").exists()]
+    missing = [r for r in failing
+               if not output_under(out, r["name"], ".mcap", "failures").exists()]
     for r in missing:
         s = Scenario.model_validate_json(r["scenario_json"])
-        _write_bytes_atomic(out / "failures" / f"{r['name']}.mcap", failure_log_bytes(s))
+        _write_bytes_atomic(output_under(out, r["name"], ".mcap", "failures"),
+                            failure_log_bytes(s))
     write_replays(out, sweep.name, missing, sweep.axes, folder="failures")

@@ -54,12 +54,22 @@ def _index_mask(table: Any, idx: set[int]) -> Any:
 
 def write_replays(out: Path, sweep_name: str, recs: list[dict[str, Any]], axes: list[str],
                   folder: str = "replay") -> list[Path]:
+    """A replay file per record, named after the row (made safe, kept under out)."""
+    from pydantic import ValidationError
+
     from dpctl.atomic import write_text_atomic
+    from dpctl.errors import InputError, Problem
+    from dpctl.paths import output_under
 
     paths = []
     for rec in recs:
-        p = out / folder / f"{rec['name']}.yaml"
-        write_text_atomic(p, scenario_yaml(rec["scenario_json"],
-                                           replay_header(sweep_name, rec, axes)))
+        p = output_under(out, rec["name"], ".yaml", folder)
+        try:
+            text = scenario_yaml(rec["scenario_json"], replay_header(sweep_name, rec, axes))
+        except (ValidationError, ValueError, TypeError):
+            raise InputError([Problem(str(out), 1, 1, "", f"row {rec.get('index')!r} holds a "
+                                      "scenario_json that is not a valid scenario (an edited "
+                                      "table?)")]) from None
+        write_text_atomic(p, text)
         paths.append(p)
     return paths

@@ -48,7 +48,15 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
     raw = (table.schema.metadata or {}).get(b"dpctl.sweep")
     if raw is None:
         raise InputError([Problem(str(path), 1, 1, "", "not a dpctl sweep table")])
-    meta = json.loads(raw)
+    try:
+        meta = json.loads(raw)
+    except ValueError:
+        meta = None
+    if not isinstance(meta, dict) or not all(
+            isinstance(a, str) for a in [*meta.get("axes", []), *meta.get("json_axes", [])]):
+        raise InputError([Problem(str(path), 1, 1, "", "corrupted: its dpctl.sweep metadata "
+                                  "is not a mapping with a list of axis names")])
+    _check_columns(path, table)
     spec = ReportSpec()
     defn = sweep_dir / "sweep.yaml"
     if defn.exists():
@@ -59,6 +67,32 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
         except Exception:  # an edited definition: fall back to automatic choices
             spec = ReportSpec()
     return table, meta, spec
+
+
+#: columns the report reads, and the Arrow type test each must pass
+REQUIRED_COLUMNS = {
+    "index": "integer", "name": "string", "scenario_id": "string", "passed": "boolean",
+    "failed": "list", "eps_after_entry_m": "floating", "eps_limit_m": "floating",
+    "t_entry_s": "floating", "final_error_m": "floating", "max_error_m": "floating",
+    "switches": "integer", "diverged": "boolean", "scenario_json": "string",
+}
+
+
+def _check_columns(path: Path, table: Any) -> None:
+    """Every column the report reads is there with its type (an edited table: exit 2)."""
+    import pyarrow.types as pt
+
+    tests = {"integer": pt.is_integer, "string": pt.is_string, "boolean": pt.is_boolean,
+             "list": pt.is_list, "floating": pt.is_floating}
+    problems = []
+    for col, kind in REQUIRED_COLUMNS.items():
+        if col not in table.column_names:
+            problems.append(f"lacks the column '{col}'")
+        elif not tests[kind](table.schema.field(col).type):
+            problems.append(f"column '{col}' is {table.schema.field(col).type}, not {kind}")
+    if problems:
+        raise InputError([Problem(str(path), 1, 1, "", f"not a dpctl sweep table: {p}")
+                          for p in problems])
 
 
 # -- axes and aggregation ------------------------------------------------------------------------
@@ -284,7 +318,10 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
             fmts.append(f)
     sweep_dir, out_dir = Path(sweep_dir), Path(out_dir)
     table, meta, spec = _load(sweep_dir)
-    name = meta.get("name", sweep_dir.name)
+    from dpctl.paths import safe_file_name
+
+    # the name comes from the table: it names files only once made safe
+    name = safe_file_name(meta.get("name", sweep_dir.name))
     axes = [a for a in meta.get("axes", []) if a in table.column_names]
     json_axes = set(meta.get("json_axes", []))
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -340,7 +377,7 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
         "values": {a: r[a] for a in axes}, "passed": r["passed"], "failed": r["failed"],
         "eps_after_entry_m": r["eps_after_entry_m"], "eps_limit_m": r["eps_limit_m"],
         "t_entry_s": r["t_entry_s"], "final_error_m": r["final_error_m"],
-        "replay": f"dpctl run {replay / (r['name'] + '.yaml')}",
+        "replay": f"dpctl run {replay / (safe_file_name(r['name']) + '.yaml')}",
     } for r in worst]
     summary = {
         "sweep": name, "dir": str(sweep_dir), "rows": n, "passed": n_pass,
