@@ -10,6 +10,7 @@ import base64
 import html
 import json
 import math
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -200,8 +201,24 @@ def json_text(sections: list[Section]) -> str:
 
 # -- Markdown --------------------------------------------------------------------------------
 
+_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+!|~>-])")
+
+
+def md_text(v: Any) -> str:
+    """Text from a file (a scenario's description, ...) as inert Markdown: HTML escaped (no
+    <script> or onerror= reaches the page), Markdown punctuation backslashed, one line."""
+    text = html.escape(str(v), quote=False).replace("\r", " ").replace("\n", " ")
+    return _MD_SPECIAL.sub(r"\\\1", text)
+
+
+def md_fence(text: str) -> str:
+    """A fence longer than any run of backticks in text (the text cannot close it)."""
+    runs = [len(r) for r in re.findall(r"`+", text)]
+    return "`" * max(3, max(runs, default=0) + 1)
+
+
 def _md_cell(v: Any) -> str:
-    return str(v).replace("|", "\\|").replace("\n", " ")
+    return html.escape(str(v), quote=False).replace("|", "\\|").replace("\n", " ")
 
 
 def _md_table(head: list[str], rows: list[list[Any]]) -> list[str]:
@@ -276,7 +293,7 @@ def markdown_page(sections: list[Section], out_dir: Path,
         s = rc.scenario
         lines += [f"## {sec.id}: {verdict_word(rc)}", ""]
         if s.description:
-            lines += [f"*{s.description}*", ""]
+            lines += [f"*{md_text(s.description)}*", ""]
         lines += [f"- log: `{rc.log.path}` (written by dpctl "
                   f"{rc.log.info.get('dpctl_version', '?')}; {rate_text(rc)})",
                   f"- scenario `{s.name}`: {_current_text(rc)}; "
@@ -294,8 +311,10 @@ def markdown_page(sections: list[Section], out_dir: Path,
                       f"{FIGURE_CAPTIONS.get(kind, kind)} ([SVG]({_rel(paths['svg'], out_dir)}))",
                       ""]
         lines += ["### Metrics", ""] + _md_table(METRIC_HEAD, metric_rows(rc))
+        fence = md_fence(rc.log.scenario_text)
         lines += ["<details><summary>scenario.yaml (attached to the log)</summary>", "",
-                  "```yaml", rc.log.scenario_text.rstrip("\n"), "```", "", "</details>", ""]
+                  f"{fence}yaml", rc.log.scenario_text.rstrip("\n"), fence, "", "</details>",
+                  ""]
     return "\n".join(lines)
 
 

@@ -218,6 +218,7 @@ def run_sweep(
     prog = Progress(sweep.name, n, done_rows, done_pass, enabled=progress, stream=stream)
     tasks = make_tasks(sweep, cs, todo, log_failures)
     own_client = cluster = None
+    used = 0  # the workers that actually ran chunks (what the summary line reports)
     if not tasks:
         results: Iterator[ChunkResult] = iter(())
     elif backend == "dask":
@@ -225,10 +226,14 @@ def run_sweep(
             own_client, cluster = dask_client(address, scheduler_file, n_workers)
             client = own_client
         results = run_dask(tasks, json_axes, client, sweep.fingerprint[:10])
+        with contextlib.suppress(Exception):
+            used = min(len(client.scheduler_info()["workers"]), len(tasks)) or n_workers
     elif n_workers == 1 or len(tasks) == 1:
         results = run_inline(tasks, json_axes)
+        used = 1
     else:
-        results = run_pool(tasks, json_axes, min(n_workers, len(tasks)))
+        used = min(n_workers, len(tasks))
+        results = run_pool(tasks, json_axes, used)
 
     rows_run = steps_run = 0
     try:
@@ -265,7 +270,7 @@ def run_sweep(
     if log_failures:
         _log_missing_failures(out, sweep, table)
     return SweepOutcome(sweep, out, table, n, n_pass, time.perf_counter() - t0, rows_run,
-                        steps_run, n_workers, backend, worst_recs)
+                        steps_run, used or n_workers, backend, worst_recs)
 
 
 def _log_missing_failures(out: Path, sweep: Sweep, table: Any) -> None:
