@@ -178,9 +178,10 @@ def check_schedule_rows(rows: list[tuple[float, float, float]]) -> None:
 MAX_SCHEDULE_BYTES = 256 * 2**20
 
 
-def _excerpt(rec: list[str], width: int = 40) -> str:
-    """A short, truncated excerpt of a CSV row (an error never echoes a whole line)."""
-    text = ",".join(rec)
+def _excerpt(rec: list[str], width: int = 12) -> str:
+    """A short, truncated excerpt of a CSV row: its first cell, at most `width` characters
+    (the file may be anything but a schedule: an error never echoes its lines)."""
+    text = rec[0] if rec else ""
     return repr(text if len(text) <= width else text[:width - 3] + "...")
 
 
@@ -203,15 +204,15 @@ def read_schedule_csv(path: Path, max_rows: int | None = None
                 continue  # header
             if len(rec) != 3:
                 raise ValueError(f"{path}:{lineno}: expected 3 columns t_s,speed_mps,"
-                                 f"direction_deg, got {len(rec)} (line starts {_excerpt(rec)})")
+                                 f"direction_deg, got {len(rec)} (first cell {_excerpt(rec)})")
             try:
                 t, v, d = (float(c) for c in rec)
             except ValueError:
-                raise ValueError(f"{path}:{lineno}: not a number in the line starting "
+                raise ValueError(f"{path}:{lineno}: not a number in the line whose first cell is "
                                  f"{_excerpt(rec)}") from None
             if not all(math.isfinite(q) for q in (t, v, d)) or v < 0:
-                raise ValueError(f"{path}:{lineno}: need finite numbers and speed >= 0, got "
-                                 f"{_excerpt(rec)}")
+                raise ValueError(f"{path}:{lineno}: need finite numbers and speed >= 0 (first "
+                                 f"cell {_excerpt(rec)})")
             rows.append((t, v, d))
             if max_rows is not None and len(rows) > max_rows:
                 raise ValueError(f"{path}:{lineno}: more than simulation.max_current_samples = "

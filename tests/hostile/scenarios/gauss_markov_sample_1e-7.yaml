@@ -1,0 +1,19 @@
+name: gm
+description: "fig4, short"
+current:
+  speed_mps: 0.1
+  direction_deg: -30
+  variation: {kind: gauss_markov, gauss_markov: {sample_s: 1.0e-7, speed: {time_constant_s: 5, sigma_mps: 0.01}}}
+controller:
+  knows_current: true
+  r0_m: 0.15
+initial:
+  x: -1.0
+  y: -0.5
+  psi_deg: 0
+simulation:
+  duration_s: 2
+  dt_s: 0.001
+  log_rate_hz: 100
+criteria:
+  min_dwell_s: 0.0
