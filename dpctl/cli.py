@@ -192,7 +192,8 @@ def run(
         scenarios = _load_for_run(paths, quiet, no_log)
         _check_run_outputs(scenarios, None if no_log else out, json_file, junit_file)
     except InputError as exc:
-        ci.report_input_errors(exc.problems, junit_file)
+        safe = junit_file is not None and _junit_safe(junit_file, paths, exc.problems)
+        ci.report_input_errors(exc.problems, junit_file if safe else None)
         raise
 
     outcomes = [ci.Outcome(str(f), s) for f, s in scenarios]
@@ -240,6 +241,26 @@ def run(
     if any(o.status == "error" for o in outcomes):
         raise typer.Exit(EXIT_INTERNAL)
     raise typer.Exit(EXIT_PASS if n_pass == len(outcomes) else EXIT_FAIL)
+
+
+def _junit_safe(junit_file: Path, paths: list[str], problems: list[Problem]) -> bool:
+    """Whether the JUnit of input problems may be written: not when a problem concerns the
+    outputs themselves, nor onto a file that is an input."""
+    from dpctl.paths import resolved
+
+    if any(p.field.startswith(("--", "log of")) for p in problems):
+        return False
+    try:
+        target = resolved(junit_file)
+        inputs = {resolved(Path(p)) for p in paths}
+        with_files = inputs | {resolved(f) for f in expand_paths(paths)}
+    except InputError:
+        with_files = set()
+        try:
+            with_files = {resolved(Path(p)) for p in paths}
+        except InputError:
+            return False
+    return target not in with_files
 
 
 def _check_run_outputs(scenarios: list[tuple[Path, Any]], out: Path | None,
