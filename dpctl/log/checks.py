@@ -98,7 +98,8 @@ def _check_array(path: Any, what: str, arr: np.ndarray, fields: tuple[str, ...],
         ok = np.isin(col, sorted(allowed))
         if not ok.all():
             bad = col[~ok][0]
-            raise _bad(path, f"corrupted: a {what} record has {name} = {bad!r}; expected one of "
+            raise _bad(path, f"corrupted: a {what} record has {name} = {float(bad)!r}; expected "
+                             "one of "
                              f"{', '.join(f'{v:g}' for v in sorted(allowed))}")
 
 

@@ -542,9 +542,10 @@ def read_log(path: str | Path) -> LogData:
     stored_verdict = {k: _json_field(path, "dpctl.verdict", k, v) for k, v in vrec.items()}
     if not stored_metrics or "passed" not in stored_verdict:
         raise _bad(path, "a dpctl log without its stored metrics or verdict")
-    for c in stored_verdict.get("criteria", []):
+    crit = stored_verdict.get("criteria", [])
+    for c in crit if isinstance(crit, list) else []:  # dpctl.log.checks judges the shapes
         for k in ("value", "limit"):
-            if c.get(k) is not None and not math.isfinite(c[k]):
+            if isinstance(c, dict) and isinstance(c.get(k), float) and not math.isfinite(c[k]):
                 c[k] = None
     header = raw.header
     return LogData(
