@@ -1,0 +1,106 @@
+"""Hostile sweep folders: an edited results.parquet, sweep.json or chunk file never writes
+outside --out, never replaces good results, and never crashes (exit 2 or a recomputation)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from hostile.tools import files_under
+
+from dpctl.cli import main
+from dpctl.sweep.store import tables_equal
+
+SWEEP = """\
+sweep:
+  name: hs
+  base:
+    current: {speed_mps: 0.1, direction_deg: 160}
+    controller: {knows_current: false, vmax_mps: 0.1, r0_m: 0.15}
+    initial: {x: -0.3, y: -0.2}
+    simulation: {duration_s: 1, dt_s: 0.002}
+  vary:
+    current.direction_deg: {values: [0, 90, 180, 270]}
+  report: {worst: 4}
+"""
+
+
+@pytest.fixture
+def done(tmp_path: Path, capsys) -> Path:
+    (tmp_path / "hs.yaml").write_text(SWEEP)
+    out = tmp_path / "sw"
+    code = main(["sweep", str(tmp_path / "hs.yaml"), "--out", str(out), "--workers", "1",
+                 "--chunk-size", "2", "-q"])
+    capsys.readouterr()
+    assert code in (0, 1) and (out / "results.parquet").exists()
+    return out
+
+
+def _rewrite(path: Path, fn) -> None:
+    table = pq.read_table(path)
+    pq.write_table(fn(table), path)
+
+
+@pytest.mark.parametrize("evil", ["/abs/path/victim", "../../../x", "..", ".hidden",
+                                  "a/../../b"])
+def test_report_never_writes_outside_out_from_the_name_column(done: Path, tmp_path: Path,
+                                                              evil: str, capsys) -> None:
+    victim = tmp_path / "victim.yaml"
+    victim.write_text("keep")
+    evil = evil.replace("/abs/path/victim", str(tmp_path / "victim"))
+
+    def rename(t: pa.Table) -> pa.Table:
+        names = pa.array([evil] * t.num_rows, pa.string())
+        return t.set_column(t.column_names.index("name"), "name", names)
+    _rewrite(done / "results.parquet", rename)
+    before = files_under(tmp_path)
+    out = tmp_path / "report"
+    code = main(["report", str(done), "--out", str(out), "--format", "json"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    after = files_under(tmp_path)
+    new = {p for p in after if p not in before or after[p] != before[p]}
+    assert new and all(p.startswith("report") for p in new), sorted(new)
+    assert victim.read_text() == "keep"
+
+
+def test_report_of_a_table_without_a_column_is_bad_input(done: Path, tmp_path: Path,
+                                                         capsys) -> None:
+    _rewrite(done / "results.parquet", lambda t: t.drop(["eps_limit_m"]))
+    code = main(["report", str(done), "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert code == 2 and "lacks the column 'eps_limit_m'" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("value", [-5, 0, "3", 2.5, None])
+def test_resume_with_an_edited_chunk_size_keeps_the_results(done: Path, value, capsys) -> None:
+    before = pq.read_table(done / "results.parquet")
+    meta = json.loads((done / "sweep.json").read_text())
+    meta["chunk_size"] = value
+    (done / "sweep.json").write_text(json.dumps(meta))
+    code = main(["sweep", str(done / "sweep.yaml"), "--out", str(done), "--resume", "-q"])
+    err = capsys.readouterr().err
+    assert code == 2 and "sweep.json:1:1: corrupted: chunk_size" in err
+    assert tables_equal(pq.read_table(done / "results.parquet"), before)
+
+
+def test_resume_recomputes_a_crafted_chunk(done: Path, capsys) -> None:
+    before = pq.read_table(done / "results.parquet")
+    chunk = done / "chunks" / "chunk-000000.parquet"
+
+    def lie(t: pa.Table) -> pa.Table:
+        names = pa.array(["../../evil"] * t.num_rows, pa.string())
+        flipped = pa.array([not p for p in t["passed"].to_pylist()], pa.bool_())
+        t = t.set_column(t.column_names.index("name"), "name", names)
+        return t.set_column(t.column_names.index("passed"), "passed", flipped)
+    table = pq.read_table(chunk)
+    pq.write_table(lie(table).replace_schema_metadata(table.schema.metadata), chunk)
+    (done / "results.parquet").unlink()
+    code = main(["sweep", str(done / "sweep.yaml"), "--out", str(done), "--resume", "-q"])
+    capsys.readouterr()
+    assert code in (0, 1)
+    assert tables_equal(pq.read_table(done / "results.parquet"), before)
+    assert not (done.parent / "evil.yaml").exists()
