@@ -66,6 +66,10 @@ def guarantee_notes(scenario: Scenario, metrics: dict[str, Any]) -> list[str]:
         notes.append(f"{metrics['events_capped']} jumps exceeded the Zeno guard "
                      "(simulation.max_events_per_s) and were applied at step ends: the run "
                      "chatters, and its outcome depends on the integrator")
+    kept, total = metrics.get("sigma3_intervals"), metrics.get("sigma3_intervals_total")
+    if isinstance(kept, int) and isinstance(total, int) and total > kept:
+        notes.append(f"sigma3_intervals is capped: the heading median and max use the first "
+                     f"{kept} of {total} sigma=3 intervals")
     return notes
 
 

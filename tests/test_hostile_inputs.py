@@ -105,3 +105,13 @@ def test_alias_bomb_is_refused_quickly() -> None:
         scenario_from_text(bomb)
     assert time.perf_counter() - t0 < 5
     assert "nodes" in str(info.value)
+
+
+def test_capped_sigma3_count_says_so() -> None:
+    from dpctl.verdict import guarantee_notes
+
+    s = scenario_from_text(yaml.safe_dump(BASE))
+    notes = guarantee_notes(s, {"sigma3_intervals": 100_000, "sigma3_intervals_total": 228_870})
+    assert any("first 100000 of 228870 sigma=3 intervals" in n for n in notes)
+    assert not any("capped" in n for n in guarantee_notes(
+        s, {"sigma3_intervals": 5, "sigma3_intervals_total": 5}))

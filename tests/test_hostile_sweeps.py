@@ -104,3 +104,27 @@ def test_resume_recomputes_a_crafted_chunk(done: Path, capsys) -> None:
     assert code in (0, 1)
     assert tables_equal(pq.read_table(done / "results.parquet"), before)
     assert not (done.parent / "evil.yaml").exists()
+
+
+def test_sweep_whose_base_is_itself(tmp_path: Path, capsys) -> None:
+    (tmp_path / "self.yaml").write_text(
+        "sweep:\n  name: self\n  base: self.yaml\n  vary:\n    simulation.dt_s: {values: "
+        "[0.001]}\n")
+    code = main(["validate", str(tmp_path / "self.yaml")])
+    err = capsys.readouterr().err
+    assert code == 2 and "is a sweep file; base must be a scenario" in err
+    assert "missing required key" not in err
+
+
+@pytest.mark.parametrize("make", ["parent_file", "dangling"])
+def test_sweep_out_unusable_is_bad_input(tmp_path: Path, make: str, capsys) -> None:
+    (tmp_path / "hs.yaml").write_text(SWEEP)
+    if make == "parent_file":
+        (tmp_path / "f").write_text("keep")
+        out = tmp_path / "f" / "sub"
+    else:
+        out = tmp_path / "dang"
+        out.symlink_to(tmp_path / "nowhere")
+    code = main(["sweep", str(tmp_path / "hs.yaml"), "--out", str(out), "-q"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"{out}:1:1: --out:" in err and "Traceback" not in err

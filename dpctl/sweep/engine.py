@@ -104,8 +104,11 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
                 f"fingerprint {meta.get('fingerprint')}; this one: '{sweep.name}', "
                 f"{len(sweep.rows)} rows, {sweep.fingerprint}); choose another --out"))])
         return _resumed_chunk_size(meta_path, meta, len(sweep.rows))
-    if out.exists() and not out.is_dir():
-        raise InputError([Problem(str(out), 1, 1, "--out", "exists and is not a folder")])
+    from dpctl.paths import check_output_dir
+
+    unusable = check_output_dir(out, "--out")
+    if unusable:
+        raise InputError(unusable)
     if out.exists() and any(out.iterdir()):
         raise InputError([Problem(str(out), 1, 1, "--out", "is not empty and holds no sweep;"
                                   " choose a new or empty folder")])
