@@ -75,7 +75,7 @@ def test_big_yaml_is_refused_before_parsing(tmp_path: Path, capsys) -> None:
 
 def test_many_nodes_are_refused_while_parsing(tmp_path: Path, capsys) -> None:
     f = tmp_path / "many.yaml"
-    f.write_text("name: x\nlist: [" + ",".join(["1"] * 200_000) + "]\n")
+    f.write_text("name: x\nlist: [" + ",".join(["1"] * 60_000) + "]\n")
     code, err = _run(capsys, "validate", str(f))
     assert code == 2 and "more than 50000 values" in err
 
@@ -192,7 +192,7 @@ def test_signal_during_a_long_kernel_call_acts_at_once(tmp_path: Path, sig: int,
     write_yaml(tmp_path / "long.yaml", scenario(**{
         "name": "long", "simulation.duration_s": 1e5, "simulation.log_rate_hz": 0.01}))
     proc = _start(tmp_path, "run", "long.yaml", "--no-log", "--json", "r.json")
-    time.sleep(6)  # imports and the first kernel steps (the kernel is cached)
+    time.sleep(5)  # imports and the first kernel steps (the kernel is cached)
     assert proc.poll() is None
     t0 = time.monotonic()
     proc.send_signal(sig)
@@ -232,3 +232,16 @@ def test_junit_error_carries_the_message_not_the_traceback() -> None:
                    trace='Traceback (most recent call last):\n  File "/x/secret.py"\n')
     xml = ci.junit_xml([o])
     assert "ValueError: boom" in xml and "Traceback" not in xml and "secret.py" not in xml
+
+
+def test_device_as_log_is_refused(tmp_path: Path, capsys) -> None:
+    code, err = _run(capsys, "report", "/dev/zero", "--out", str(tmp_path / "r"))
+    assert code == 2 and "/dev/zero:1:1: is a device" in err
+
+
+def test_fifo_as_schedule_is_refused_without_blocking(tmp_path: Path, capsys) -> None:
+    os.mkfifo(tmp_path / "s.csv")
+    f = write_yaml(tmp_path / "s.yaml", scenario(**{"current.variation": {
+        "kind": "schedule", "schedule": {"file": "s.csv"}}}))
+    code, err = _run(capsys, "validate", str(f))
+    assert code == 2 and "current.variation.schedule.file" in err and "named pipe" in err

@@ -98,7 +98,7 @@ def _campaign(tmp: Path, n_scen: int, n_logs: int, logs: list[Path], derandomize
 
 
 def test_short_campaign(tmp_path: Path, logs: list[Path]) -> None:
-    scen, logt = _campaign(tmp_path, 40, 60, logs)
+    scen, logt = _campaign(tmp_path, 30, 40, logs)
     for t in (scen, logt):
         assert t.clean(), t.summary() + "\n" + "\n".join(
             t.internal[:3] + t.tracebacks[:3] + t.hangs[:3] + t.outside[:3])

@@ -128,3 +128,11 @@ def test_sweep_out_unusable_is_bad_input(tmp_path: Path, make: str, capsys) -> N
     code = main(["sweep", str(tmp_path / "hs.yaml"), "--out", str(out), "-q"])
     err = capsys.readouterr().err
     assert code == 2 and f"{out}:1:1: --out:" in err and "Traceback" not in err
+
+
+def test_summary_names_the_workers_used(tmp_path: Path, capsys) -> None:
+    (tmp_path / "hs.yaml").write_text(SWEEP)
+    code = main(["sweep", str(tmp_path / "hs.yaml"), "--out", str(tmp_path / "o"),
+                 "--workers", "64", "--chunk-size", "4"])
+    out = capsys.readouterr().out
+    assert code in (0, 1) and "1 worker;" in out and "64 worker" not in out
