@@ -109,6 +109,11 @@ def test_short_campaign(tmp_path: Path, logs: list[Path]) -> None:
 def test_long_campaign(tmp_path: Path, logs: list[Path]) -> None:
     scen, logt = _campaign(tmp_path, LONG, LONG, logs, derandomize=False)
     print(f"\nscenario mutations: {scen.summary()}\ncontent-mutated logs: {logt.summary()}")
+    kinds: dict[str, int] = {}
+    for label in logt.passed:  # what a mutated log that still passed had edited
+        key = label.split(": ", 1)[1].split(" <- ")[0]
+        kinds[key] = kinds.get(key, 0) + 1
+    print(f"mutated logs that still pass, by what was edited: {kinds}")
     for t in (scen, logt):
         assert t.clean(), t.summary() + "\n" + "\n".join(
             t.internal[:5] + t.tracebacks[:5] + t.hangs[:5] + t.outside[:5])

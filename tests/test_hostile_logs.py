@@ -107,8 +107,13 @@ def _dt(r: dict) -> None:
     edit_scenario(r, lambda t: t.replace("dt_s: 0.001", "dt_s: 0.0005"))
 
 
+def _moved(r: dict) -> None:
+    edit_messages(r, "/dpctl/state", lambda d: d.__setitem__("x", d["x"] + 0.5), slice(3, 4))
+
+
 LIES = {"duration": (_duration, "log.duration_s"), "current": (_current, "log.current"),
-        "log_rate": (_rate, "log.log_every_steps"), "dt": (_dt, "log.dt_s")}
+        "log_rate": (_rate, "log.log_every_steps"), "dt": (_dt, "log.dt_s"),
+        "moved_sample": (_moved, "log.pos_err")}
 
 
 @pytest.mark.parametrize("case", sorted(LIES))

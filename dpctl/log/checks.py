@@ -264,7 +264,29 @@ def consistency_checks(log: Any) -> list[Any]:
     mismatch = _current_mismatch(log)
     if mismatch is not None:
         bad("log.current", *mismatch)
+    for what, arr, (ix, iy, ip) in (
+            ("samples", log.samples, (L.L_X, L.L_Y, L.L_POS_ERR)),
+            ("mode records", log.modes, (4, 5, 7))):
+        found = _pos_err_mismatch(arr, ix, iy, ip)
+        if found is not None:
+            bad(f"log.pos_err ({what})", *found)
     return out
+
+
+def _pos_err_mismatch(arr: np.ndarray, ix: int, iy: int, ip: int
+                      ) -> tuple[float, float, str] | None:
+    """pos_err is |r| = sqrt(x^2 + y^2) of the same record: an edited one disagrees."""
+    if len(arr) == 0:
+        return None
+    x, y, p = arr[:, ix], arr[:, iy], arr[:, ip]
+    ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(p)
+    want = np.hypot(x[ok], y[ok])
+    off = np.abs(p[ok] - want) > 1e-9 * np.maximum(1.0, want)
+    if not off.any():
+        return None
+    i = int(np.flatnonzero(off)[0])
+    return (float(want[i]), float(p[ok][i]),
+            "a record's pos_err is not sqrt(x^2 + y^2) of its own position")
 
 
 def _current_mismatch(log: Any) -> tuple[Any, Any, str] | None:

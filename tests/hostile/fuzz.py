@@ -178,6 +178,7 @@ class Tally:
     tracebacks: list[str] = field(default_factory=list)
     hangs: list[str] = field(default_factory=list)
     outside: list[str] = field(default_factory=list)
+    passed: list[str] = field(default_factory=list)  # exit 0: what was accepted as it is
     slowest_s: float = 0.0
 
     def clean(self) -> bool:
@@ -223,6 +224,8 @@ def attempt(args: list[str], sandbox: Path, out: Path, tally: Tally, label: str,
     text = err.getvalue()
     if code is not None:
         tally.by_code[code] = tally.by_code.get(code, 0) + 1
+        if code == 0:
+            tally.passed.append(label)
         if code not in (0, 1, 2):
             tally.internal.append(f"{label}: exit {code}: {text[-300:]}")
     if "Traceback" in text:
