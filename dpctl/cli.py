@@ -105,15 +105,17 @@ def summary_lines(result: Any) -> list[str]:
     s = result.scenario
     m = result.trajectory.metrics
     v = result.verdict
+    from dpctl import ci
     from dpctl.summary import describe, metric_lines
 
     lines = [f"{s.name}  ({result.file or '<inline>'}; {describe(s)})", *metric_lines(m)]
     for c in v.criteria:
-        lines.append(f"  {'PASS' if c.passed else 'FAIL'} {c.name:<16} {c.message}")
+        lines.append(f"  {'PASS' if c.passed else 'FAIL'} {c.name:<16} {c.message} | "
+                     f"{ci.margin_text(c)}")
     lines += [f"  note: {n}" for n in v.notes]
     if result.log is not None:
         lines.append(f"  log: {result.log}")
-    lines.append(f"{'PASS' if v.passed else 'FAIL'} {s.name}")
+    lines.append(f"{'PASS' if v.passed else 'FAIL'} {s.name} {ci.verdict_margin_text(v)}")
     return lines
 
 
@@ -196,6 +198,9 @@ def run(
         ci.report_input_errors(exc.problems, junit_file if safe else None)
         raise
 
+    from dpctl.cache import prepare_kernel
+
+    prepare_kernel()
     outcomes = [ci.Outcome(str(f), s) for f, s in scenarios]
     printed: dict[str, list[str]] = {}
     output_problems: list[Problem] = []
@@ -219,7 +224,8 @@ def run(
             printed[o.file] = summary_lines(r)
             if quiet:
                 echo(f"{'PASS' if r.passed else 'FAIL'} {o.name}"
-                     + ("" if r.passed else f" ({', '.join(r.verdict.failed)})"))
+                     + ("" if r.passed else f" ({', '.join(r.verdict.failed)})")
+                     + f" {ci.verdict_margin_text(r.verdict)}")
             else:
                 echo("\n".join(printed[o.file]))
         if fail_fast and o.status != "pass" and i + 1 < len(outcomes):
@@ -372,6 +378,10 @@ def sweep(
     """Run a grid or Monte Carlo sweep; print the pass rate and worst cases."""
     from dpctl.sweep.command import sweep_command
 
+    if emit_scenario is None and out is not None and backend == "local":
+        from dpctl.cache import prepare_kernel
+
+        prepare_kernel(batch=True)  # before the workers start: they load it from the cache
     raise typer.Exit(sweep_command(
         file, out, workers=workers, backend=backend, address=address,
         scheduler_file=scheduler_file, resume=resume, require_pass_rate=require_pass_rate,
@@ -401,6 +411,34 @@ def report(
     if bad_out:
         raise InputError(bad_out)
     raise typer.Exit(run_report(paths, out, fmt, quiet=quiet, echo=echo).exit_code)
+
+
+@app.command()
+def cache(
+    clear: Annotated[bool, typer.Option(
+        "--clear", help="delete the compiled kernel (the next run compiles it again)")] = False,
+) -> None:
+    """Show where the compiled kernel is cached and how big it is; --clear empties it.
+
+    The folder is the user's cache folder (e.g. ~/.cache/dpctl/kernel on Linux) or
+    $DPCTL_CACHE_DIR/kernel. --clear deletes only numba's cache files (*.nbi, *.nbc) there.
+    """
+    from dpctl.cache import KERNEL_SUBDIR, cache_size, format_bytes, location
+    from dpctl.cache import clear as clear_cache
+
+    loc = location()
+    folder = loc.root / KERNEL_SUBDIR
+    origin = "from $DPCTL_CACHE_DIR" if loc.source != "default" else (
+        "the default; set DPCTL_CACHE_DIR to move it")
+    typer.echo(f"kernel cache: {folder}  ({origin})")
+    if loc.problem is not None:
+        typer.echo(f"  not usable: {loc.problem}; runs compile into a temporary folder")
+    if clear:
+        n, size = clear_cache(folder)
+        typer.echo(f"cleared: {n} file(s), {format_bytes(size)}")
+    else:
+        n, size = cache_size(folder)
+        typer.echo(f"size: {format_bytes(size)} in {n} file(s)" if n else "empty")
 
 
 # -- entry point -----------------------------------------------------------------------------
@@ -478,6 +516,9 @@ def entry() -> None:
     teardown of numba's and LLVM's objects saves about a quarter of a second per command.
     """
     code = main()
+    from dpctl.cache import remove_temporary
+
+    remove_temporary()  # os._exit skips atexit
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -37,7 +37,7 @@ NUMBER_METRICS = ("t_entry_s", "eps_after_entry_m", "final_error_m", "max_error_
                   "min_dwell_s", "heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad",
                   "peak_tau_u", "peak_tau_r", "max_current_speed_mps", "peak_tau_u_cmd",
                   "peak_tau_r_cmd", "saturated_fraction_u", "saturated_fraction_r",
-                  "t_stop_s")
+                  "t_stop_s", "rms_error_m", "min_error_m")
 #: stored metrics that are true or false
 FLAG_METRICS = ("diverged", "current_exceeds_vmax", "sigma3_intervals_capped")
 
