@@ -16,7 +16,7 @@ MODULE_OF = {"pyyaml": "yaml", "dask[distributed]": "dask"}
 PROVIDED_BY = {"pydantic_core": "pydantic", "zstandard": "mcap", "lz4": "mcap",
                "distributed": "dask"}
 #: the tests' own modules
-LOCAL = {"conftest", "tests", "reference", "ivp_reference"}
+LOCAL = {"conftest", "tests", "reference", "ivp_reference", "hostile"}
 
 
 def _names(requirements: list[str]) -> set[str]:
