@@ -188,6 +188,9 @@ def run(
 
     from dpctl import ci
     from dpctl.errors import OutputError
+    from dpctl.startup import import_numba_without_blas_probe
+
+    import_numba_without_blas_probe()
     from dpctl.run import run_loaded
 
     try:

@@ -95,23 +95,27 @@ def guarantee_notes(scenario: Scenario, metrics: dict[str, Any]) -> list[str]:
 
 
 class _Ctx(dict[str, Any]):
-    """Template values: a missing number prints as nan rather than failing."""
+    """Template values: the given ones, then the run's metrics (a missing number prints nan)."""
 
-    def __missing__(self, key: str) -> float:
-        return math.nan
+    def __init__(self, metrics: dict[str, Any], **given: Any):
+        super().__init__(given)
+        self.metrics = metrics
+
+    def __missing__(self, key: str) -> Any:
+        v = self.metrics.get(key)
+        return math.nan if v is None else v
 
 
 def _message(c: Criterion, scenario: Scenario, metrics: dict[str, Any], value: float | None,
              limit: float, passed: bool) -> str:
-    ctx = _Ctx({k: (math.nan if v is None else v) for k, v in metrics.items()})
-    ctx.update(value=value, limit=limit, unit=c.unit, r0_m=scenario.controller.r0_m)
     if value is None:
         template = c.message_none
     elif not passed and c.message_failed is not None:
         template = c.message_failed
     else:
         template = c.message
-    return template.format_map(ctx)
+    return template.format_map(_Ctx(metrics, value=value, limit=limit, unit=c.unit,
+                                    r0_m=scenario.controller.r0_m))
 
 
 def _margin(c: Criterion, scenario: Scenario, metrics: dict[str, Any], value: float | None,
@@ -139,12 +143,29 @@ def _margin(c: Criterion, scenario: Scenario, metrics: dict[str, Any], value: fl
 
 
 def judge(c: Criterion, scenario: Scenario, metrics: dict[str, Any]) -> CriterionResult | None:
-    """One criterion on one run's metrics (None when the scenario does not check it)."""
+    """One criterion on one run's metrics.
+
+    Parameters
+    ----------
+    c
+        The criterion (an entry of `dpctl.criteria.CRITERIA`).
+    scenario
+        The scenario that sets its limit.
+    metrics
+        The run's named metrics (`dpctl.simulate.metrics_from_vector`, or recomputed from a log).
+
+    Returns
+    -------
+    CriterionResult or None
+        The result with its margins; None when the scenario does not check this criterion.
+    """
     limit = c.limit(scenario)
     if limit is None:
         return None
     value = c.value(metrics)
-    if value is None:
+    if c.holds_of is not None:
+        passed = c.holds_of(metrics)
+    elif value is None:
         passed = c.none_passes
     else:
         passed = c.holds(value, limit)
@@ -158,7 +179,22 @@ def judge(c: Criterion, scenario: Scenario, metrics: dict[str, Any]) -> Criterio
 
 
 def evaluate(scenario: Scenario, metrics: dict[str, Any]) -> Verdict:
-    """Judge a run's metrics against the scenario's criteria (`dpctl.criteria.CRITERIA`)."""
+    """Judge a run's metrics against the scenario's criteria (`dpctl.criteria.CRITERIA`).
+
+    Parameters
+    ----------
+    scenario
+        The validated scenario (its limits, r0, horizon and step).
+    metrics
+        The run's named metrics, from the kernel (`Trajectory.metrics`, a sweep row) or
+        recomputed from a log; the same metrics give the same verdict, bit for bit.
+
+    Returns
+    -------
+    Verdict
+        Every criterion the scenario checks, in registry order, each with its signed and
+        normalised margin; `Verdict.margin` is the smallest normalised margin (> 0 passes).
+    """
     results = [r for c in criteria.CRITERIA
                if (r := judge(c, scenario, metrics)) is not None]
     return Verdict(
