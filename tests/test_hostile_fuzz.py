@@ -107,6 +107,11 @@ def test_short_campaign(tmp_path: Path, logs: list[Path]) -> None:
 
 @pytest.mark.fuzz
 def test_long_campaign(tmp_path: Path, logs: list[Path]) -> None:
+    from hostile import fuzz
+
+    dump = os.environ.get("DPCTL_FUZZ_HANG_DUMP")
+    if dump:  # every thread's stack at a hang, and the command that hung
+        fuzz.HANG_DUMP.append(open(dump, "wb"))  # noqa: SIM115
     scen, logt = _campaign(tmp_path, LONG, LONG, logs, derandomize=False)
     print(f"\nscenario mutations: {scen.summary()}\ncontent-mutated logs: {logt.summary()}")
     kinds: dict[str, int] = {}

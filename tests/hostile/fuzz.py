@@ -191,7 +191,15 @@ class Tally:
                 f"outside --out: {len(self.outside)}; slowest {self.slowest_s:.2f} s")
 
 
+#: where a hang's stacks (every thread) are written, if set
+HANG_DUMP: list[Any] = []
+
+
 def _on_alarm(signum: int, frame: Any) -> None:
+    if HANG_DUMP:
+        import faulthandler
+
+        faulthandler.dump_traceback(HANG_DUMP[0], all_threads=True)
     raise Hang
 
 
@@ -215,6 +223,8 @@ def attempt(args: list[str], sandbox: Path, out: Path, tally: Tally, label: str,
             code = main(args)
     except Hang:
         tally.hangs.append(label)
+        if HANG_DUMP:
+            HANG_DUMP[0].write(f"^^^ {label}\n{' '.join(args)}\n".encode())
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
@@ -247,7 +257,7 @@ def scenario_attempt(data: dict[str, Any], sandbox: Path, tally: Tally, k: int) 
     except (ValueError, yaml.YAMLError):
         return  # not representable as YAML (e.g. a NUL): not a file a user can give
     out = sandbox / f"out{k}"
-    label = f"scenario {k}: {json.dumps(data, default=str)[:300]}"
+    label = f"scenario {k}: {json.dumps(data, default=str)}"
     code = attempt(["validate", str(f)], sandbox, out, tally, label)
     if code == 0:
         attempt(["run", str(f), "--out", str(out), "--json", str(out / "r.json"),
