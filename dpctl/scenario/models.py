@@ -438,6 +438,17 @@ class Simulation(Strict):
                 "duration (or raise max_log_mb if you mean it)")
 
     @staticmethod
+    def _rule_events_fit(v: Any) -> Iterator[tuple[Loc, str]]:
+        # each located event costs a bisection of RK4 steps: bound them like the steps
+        events = num(v.max_events_per_s) * num(v.duration_s)
+        limit = num(v.max_steps)
+        if events > limit:
+            yield ("max_events_per_s",), (
+                f"max_events_per_s * duration_s = {events:.4g} located events at most, more "
+                f"than simulation.max_steps = {limit:.4g}; lower max_events_per_s (or raise "
+                "max_steps if you mean it)")
+
+    @staticmethod
     def _rule_tolerance_resolvable(v: Any) -> Iterator[tuple[Loc, str]]:
         tol, dt = num(v.event_tolerance_s), num(v.dt_s)
         floor = 1e-12 * min(dt, 1.0)

@@ -135,3 +135,8 @@ nesting_600:
   exit: 2
   message:
   - nested more than 64 levels deep
+max_events_times_duration:
+  exit: 2
+  message:
+  - simulation.max_events_per_s
+  - located events at most, more than simulation.max_steps

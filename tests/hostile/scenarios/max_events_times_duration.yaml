@@ -1,0 +1,20 @@
+name: ev
+description: "fig4, short"
+current:
+  speed_mps: 0.1
+  direction_deg: -30
+controller:
+  knows_current: true
+  r0_m: 0.15
+initial:
+  x: -1.0
+  y: -0.5
+  psi_deg: 0
+simulation:
+  duration_s: 10000
+  dt_s: 0.01
+  log_rate_hz: 100
+  max_events_per_s: 100000
+  max_log_mb: 5000
+criteria:
+  min_dwell_s: 0.0
