@@ -8,7 +8,7 @@ the content and recomputed them. So before `dpctl report` recomputes anything:
 - `validate_log(log)`: every field the report reads has the right type, is finite where it
   must be and lies in its range (a bad log: InputError, exit 2).
 - `consistency_checks(log)`: the samples agree with the attached scenario (duration, dt, log
-  rate, current); each disagreement is a `MetricCheck` with status "mismatch" (exit 1).
+  rate, current); each is a `Disagreement`, which the report shows as a mismatch (exit 1).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 import stat
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -218,17 +219,26 @@ def expected_log_every(scenario: Any) -> int:
     return max(1, round(1.0 / (sim.log_rate_hz * sim.dt_s)))
 
 
-def consistency_checks(log: Any) -> list[Any]:
-    """The samples against the attached scenario: one MetricCheck per disagreement (status
-    mismatch), none when they agree."""
-    from dpctl.report.recompute import MetricCheck
+@dataclass(frozen=True)
+class Disagreement:
+    """A way the samples contradict the attached scenario: what the scenario implies, what
+    the log holds, and why it matters (the report shows it as a mismatch)."""
 
-    out: list[Any] = []
+    name: str
+    expected: Any
+    found: Any
+    note: str
+
+
+def consistency_checks(log: Any) -> list[Disagreement]:
+    """The samples against the attached scenario: one Disagreement each, none when they
+    agree."""
+    out: list[Disagreement] = []
     s = log.scenario
     sim = s.simulation
 
     def bad(name: str, stored: Any, found: Any, note: str) -> None:
-        out.append(MetricCheck(name, stored, found, "exact", "mismatch", note))
+        out.append(Disagreement(name, stored, found, note))
 
     dt_log = float(log.info.get("dt_s"))
     if not math.isclose(dt_log, sim.dt_s, rel_tol=TIME_RTOL):

@@ -134,7 +134,7 @@ def run_report(
     from dpctl.atomic import write_text_atomic
     from dpctl.log.checks import consistency_checks
     from dpctl.report import render
-    from dpctl.report.recompute import recheck
+    from dpctl.report.recompute import MetricCheck, recheck
 
     fmts = parse_formats(formats)
     inputs = discover(paths)
@@ -167,7 +167,8 @@ def run_report(
         raise InputError(problems)
     rechecks = [recheck(log) for log in logs]
     for rc in rechecks:  # samples that contradict the attached scenario: a mismatch
-        rc.metric_checks.extend(consistency_checks(rc.log))
+        rc.metric_checks.extend(MetricCheck(d.name, d.expected, d.found, "exact", "mismatch",
+                                            d.note) for d in consistency_checks(rc.log))
     sections = [render.Section(sid, rc) for sid, rc in zip(_section_ids(rechecks), rechecks,
                                                            strict=True)]
     want_pages = any(f in fmts for f in ("md", "html"))

@@ -23,6 +23,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from dpctl.errors import InputError, Problem
+from dpctl.scenario.files import MAX_YAML_BYTES, read_text
 from dpctl.scenario.models import RULE_ERROR, Scenario
 
 Loc = tuple[str | int, ...]
@@ -31,8 +32,6 @@ Loc = tuple[str | int, ...]
 MAX_NODES = 50_000
 #: a document nested deeper than this is refused while it is parsed
 MAX_DEPTH = 64
-#: a YAML file (scenario or sweep) larger than this is refused before it is parsed (bytes)
-MAX_YAML_BYTES = 2**20
 
 
 @dataclass
@@ -473,76 +472,6 @@ def validation_problems(
 
 
 # -- files -----------------------------------------------------------------------------------
-
-def _open_problem(path: Path, exc: OSError) -> Problem:
-    import errno
-
-    from dpctl.paths import link_problem
-
-    if exc.errno == errno.ELOOP:
-        return Problem(str(path), 1, 1, "", "is a symbolic link loop (it points back to "
-                       "itself); fix or remove the link")
-    if isinstance(exc, FileNotFoundError):
-        why = link_problem(path)
-        return Problem(str(path), 1, 1, "", why or "no such file")
-    if isinstance(exc, IsADirectoryError):
-        return Problem(str(path), 1, 1, "", "is a directory, not a file")
-    return Problem(str(path), 1, 1, "", f"cannot read: {exc.strerror}")
-
-
-def read_bytes(path: Path, max_bytes: int, what: str = "file") -> bytes:
-    """The bytes of a regular file of at most max_bytes, or InputError naming it. FIFOs,
-    devices and sockets are refused without blocking; nothing beyond the cap is read."""
-    import os
-    import stat
-
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except OSError as exc:
-        raise InputError([_open_problem(path, exc)]) from None
-    try:
-        st = os.fstat(fd)
-        if stat.S_ISDIR(st.st_mode):
-            raise InputError([Problem(str(path), 1, 1, "", "is a directory, not a file")])
-        if not stat.S_ISREG(st.st_mode):
-            kind = ("a named pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a device"
-                    if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "a socket"
-                    if stat.S_ISSOCK(st.st_mode) else "not a regular file")
-            raise InputError([Problem(str(path), 1, 1, "", f"is {kind}; a {what} must be a "
-                                      "regular file")])
-        if st.st_size > max_bytes:
-            raise InputError([Problem(str(path), 1, 1, "", f"{st.st_size} bytes, more than the "
-                                      f"{max_bytes} a {what} may hold")])
-        chunks, total = [], 0
-        while total <= max_bytes:
-            block = os.read(fd, min(1 << 20, max_bytes + 1 - total))
-            if not block:
-                break
-            chunks.append(block)
-            total += len(block)
-        if total > max_bytes:  # it grew while read
-            raise InputError([Problem(str(path), 1, 1, "", f"more than the {max_bytes} bytes a "
-                                      f"{what} may hold")])
-        return b"".join(chunks)
-    except OSError as exc:
-        raise InputError([_open_problem(path, exc)]) from None
-    finally:
-        os.close(fd)
-
-
-def read_text(path: Path, max_bytes: int = MAX_YAML_BYTES, what: str = "YAML file") -> str:
-    """Read a UTF-8 text file (a regular file of at most max_bytes) or raise InputError."""
-    path = Path(path)
-    data = read_bytes(path, max_bytes, what)
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        head = data[:exc.start]
-        line, col = head.count(b"\n") + 1, exc.start - (head.rfind(b"\n") + 1) + 1
-        raise InputError([Problem(str(path), line, col, "", f"not UTF-8 text ({exc.reason} "
-                                  f"at byte {exc.start}); save the file as UTF-8")]) from None
-    return text[1:] if text.startswith("\ufeff") else text
-
 
 def excerpt(value: Any, width: int = 32) -> str:
     """A short, truncated excerpt of a value read from a file (errors never echo more)."""

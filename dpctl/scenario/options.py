@@ -191,7 +191,7 @@ def read_schedule_csv(path: Path, max_rows: int | None = None
 
     Only a regular file of at most MAX_SCHEDULE_BYTES is read, and at most `max_rows` rows
     (a longer table is refused at the first row too many)."""
-    from dpctl.scenario.loader import read_text
+    from dpctl.scenario.files import read_text
 
     text = read_text(path, max_bytes=MAX_SCHEDULE_BYTES, what="schedule CSV")
     reader = csv.reader(io.StringIO(text))
