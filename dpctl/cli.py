@@ -7,11 +7,12 @@ Exit codes: 0 every criterion passed; 1 a criterion failed; 2 invalid input or u
 from __future__ import annotations
 
 import os
+import re
 import signal
 import sys
 import traceback
 from pathlib import Path
-from typing import Annotated, Any
+from typing import IO, Annotated, Any, Literal
 
 import typer
 
@@ -29,8 +30,11 @@ Exit codes:
 3 internal error (rerun with --debug); 130/143 interrupted (SIGINT/SIGTERM).
 """
 
-app = typer.Typer(help=HELP, no_args_is_help=True, add_completion=False,
+app = typer.Typer(help=HELP, no_args_is_help=True, add_completion=True,
                   pretty_exceptions_enable=False)
+
+#: the metavar of a boolean flag: it takes no value, so the help shows none
+FLAG = ""
 
 _state: dict[str, Any] = {"debug": False}
 
@@ -43,11 +47,37 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _main(
-    debug: Annotated[bool, typer.Option("--debug", help="show tracebacks of errors")] = False,
+    debug: Annotated[bool, typer.Option("--debug", help="show tracebacks of errors",
+                                        metavar=FLAG)] = False,
     version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
-                                          help="print the version and exit")] = False,
+                                          help="print the version and exit", metavar=FLAG)
+                       ] = False,
 ) -> None:
     _state["debug"] = debug
+
+
+# -- terminal output ---------------------------------------------------------------------------
+
+_VERDICT = re.compile(r"^(\s*)(PASS|FAIL|ERROR)\b")
+_COLOURS = {"PASS": "green", "FAIL": "red", "ERROR": "red"}
+
+
+def use_colour(stream: IO[str], env: Any = None) -> bool:
+    """Colour on a terminal, off when `stream` is not a TTY or NO_COLOR is set (no-color.org)."""
+    env = os.environ if env is None else env
+    if env.get("NO_COLOR"):
+        return False
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
+
+
+def paint(line: str, stream: IO[str]) -> str:
+    """`line` with a leading PASS / FAIL / ERROR in colour when `stream` takes colour."""
+    if not use_colour(stream):
+        return line
+    return _VERDICT.sub(lambda m: m[1] + typer.style(m[2], fg=_COLOURS[m[2]], bold=True), line)
 
 
 def err(msg: str) -> None:
@@ -69,26 +99,39 @@ def _quiet_stream(stream: Any) -> None:
         pass
 
 
-def echo(msg: str) -> None:
-    """Print a line on stdout; a closed pipe (`dpctl run ... | head -1`) ends the printing
-    quietly, the command goes on and still writes its files."""
+def echo(line: str) -> None:
+    """Print one line of results to stdout (verdict words coloured on a terminal); a closed
+    pipe (`dpctl run ... | head -1`) ends the printing quietly, the command goes on and still
+    writes its files."""
     try:
-        typer.echo(msg)
+        typer.echo(paint(line, sys.stdout))
     except BrokenPipeError:
         _quiet_stream(sys.stdout)
 
 
+def err_problem(text: str) -> None:
+    """Print `error: text` to stderr (`error:` in red on a terminal)."""
+    label = "error:"
+    if use_colour(sys.stderr):
+        label = typer.style(label, fg="red", bold=True)
+    typer.echo(f"{label} {text}", err=True)
+
+
 # -- input discovery -------------------------------------------------------------------------
 
-def is_sweep_file(path: Path) -> bool:
-    """A sweep file is a YAML mapping with a top-level `sweep:` key."""
+#: files that are not scenarios, by their top-level key (each run by `dpctl <key>`)
+FILE_KINDS = ("sweep", "falsify", "envelope")
+
+
+def file_kind(path: Path) -> str | None:
+    """'sweep', 'falsify' or 'envelope' for a YAML mapping with that top-level key, else None."""
     from dpctl.scenario.loader import parse_yaml_lenient, read_text
 
     try:  # lenient: a sweep file with a duplicate key is still a sweep file
         data, _, _ = parse_yaml_lenient(read_text(path), str(path))
     except InputError:
-        return False
-    return isinstance(data, dict) and "sweep" in data
+        return None
+    return next((k for k in FILE_KINDS if k in data), None) if isinstance(data, dict) else None
 
 
 def expand_paths(paths: list[str]) -> list[Path]:
@@ -130,12 +173,13 @@ def _load_for_run(paths: list[str], quiet: bool, no_log: bool) -> list[tuple[Pat
     scenarios = []
     problems: list[Problem] = []
     for f in files:
-        if is_sweep_file(f):
+        kind = file_kind(f)
+        if kind is not None:
             if f.resolve() in explicit:
-                problems.append(Problem(str(f), 1, 1, "sweep",
-                                        "this is a sweep file; run it with `dpctl sweep`"))
+                problems.append(Problem.in_file(
+                    str(f), f"this is a {kind} file; run it with `dpctl {kind}`", kind))
             elif not quiet:
-                err(f"skipping sweep file {f} (run it with `dpctl sweep`)")
+                err(f"skipping {kind} file {f} (run it with `dpctl {kind}`)")
             continue
         try:
             scenarios.append((f, load_scenario(f)))
@@ -144,7 +188,7 @@ def _load_for_run(paths: list[str], quiet: bool, no_log: bool) -> list[tuple[Pat
     if problems:
         raise InputError(problems)
     if not scenarios:
-        raise InputError([Problem(" ".join(paths), 1, 1, "", "no scenario to run")])
+        raise InputError([Problem.usage("", f"no scenario to run in {' '.join(paths)}")])
     names: dict[str, Path] = {}
     for f, s in scenarios:
         if s.name in names and not no_log:
@@ -160,19 +204,24 @@ def _load_for_run(paths: list[str], quiet: bool, no_log: bool) -> list[tuple[Pat
 
 @app.command()
 def run(
-    paths: Annotated[list[str], typer.Argument(help="scenario files, folders or globs")],
-    out: Annotated[Path, typer.Option("--out", help="folder for the MCAP logs")] = Path("runs"),
+    paths: Annotated[list[str], typer.Argument(help="scenario files, folders or globs",
+                                               metavar="PATH...")],
+    out: Annotated[Path, typer.Option("--out", help="folder for the MCAP logs", metavar="DIR")
+                   ] = Path("runs"),
     json_file: Annotated[Path | None, typer.Option(
-        "--json", help="write results (verdicts and metrics) as JSON to this file")] = None,
+        "--json", help="write results (verdicts and metrics) as JSON to this file",
+        metavar="FILE")] = None,
     junit_file: Annotated[Path | None, typer.Option(
         "--junit", help="write JUnit XML to this file: a testsuite per scenario file, a "
-        "testcase per criterion (GitLab, Jenkins, GitHub test reporters)")] = None,
+        "testcase per criterion (GitLab, Jenkins, GitHub test reporters)", metavar="FILE"
+    )] = None,
     fail_fast: Annotated[bool, typer.Option(
         "--fail-fast", help="stop at the first scenario that fails; the rest are reported "
-        "as skipped")] = False,
-    no_log: Annotated[bool, typer.Option("--no-log", help="write no MCAP logs")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per scenario")
-                     ] = False,
+        "as skipped", metavar=FLAG)] = False,
+    no_log: Annotated[bool, typer.Option("--no-log", help="write no MCAP logs", metavar=FLAG)
+                      ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per scenario",
+                                        metavar=FLAG)] = False,
 ) -> None:
     """Simulate scenarios, print verdicts, write MCAP logs; exit 1 if any criterion fails.
 
@@ -219,8 +268,8 @@ def run(
             o.trace = traceback.format_exc()
             if _state["debug"]:
                 traceback.print_exc()
-            err(f"ERROR {o.name} ({o.file}): internal error: {o.error}"
-                " (rerun with --debug for details)")
+            err(paint(f"ERROR {o.name} ({o.file}): internal error: {o.error}"
+                      " (rerun with --debug for details)", sys.stderr))
         o.time_s = time.perf_counter() - t0
         if o.result is not None:
             r = o.result
@@ -230,7 +279,8 @@ def run(
                      + ("" if r.passed else f" ({', '.join(r.verdict.failed)})")
                      + f" {ci.verdict_margin_text(r.verdict)}")
             else:
-                echo("\n".join(printed[o.file]))
+                for line in printed[o.file]:
+                    echo(line)
         if fail_fast and o.status != "pass" and i + 1 < len(outcomes):
             for rest in outcomes[i + 1:]:
                 rest.skipped = f"not run: --fail-fast stopped after {o.name} failed"
@@ -302,7 +352,8 @@ def _check_run_outputs(scenarios: list[tuple[Path, Any]], out: Path | None,
 
 @app.command()
 def validate(
-    paths: Annotated[list[str], typer.Argument(help="scenario or sweep files, folders, globs")],
+    paths: Annotated[list[str], typer.Argument(help="scenario or sweep files, folders, globs",
+                                               metavar="PATH...")],
 ) -> None:
     """Check scenario and sweep files; report every problem at once; exit 0 or 2."""
     from dpctl.scenario.loader import load_scenario
@@ -312,10 +363,15 @@ def validate(
     n_ok = 0
     for f in files:
         try:
-            if is_sweep_file(f):
-                from dpctl.sweep.models import load_sweep
+            kind = file_kind(f)
+            if kind == "sweep":
+                from dpctl.sweep.load import load_sweep
 
                 load_sweep(f)
+            elif kind is not None:
+                from dpctl.falsify import load as fl
+
+                (fl.load_falsify if kind == "falsify" else fl.load_envelope)(f)
             else:
                 load_scenario(f)
             n_ok += 1
@@ -329,14 +385,14 @@ def validate(
 @app.command()
 def schema(
     write: Annotated[Path | None, typer.Option(
-        "--write", help="write every schema (scenario, sweep, log messages) into this folder")
-    ] = None,
+        "--write", help="write every schema (scenario, sweep, log messages) into this folder",
+        metavar="DIR")] = None,
     which: Annotated[str, typer.Option(
-        "--which", help="which schema to print: scenario, sweep, or a message name")
-    ] = "scenario",
+        "--which", help="which schema to print: scenario, sweep, or a log message "
+        "(dpctl.State, dpctl.ModeSwitch, dpctl.SignFlip)", metavar="NAME")] = "scenario",
 ) -> None:
     """Print the JSON Schema of scenario files (or write all schemas to a folder)."""
-    from dpctl.scenario.schema import all_schemas, dumps, write_schemas
+    from dpctl.schemas import all_schemas, dumps, write_schemas
 
     if write is not None:
         for p in write_schemas(write):
@@ -345,38 +401,42 @@ def schema(
     schemas = all_schemas()
     key = f"{which}.schema.json"
     if key not in schemas:
-        raise InputError([Problem("--which", 1, 1, "", f"unknown schema '{which}'; choose "
+        raise InputError([Problem.usage("--which", f"got an unknown schema '{which}'; choose "
                                   f"from {', '.join(k[:-12] for k in schemas)}")])
     typer.echo(dumps(schemas[key]), nl=False)
 
 
 @app.command()
 def sweep(
-    file: Annotated[Path, typer.Argument(help="sweep file (a YAML mapping with a sweep: key)")],
-    out: Annotated[Path | None, typer.Option("--out", help="folder for the results")] = None,
+    file: Annotated[Path, typer.Argument(help="sweep file (a YAML mapping with a sweep: key)",
+                                         metavar="FILE")],
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="folder for the results (required, except with --emit-scenario)",
+        metavar="DIR")] = None,
     workers: Annotated[int | None, typer.Option(
-        "--workers", help="worker processes (default: the CPU count)")] = None,
-    backend: Annotated[str, typer.Option("--backend", help="local (process pool) or dask")
-                       ] = "local",
+        "--workers", help="worker processes (default: the CPU count)", metavar="N")] = None,
+    backend: Annotated[Literal["local", "dask"], typer.Option(
+        "--backend", help="local: a process pool; dask: a Dask cluster (--address, "
+        "--scheduler-file, or a new LocalCluster)")] = "local",
     address: Annotated[str | None, typer.Option(
-        "--address", help="Dask scheduler, e.g. tcp://host:8786")] = None,
+        "--address", help="Dask scheduler, e.g. tcp://host:8786", metavar="URL")] = None,
     scheduler_file: Annotated[str | None, typer.Option(
-        "--scheduler-file", help="Dask scheduler file")] = None,
-    resume: Annotated[bool, typer.Option("--resume", help="continue a killed sweep in --out")
-                      ] = False,
+        "--scheduler-file", help="Dask scheduler file", metavar="FILE")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="continue a killed sweep in --out",
+                                         metavar=FLAG)] = False,
     require_pass_rate: Annotated[str | None, typer.Option(
-        "--require-pass-rate", help="exit 1 if the pass rate is below this (0.95 or 95%)")
-    ] = None,
+        "--require-pass-rate", help="exit 1 if the pass rate is below this (0.95 or 95%)",
+        metavar="RATE")] = None,
     log_failures: Annotated[bool, typer.Option(
-        "--log-failures", help="write an MCAP log (and a scenario file) per failing row")
-    ] = False,
+        "--log-failures", help="write an MCAP log (and a scenario file) per failing row",
+        metavar=FLAG)] = False,
     chunk_size: Annotated[int | None, typer.Option(
-        "--chunk-size", help="rows per kernel call (default: up to 200)")] = None,
+        "--chunk-size", help="rows per kernel call (default: up to 200)", metavar="N")] = None,
     emit_scenario: Annotated[str | None, typer.Option(
         "--emit-scenario", help="print the scenario file of one row (index, name or "
-        "scenario_id) and exit")] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar, short summary")
-                     ] = False,
+        "scenario_id) and exit", metavar="ROW")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress bar, short summary",
+                                        metavar=FLAG)] = False,
 ) -> None:
     """Run a grid or Monte Carlo sweep; print the pass rate and worst cases."""
     from dpctl.sweep.command import sweep_command
@@ -389,19 +449,21 @@ def sweep(
         file, out, workers=workers, backend=backend, address=address,
         scheduler_file=scheduler_file, resume=resume, require_pass_rate=require_pass_rate,
         log_failures=log_failures, chunk_size=chunk_size, emit_scenario=emit_scenario,
-        quiet=quiet, echo=typer.echo))
+        quiet=quiet, echo=echo))
 
 
 @app.command()
 def report(
     paths: Annotated[list[str], typer.Argument(
-        help="MCAP logs, folders of logs, globs, or sweep output folders (with results.parquet)")],
-    out: Annotated[Path, typer.Option("--out", help="folder for the report pages and figures")
-                   ] = Path("report"),
+        help="MCAP logs, folders of logs, globs, or sweep output folders (with results.parquet)",
+        metavar="PATH...")],
+    out: Annotated[Path, typer.Option("--out", help="folder for the report pages and figures",
+                                      metavar="DIR")] = Path("report"),
     fmt: Annotated[str, typer.Option(
-        "--format", help="md, html, json, or several comma-separated (md and html have figures)")
-    ] = "md,html",
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per log")] = False,
+        "--format", help="md, html, json, or several comma-separated (md and html have figures)",
+        metavar="md|html|json[,...]")] = "md,html",
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print one line per log",
+                                        metavar=FLAG)] = False,
 ) -> None:
     """Recompute verdicts from MCAP logs; write Markdown/HTML/JSON reports with figures.
 
@@ -419,7 +481,8 @@ def report(
 @app.command()
 def cache(
     clear: Annotated[bool, typer.Option(
-        "--clear", help="delete the compiled kernel (the next run compiles it again)")] = False,
+        "--clear", help="delete the compiled kernel (the next run compiles it again)",
+        metavar=FLAG)] = False,
 ) -> None:
     """Show where the compiled kernel is cached and how big it is; --clear empties it.
 
@@ -442,6 +505,71 @@ def cache(
     else:
         n, size = cache_size(folder)
         typer.echo(f"size: {format_bytes(size)} in {n} file(s)" if n else "empty")
+
+
+# -- falsification and envelopes (dpctl/falsify) ----------------------------------------------
+
+_Workers = Annotated[int | None, typer.Option("--workers",
+                                              help="worker processes (default: the CPU count)")]
+_Backend = Annotated[str, typer.Option("--backend", help="local (process pool) or dask")]
+_Address = Annotated[str | None, typer.Option("--address", help="Dask scheduler address")]
+_SchedFile = Annotated[str | None, typer.Option("--scheduler-file", help="Dask scheduler file")]
+_Force = Annotated[bool, typer.Option("--force", help="replace an earlier output of the same "
+                                      "command in --out")]
+_Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="no progress lines")]
+
+
+@app.command()
+def falsify(
+    file: Annotated[Path, typer.Argument(help="falsification file (a YAML mapping with a "
+                                         "falsify: key)")],
+    out: Annotated[Path | None, typer.Option("--out", help="folder for the results")] = None,
+    budget: Annotated[int | None, typer.Option("--budget", help="simulations at most")] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="seed of the search")] = None,
+    method: Annotated[str | None, typer.Option("--method", help="cmaes, random or de")] = None,
+    until_first: Annotated[bool, typer.Option(
+        "--until-first", help="stop after the generation holding the first counterexample")
+    ] = False,
+    minimise: Annotated[bool, typer.Option(
+        "--minimise", help="use the whole budget to push the margin down (the default)")
+    ] = False,
+    baseline: Annotated[str | None, typer.Option(
+        "--baseline", help="also run this baseline (random) on the same budget and seed")
+    ] = None,
+    workers: _Workers = None, backend: _Backend = "local", address: _Address = None,
+    scheduler_file: _SchedFile = None, force: _Force = False, quiet: _Quiet = False,
+) -> None:
+    """Search the adversary's choices for a counterexample; exit 1 if one is found.
+
+    Exit codes: 0 no counterexample within the budget, 1 a counterexample
+    was found (the worst is in --out), 2 invalid input or usage.
+    """
+    from dpctl.falsify.command import falsify_command
+
+    raise typer.Exit(falsify_command(
+        file, out, budget=budget, seed=seed, method=method, workers=workers, backend=backend,
+        address=address, scheduler_file=scheduler_file, until_first=until_first,
+        minimise=minimise, baseline=baseline, force=force, quiet=quiet, echo=typer.echo))
+
+
+@app.command()
+def envelope(
+    file: Annotated[Path, typer.Argument(help="envelope file (a YAML mapping with an "
+                                         "envelope: key)")],
+    out: Annotated[Path | None, typer.Option("--out", help="folder for the results")] = None,
+    workers: _Workers = None, backend: _Backend = "local", address: _Address = None,
+    scheduler_file: _SchedFile = None, force: _Force = False, quiet: _Quiet = False,
+) -> None:
+    """Per axis value, the largest limit value that passes, by bracketing and bisection.
+
+    Exit codes: 0 done (non-monotone brackets are reported, not hidden),
+    2 invalid input or usage.
+    """
+    from dpctl.falsify.command import envelope_command
+
+    raise typer.Exit(envelope_command(
+        file, out, workers=workers, backend=backend, address=address,
+        scheduler_file=scheduler_file, force=force, quiet=quiet, echo=typer.echo))
 
 
 # -- entry point -----------------------------------------------------------------------------
@@ -467,24 +595,60 @@ def _is_usage_error(exc: Exception) -> bool:
         exc, "show")
 
 
+def usage_problem(exc: Any) -> Problem:
+    """A click usage error as a command-line Problem (``--out is required``)."""
+    param = getattr(exc, "param", None)
+    if type(exc).__name__ == "MissingParameter" and param is not None:
+        opts = [o for o in getattr(param, "opts", []) if o.startswith("-")]
+        name = max(opts, key=len) if opts else (param.metavar or str(param.name).upper())
+        return Problem.usage(name, "is required")
+    message = str(exc.format_message()).rstrip(".")
+    return Problem.usage("", message[:1].lower() + message[1:])
+
+
+def report_problems(problems: list[Problem], hint: str | None = None) -> None:
+    """`error: ...` lines on stderr, and on GitHub Actions their ::error annotations."""
+    for p in problems:
+        err_problem(str(p))
+    if hint:
+        err(hint)
+    from dpctl.ci import on_github, problem_annotations
+
+    if on_github():
+        for line in problem_annotations(problems):
+            typer.echo(line)
+
+
+def _plain_help(cmd: Any) -> Any:
+    """Help shows no value for a boolean flag (--help, --install-completion included) and no
+    Python type for a list of paths (its metavar, PATH..., says it)."""
+    for sub in [cmd, *getattr(cmd, "commands", {}).values()]:
+        ctx = cmd.context_class(sub, info_name=sub.name)
+        for p in [*sub.params, sub.get_help_option(ctx)]:
+            if p is not None and getattr(p, "is_flag", False) and p.metavar is None:
+                p.metavar = FLAG
+            elif p is not None and p.param_type_name == "argument" and p.nargs != 1:
+                p.display_type_rich = lambda ctx: None
+    return cmd
+
+
+def command() -> Any:
+    """The click command of `app`, as `main` runs it."""
+    return _plain_help(typer.main.get_command(app))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: map errors to exit codes, never show a traceback unless --debug."""
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
     _install_signal_handlers()
     try:
-        returned = app(args, standalone_mode=False)
+        returned = command()(args, standalone_mode=False, prog_name="dpctl")
         code = returned if isinstance(returned, int) else EXIT_PASS
     except InputError as exc:
         if debug:
             traceback.print_exc()
-        for p in exc.problems:
-            err(f"error: {p}")
-        from dpctl.ci import on_github, problem_annotations
-
-        if on_github():
-            for line in problem_annotations(exc.problems):
-                typer.echo(line)
+        report_problems(exc.problems)
         code = EXIT_INPUT
     except typer.Exit as exc:
         code = exc.exit_code
@@ -494,22 +658,31 @@ def main(argv: list[str] | None = None) -> int:
         err("interrupted")
         code = 130
     except Exception as exc:
-        if _is_usage_error(exc):  # click (as vendored by typer) usage errors
-            exc.show()  # type: ignore[attr-defined]
-            code = EXIT_INPUT
-        elif type(exc).__name__ == "Abort":
-            err("aborted")
-            code = 130
-        else:
-            if debug:
-                traceback.print_exc()
-            err(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)")
-            code = EXIT_INTERNAL
+        code = _other_error(exc, debug)
     try:
         sys.stdout.flush()
     except BrokenPipeError:
         _quiet_stream(sys.stdout)
     return code
+
+
+def _other_error(exc: Exception, debug: bool) -> int:
+    """Exit code (and message) of an exception that is not an InputError."""
+    if type(exc).__name__ == "NoArgsIsHelpError":
+        exc.show()  # type: ignore[attr-defined]
+        return EXIT_INPUT
+    if _is_usage_error(exc):  # click (as vendored by typer) usage errors
+        ctx = getattr(exc, "ctx", None)
+        hint = f"try '{ctx.command_path} --help'" if ctx is not None else None
+        report_problems([usage_problem(exc)], hint)
+        return EXIT_INPUT
+    if type(exc).__name__ == "Abort":
+        err("aborted")
+        return 130
+    if debug:
+        traceback.print_exc()
+    err(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)")
+    return EXIT_INTERNAL
 
 
 def entry() -> None:

@@ -40,20 +40,20 @@ def expand_paths(
             for q in found:
                 why = link_problem(q)
                 if why:
-                    problems.append(Problem(str(q), 1, 1, "", why))
+                    problems.append(Problem.in_file(str(q), why))
             found = [q for q in found if not link_problem(q)]
             if not found and not problems:
-                problems.append(Problem(raw, 1, 1, "", f"folder holds no {what}"))
+                problems.append(Problem.in_file(raw, f"folder holds no {what}"))
             out.extend(found)
         elif p.exists():
             out.append(p)
         elif any(c in raw for c in "*?["):
             matches = sorted((Path(m) for m in glob.glob(raw, recursive=True)), key=natural_key)
             if not matches:
-                problems.append(Problem(raw, 1, 1, "", "pattern matches no file"))
+                problems.append(Problem.in_file(raw, "pattern matches no file"))
             out.extend(m for m in matches if m.is_file() or link_problem(m))
         else:
-            problems.append(Problem(raw, 1, 1, "", "no such file or folder"))
+            problems.append(Problem.in_file(raw, "no such file or folder"))
     if problems:
         raise InputError(problems)
     seen: set[Path] = set()

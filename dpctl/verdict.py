@@ -35,7 +35,15 @@ class CriterionResult:
 
 @dataclass
 class Verdict:
-    """All criteria of one run, plus notes on why the paper's guarantees may not apply."""
+    """All criteria of one run, plus notes on why the paper's guarantees may not apply.
+
+    Attributes
+    ----------
+    passed : bool
+        True when every criterion passed.
+    criteria : list of CriterionResult
+    notes : list of str
+    """
 
     passed: bool
     criteria: list[CriterionResult]

@@ -2,7 +2,7 @@
 
 Every paper case and option scenario is re-simulated: its metrics (by layout name), its events
 and every logged sample must equal the recorded ones bit for bit (NaN equals NaN); the metric
-rows of 40 shipped sweep rows must equal `simulate_many` now. A kernel refactor or speed-up that
+rows of 40 shipped sweep rows must equal `simulate_packed` now. A kernel refactor or speed-up that
 changes one bit of one result fails here.
 """
 
@@ -17,9 +17,10 @@ import numpy as np
 import pytest
 
 from dpctl.core import layout as L
+from dpctl.pack import pack
 from dpctl.scenario.loader import load_scenario
 from dpctl.scenario.models import Scenario
-from dpctl.simulate import simulate, simulate_many
+from dpctl.simulate import simulate, simulate_packed
 
 GOLDEN = Path(__file__).resolve().parent / "data" / "golden"
 _spec = importlib.util.spec_from_file_location("golden_record", GOLDEN / "record.py")
@@ -78,7 +79,7 @@ def test_sweep_rows_are_bit_identical() -> None:
     with gzip.open(GOLDEN / "sweeps.json.gz", "rt", encoding="utf-8") as fh:
         docs = json.load(fh)
     assert len(docs) == 40
-    rows = simulate_many([Scenario.model_validate(d) for d in docs])
+    rows = simulate_packed([pack(Scenario.model_validate(d)) for d in docs])  # raw vectors
     old = np.load(GOLDEN / "sweeps.npz")
     assert len(old.files) >= 38
     diff = [k for k in old.files

@@ -42,8 +42,9 @@ def test_runtime_dependencies_are_what_the_package_imports() -> None:
     optional = {m for reqs in project["optional-dependencies"].values() for m in _names(reqs)}
     imported = _top_level_imports("dpctl")
     assert imported - runtime <= optional, f"undeclared: {imported - runtime - optional}"
-    # the optional Dask backend is imported lazily; everything else a run needs is a dependency
-    assert imported - runtime <= {"dask", "distributed"}
+    # the optional Dask backend and pandas (the API's DataFrames) are imported lazily;
+    # everything else a run needs is a dependency
+    assert imported - runtime <= {"dask", "distributed", "pandas"}
     assert "scipy" not in runtime and "scipy" not in imported
     assert "cma" in runtime
 

@@ -30,7 +30,7 @@ from dpctl.scenario.loader import load_scenario  # noqa: E402
 from dpctl.simulate import simulate  # noqa: E402
 from dpctl.sweep import report as sweep_report_mod  # noqa: E402
 from dpctl.sweep.engine import run_sweep  # noqa: E402
-from dpctl.sweep.models import load_sweep  # noqa: E402
+from dpctl.sweep.load import load_sweep  # noqa: E402
 from dpctl.verdict import evaluate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -266,8 +266,8 @@ def _view_cols(sweep_dir: Path):
     t = pq.read_table(sweep_dir / "results.parquet")
     cols = {c: t[c].to_pylist() for c in t.column_names}
     rate = sweep_report_mod.AxisView("controller.sample_rate_hz",
-                                     cols["controller.sample_rate_hz"], True)
-    speed = sweep_report_mod.AxisView("current.speed_mps", cols["current.speed_mps"], True)
+                                     cols["controller__sample_rate_hz"], True)
+    speed = sweep_report_mod.AxisView("current.speed_mps", cols["current__speed_mps"], True)
     return cols, rate, speed
 
 

@@ -7,11 +7,15 @@ from typing import Any
 
 from dpctl.core import layout as _layout
 from dpctl.core.layout import EVENT_FIELDS, LOG_FIELDS
-from dpctl.modes import MODES, NUMBERS
+from dpctl.modes import NUMBERS
+from dpctl.units import SAMPLES
 
 #: bumped whenever a message layout changes incompatibly; readers check it
 LOG_FORMAT_VERSION = 1
 LOG_PROFILE = "dpctl"
+
+#: field -> "meaning, unit" (the table is `dpctl.units.SAMPLES`)
+_UNITS = {f: f"{d}, {u}" if u else d for f, (u, d) in SAMPLES.items()}
 
 # The messages' fields, by name, from the kernel's row layouts (dpctl.core.layout): the writer
 # writes them and the reader reads them (`LogData.samples`, `.modes`, `.flips` columns) by these
@@ -47,23 +51,6 @@ def event_message(row: Sequence[float]) -> tuple[str, dict[str, Any]]:
             msg[f] = float(v)
     return ("/dpctl/mode" if mode else "/dpctl/flip"), msg
 
-_UNITS = {
-    "t": "simulation time, s", "x": "position x, m", "y": "position y, m",
-    "psi": "heading, rad (not wrapped)", "u_r": "relative surge velocity, m/s",
-    "v_r": "relative sway velocity, m/s", "r": "yaw rate, rad/s",
-    "u": "surge velocity over ground, m/s", "v": "sway velocity over ground, m/s",
-    "tau_u": "surge force, N", "tau_r": "yaw moment, N m",
-    "u_rd": "desired relative surge velocity, m/s", "r_d": "desired yaw rate, rad/s",
-    "sigma": "active control law: " + ", ".join(f"{m.number} {m.name}" for m in MODES),
-    "pos_err": "position error |r|, m",
-    "current_speed": "true current speed, m/s",
-    "current_direction": "true current direction, rad",
-    "tau_u_cmd": "surge force commanded by the controller (before actuator limits), N",
-    "tau_r_cmd": "yaw moment commanded by the controller (before actuator limits), N m",
-    "x_meas": "x as the controller measured it (sampled control with sensors), m",
-    "y_meas": "y as the controller measured it, m",
-    "psi_meas": "heading as the controller measured it, rad",
-}
 
 
 _TORQUES = {

@@ -403,6 +403,12 @@ def _message(err: Any) -> str:
     return msg
 
 
+def error_message(err: dict[str, Any]) -> str:
+    """The words dpctl uses for one pydantic error (an item of `ValidationError.errors()`);
+    used where a generated scenario is reported against the file that generated it."""
+    return _message(err)
+
+
 def _description(model: type[BaseModel], loc: Loc) -> str:
     parent = _model_at(model, loc[:-1])
     info = parent.model_fields.get(str(loc[-1])) if parent is not None else None
@@ -489,7 +495,24 @@ def not_a_scenario(data: dict[Any, Any]) -> str:
 
 
 def scenario_from_text(text: str, file: str = "<string>") -> Scenario:
-    """Validate scenario YAML text; raise InputError with positioned problems."""
+    """Validate scenario YAML text.
+
+    Parameters
+    ----------
+    text : str
+        The YAML of one scenario file.
+    file : str
+        Name to report problems under (and the folder a schedule `file:` is relative to).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    InputError
+        Every problem of the text at once, each with line, column and field.
+    """
     data, smap, problems = parse_yaml_lenient(text, file)
     if not any(isinstance(k, str) and k in Scenario.model_fields for k in data):
         raise InputError([Problem(file, 1, 1, "", not_a_scenario(data))])
@@ -532,7 +555,23 @@ def _read_schedule_file(scenario: Scenario, file: str, smap: SourceMap) -> None:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate a scenario file."""
+    """Load and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A scenario YAML file (angles in degrees, SI units; see ``schemas/scenario.schema.json``).
+
+    Returns
+    -------
+    Scenario
+        The validated scenario (defaults filled in).
+
+    Raises
+    ------
+    InputError
+        Every problem of the file at once, each as ``file:line:col: field: message``.
+    """
     p = Path(path)
     return scenario_from_text(read_text(p), str(p))
 

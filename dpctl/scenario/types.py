@@ -34,15 +34,19 @@ def whole(v: Any) -> Any:
 #: the largest whole number a file may give (a signed 64-bit integer: Parquet, numpy)
 INT_MAX = 2**63 - 1
 
+
 def _no_negative_zero(v: float) -> float:
     """-0.0 read as 0.0 (numpy's uniform(-w, w) refuses w = -0.0, and no dpctl value means
     anything by the sign of a zero)."""
     return v + 0.0
 
 
-_Num = Annotated[float, BeforeValidator(no_bool), AfterValidator(_no_negative_zero)]
-Finite = Annotated[_Num, Field(allow_inf_nan=False)]
-Positive = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
-NonPositive = Annotated[_Num, Field(le=0, allow_inf_nan=False)]
-NonNegative = Annotated[_Num, Field(ge=0, allow_inf_nan=False)]
-Int = Annotated[int, BeforeValidator(whole), Field(le=INT_MAX)]
+_Z = AfterValidator(_no_negative_zero)
+# The limits come before the BeforeValidator: on the float itself they are pydantic's own
+# constraints, which the JSON Schema exports as minimum / exclusiveMinimum / ... (after it,
+# pydantic could only export its private `gt` / `ge` keywords, which no validator knows).
+Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(no_bool), _Z]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]
+NonPositive = Annotated[float, Field(le=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]
+Int = Annotated[int, Field(le=INT_MAX), BeforeValidator(whole)]

@@ -18,6 +18,7 @@ from typing import Any
 
 from dpctl.errors import InputError, Problem
 from dpctl.sweep.chunk import ChunkResult, ChunkTask, run_chunk
+from dpctl.sweep.columns import AxisLayout
 
 #: chunks in flight per worker: enough to keep it busy, few enough that a kill loses little
 IN_FLIGHT_PER_WORKER = 2
@@ -48,7 +49,7 @@ Task = ChunkTask | RowsTask
 Result = ChunkResult | InvalidRows
 
 
-def run_task(task: Task, json_axes: tuple[str, ...] = ()) -> Result:
+def run_task(task: Task, layout: AxisLayout | None = None) -> Result:
     """Run one chunk (in a worker): make its rows if needed, then one batch kernel call."""
     if isinstance(task, RowsTask):
         from dpctl.sweep.expand import build_row
@@ -67,7 +68,7 @@ def run_task(task: Task, json_axes: tuple[str, ...] = ()) -> Result:
         task = ChunkTask(task.chunk, [r.index for r in rows], [r.scenario_id for r in rows],
                          [r.values for r in rows], [r.scenario for r in rows],
                          [r.scenario_json for r in rows], task.log_failures)
-    return run_chunk(task, json_axes)
+    return run_chunk(task, layout)
 
 
 def _watch_parent(main_pid: int, ppid: int) -> None:
@@ -115,15 +116,15 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-Runner = Callable[[Iterable[Task], tuple[str, ...]], Iterator[Result]]
+Runner = Callable[[Iterable[Task], AxisLayout], Iterator[Result]]
 
 
-def run_inline(tasks: Iterable[Task], json_axes: tuple[str, ...]) -> Iterator[Result]:
+def run_inline(tasks: Iterable[Task], layout: AxisLayout) -> Iterator[Result]:
     for t in tasks:
-        yield run_task(t, json_axes)
+        yield run_task(t, layout)
 
 
-def run_pool(tasks: Iterable[Task], json_axes: tuple[str, ...], workers: int
+def run_pool(tasks: Iterable[Task], layout: AxisLayout, workers: int
              ) -> Iterator[Result]:
     """A local process pool; results as chunks finish."""
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -141,7 +142,7 @@ def run_pool(tasks: Iterable[Task], json_axes: tuple[str, ...], workers: int
                 if task is None:
                     more = False
                 else:
-                    pending.add(ex.submit(run_task, task, json_axes))
+                    pending.add(ex.submit(run_task, task, layout))
             if not pending:
                 break
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -164,20 +165,21 @@ def dask_client(address: str | None, scheduler_file: str | None, workers: int) -
     try:
         import distributed
     except ImportError:
-        raise InputError([Problem("--backend", 1, 1, "", "the dask backend needs the dask "
-                                  "extra: pip install 'dpctl[dask]'")]) from None
+        raise InputError([Problem.usage("--backend", "dask needs the dask "
+                                        "extra: pip install 'dpctl[dask]'")]) from None
     if address and scheduler_file:
-        raise InputError([Problem("--address", 1, 1, "", "give --address or --scheduler-file, "
-                                  "not both")])
+        raise InputError([Problem.usage("--address", "and --scheduler-file exclude each "
+                                        "other; give one")])
     timeout = os.environ.get("DPCTL_DASK_TIMEOUT", "20s")
     try:
         if address:
             return distributed.Client(address, timeout=timeout), None
         if scheduler_file:
             return distributed.Client(scheduler_file=scheduler_file, timeout=timeout), None
-    except (OSError, TimeoutError) as exc:
-        raise InputError([Problem(address or scheduler_file or "", 1, 1, "",
-                                  f"cannot reach the Dask scheduler: {exc}")]) from None
+    except (OSError, TimeoutError, ValueError) as exc:
+        opt, what = ("--address", address) if address else ("--scheduler-file", scheduler_file)
+        raise InputError([Problem.usage(opt, f"{what} is unreachable: cannot reach the Dask "
+                                        f"scheduler ({exc})")]) from None
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        dashboard_address=None)
     return distributed.Client(cluster), cluster
@@ -187,7 +189,7 @@ def _warm_dask_worker() -> None:
     import dpctl.sweep._warm  # noqa: F401  (loads the kernel from numba's cache, once)
 
 
-def run_dask(tasks: Iterable[Task], json_axes: tuple[str, ...], client: Any, tag: str
+def run_dask(tasks: Iterable[Task], layout: AxisLayout, client: Any, tag: str
              ) -> Iterator[Result]:
     """Chunks as Dask tasks (the kernel must be importable on the workers: install dpctl).
 
@@ -209,7 +211,7 @@ def run_dask(tasks: Iterable[Task], json_axes: tuple[str, ...], client: Any, tag
     def submit() -> None:
         t = next(queue, None)
         if t is not None:
-            fut = client.submit(run_task, t, json_axes, key=f"dpctl-sweep-{tag}-{t.chunk}",
+            fut = client.submit(run_task, t, layout, key=f"dpctl-sweep-{tag}-{t.chunk}",
                                 pure=False)
             live.add(fut)
             running.add(fut)

@@ -22,8 +22,8 @@ def parse_rate(text: str | None) -> float | None:
     except ValueError:
         v = math.nan
     if not 0 <= v <= 1:
-        raise InputError([Problem("--require-pass-rate", 1, 1, "", (
-            f"expected a fraction in [0, 1] or a percentage like 95% (got {text!r})"))])
+        raise InputError([Problem.usage("--require-pass-rate", (
+            f"expects a fraction in [0, 1] or a percentage like 95% (got {text!r})"))])
     return v
 
 
@@ -31,10 +31,15 @@ def _num(v: Any, fmt: str = ".4g") -> str:
     return "n/a" if v is None else f"{v:{fmt}}"
 
 
-def worst_lines(recs: list[dict[str, Any]], axes: list[str], replay_dir: Path) -> list[str]:
+def worst_lines(recs: list[dict[str, Any]], axes: list[str], replay_dir: Path,
+                meta: dict[str, Any]) -> list[str]:
+    """The summary lines of the worst rows (`recs`: table rows; `meta`: the table's
+    ``dpctl.sweep`` metadata)."""
+    from dpctl.sweep.columns import axis_label, record_axis_value
+
     lines = []
     for r in recs:
-        vals = " ".join(f"{a}={r[a]}" for a in axes)
+        vals = " ".join(f"{a}={axis_label(record_axis_value(r, a, meta))}" for a in axes)
         what = ("failed: " + ", ".join(r["failed"])) if r["failed"] else "passed"
         lines.append(f"  {'PASS' if r['passed'] else 'FAIL'} {r['name']}  {vals}")
         lines.append(f"       {what} | eps {_num(r['eps_after_entry_m'])} m (limit "
@@ -51,7 +56,7 @@ def sweep_command(
     echo: Callable[[str], None] = print,
 ) -> int:
     """Run the sweep command; return the exit code (InputError for bad input)."""
-    from dpctl.sweep.models import load_sweep
+    from dpctl.sweep.load import load_sweep
 
     rate_required = parse_rate(require_pass_rate)
     sweep = load_sweep(file)
@@ -60,15 +65,16 @@ def sweep_command(
 
         row = sweep.find(emit_scenario)
         if row is None:
-            raise InputError([Problem("--emit-scenario", 1, 1, "", (
-                f"no row '{emit_scenario}' in sweep {sweep.name} ({len(sweep.rows)} rows: "
+            raise InputError([Problem.usage("--emit-scenario", (
+                f"names no row '{emit_scenario}' in sweep {sweep.name} ({len(sweep.rows)} rows: "
                 "give an index, a row name or a scenario_id)"))])
         rec = {"index": row.index, "scenario_id": row.scenario_id, **row.values}
         echo(scenario_yaml(row.scenario_json, replay_header(sweep.name, rec, sweep.axes))
              .rstrip("\n"))
         return EXIT_PASS
     if out is None:
-        raise InputError([Problem("--out", 1, 1, "", "give the results folder: --out DIR")])
+        raise InputError([Problem.usage("--out", "is required: give the results folder, "
+                                        "--out DIR")])
 
     from dpctl.sweep.engine import run_sweep
 
@@ -87,7 +93,12 @@ def sweep_command(
         n_fail = res.n_rows - res.n_passed
         what = f"worst cases ({n_fail} failing)" if n_fail else "closest to failing (none failed)"
         echo(f"{what}, {len(res.worst)} of {res.n_rows}:")
-        for line in worst_lines(res.worst, sweep.axes, out / "replay"):
+        import pyarrow.parquet as pq
+
+        from dpctl.sweep.store import RESULTS, sweep_meta
+
+        meta = sweep_meta(pq.read_schema(out / RESULTS))
+        for line in worst_lines(res.worst, sweep.axes, out / "replay", meta):
             echo(line)
     echo(f"results: {out / 'results.parquet'}  (report: dpctl report {out})")
     if log_failures and res.n_passed < res.n_rows:

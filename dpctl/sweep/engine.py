@@ -43,6 +43,7 @@ from dpctl.sweep.backends import (
     run_pool,
 )
 from dpctl.sweep.chunk import ChunkTask, failure_log_bytes
+from dpctl.sweep.columns import axis_columns
 from dpctl.sweep.models import Row, Sweep
 from dpctl.sweep.progress import Progress
 from dpctl.sweep.replay import WORST_COLUMNS, WorstRows, write_replays
@@ -52,6 +53,7 @@ from dpctl.sweep.store import (
     Store,
     _write_bytes_atomic,
     read_parquet,
+    sweep_meta,
     table_schema,
 )
 
@@ -124,17 +126,17 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
         try:
             meta = json.loads(meta_path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
-            raise InputError([Problem(str(meta_path), 1, 1, "", "unreadable sweep.json; "
+            raise InputError([Problem.in_file(str(meta_path), "unreadable sweep.json; "
                                       "choose another --out")]) from None
         if not resume:
-            raise InputError([Problem(str(out), 1, 1, "--out", "already holds a sweep; pass "
+            raise InputError([Problem.usage("--out", f"{out} already holds a sweep; pass "
                                       "--resume to continue it, or choose another --out")])
         if not isinstance(meta, dict):
             raise InputError([Problem(str(meta_path), 1, 1, "", "corrupted: not a JSON "
                                       "object; choose another --out")])
         if meta.get("fingerprint") != sweep.fingerprint:
-            raise InputError([Problem(str(out), 1, 1, "--resume", (
-                f"holds a different sweep ('{meta.get('name')}', {meta.get('rows')} rows, "
+            raise InputError([Problem.usage("--resume", (
+                f"{out} holds a different sweep ('{meta.get('name')}', {meta.get('rows')} rows, "
                 f"fingerprint {meta.get('fingerprint')}; this one: '{sweep.name}', "
                 f"{len(sweep.rows)} rows, {sweep.fingerprint}); choose another --out"))])
         return _resumed_chunk_size(meta_path, meta, len(sweep.rows))
@@ -144,7 +146,7 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
     if unusable:
         raise InputError(unusable)
     if out.exists() and any(out.iterdir()):
-        raise InputError([Problem(str(out), 1, 1, "--out", "is not empty and holds no sweep;"
+        raise InputError([Problem.usage("--out", f"{out} is not empty and holds no sweep;"
                                   " choose a new or empty folder")])
     cs = chunk_size or chunk_size_for(len(sweep.rows), workers)
     import yaml
@@ -227,19 +229,45 @@ def run_sweep(
     chunk_size: int | None = None, log_failures: bool = False, progress: bool = True,
     worst: int | None = None, client: Any = None, stream: Any = None,
 ) -> SweepOutcome:
-    """Run (or resume) a sweep into out_dir. See the module docstring for the layout."""
+    """Run (or resume) a sweep into out_dir. See the module docstring for the layout.
+
+    With ``backend="dask"`` and no `client`, the scheduler (`address`, `scheduler_file`, or a
+    new LocalCluster) is connected to before anything is written: a scheduler that cannot be
+    reached leaves `out_dir` untouched, so the same command with the right address works.
+    """
     out = Path(out_dir)
     n_workers = workers if workers is not None else default_workers()
     if n_workers < 1:
-        raise InputError([Problem("--workers", 1, 1, "", "must be at least 1")])
+        raise InputError([Problem.usage("--workers", "must be at least 1")])
     if chunk_size is not None and chunk_size < 1:
-        raise InputError([Problem("--chunk-size", 1, 1, "", "must be at least 1")])
+        raise InputError([Problem.usage("--chunk-size", "must be at least 1")])
     if backend not in ("local", "dask"):
-        raise InputError([Problem("--backend", 1, 1, "", f"unknown backend '{backend}'; "
+        raise InputError([Problem.usage("--backend", f"got an unknown backend '{backend}'; "
                                   "choose local or dask")])
     t0 = time.perf_counter()
-    cs = _prepare_out(sweep, out, resume, chunk_size, n_workers)
-    schema, json_axes = table_schema(sweep)
+    own_client = cluster = None
+    if backend == "dask" and client is None:
+        own_client, cluster = dask_client(address, scheduler_file, n_workers)
+        client = own_client
+    try:
+        cs = _prepare_out(sweep, out, resume, chunk_size, n_workers)
+        return _run_prepared(sweep, out, cs, n_workers, backend, client, log_failures,
+                             progress, worst, stream, t0)
+    finally:
+        if own_client is not None:
+            with contextlib.suppress(Exception):
+                own_client.close()
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close()
+
+
+def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str, client: Any,
+                  log_failures: bool, progress: bool, worst: int | None, stream: Any,
+                  t0: float) -> SweepOutcome:
+    """The body of `run_sweep` once the out dir is ready (and the Dask client connected)."""
+    schema, layout = table_schema(sweep)
+    meta = sweep_meta(schema)
     store = Store(out, schema)
     store.clean_temporaries()
     n = len(sweep.rows)
@@ -259,23 +287,19 @@ def run_sweep(
 
     prog = Progress(sweep.name, n, done_rows, done_pass, enabled=progress, stream=stream)
     tasks = make_tasks(sweep, cs, todo, log_failures)
-    own_client = cluster = None
     used = 0  # the workers that actually ran chunks (what the summary line reports)
     if not todo:
         results: Iterator[Result] = iter(())
     elif backend == "dask":
-        if client is None:
-            own_client, cluster = dask_client(address, scheduler_file, n_workers)
-            client = own_client
-        results = run_dask(tasks, json_axes, client, sweep.fingerprint[:10])
+        results = run_dask(tasks, layout, client, sweep.fingerprint[:10])
         with contextlib.suppress(Exception):
             used = min(len(client.scheduler_info()["workers"]), len(todo)) or n_workers
     elif n_workers == 1 or len(todo) == 1:
-        results = run_inline(tasks, json_axes)
+        results = run_inline(tasks, layout)
         used = 1
     else:
         used = min(n_workers, len(todo))
-        results = run_pool(tasks, json_axes, used)
+        results = run_pool(tasks, layout, used)
 
     rows_run = steps_run = 0
     try:
@@ -285,14 +309,14 @@ def run_sweep(
 
                 raise InputError(row_problems(sweep, res.invalid))
             if res.dpctl_version != __version__:
-                raise InputError([Problem("--backend", 1, 1, "", (
-                    f"a worker runs dpctl {res.dpctl_version}, this is {__version__}; install "
-                    "the same version everywhere"))])
+                raise InputError([Problem.usage("--backend", (
+                    f"dask: a worker runs dpctl {res.dpctl_version}, this is {__version__}; "
+                    "install the same version everywhere"))])
             for name, blob in res.logs.items():  # logs first: a chunk file implies its logs
                 _write_bytes_atomic(output_under(out, name, ".mcap", "failures"), blob)
             if res.logs:
                 write_replays(out, sweep.name, [r for r in res.records if not r["passed"]],
-                              sweep.axes, folder="failures")
+                              sweep.axes, meta, folder="failures")
             store.write_chunk(res.chunk, res.records)
             rows_run += len(res.records)
             steps_run += res.steps
@@ -300,12 +324,6 @@ def run_sweep(
     finally:
         if isinstance(results, Iterator) and hasattr(results, "close"):
             results.close()
-        if own_client is not None:
-            with contextlib.suppress(Exception):
-                own_client.close()
-        if cluster is not None:
-            with contextlib.suppress(Exception):
-                cluster.close()
         prog.close()
 
     k = sweep.spec.report.worst if worst is None else worst
@@ -322,7 +340,7 @@ def run_sweep(
     else:
         store.merge(n_chunks, visit)
     worst_recs = tracker.rows(store.results_rows)
-    write_replays(out, sweep.name, worst_recs, sweep.axes)
+    write_replays(out, sweep.name, worst_recs, sweep.axes, meta)
     if log_failures:
         _log_missing_failures(out, sweep, store, n_chunks)
     return SweepOutcome(sweep, out, n, passed[0], time.perf_counter() - t0, rows_run,
@@ -333,7 +351,9 @@ def _log_missing_failures(out: Path, sweep: Sweep, store: Store, n_chunks: int) 
     """Logs of failing rows computed by an earlier run without --log-failures."""
     import pyarrow.compute as pc
 
-    cols = ["index", "name", "scenario_id", "scenario_json", "passed", *sweep.axes]
+    meta = sweep_meta(store.schema)
+    cols = ["index", "name", "scenario_id", "scenario_json", "passed",
+            *(c for a in sweep.axes for c in axis_columns(a, meta))]
     for table in store.chunk_tables(n_chunks, columns=cols):
         failing = table.filter(pc.invert(table["passed"])).to_pylist()
         missing = [r for r in failing
@@ -342,4 +362,4 @@ def _log_missing_failures(out: Path, sweep: Sweep, store: Store, n_chunks: int) 
             s = Scenario.model_validate_json(r["scenario_json"])
             _write_bytes_atomic(output_under(out, r["name"], ".mcap", "failures"),
                                 failure_log_bytes(s))
-        write_replays(out, sweep.name, missing, sweep.axes, folder="failures")
+        write_replays(out, sweep.name, missing, sweep.axes, meta, folder="failures")

@@ -3,9 +3,9 @@
 A sweep file is a YAML mapping with one top-level key, `sweep:`. It names a base scenario (a
 path relative to the sweep file, or an inline scenario mapping) and the axes to vary, each
 addressed by a dotted path into the scenario (`current.direction_deg`, `controller.gains.k1`,
-`initial`). `load_sweep(path)` validates the file, expands every row and validates each generated
-scenario with the scenario models, so a sweep that loads runs; problems are reported all at once
-with file:line:col (see `dpctl.scenario.loader.InputError`).
+`initial`). `dpctl.sweep.load.load_sweep(path)` validates the file, expands every row and
+validates each generated scenario with the scenario models, so a sweep that loads runs; problems
+are reported all at once with file:line:col (see `dpctl.errors.InputError`).
 """
 
 from __future__ import annotations
@@ -299,50 +299,21 @@ def _problems_at(smap: SourceMap, loc: tuple[Any, ...], field_path: str, msg: st
     return Problem(smap.file, line, col, field_path, msg)
 
 
-def sweep_from_text(text: str, file: str = "<string>", base_dir: Path | None = None) -> Sweep:
-    """Validate sweep YAML text, expand and validate every row; raise InputError."""
-    from dpctl.sweep.expand import expand
+def resolve_base(
+    base: str | dict[str, Any], smap: SourceMap, file: str, base_dir: Path | None,
+    loc: tuple[str, ...], default_name: str, problems: list[Problem],
+) -> tuple[dict[str, Any] | None, str | None]:
+    """The base scenario's data (a path relative to `file`, or an inline mapping at `loc`) and
+    its file, or None with the problems appended (positioned in the base file or at `loc`).
 
-    data, smap = parse_yaml(text, file)
-    problems: list[Problem] = []
-    raw_vary = data.get("sweep", {}).get("vary") if isinstance(data.get("sweep"), dict) else None
-    for path in raw_vary if isinstance(raw_vary, dict) else ():
-        msg = check_path(str(path))
-        if msg is not None:
-            problems.append(_problems_at(smap, ("sweep", "vary", path), f"sweep.vary.{path}",
-                                         msg, key=True))
-    try:
-        spec = SweepFile.model_validate(data).sweep
-    except ValidationError as exc:
-        problems += validation_problems(exc, smap, SweepFile)
-        problems.sort(key=lambda p: (p.line, p.col))
-        raise InputError(problems) from None
-
-    for i, axis in enumerate(spec.vary.values()):
-        path = list(spec.vary)[i]
-        if axis.distribution is not None and spec.combine != "random":
-            problems.append(_problems_at(
-                smap, ("sweep", "vary", path, "distribution"), f"sweep.vary.{path}.distribution",
-                f"a distribution needs combine: random (this sweep combines by {spec.combine});"
-                " use values or range"))
-    for hm in spec.report.heatmaps or []:
-        for ax in (hm.x, hm.y):
-            if ax not in spec.vary:
-                problems.append(_problems_at(smap, ("sweep", "report", "heatmaps"),
-                                             "sweep.report.heatmaps",
-                                             f"'{ax}' is not an axis of this sweep"))
-    for ln in spec.report.lines or []:
-        if ln.axis not in spec.vary:
-            problems.append(_problems_at(smap, ("sweep", "report", "lines"), "sweep.report.lines",
-                                         f"'{ln.axis}' is not an axis of this sweep"))
-
-    base_file: str | None = None
-    if isinstance(spec.base, str):
+    Shared by every file kind that names a base scenario (sweeps, falsification, envelopes).
+    """
+    field_path = ".".join(loc)
+    if isinstance(base, str):
         root = base_dir if base_dir is not None else Path(file).parent
-        bpath = Path(spec.base)
+        bpath = Path(base)
         if not bpath.is_absolute():
             bpath = root / bpath
-        base_file = str(bpath)
         try:
             from dpctl.scenario.loader import scenario_from_text
 
@@ -352,37 +323,25 @@ def sweep_from_text(text: str, file: str = "<string>", base_dir: Path | None = N
                 scenario_from_text(btext, str(bpath))  # positioned problems in the base file
         except InputError as exc:
             if len(exc.problems) == 1 and exc.problems[0].message == "no such file":
-                problems.append(_problems_at(smap, ("sweep", "base"), "sweep.base",
+                problems.append(_problems_at(smap, loc, field_path,
                                              f"base scenario {bpath} does not exist"))
             else:
                 problems.extend(exc.problems)
-            bdata = None
-        else:
-            if "sweep" in bdata:
-                problems.append(_problems_at(smap, ("sweep", "base"), "sweep.base",
-                                             f"{bpath} is a sweep file; base must be a scenario"))
-    else:
-        bdata = copy.deepcopy(spec.base)
-        bdata.setdefault("name", spec.name)
-        try:
-            Scenario.model_validate(bdata)
-        except ValidationError as exc:
-            problems.extend(validation_problems(exc, smap, Scenario, prefix=("sweep", "base")))
-            bdata = None
-    if problems or bdata is None:
-        problems.sort(key=lambda p: (p.file != file, p.file, p.line, p.col))
-        raise InputError(problems)
-
-    sweep = Sweep(spec=spec, file=file, text=text, smap=smap, base_data=bdata,
-                  base_file=base_file, raw=data["sweep"])
-    expand(sweep)  # fills rows and fingerprint; raises InputError on invalid rows
-    return sweep
-
-
-def load_sweep(path: str | Path) -> Sweep:
-    """Load, validate and expand a sweep file."""
-    p = Path(path)
-    return sweep_from_text(read_text(p), str(p))
+            return None, str(bpath)
+        kind = next((k for k in ("sweep", "falsify", "envelope") if k in bdata), None)
+        if kind is not None:
+            problems.append(_problems_at(smap, loc, field_path,
+                                         f"{bpath} is a {kind} file; base must be a scenario"))
+            return None, str(bpath)
+        return bdata, str(bpath)
+    bdata = copy.deepcopy(base)
+    bdata.setdefault("name", default_name)
+    try:
+        Scenario.model_validate(bdata)
+    except ValidationError as exc:
+        problems.extend(validation_problems(exc, smap, Scenario, prefix=loc))
+        return None, None
+    return bdata, None
 
 
 def sweep_schema() -> dict[str, Any]:
@@ -398,5 +357,4 @@ def sweep_schema() -> dict[str, Any]:
     base["anyOf"] = [{"type": "string", "description": "path relative to the sweep file"},
                      {"$ref": "#/$defs/Scenario"}]
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
-    schema["$id"] = "https://dpctl.dev/schemas/sweep.schema.json"
     return schema

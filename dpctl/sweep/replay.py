@@ -19,10 +19,21 @@ def scenario_yaml(scenario_json: str, header: str = "") -> str:
     return header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
 
 
-def replay_header(sweep_name: str, rec: dict[str, Any], axes: list[str]) -> str:
-    vals = ", ".join(f"{a} = {rec.get(a)}" for a in axes)
+def replay_header(sweep_name: str, rec: dict[str, Any], axes: list[str],
+                  meta: dict[str, Any] | None = None) -> str:
+    """The comment block of a replay file. `rec` is a table row (`meta`: the table's
+    ``dpctl.sweep`` metadata, for the axis columns) or a mapping axis -> value (no `meta`)."""
+    vals = ", ".join(f"{a} = {_axis_value(rec, a, meta)}" for a in axes)
     return (f"# Row {rec['index']} of sweep {sweep_name} (scenario_id {rec['scenario_id']}).\n"
             f"# Varied: {vals}\n# Replay: dpctl run <this file>\n")
+
+
+def _axis_value(rec: dict[str, Any], axis: str, meta: dict[str, Any] | None) -> Any:
+    if meta is None:
+        return rec.get(axis)
+    from dpctl.sweep.columns import axis_label, record_axis_value
+
+    return axis_label(record_axis_value(rec, axis, meta))
 
 
 WORST_COLUMNS = ["index", "name", "scenario_id", "passed", "failed", "eps_after_entry_m",
@@ -89,8 +100,9 @@ def _index_mask(table: Any, idx: set[int]) -> Any:
 
 
 def write_replays(out: Path, sweep_name: str, recs: list[dict[str, Any]], axes: list[str],
-                  folder: str = "replay") -> list[Path]:
-    """A replay file per record, named after the row (made safe, kept under out)."""
+                  meta: dict[str, Any], folder: str = "replay") -> list[Path]:
+    """Scenario files of table rows `recs` under OUT/`folder` (`meta`: the table's
+    ``dpctl.sweep`` metadata), named after the row (made safe, kept under out)."""
     from pydantic import ValidationError
 
     from dpctl.atomic import write_text_atomic
@@ -101,7 +113,8 @@ def write_replays(out: Path, sweep_name: str, recs: list[dict[str, Any]], axes: 
     for rec in recs:
         p = output_under(out, rec["name"], ".yaml", folder)
         try:
-            text = scenario_yaml(rec["scenario_json"], replay_header(sweep_name, rec, axes))
+            text = scenario_yaml(rec["scenario_json"], replay_header(sweep_name, rec, axes,
+                                                                     meta))
         except (ValidationError, ValueError, TypeError):
             raise InputError([Problem(str(out), 1, 1, "", f"row {rec.get('index')!r} holds a "
                                       "scenario_json that is not a valid scenario (an edited "

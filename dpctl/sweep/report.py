@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from dpctl.errors import InputError, Problem
+from dpctl.sweep.columns import axis_columns, axis_label, column_name, record_axis_value
 
 METRIC_LABELS = {
     "eps_after_entry_m": "ε after entry (max |r|) [m]",
@@ -51,25 +52,25 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
 
     path = sweep_dir / "results.parquet"
     if not path.exists():
-        raise InputError([Problem(str(sweep_dir), 1, 1, "", (
+        raise InputError([Problem.in_file(str(sweep_dir), (
             "holds no results.parquet (not a finished sweep; finish it with dpctl sweep FILE "
             "--out DIR --resume)"))])
     try:
         table = pq.read_table(path)
     except Exception as exc:
-        raise InputError([Problem(str(path), 1, 1, "", f"unreadable Parquet file: {exc}")]
+        raise InputError([Problem.in_file(str(path), f"unreadable Parquet file: {exc}")]
                          ) from None
     raw = (table.schema.metadata or {}).get(b"dpctl.sweep")
     if raw is None:
-        raise InputError([Problem(str(path), 1, 1, "", "not a dpctl sweep table")])
+        raise InputError([Problem.in_file(str(path), "not a dpctl sweep table")])
     try:
         meta = json.loads(raw)
     except ValueError:
         meta = None
     if not isinstance(meta, dict) or not all(
             isinstance(a, str) for a in [*meta.get("axes", []), *meta.get("json_axes", [])]):
-        raise InputError([Problem(str(path), 1, 1, "", "corrupted: its dpctl.sweep metadata "
-                                  "is not a mapping with a list of axis names")])
+        raise InputError([Problem.in_file(str(path), "corrupted: its dpctl.sweep metadata "
+                                          "is not a mapping with a list of axis names")])
     _check_columns(path, table)
     spec = ReportSpec()
     defn = sweep_dir / "sweep.yaml"
@@ -514,7 +515,7 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     for part in fmt.split(","):
         f = {"markdown": "md", "htm": "html"}.get(part.strip().lower(), part.strip().lower())
         if f not in ("md", "html", "json"):
-            raise InputError([Problem("--format", 1, 1, "", f"unknown format '{part}' for a "
+            raise InputError([Problem.usage("--format", f"has an unknown format '{part}' for a "
                                       "sweep report; choose md, html, json or several, "
                                       "comma-separated")])
         if f not in fmts:
@@ -525,24 +526,20 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
 
     # the name comes from the table: it names files only once made safe
     name = safe_file_name(meta.get("name", sweep_dir.name))
-    axes = [a for a in meta.get("axes", []) if a in table.column_names]
-    json_axes = set(meta.get("json_axes", []))
+    axes = [a for a in meta.get("axes", [])
+            if all(c in table.column_names for c in axis_columns(a, meta))]
     out_dir.mkdir(parents=True, exist_ok=True)
-
-    import pyarrow.types as pt
 
     from dpctl.report.plots import save_figure
 
-    needed = [*axes, "passed", "eps_after_entry_m", "t_entry_s", "final_error_m",
-              "max_error_m", "switches", *METRIC_LIMITS.values()]
-    cols, types = {}, {}
-    for c in needed:
-        cols[c], types[c] = _column(table, c)
+    needed = ["passed", "eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m",
+              "switches", *METRIC_LIMITS.values()]
+    cols = {c: _column(table, c)[0] for c in needed}
     n = table.num_rows
     n_pass = sum(bool(p) for p in cols["passed"])
     views = {}
     for a in axes:
-        numeric = (pt.is_integer(types[a]) or pt.is_floating(types[a])) and a not in json_axes
+        cols[a], numeric = _axis_column(table, meta, a)
         views[a] = AxisView(a, cols[a], numeric)
     limits = {m: _shared_limit(cols[c]) for m, c in METRIC_LIMITS.items()}
 
@@ -577,11 +574,12 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
 
     per_axis = per_axis_table(cols, views)
     worst = worst_rows(table, spec.worst)
-    write_replays(out_dir, name, worst, axes)
+    write_replays(out_dir, name, worst, axes, meta)
     replay = out_dir / "replay"
     worst_out = [{
         "index": r["index"], "name": r["name"], "scenario_id": r["scenario_id"],
-        "values": {a: r[a] for a in axes}, "passed": r["passed"], "failed": r["failed"],
+        "values": {a: record_axis_value(r, a, meta) for a in axes}, "passed": r["passed"],
+        "failed": r["failed"],
         "eps_after_entry_m": r["eps_after_entry_m"], "eps_limit_m": r["eps_limit_m"],
         "t_entry_s": r["t_entry_s"], "final_error_m": r["final_error_m"],
         "replay": f"dpctl run {replay / (safe_file_name(r['name']) + '.yaml')}",
@@ -638,6 +636,21 @@ def _column(table: Any, name: str) -> tuple[list[Any], Any]:
     """The values and Arrow type of the results column of a dpctl name: the one place that maps
     the names this report uses onto the table's columns."""
     return table[name].to_pylist(), table.schema.field(name).type
+
+
+def _axis_column(table: Any, meta: dict[str, Any], axis: str) -> tuple[list[Any], bool]:
+    """One value per row of an axis (a mapping axis: its leaves as compact JSON text) and
+    whether the axis is numeric."""
+    import pyarrow.types as pt
+
+    cols = axis_columns(axis, meta)
+    if len(cols) == 1 and cols[0] == column_name(axis):
+        values, typ = _column(table, cols[0])
+        numeric = (pt.is_integer(typ) or pt.is_floating(typ)) and axis not in set(
+            meta.get("json_axes", []))
+        return values, numeric
+    rows = table.select(cols).to_pylist()
+    return [axis_label(record_axis_value(r, axis, meta)) for r in rows], False
 
 
 def _shared_limit(values: list[Any]) -> float | None:

@@ -14,7 +14,7 @@ What is recorded (all with the code of the commit that wrote these files):
   (`<case>/log/<field>`, to show where a difference starts; full logs would not fit in 2 MB).
 - `sweeps.json.gz`: 10 evenly spaced rows of each shipped sweep (`scenarios/sweeps/*.yaml`),
   as the fully expanded scenario documents (so the test does not depend on the sweep expander),
-  and `sweeps.npz`: their `simulate_many` metric rows, `metric/<SLOT>` one column each.
+  and `sweeps.npz`: their `simulate_packed` metric rows, `metric/<SLOT>` one column each.
 
 Metrics are compared by name, so new metrics may be added to the layout without re-recording.
 Re-record only when a change of results is intended and explained.
@@ -69,7 +69,7 @@ def case_name(path: Path) -> str:
 
 def sweep_rows() -> list[dict]:
     from dpctl.sweep.expand import expand
-    from dpctl.sweep.models import load_sweep
+    from dpctl.sweep.load import load_sweep
 
     docs = []
     for f in sorted((ROOT / "scenarios" / "sweeps").glob("*.yaml")):
@@ -84,9 +84,10 @@ def sweep_rows() -> list[dict]:
 
 def main() -> None:
     from dpctl.core import layout as L
+    from dpctl.pack import pack
     from dpctl.scenario.loader import load_scenario
     from dpctl.scenario.models import Scenario
-    from dpctl.simulate import simulate, simulate_many
+    from dpctl.simulate import simulate, simulate_packed
 
     slots = metric_slots(L)
     out: dict[str, np.ndarray] = {}
@@ -104,7 +105,7 @@ def main() -> None:
     np.savez_compressed(HERE / "runs.npz", **out)
 
     docs = sweep_rows()
-    rows = simulate_many([Scenario.model_validate(d) for d in docs])
+    rows = simulate_packed([pack(Scenario.model_validate(d)) for d in docs])
     np.savez_compressed(HERE / "sweeps.npz",
                         **{f"metric/{name}": rows[:, i].copy() for name, i in slots.items()})
     with gzip.open(HERE / "sweeps.json.gz", "wt", encoding="utf-8") as fh:
