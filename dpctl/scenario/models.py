@@ -31,7 +31,7 @@ from dpctl.scenario.options import (
     Schedule,
     Sensors,
 )
-from dpctl.scenario.types import Finite, Int, NonNegative, NonPositive, Positive
+from dpctl.scenario.types import INT_MAX, Finite, Int, NonNegative, NonPositive, Positive
 
 Loc = tuple[str | int, ...]
 
@@ -218,7 +218,7 @@ class CurrentVariation(Strict):
     half_width_deg: NonNegative = Field(
         45.0, le=180.0, description="half-width of the deviation, deg")
     hold_s: Positive = Field(0.5, description="how long each draw is held, s")
-    seed: Int = Field(1, ge=0, description="seed of numpy's default_rng")
+    seed: Int = Field(1, ge=0, le=INT_MAX, description="seed of numpy's default_rng")
     gauss_markov: GaussMarkov | None = Field(
         None, description="kind gauss_markov: first-order Gauss-Markov speed and direction")
     schedule: Schedule | None = Field(
@@ -393,16 +393,18 @@ class Simulation(Strict):
         "least 1e-12 * min(dt_s, 1 s): finer is below float resolution)"
     )
     max_steps: Int = Field(
-        500_000_000, ge=1, description="resource limit: at most this many RK4 steps "
+        500_000_000, ge=1, le=INT_MAX, description="resource limit: at most this many RK4 steps "
         "(duration_s / dt_s)")
     max_log_mb: Positive = Field(
         500.0, description="resource limit: at most this many MB of logged samples in memory "
         f"({LOG_ROW_BYTES} bytes per sample)")
     max_current_samples: Int = Field(
-        5_000_000, ge=1, description="resource limit: at most this many current samples "
+        5_000_000, ge=1, le=INT_MAX,
+        description="resource limit: at most this many current samples "
         "(uniform_deviation draws, Gauss-Markov samples, schedule rows)")
     max_noise_samples: Int = Field(
-        5_000_000, ge=1, description="resource limit: at most this many sensor noise draws "
+        5_000_000, ge=1, le=INT_MAX,
+        description="resource limit: at most this many sensor noise draws "
         f"(one per control sample, {NOISE_ROW_BYTES} bytes each)")
 
     @staticmethod

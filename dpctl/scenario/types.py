@@ -49,4 +49,5 @@ Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(no_bool), 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]
 NonPositive = Annotated[float, Field(le=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]
-Int = Annotated[int, Field(le=INT_MAX), BeforeValidator(whole)]
+#: a whole number (fields bound it with le=..., at most INT_MAX, so that it never wraps)
+Int = Annotated[int, BeforeValidator(whole)]
