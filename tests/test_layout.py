@@ -94,10 +94,11 @@ def short(text: str, seconds: float = 3.0) -> str:
 
 def test_bisection_is_bounded_whatever_the_tolerance() -> None:
     base = simulate(scenario_from_text(short(FIG7, 12)))
-    tiny = short(FIG7, 12).replace("  dt_s: 0.001\n",
-                                   "  dt_s: 0.001\n  event_tolerance_s: 1.0e-20\n")
+    # validation refuses a tolerance below 1e-12 dt; the kernel must stay bounded anyway
+    tiny = scenario_from_text(short(FIG7, 12))
+    tiny.simulation = tiny.simulation.model_copy(update={"event_tolerance_s": 1e-20})
     t0 = time.perf_counter()
-    traj = simulate(scenario_from_text(tiny))
+    traj = simulate(tiny)
     assert time.perf_counter() - t0 < 5.0
     m, b = traj.metrics, base.metrics
     assert m["switches"] == b["switches"] > 0 and m["status"] == "ok"

@@ -51,9 +51,19 @@ BASES = {"fig7": FIG7, "options": OPTIONS, "errors": ERRORS, "markov": MARKOV,
          "r_eps": R_EPS}
 # duration_s just above 0 needs a smaller step (dt_s < duration_s)
 FINE_STEP = copy.deepcopy(FIG7)
-FINE_STEP["simulation"] = FIG7["simulation"] | {"dt_s": 1e-5}
+# (and, up to its maximum, resource limits that let it: they are checked against duration_s)
+FINE_STEP["simulation"] = FIG7["simulation"] | {"dt_s": 1e-5, "max_steps": 10**15,
+                                                "max_log_mb": 1e9}
+# max_log_mb just above 0 needs a log of a few samples
+SPARSE_LOG = copy.deepcopy(FIG7)
+SPARSE_LOG["simulation"] = FIG7["simulation"] | {"log_rate_hz": 1e-6}
+# max_steps at its minimum (2) needs a two-step run with at most two located events
+TWO_STEPS = copy.deepcopy(FIG7)
+TWO_STEPS["simulation"] = FIG7["simulation"] | {"duration_s": 2, "dt_s": 1,
+                                                "max_events_per_s": 1}
 SPECIAL_BASE = {("criteria", "eps_m"): TINY_BALL, ("criteria", "r_eps_m"): R_EPS,
-                ("simulation", "duration_s"): FINE_STEP}
+                ("simulation", "duration_s"): FINE_STEP,
+                ("simulation", "max_log_mb"): SPARSE_LOG, ("simulation", "max_steps"): TWO_STEPS}
 
 SWEEP: dict[str, Any] = {"sweep": {
     "name": "limits", "base": {k: v for k, v in TINY_BALL.items() if k != "name"},

@@ -393,8 +393,8 @@ class Simulation(Strict):
         "least 1e-12 * min(dt_s, 1 s): finer is below float resolution)"
     )
     max_steps: Int = Field(
-        500_000_000, ge=1, le=INT_MAX, description="resource limit: at most this many RK4 steps "
-        "(duration_s / dt_s)")
+        500_000_000, ge=2, le=INT_MAX, description="resource limit: at most this many RK4 "
+        "steps (duration_s / dt_s; at least 2, as dt_s < duration_s)")
     max_log_mb: Positive = Field(
         500.0, description="resource limit: at most this many MB of logged samples in memory "
         f"({LOG_ROW_BYTES} bytes per sample)")
