@@ -80,13 +80,33 @@ def paint(line: str, stream: IO[str]) -> str:
     return _VERDICT.sub(lambda m: m[1] + typer.style(m[2], fg=_COLOURS[m[2]], bold=True), line)
 
 
-def echo(line: str) -> None:
-    """Print one line of results to stdout (verdict words coloured on a terminal)."""
-    typer.echo(paint(line, sys.stdout))
-
-
 def err(msg: str) -> None:
-    typer.echo(msg, err=True)
+    try:
+        typer.echo(msg, err=True)
+    except BrokenPipeError:
+        _quiet_stream(sys.stderr)
+
+
+def _quiet_stream(stream: Any) -> None:
+    """After EPIPE: point the stream's descriptor at /dev/null, so that later writes and the
+    final flush are silent (what Unix tools do: stop printing, finish the job)."""
+    try:
+        fd = stream.fileno()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+
+
+def echo(line: str) -> None:
+    """Print one line of results to stdout (verdict words coloured on a terminal); a closed
+    pipe (`dpctl run ... | head -1`) ends the printing quietly, the command goes on and still
+    writes its files."""
+    try:
+        typer.echo(paint(line, sys.stdout))
+    except BrokenPipeError:
+        _quiet_stream(sys.stdout)
 
 
 def err_problem(text: str) -> None:
@@ -216,19 +236,18 @@ def run(
     import time
 
     from dpctl import ci
+    from dpctl.errors import OutputError
     from dpctl.startup import import_numba_without_blas_probe
 
     import_numba_without_blas_probe()
     from dpctl.run import run_loaded
 
     try:
-        for opt, target in (("--junit", junit_file), ("--json", json_file)):
-            if target is not None and target.is_dir():
-                raise InputError([Problem.usage(
-                    opt, f"{target} is a folder; give the file to write")])
         scenarios = _load_for_run(paths, quiet, no_log)
+        _check_run_outputs(scenarios, None if no_log else out, json_file, junit_file)
     except InputError as exc:
-        ci.report_input_errors(exc.problems, junit_file)
+        safe = junit_file is not None and _junit_safe(junit_file, paths, exc.problems)
+        ci.report_input_errors(exc.problems, junit_file if safe else None)
         raise
 
     from dpctl.cache import prepare_kernel
@@ -236,10 +255,14 @@ def run(
     prepare_kernel()
     outcomes = [ci.Outcome(str(f), s) for f, s in scenarios]
     printed: dict[str, list[str]] = {}
+    output_problems: list[Problem] = []
     for i, o in enumerate(outcomes):
         t0 = time.perf_counter()
         try:
             o.result = run_loaded(o.scenario, None if no_log else out, o.file)
+        except OutputError as exc:  # simulated, but its log could not be written
+            o.result = exc.result
+            output_problems.extend(exc.problems)
         except Exception as exc:  # one broken run must not hide the others' results
             o.error = f"{type(exc).__name__}: {exc}"
             o.trace = traceback.format_exc()
@@ -263,16 +286,68 @@ def run(
                 rest.skipped = f"not run: --fail-fast stopped after {o.name} failed"
             err(f"--fail-fast: {o.name} failed; skipping {len(outcomes) - i - 1} scenario(s)")
             break
-    for line in ci.write_outputs(outcomes, json_file, junit_file, printed):
-        typer.echo(line)
+    lines, failed = ci.write_outputs(outcomes, json_file, junit_file, printed)
+    output_problems.extend(failed)
+    for line in lines:
+        echo(line)
     n_pass = sum(o.status == "pass" for o in outcomes)
     n_skip = sum(o.status == "skipped" for o in outcomes)
     if len(outcomes) > 1 or quiet:
-        typer.echo(f"{n_pass}/{len(outcomes)} scenarios passed"
-                   + (f" ({n_skip} skipped)" if n_skip else ""))
+        echo(f"{n_pass}/{len(outcomes)} scenarios passed"
+             + (f" ({n_skip} skipped)" if n_skip else ""))
+    if output_problems:
+        raise OutputError(output_problems)
     if any(o.status == "error" for o in outcomes):
         raise typer.Exit(EXIT_INTERNAL)
     raise typer.Exit(EXIT_PASS if n_pass == len(outcomes) else EXIT_FAIL)
+
+
+def _junit_safe(junit_file: Path, paths: list[str], problems: list[Problem]) -> bool:
+    """Whether the JUnit of input problems may be written: not when a problem concerns the
+    outputs themselves, nor onto a file that is an input."""
+    from dpctl.paths import resolved
+
+    if any(p.field.startswith(("--", "log of")) for p in problems):
+        return False
+    try:
+        target = resolved(junit_file)
+        inputs = {resolved(Path(p)) for p in paths}
+        with_files = inputs | {resolved(f) for f in expand_paths(paths)}
+    except InputError:
+        with_files = set()
+        try:
+            with_files = {resolved(Path(p)) for p in paths}
+        except InputError:
+            return False
+    return target not in with_files
+
+
+def _check_run_outputs(scenarios: list[tuple[Path, Any]], out: Path | None,
+                       json_file: Path | None, junit_file: Path | None) -> None:
+    """Before anything is simulated: every output location writable, no output an input or
+    another output (exit 2 naming the path)."""
+    from dpctl.paths import check_distinct, check_output_dir, check_output_file
+    from dpctl.run import log_path
+
+    problems: list[Problem] = []
+    outputs: dict[str, Path] = {}
+    for opt, target in (("--json", json_file), ("--junit", junit_file)):
+        if target is not None:
+            problems += check_output_file(target, opt)
+            outputs[opt] = target
+    if out is not None:
+        problems += check_output_dir(out, "--out")
+        for f, s in scenarios:
+            outputs[f"log of {f}"] = log_path(s, out)
+    inputs = [f for f, _ in scenarios]
+    for _, s in scenarios:
+        sch = s.current.variation.schedule if s.current is not None else None
+        src = getattr(sch, "_source", None)
+        if src is not None:
+            inputs.append(Path(src))
+    problems += check_distinct(outputs, inputs)
+    if problems:
+        raise InputError(problems)
 
 
 @app.command()
@@ -304,7 +379,7 @@ def validate(
             problems.extend(exc.problems)
     if problems:
         raise InputError(problems)
-    typer.echo(f"{n_ok} file(s) valid")
+    echo(f"{n_ok} file(s) valid")
 
 
 @app.command()
@@ -394,8 +469,12 @@ def report(
 
     Exit 0 all pass and agree with the run, 1 a failure or disagreement, 2 a bad log.
     """
+    from dpctl.paths import check_output_dir
     from dpctl.report.build import run_report
 
+    bad_out = check_output_dir(out, "--out")
+    if bad_out:
+        raise InputError(bad_out)
     raise typer.Exit(run_report(paths, out, fmt, quiet=quiet, echo=echo).exit_code)
 
 
@@ -495,8 +574,19 @@ def envelope(
 
 # -- entry point -----------------------------------------------------------------------------
 
+#: signals that end a command like SIGTERM does: temporaries removed, exit 128 + signal number
+TERMINATING = ("SIGTERM", "SIGHUP", "SIGQUIT")
+
+
 def _on_sigterm(signum: int, frame: Any) -> None:
-    raise SystemExit(143)
+    raise SystemExit(128 + signum)
+
+
+def _install_signal_handlers() -> None:
+    for name in TERMINATING:
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            signal.signal(sig, _on_sigterm)
 
 
 def _is_usage_error(exc: Exception) -> bool:
@@ -551,7 +641,7 @@ def main(argv: list[str] | None = None) -> int:
     """Console entry point: map errors to exit codes, never show a traceback unless --debug."""
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
-    signal.signal(signal.SIGTERM, _on_sigterm)
+    _install_signal_handlers()
     try:
         returned = command()(args, standalone_mode=False, prog_name="dpctl")
         code = returned if isinstance(returned, int) else EXIT_PASS
@@ -569,7 +659,10 @@ def main(argv: list[str] | None = None) -> int:
         code = 130
     except Exception as exc:
         code = _other_error(exc, debug)
-    sys.stdout.flush()
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _quiet_stream(sys.stdout)
     return code
 
 
@@ -602,8 +695,11 @@ def entry() -> None:
     from dpctl.cache import remove_temporary
 
     remove_temporary()  # os._exit skips atexit
-    sys.stdout.flush()
-    sys.stderr.flush()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (BrokenPipeError, ValueError):
+            _quiet_stream(stream)
     os._exit(code)
 
 

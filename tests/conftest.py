@@ -5,6 +5,9 @@ tests, `dpctl` subprocesses, sweep workers) shares ONE cache folder: the one dpc
 anyway (``DPCTL_CACHE_DIR`` if set, as `.ci/run` and the workflow do, else the user's cache
 folder). It is pinned in the environment here, before any test imports the kernel, so a test
 that changes HOME or XDG_CACHE_HOME for a subprocess still shares it.
+
+The `fuzz` marker: the long fuzzing campaign runs only when asked for (`-m fuzz`); a run
+without `-m fuzz` deselects it (reported as deselected, not skipped).
 """
 
 from __future__ import annotations
@@ -46,3 +49,17 @@ def warm_kernel() -> None:
 def cli_env(warm_kernel: None) -> dict[str, str]:
     """`cli_environment()` with the kernel already in the cache."""
     return cli_environment()
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "fuzz: the long fuzzing campaign (run with -m fuzz)")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if "fuzz" in (config.option.markexpr or ""):
+        return
+    keep = [i for i in items if i.get_closest_marker("fuzz") is None]
+    dropped = [i for i in items if i.get_closest_marker("fuzz") is not None]
+    if dropped:
+        config.hook.pytest_deselected(items=dropped)
+        items[:] = keep

@@ -438,10 +438,19 @@ def _rows_one_by_one(path: Path, topic: str, dicts: list[dict[str, Any]],
     out = np.zeros((len(dicts), len(fields)))
     for i, d in enumerate(dicts):
         try:
-            out[i] = [convert[f](d[f]) if f in convert else float(d[f]) for f in fields]
+            out[i] = [convert[f](d[f]) if f in convert else _float(d[f]) for f in fields]
         except (KeyError, TypeError, ValueError) as exc:
             raise _bad(path, f"corrupted: a {topic} message lacks a valid field ({exc})") from None
     return out
+
+
+def _float(v: Any) -> float:
+    """A logged number; null (what the writer stores for NaN/inf of a non-finite run) is NaN."""
+    if v is None:
+        return math.nan
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise TypeError(f"{type(v).__name__} where a number belongs")
+    return float(v)
 
 
 def _json_field(path: Path, record: str, key: str, value: str) -> Any:
@@ -553,9 +562,10 @@ def read_log(path: str | Path) -> LogData:
     stored_verdict = {k: _json_field(path, "dpctl.verdict", k, v) for k, v in vrec.items()}
     if not stored_metrics or "passed" not in stored_verdict:
         raise _bad(path, "a dpctl log without its stored metrics or verdict")
-    for c in stored_verdict.get("criteria", []):
+    crit = stored_verdict.get("criteria", [])
+    for c in crit if isinstance(crit, list) else []:  # dpctl.log.checks judges the shapes
         for k in ("value", "limit"):
-            if c.get(k) is not None and not math.isfinite(c[k]):
+            if isinstance(c, dict) and isinstance(c.get(k), float) and not math.isfinite(c[k]):
                 c[k] = None
     header = raw.header
     return LogData(

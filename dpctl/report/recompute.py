@@ -206,8 +206,10 @@ def _entry(v: _View) -> Group:
 
 def _errors(v: _View) -> Group:
     """final_error_m, max_error_m, rms_error_m, min_error_m."""
+    # a stopped run's final state (at the stop) is not among the logged samples: the last
+    # logged one stands in for it
     m: dict[str, Any] = {"final_error_m": float(v.pos[-1])}
-    kinds = {"final_error_m": BOUND if v.diverged else EXACT, "max_error_m": BOUND,
+    kinds = {"final_error_m": APPROX if v.diverged else EXACT, "max_error_m": BOUND,
              "min_error_m": UPPER}
     m["max_error_m"] = max(float(a.max()) for a in (v.pos, v.mode("pos_err"), v.flip_pos)
                            if a.size)
@@ -251,10 +253,13 @@ def _switching(v: _View) -> Group:
     for tk, new in zip(t, to, strict=True):
         tim[sig] += float(tk) - prev
         prev, sig = float(tk), int(new)
-    tim[sig] += v.t_last - prev
+    tim[sig] += max(v.t_last - prev, 0.0)  # a stopped run may switch after its last sample
     m = {"switches": len(t), "transitions": trans, "min_dwell_s": dwell,
          "time_in_mode_s": {str(k): x for k, x in tim.items()}}
-    return m, dict.fromkeys(m, EXACT)
+    kinds = dict.fromkeys(m, EXACT)
+    if v.diverged:  # the time after the last logged instant up to the stop is not in the log
+        kinds["time_in_mode_s"] = BOUND
+    return m, kinds
 
 
 def _heading(v: _View) -> Group:
@@ -352,7 +357,13 @@ def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
     return m, kinds
 
 
+def _nan_none(v: Any) -> Any:
+    """NaN as None: the writer stores a NaN metric as null."""
+    return None if isinstance(v, float) and math.isnan(v) else v
+
+
 def _same(a: Any, b: Any, rel: float = 0.0) -> bool:
+    a, b = _nan_none(a), _nan_none(b)
     if a is None or b is None:
         return a is None and b is None
     if isinstance(a, dict) and isinstance(b, dict):
@@ -386,7 +397,11 @@ def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
                            else "an upper bound from the logged samples and events")
     if kind == BOUND and stored is not None and rec is not None:
         try:
-            lower = float(rec) <= float(stored) * (1 + REL_TOL) + 1e-300
+            if isinstance(rec, dict) and isinstance(stored, dict):
+                lower = rec.keys() == stored.keys() and all(
+                    float(rec[k]) <= float(stored[k]) * (1 + REL_TOL) + 1e-12 for k in rec)
+            else:
+                lower = float(rec) <= float(stored) * (1 + REL_TOL) + 1e-300
         except (TypeError, ValueError):
             lower = False
         if lower:

@@ -23,12 +23,15 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from dpctl.errors import InputError, Problem
+from dpctl.scenario.files import MAX_YAML_BYTES, read_text
 from dpctl.scenario.models import RULE_ERROR, Scenario
 
 Loc = tuple[str | int, ...]
 
 #: a document that expands (through aliases) to more nodes than this is refused
-MAX_NODES = 200_000
+MAX_NODES = 50_000
+#: a document nested deeper than this is refused while it is parsed
+MAX_DEPTH = 64
 
 
 @dataclass
@@ -59,6 +62,38 @@ class SourceMap:
 
 
 # -- YAML ------------------------------------------------------------------------------------
+
+class _LimitError(Exception):
+    """The document broke a size limit while it was composed."""
+
+    def __init__(self, mark: Any, message: str):
+        super().__init__(message)
+        self.mark, self.message = mark, message
+
+
+class _GuardedLoader(yaml.SafeLoader):
+    """The safe loader, counting nodes and nesting depth while it composes: a document that is
+    too large or too deep is refused before it is built (and before Python's recursion limit)."""
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self._nodes = 0
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:  # type: ignore[override]
+        self._nodes += 1
+        if self._nodes > MAX_NODES:
+            raise _LimitError(self.peek_event().start_mark, f"the document holds more than "
+                         f"{MAX_NODES} values; a dpctl file is much smaller: split it")
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise _LimitError(self.peek_event().start_mark, f"nested more than {MAX_DEPTH} "
+                             "levels deep; a dpctl file needs a handful: flatten it")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
 
 def _mark(node: yaml.Node) -> tuple[int, int]:
     return node.start_mark.line + 1, node.start_mark.column + 1
@@ -162,8 +197,17 @@ def parse_yaml_lenient(text: str, file: str) -> tuple[Any, SourceMap, list[Probl
     """Parse YAML text into plain data, a source map and the problems that still let the data
     be read (duplicate keys: the last one is kept). Raise InputError on anything worse."""
     smap = SourceMap(file)
+    if len(text) > MAX_YAML_BYTES:
+        raise InputError([Problem(file, 1, 1, "", f"{len(text)} characters, more than the "
+                                  f"{MAX_YAML_BYTES} a dpctl YAML file may hold")])
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=_GuardedLoader)
+    except _LimitError as exc:
+        m = exc.mark
+        raise InputError([Problem(file, m.line + 1, m.column + 1, "", exc.message)]) from None
+    except RecursionError:
+        raise InputError([Problem(file, 1, 1, "", f"nested too deeply (more than {MAX_DEPTH} "
+                                  "levels); flatten it")]) from None
     except yaml.MarkedYAMLError as exc:
         raise InputError([_yaml_problem(exc, file)]) from None
     except yaml.YAMLError as exc:
@@ -313,7 +357,10 @@ def _message(err: Any) -> str:
         if value is None:
             return "is empty; expected a mapping of keys to values"
         return f"must be a mapping of keys to values{got}"
-    if kind == "finite_number":
+    nonfinite = isinstance(value, float) and not math.isfinite(value) or (
+        isinstance(value, str) and value.strip().lower().lstrip("+-.") in ("nan", "inf"))
+    if kind == "finite_number" or (nonfinite and kind in (
+            "greater_than", "greater_than_equal", "less_than", "less_than_equal")):
         return f"must be a finite number{got}; .nan and .inf are not allowed"
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
@@ -391,7 +438,7 @@ def validation_problems(
     for loc, branched, err in located:
         kind = err["type"]
         rel = loc[len(prefix):]
-        field_path = ".".join(map(str, loc))
+        field_path = ".".join(excerpt(p) for p in loc)
         if branched and loc in deeper:
             continue  # a branch that failed at the top, while another branch went deeper
         if kind == "extra_forbidden":
@@ -401,7 +448,7 @@ def validation_problems(
             guess = difflib.get_close_matches(str(loc[-1]), choices, n=1, cutoff=0.6)
             hint = f"; did you mean '{guess[0]}'?" if guess else (
                 f"; allowed keys: {', '.join(choices)}" if choices else "")
-            msg = f"unknown key '{loc[-1]}'{hint}"
+            msg = f"unknown key '{excerpt(loc[-1])}'{hint}"
         elif kind == "missing":
             parent_choices = _model_at(model, rel[:-1])
             typos = [k for p, k in unknown if p == loc[:-1]]
@@ -432,22 +479,19 @@ def validation_problems(
 
 # -- files -----------------------------------------------------------------------------------
 
-def read_text(path: Path) -> str:
-    """Read a UTF-8 text file or raise InputError naming it."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError([Problem.in_file(str(path), "no such file")]) from None
-    except IsADirectoryError:
-        raise InputError([Problem.in_file(str(path), "is a directory, not a file")]) from None
-    except UnicodeDecodeError as exc:
-        head = path.read_bytes()[:exc.start]
-        line, col = head.count(b"\n") + 1, exc.start - (head.rfind(b"\n") + 1) + 1
-        raise InputError([Problem(str(path), line, col, "", f"not UTF-8 text ({exc.reason} "
-                                  f"at byte {exc.start}); save the file as UTF-8")]) from None
-    except OSError as exc:
-        raise InputError([Problem.in_file(str(path), f"cannot read: {exc.strerror}")]) from None
-    return text[1:] if text.startswith("\ufeff") else text
+def excerpt(value: Any, width: int = 32) -> str:
+    """A short, truncated excerpt of a value read from a file (errors never echo more)."""
+    text = str(value)
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def not_a_scenario(data: dict[Any, Any]) -> str:
+    """The one problem of a YAML mapping that holds no scenario key at all (e.g. some other
+    file given by mistake): its content is not echoed beyond a short excerpt of one key."""
+    first = next(iter(data), "")
+    keys = ", ".join(list(Scenario.model_fields)[:7])
+    return (f"not a dpctl scenario: none of its keys is a scenario key ({keys}, ...); its "
+            f"first key starts {excerpt(first, 16)!r}")
 
 
 def scenario_from_text(text: str, file: str = "<string>") -> Scenario:
@@ -470,6 +514,8 @@ def scenario_from_text(text: str, file: str = "<string>") -> Scenario:
         Every problem of the text at once, each with line, column and field.
     """
     data, smap, problems = parse_yaml_lenient(text, file)
+    if not any(isinstance(k, str) and k in Scenario.model_fields for k in data):
+        raise InputError([Problem(file, 1, 1, "", not_a_scenario(data))])
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
@@ -496,14 +542,15 @@ def _read_schedule_file(scenario: Scenario, file: str, smap: SourceMap) -> None:
     path = (base / sch.file) if not Path(sch.file).is_absolute() else Path(sch.file)
     line, col = smap.position(loc)
     try:
-        rows = read_schedule_csv(path)
-    except FileNotFoundError:
-        raise InputError([Problem(file, line, col, ".".join(loc),
-                                  f"no such file {str(path)!r}")]) from None
+        rows = read_schedule_csv(path, scenario.simulation.max_current_samples)
+    except InputError as exc:
+        raise InputError([Problem(file, line, col, ".".join(loc), f"{p.file}: {p.message}")
+                          for p in exc.problems]) from None
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         raise InputError([Problem(file, line, col, ".".join(loc), str(exc))]) from None
     sch.rows = rows
     sch.file = None
+    sch._source = str(path)
     scenario._schedule_from_file = True
 
 

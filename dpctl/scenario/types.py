@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BeforeValidator, Field
+from pydantic import AfterValidator, BeforeValidator, Field
 from pydantic_core import PydanticCustomError
 
 
@@ -15,11 +15,39 @@ def no_bool(v: Any) -> Any:
     return v
 
 
+def whole(v: Any) -> Any:
+    """A whole number written as 1e6, 1.0e18 or 2000.0 (YAML reads unquoted 1e6 as text) is
+    that integer; anything else is left for pydantic to judge."""
+    no_bool(v)
+    if isinstance(v, str | float):
+        from decimal import Decimal, InvalidOperation
+
+        try:
+            d = Decimal(v.strip() if isinstance(v, str) else repr(v))
+        except (InvalidOperation, ValueError):
+            return v
+        if d.is_finite() and abs(d) < Decimal(10) ** 30 and d == d.to_integral_value():
+            return int(d)
+    return v
+
+
+#: the largest whole number a file may give (a signed 64-bit integer: Parquet, numpy)
+INT_MAX = 2**63 - 1
+
+
+def _no_negative_zero(v: float) -> float:
+    """-0.0 read as 0.0 (numpy's uniform(-w, w) refuses w = -0.0, and no dpctl value means
+    anything by the sign of a zero)."""
+    return v + 0.0
+
+
+_Z = AfterValidator(_no_negative_zero)
 # The limits come before the BeforeValidator: on the float itself they are pydantic's own
 # constraints, which the JSON Schema exports as minimum / exclusiveMinimum / ... (after it,
 # pydantic could only export its private `gt` / `ge` keywords, which no validator knows).
-Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(no_bool)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(no_bool)]
-NonPositive = Annotated[float, Field(le=0, allow_inf_nan=False), BeforeValidator(no_bool)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False), BeforeValidator(no_bool)]
-Int = Annotated[int, BeforeValidator(no_bool)]
+Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(no_bool), _Z]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]
+NonPositive = Annotated[float, Field(le=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]
+#: a whole number (fields bound it with le=..., at most INT_MAX, so that it never wraps)
+Int = Annotated[int, BeforeValidator(whole)]

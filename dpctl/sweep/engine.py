@@ -29,6 +29,7 @@ from typing import Any
 
 from dpctl import __version__
 from dpctl.errors import InputError, Problem
+from dpctl.paths import output_under
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.backends import (
     InvalidRows,
@@ -130,14 +131,20 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
         if not resume:
             raise InputError([Problem.usage("--out", f"{out} already holds a sweep; pass "
                                       "--resume to continue it, or choose another --out")])
+        if not isinstance(meta, dict):
+            raise InputError([Problem(str(meta_path), 1, 1, "", "corrupted: not a JSON "
+                                      "object; choose another --out")])
         if meta.get("fingerprint") != sweep.fingerprint:
             raise InputError([Problem.usage("--resume", (
                 f"{out} holds a different sweep ('{meta.get('name')}', {meta.get('rows')} rows, "
                 f"fingerprint {meta.get('fingerprint')}; this one: '{sweep.name}', "
                 f"{len(sweep.rows)} rows, {sweep.fingerprint}); choose another --out"))])
-        return int(meta["chunk_size"])
-    if out.exists() and not out.is_dir():
-        raise InputError([Problem.usage("--out", f"{out} exists and is not a folder")])
+        return _resumed_chunk_size(meta_path, meta, len(sweep.rows))
+    from dpctl.paths import check_output_dir
+
+    unusable = check_output_dir(out, "--out")
+    if unusable:
+        raise InputError(unusable)
     if out.exists() and any(out.iterdir()):
         raise InputError([Problem.usage("--out", f"{out} is not empty and holds no sweep;"
                                   " choose a new or empty folder")])
@@ -157,6 +164,63 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
     }
     write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n")
     return cs
+
+
+def chunk_passes(path: Path, schema: Any, sweep: Sweep, lo: int, n_rows: int) -> int | None:
+    """How many rows of a finished chunk file passed, if the file is what this sweep computes
+    for rows lo .. lo + n_rows (its schema; the index of every row, and its name and
+    scenario_id when the rows are built; verdict columns that agree with each other); None if
+    it is not (it is then computed again)."""
+    import pyarrow.parquet as pq
+
+    from dpctl.criteria import NAMES
+
+    try:
+        table = pq.read_table(path, columns=["index", "name", "scenario_id", "passed",
+                                              "failed", *(f"pass_{c}" for c in NAMES)])
+        if pq.read_schema(path).remove_metadata() != schema.remove_metadata():
+            return None
+        cols = table.to_pylist()
+    except Exception:  # unreadable: compute it again
+        return None
+    if len(cols) != n_rows:
+        return None
+    built = sweep.rows[lo:lo + n_rows] if isinstance(sweep.rows, list) else None
+    n_pass = 0
+    for i, rec in enumerate(cols):
+        if rec["index"] != lo + i:
+            return None
+        if built is not None and (rec["name"], rec["scenario_id"]) != (built[i].name,
+                                                                      built[i].scenario_id):
+            return None
+        verdicts = [rec[f"pass_{c}"] for c in NAMES if rec[f"pass_{c}"] is not None]
+        failed = rec["failed"]
+        if not isinstance(rec["passed"], bool) or failed is None or rec["passed"] != (
+                not failed) or rec["passed"] != all(verdicts) or len(failed) != sum(
+                not v for v in verdicts):
+            return None
+        n_pass += rec["passed"]
+    return n_pass
+
+
+def _resumed_chunk_size(meta_path: Path, meta: dict[str, Any], n_rows: int) -> int:
+    """The chunk size sweep.json records, checked: a whole number >= 1 agreeing with its
+    row and chunk counts (an edited sweep.json must not decide which results are kept)."""
+    cs, rows, chunks = meta.get("chunk_size"), meta.get("rows"), meta.get("chunks")
+
+    def whole(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    if not (whole(cs) and cs >= 1):
+        why = f"chunk_size = {str(cs)[:24]!r} is not a whole number >= 1"
+    elif not (whole(rows) and rows == n_rows):
+        why = f"rows = {str(rows)[:24]!r} does not match the sweep's {n_rows} rows"
+    elif not (whole(chunks) and chunks == math.ceil(n_rows / cs)):
+        why = f"chunks = {str(chunks)[:24]!r} does not match {n_rows} rows of {cs}"
+    else:
+        return cs
+    raise InputError([Problem(str(meta_path), 1, 1, "", f"corrupted: {why}; restore the file "
+                              "or choose another --out")])
 
 
 def run_sweep(
@@ -209,24 +273,33 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     n = len(sweep.rows)
     n_chunks = math.ceil(n / cs)
     sizes = [min(cs, n - k * cs) for k in range(n_chunks)]
-    todo = [k for k in range(n_chunks) if not store.valid_chunk(k, sizes[k], sweep.fingerprint)]
-    done_rows = n - sum(sizes[k] for k in todo)
     done_pass = 0
-    if done_rows:
-        for k in set(range(n_chunks)) - set(todo):
-            done_pass += sum(read_parquet(store.chunk_path(k), ["passed"])
-                             ["passed"].to_pylist())
+    todo = []
+    for k in range(n_chunks):
+        passed = None
+        if store.valid_chunk(k, sizes[k], sweep.fingerprint):
+            passed = chunk_passes(store.chunk_path(k), schema, sweep, k * cs, sizes[k])
+        if passed is None:
+            todo.append(k)  # missing, unreadable or not what this sweep computes: again
+        else:
+            done_pass += passed
+    done_rows = n - sum(sizes[k] for k in todo)
 
     prog = Progress(sweep.name, n, done_rows, done_pass, enabled=progress, stream=stream)
     tasks = make_tasks(sweep, cs, todo, log_failures)
+    used = 0  # the workers that actually ran chunks (what the summary line reports)
     if not todo:
         results: Iterator[Result] = iter(())
     elif backend == "dask":
         results = run_dask(tasks, layout, client, sweep.fingerprint[:10])
+        with contextlib.suppress(Exception):
+            used = min(len(client.scheduler_info()["workers"]), len(todo)) or n_workers
     elif n_workers == 1 or len(todo) == 1:
         results = run_inline(tasks, layout)
+        used = 1
     else:
-        results = run_pool(tasks, layout, min(n_workers, len(todo)))
+        used = min(n_workers, len(todo))
+        results = run_pool(tasks, layout, used)
 
     rows_run = steps_run = 0
     try:
@@ -240,7 +313,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
                     f"dask: a worker runs dpctl {res.dpctl_version}, this is {__version__}; "
                     "install the same version everywhere"))])
             for name, blob in res.logs.items():  # logs first: a chunk file implies its logs
-                _write_bytes_atomic(out / "failures" / f"{name}.mcap", blob)
+                _write_bytes_atomic(output_under(out, name, ".mcap", "failures"), blob)
             if res.logs:
                 write_replays(out, sweep.name, [r for r in res.records if not r["passed"]],
                               sweep.axes, meta, folder="failures")
@@ -271,7 +344,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     if log_failures:
         _log_missing_failures(out, sweep, store, n_chunks)
     return SweepOutcome(sweep, out, n, passed[0], time.perf_counter() - t0, rows_run,
-                        steps_run, n_workers, backend, worst_recs)
+                        steps_run, used or n_workers, backend, worst_recs)
 
 
 def _log_missing_failures(out: Path, sweep: Sweep, store: Store, n_chunks: int) -> None:
@@ -283,8 +356,10 @@ def _log_missing_failures(out: Path, sweep: Sweep, store: Store, n_chunks: int) 
             *(c for a in sweep.axes for c in axis_columns(a, meta))]
     for table in store.chunk_tables(n_chunks, columns=cols):
         failing = table.filter(pc.invert(table["passed"])).to_pylist()
-        missing = [r for r in failing if not (out / "failures" / f"{r['name']}.mcap").exists()]
+        missing = [r for r in failing
+                   if not output_under(out, r["name"], ".mcap", "failures").exists()]
         for r in missing:
             s = Scenario.model_validate_json(r["scenario_json"])
-            _write_bytes_atomic(out / "failures" / f"{r['name']}.mcap", failure_log_bytes(s))
+            _write_bytes_atomic(output_under(out, r["name"], ".mcap", "failures"),
+                                failure_log_bytes(s))
         write_replays(out, sweep.name, missing, sweep.axes, meta, folder="failures")
