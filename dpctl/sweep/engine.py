@@ -206,7 +206,9 @@ def chunk_passes(path: Path, schema: Any, sweep: Sweep, lo: int, n_rows: int) ->
 def _resumed_chunk_size(meta_path: Path, meta: dict[str, Any], n_rows: int) -> int:
     """The chunk size sweep.json records, checked: a whole number >= 1 agreeing with its
     row and chunk counts (an edited sweep.json must not decide which results are kept)."""
-    cs, rows, chunks = meta.get("chunk_size"), meta.get("rows"), meta.get("chunks")
+    cs: Any = meta.get("chunk_size")
+    rows: Any = meta.get("rows")
+    chunks: Any = meta.get("chunks")
 
     def whole(v: Any) -> bool:
         return isinstance(v, int) and not isinstance(v, bool)
@@ -328,10 +330,10 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
 
     k = sweep.spec.report.worst if worst is None else worst
     tracker = WorstRows(k)
-    passed = [0]
+    pass_count = [0]
 
     def visit(table: Any) -> None:
-        passed[0] += sum(table["passed"].to_pylist())
+        pass_count[0] += sum(table["passed"].to_pylist())
         tracker.add(table)
 
     if rows_run == 0 and store.merged(n_chunks, n, sweep.fingerprint):
@@ -343,7 +345,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     write_replays(out, sweep.name, worst_recs, sweep.axes, meta)
     if log_failures:
         _log_missing_failures(out, sweep, store, n_chunks)
-    return SweepOutcome(sweep, out, n, passed[0], time.perf_counter() - t0, rows_run,
+    return SweepOutcome(sweep, out, n, pass_count[0], time.perf_counter() - t0, rows_run,
                         steps_run, used or n_workers, backend, worst_recs)
 
 
