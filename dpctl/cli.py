@@ -441,10 +441,6 @@ def sweep(
     """Run a grid or Monte Carlo sweep; print the pass rate and worst cases."""
     from dpctl.sweep.command import sweep_command
 
-    if emit_scenario is None and out is not None and backend == "local":
-        from dpctl.cache import prepare_kernel
-
-        prepare_kernel(batch=True)  # before the workers start: they load it from the cache
     raise typer.Exit(sweep_command(
         file, out, workers=workers, backend=backend, address=address,
         scheduler_file=scheduler_file, resume=resume, require_pass_rate=require_pass_rate,

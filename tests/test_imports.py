@@ -263,3 +263,17 @@ def test_reading_and_judging_never_load_the_kernel(module: str) -> None:
         seen.add(m)
         todo.extend(top[m])
     assert "dpctl.core.kernel" not in seen, sorted(seen)
+
+
+#: the modules that may read the kernel's slot numbers: the core itself, the bridge into it
+#: (pack), the modules that turn its arrays into named results (simulate, trajectory), and the
+#: name tables derived from its row layouts (log.schemas: the log's message fields; units)
+LAYOUT_READERS = {"dpctl.pack", "dpctl.simulate", "dpctl.trajectory", "dpctl.log.schemas",
+                  "dpctl.units"}
+
+
+def test_only_the_core_and_the_named_results_read_the_layout() -> None:
+    top, deferred = graphs(explicit=True)
+    readers = {m for m in MODULES if "dpctl.core.layout" in top[m] | deferred[m]
+               and not m.startswith("dpctl.core")}
+    assert readers == LAYOUT_READERS

@@ -110,6 +110,14 @@ def _summary(loaded: Loaded, runs: list[SearchRun], replay: dict[str, Any],
     return "\n".join(lines), html
 
 
+def _prepare_kernel(backend: str) -> None:
+    """Compile or load the kernel (with the first-run notice) before local workers start."""
+    if backend == "local":
+        from dpctl.cache import prepare_kernel
+
+        prepare_kernel(batch=True)
+
+
 def falsify_command(
     file: Path, out: Path | None, *, budget: int | None = None, seed: int | None = None,
     method: str | None = None, workers: int | None = None, backend: str = "local",
@@ -148,6 +156,7 @@ def falsify_command(
     plan = [s.method] + (["random"] if baseline == "random" and s.method != "random" else [])
     t0 = time.perf_counter()
     runs = []
+    _prepare_kernel(backend)
     with BatchEvaluator(workers, backend, address, scheduler_file) as ev:
         for m in plan:
             runs.append(run_search(space, ev, method=m, budget=s.budget, seed=s.seed,
@@ -221,6 +230,7 @@ def envelope_command(
         if not quiet:
             sys.stderr.write(msg + "\n")
 
+    _prepare_kernel(backend)
     with BatchEvaluator(workers, backend, address, scheduler_file) as ev:
         res = run_envelope(loaded, ev, say)
     bound, label = paper_bound(loaded)

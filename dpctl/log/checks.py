@@ -22,8 +22,14 @@ from typing import Any
 
 import numpy as np
 
-from dpctl.core import layout as L
 from dpctl.errors import InputError, Problem
+from dpctl.log.schemas import (
+    FLIP_WHICH,
+    REGION_NAMES,
+    STATE_COLUMN,
+    STATE_FIELDS,
+    STATUS_NAMES,
+)
 
 #: a log larger than this is refused before it is read (bytes)
 MAX_LOG_BYTES = 2 * 2**30
@@ -41,6 +47,12 @@ NUMBER_METRICS = ("t_entry_s", "eps_after_entry_m", "final_error_m", "max_error_
                   "t_stop_s", "rms_error_m", "min_error_m")
 #: stored metrics that are true or false
 FLAG_METRICS = ("diverged", "current_exceeds_vmax", "sigma3_intervals_capped")
+
+
+#: columns of a state row, by name (`dpctl.log.schemas.STATE_FIELDS`)
+COL_CUR_DIR, COL_CUR_SPEED, COL_POS_ERR, COL_SIGMA, COL_T, COL_X, COL_Y = (
+    STATE_COLUMN[f]
+    for f in ("current_direction", "current_speed", "pos_err", "sigma", "t", "x", "y"))
 
 
 def _bad(path: Any, message: str) -> InputError:
@@ -112,24 +124,24 @@ def validate_log(log: Any) -> None:
     path = log.path
     _check_info(log)
     S = log.samples
-    if S.ndim != 2 or S.shape[1] != L.N_LOG or len(S) == 0:
+    if S.ndim != 2 or S.shape[1] != len(STATE_FIELDS) or len(S) == 0:
         raise _bad(path, "corrupted: no usable /dpctl/state samples")
-    t = S[:, L.L_T]
+    t = S[:, COL_T]
     if not np.all(np.isfinite(t)):
         raise _bad(path, "corrupted: a /dpctl/state sample has a non-finite time")
     if t[0] < 0 or (len(t) > 1 and np.any(np.diff(t) <= 0)):
         raise _bad(path, "corrupted: /dpctl/state sample times are not increasing from 0")
-    sigma = S[:, L.L_SIGMA]
+    sigma = S[:, COL_SIGMA]
     if not np.all(np.isin(sigma, [1.0, 2.0, 3.0])):
         raise _bad(path, "corrupted: a /dpctl/state sample has a mode sigma outside 1, 2, 3")
     t_last = float(t[-1])
     span = t_last * (1 + TIME_RTOL) + 1e-12
     modes3 = {"from": {1.0, 2.0, 3.0}, "to": {1.0, 2.0, 3.0},
-              "region": {float(i) for i in range(len(L.REGION_NAMES))}, "located": {0.0, 1.0}}
+              "region": {float(i) for i in range(len(REGION_NAMES))}, "located": {0.0, 1.0}}
     _check_array(path, "/dpctl/mode", log.modes, MODE_FIELDS, span, modes3)
     if len(log.modes) and np.any(log.modes[:, 1] == log.modes[:, 2]):
         raise _bad(path, "corrupted: a /dpctl/mode record switches a mode to itself")
-    flips = {"which": {float(L.KIND_FLIP_HEADING_SIGN), float(L.KIND_FLIP_DIPOLE_SIGN)},
+    flips = {"which": {float(k) for k in FLIP_WHICH},
              "located": {0.0, 1.0}}
     _check_array(path, "/dpctl/flip", log.flips, FLIP_FIELDS, span, flips)
     _check_metrics(path, log.stored_metrics)
@@ -176,7 +188,7 @@ def _check_metrics(path: Any, m: Any) -> None:
                 for a, b in v.items()):
             raise _bad(path, f"corrupted: stored metric {k} is not a mapping of numbers")
     st = m.get("status")
-    if st is not None and st not in L.STATUS_NAMES:
+    if st is not None and st not in STATUS_NAMES:
         raise _bad(path, f"corrupted: stored metric status = {_short(st)} is unknown")
     for k, v in m.items():  # metrics of a newer kernel: plain values only
         if isinstance(v, dict | list) and k not in ("transitions", "time_in_mode_s"):
@@ -245,7 +257,7 @@ def consistency_checks(log: Any) -> list[Disagreement]:
         bad("log.dt_s", sim.dt_s, dt_log, "the log's dt_s differs from the attached scenario's")
     every = expected_log_every(s)
     every_log = int(log.info.get("log_every_steps"))
-    t = log.samples[:, L.L_T]
+    t = log.samples[:, COL_T]
     if every_log != every and len(t) > 1:
         bad("log.log_every_steps", every, every_log,
             "the log's decimation differs from the attached scenario's log_rate_hz")
@@ -275,7 +287,7 @@ def consistency_checks(log: Any) -> list[Disagreement]:
     if mismatch is not None:
         bad("log.current", *mismatch)
     for what, arr, (ix, iy, ip) in (
-            ("samples", log.samples, (L.L_X, L.L_Y, L.L_POS_ERR)),
+            ("samples", log.samples, (COL_X, COL_Y, COL_POS_ERR)),
             ("mode records", log.modes, (4, 5, 7))):
         found = _pos_err_mismatch(arr, ix, iy, ip)
         if found is not None:
@@ -304,8 +316,8 @@ def _current_mismatch(log: Any) -> tuple[Any, Any, str] | None:
     from dpctl.pack import current_schedule
 
     S = log.samples
-    ok = np.isfinite(S[:, L.L_X]) & np.isfinite(S[:, L.L_Y])  # rows of a non-finite run
-    t = S[ok, L.L_T]
+    ok = np.isfinite(S[:, COL_X]) & np.isfinite(S[:, COL_Y])  # rows of a non-finite run
+    t = S[ok, COL_T]
     if len(t) == 0:
         return None
     ct, cv, cb, linear = current_schedule(log.scenario)
@@ -315,7 +327,7 @@ def _current_mismatch(log: Any) -> tuple[Any, Any, str] | None:
     else:
         idx = np.clip(np.searchsorted(ct, t, side="right") - 1, 0, len(ct) - 1)
         speed, direction = cv[idx], cb[idx]
-    got_v, got_b = S[ok, L.L_CUR_SPEED], S[ok, L.L_CUR_DIR]
+    got_v, got_b = S[ok, COL_CUR_SPEED], S[ok, COL_CUR_DIR]
     # a sample on a breakpoint may carry either side's value: judge the others
     near = np.zeros(len(t), dtype=bool)
     if len(ct) > 1:

@@ -31,11 +31,19 @@ from typing import Any
 
 import numpy as np
 
-from dpctl.core import layout as L
 from dpctl.errors import InputError, Problem
 
 # FLIP_FIELDS, MODE_FIELDS: columns of `LogData.flips` and `.modes` (re-exported)
-from dpctl.log.schemas import DPCTL_TOPICS, FLIP_FIELDS, LOG_FORMAT_VERSION, MODE_FIELDS
+from dpctl.log.schemas import (
+    DPCTL_TOPICS,
+    FLIP_FIELDS,
+    FLIP_WHICH,
+    LOG_FORMAT_VERSION,
+    MODE_FIELDS,
+    REGION_NAMES,
+    STATE_COLUMN,
+    STATE_FIELDS,
+)
 from dpctl.scenario.models import Scenario
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -88,7 +96,7 @@ class LogData:
 
     def column(self, name: str) -> np.ndarray:
         """One logged signal by name, e.g. `log.column("pos_err")`."""
-        return self.samples[:, L.LOG_FIELDS.index(name)]
+        return self.samples[:, STATE_COLUMN[name]]
 
     @property
     def has_foxglove_topics(self) -> bool:
@@ -534,11 +542,11 @@ def read_log(path: str | Path) -> LogData:
     states = _decode_json(path, "/dpctl/state", msgs("/dpctl/state"))
     if not states:
         raise _bad(path, "a dpctl log without any /dpctl/state sample")
-    samples = _rows(path, "/dpctl/state", states, L.LOG_FIELDS)
-    region = {n: float(i) for i, n in enumerate(L.REGION_NAMES)}
+    samples = _rows(path, "/dpctl/state", states, STATE_FIELDS)
+    region = {n: float(i) for i, n in enumerate(REGION_NAMES)}
     modes = _rows(path, "/dpctl/mode", _decode_json(path, "/dpctl/mode", msgs("/dpctl/mode")),
                   MODE_FIELDS, {"region": lambda v: region[v], "located": lambda v: float(v)})
-    which = {"heading": float(L.KIND_FLIP_HEADING_SIGN), "dipole": float(L.KIND_FLIP_DIPOLE_SIGN)}
+    which = {name: float(kind) for kind, name in FLIP_WHICH.items()}
     flips = _rows(path, "/dpctl/flip", _decode_json(path, "/dpctl/flip", msgs("/dpctl/flip")),
                   FLIP_FIELDS, {"which": lambda v: which[v], "located": lambda v: float(v)})
     for m in msgs("/dpctl/state")[:1] + msgs("/dpctl/state")[-1:]:

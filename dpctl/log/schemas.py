@@ -34,6 +34,8 @@ KIND_MODE = _layout.KIND_MODE
 FLIP_HEADING = _layout.KIND_FLIP_HEADING_SIGN
 #: an event row's `region` code -> its name
 REGION_NAMES: tuple[str, ...] = _layout.REGION_NAMES
+#: the values of the stored metric `status`
+STATUS_NAMES: tuple[str, ...] = _layout.STATUS_NAMES
 #: column of each field in a state row (`Trajectory.samples`) and in a kernel event row
 STATE_COLUMN = {f: i for i, f in enumerate(STATE_FIELDS)}
 EVENT_COLUMN = {f: i for i, f in enumerate(EVENT_FIELDS)}

@@ -78,6 +78,10 @@ def sweep_command(
 
     from dpctl.sweep.engine import run_sweep
 
+    if backend == "local":  # after validation, before the workers start (they load the cache)
+        from dpctl.cache import prepare_kernel
+
+        prepare_kernel(batch=True)
     res = run_sweep(sweep, out, workers=workers, backend=backend, address=address,
                     scheduler_file=scheduler_file, resume=resume, chunk_size=chunk_size,
                     log_failures=log_failures, progress=not quiet)
