@@ -40,6 +40,7 @@ from collections import namedtuple
 
 import numpy as np
 from numba import njit
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from dpctl.core import layout as L
 
@@ -50,6 +51,9 @@ INV_TWO_PI = 1.0 / TWO_PI
 MAX_HALVINGS = 64
 TOL_ULPS = 4.0
 EPS = 2.220446049250313e-16  # float64 machine epsilon
+#: lengths of the plant and controller vectors, as compile-time constants
+N_PLANT = L.N_PLANT
+N_CTRL = L.N_CTRL
 
 #: the continuous state (and its time derivative): position, heading, relative velocities, yaw
 #: rate r
@@ -774,7 +778,7 @@ def finish_metrics(C, D, metrics, hbuf, run: Running, s: State, sigma: int, t: f
 # --- the integration loop ------------------------------------------------------------------
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf, metrics):
+def simulate_one(P_arr, C_arr, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf, metrics):
     """Integrate one scenario. Returns (number of logged samples, number of logged events).
 
     `samples` (rows x N_LOG) and `events` (rows x N_EVENT) may have zero rows (no logging);
@@ -784,6 +788,10 @@ def simulate_one(P, C, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf,
     between rows when S[S_CURRENT_LINEAR] is 1. `noise` holds standard normal draws, one row of
     N_SENSOR per control sample (sampled control only; zero rows means no noise).
     """
+    # the plant and controller vectors as tuples of floats: read in every evaluation, and a
+    # tuple passes to the helpers without the reference counting an array costs per call
+    P = to_fixed_tuple(P_arr, N_PLANT)
+    C = to_fixed_tuple(C_arr, N_CTRL)
     dt = S[L.S_DT]
     t_end = S[L.S_T_END]
     log_every = max(int(S[L.S_LOG_EVERY]), 1)
