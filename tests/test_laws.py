@@ -37,6 +37,17 @@ def test_sgn_and_wrap() -> None:
     assert K.wrap(-7.0) == pytest.approx(-7.0 + 2 * math.pi)
 
 
+def test_wrap_is_bit_identical_to_the_integer_floor_formula() -> None:
+    """The compiled wrap (a float floor) gives the very bits of Python's math.floor formula."""
+    rng = np.random.default_rng(7)
+    angles = np.concatenate([rng.uniform(-50.0, 50.0, 2000), rng.uniform(-1e12, 1e12, 200),
+                             np.array([-math.pi, math.pi, 0.0, -0.0, 3 * math.pi, 1e-300])])
+    for a in angles:
+        a = float(a)
+        ref = a - K.TWO_PI * math.floor((a + math.pi) * K.INV_TWO_PI)
+        assert np.float64(K.wrap(a)).tobytes() == np.float64(ref).tobytes(), a
+
+
 @settings(max_examples=200, deadline=None)
 @given(finite, finite, st.floats(-math.pi / 2, math.pi / 2))
 def test_dipole_direction_is_the_field_direction(x: float, y: float, phi_p: float) -> None:

@@ -87,8 +87,10 @@ def sgn(a: float) -> float:
 
 @njit(cache=True, error_model="numpy")
 def wrap(a: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return a - TWO_PI * math.floor((a + math.pi) * INV_TWO_PI)
+    """Wrap an angle to [-pi, pi).
+
+    np.floor stays a float (math.floor would round-trip through int64 in compiled code)."""
+    return a - TWO_PI * np.floor((a + math.pi) * INV_TWO_PI)
 
 
 @njit(cache=True, error_model="numpy")
