@@ -174,7 +174,22 @@ def _safe(v: str) -> str:
     return v
 
 
-class FalsifySpec(Strict):
+class _NamedSearch(Strict):
+    """What falsify and envelope files share: a safe name and criteria targets the registry
+    knows (the fields themselves are declared by each file kind, with its own descriptions)."""
+
+    @field_validator("name", check_fields=False)
+    @classmethod
+    def _name(cls, v: str) -> str:
+        return _safe(v)
+
+    @field_validator("targets", check_fields=False)
+    @classmethod
+    def _targets(cls, v: list[str] | None) -> list[str] | None:
+        return _check_targets(v)
+
+
+class FalsifySpec(_NamedSearch):
     """A falsification: a base scenario, an adversary, a search."""
 
     name: str = Field(min_length=1, description="short identifier (names the output files)")
@@ -189,16 +204,6 @@ class FalsifySpec(Strict):
         "normalised margins (default: every criterion of the scenario)")
     adversary: Adversary
     search: Search = Field(default_factory=Search)
-
-    @field_validator("name")
-    @classmethod
-    def _name(cls, v: str) -> str:
-        return _safe(v)
-
-    @field_validator("targets")
-    @classmethod
-    def _targets(cls, v: list[str] | None) -> list[str] | None:
-        return _check_targets(v)
 
 
 class FalsifyFile(Strict):
@@ -236,7 +241,7 @@ class EnvelopeAxis(Axis):
         return self
 
 
-class EnvelopeSpec(Strict):
+class EnvelopeSpec(_NamedSearch):
     """An operating envelope: per axis value, the largest limit value that passes."""
 
     name: str = Field(min_length=1, description="short identifier")
@@ -247,16 +252,6 @@ class EnvelopeSpec(Strict):
         None, description="criteria that must pass (default: every criterion of the scenario)")
     axis: EnvelopeAxis
     limit: Limit
-
-    @field_validator("name")
-    @classmethod
-    def _name(cls, v: str) -> str:
-        return _safe(v)
-
-    @field_validator("targets")
-    @classmethod
-    def _targets(cls, v: list[str] | None) -> list[str] | None:
-        return _check_targets(v)
 
 
 class EnvelopeFile(Strict):
