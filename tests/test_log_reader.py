@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 import zlib
 from pathlib import Path
@@ -266,3 +267,11 @@ def test_stored_metrics_are_json(good_log: Path) -> None:
     log = read_log(good_log)
     json.dumps(log.stored_metrics, allow_nan=False)
     json.dumps(log.stored_verdict, allow_nan=False)
+
+
+def test_read_log_refuses_a_fifo_without_blocking(tmp_path: Path) -> None:
+    """The Python API reads only regular files: a FIFO is refused at once, not waited on."""
+    fifo = tmp_path / "log.mcap"
+    os.mkfifo(fifo)
+    with pytest.raises(InputError, match="named pipe"):
+        read_log(fifo)

@@ -24,7 +24,9 @@ import numpy as np
 
 from dpctl.errors import InputError, Problem
 from dpctl.log.schemas import (
+    FLIP_FIELDS,
     FLIP_WHICH,
+    MODE_FIELDS,
     REGION_NAMES,
     STATE_COLUMN,
     STATE_FIELDS,
@@ -119,8 +121,6 @@ def _check_array(path: Any, what: str, arr: np.ndarray, fields: tuple[str, ...],
 def validate_log(log: Any) -> None:
     """Every field the report reads from `log` (a `dpctl.log.reader.LogData`): types,
     finiteness, ranges. Raises InputError (a bad log) on the first that is wrong."""
-    from dpctl.log.reader import FLIP_FIELDS, MODE_FIELDS
-
     path = log.path
     _check_info(log)
     S = log.samples

@@ -470,15 +470,13 @@ def _json_field(path: Path, record: str, key: str, value: str) -> Any:
 
 def read_log(path: str | Path) -> LogData:
     """Open, validate and decode a dpctl log. Raises InputError (one problem) if it is bad."""
+    from dpctl.log.checks import check_log_file
     from dpctl.scenario.loader import scenario_from_text
 
     path = Path(path)
+    check_log_file(path)  # a regular file of a sane size: never blocks, never reads unbounded
     try:
         data = path.read_bytes()
-    except FileNotFoundError:
-        raise _bad(path, "no such file") from None
-    except IsADirectoryError:
-        raise _bad(path, "is a directory, not an MCAP log") from None
     except OSError as exc:
         raise _bad(path, f"cannot read: {exc.strerror}") from None
     if not data:

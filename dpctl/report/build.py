@@ -104,10 +104,9 @@ def _section_ids(rechecks: list[Any]) -> list[str]:
 def read_checked_log(path: Path) -> Any:
     """A log read and validated for the report: a regular file of a sane size, every field
     the report reads well-typed and in range; InputError (a bad log) otherwise."""
-    from dpctl.log.checks import check_log_file, validate_log
+    from dpctl.log.checks import validate_log
     from dpctl.log.reader import read_log
 
-    check_log_file(path)
     try:
         log = read_log(path)
     except (TypeError, ValueError, KeyError, AttributeError, OverflowError, IndexError,
