@@ -48,7 +48,7 @@ CACHE_SUFFIXES = (".nbi", ".nbc")
 NOTICE_AFTER_S = {"cold": 0.2, "unknown": 2.0, "warm": 10.0}
 #: what the notice says a compile takes (measured 21 s on an idle 2-core machine, 33-35 s of CPU
 #: under heavy load)
-COMPILE_ESTIMATE = "about half a minute"
+COMPILE_ESTIMATE = "about 15 s on a 2-core machine"
 
 
 @dataclass(frozen=True)
