@@ -92,18 +92,20 @@ def chunk_size_for(n_rows: int, workers: int) -> int:
     return max(1, min(MAX_CHUNK, math.ceil(n_rows / (4 * max(1, workers)))))
 
 
-def make_tasks(sweep: Sweep, chunk_size: int, todo: Iterable[int], log_failures: bool
-               ) -> Iterator[Task]:
+def make_tasks(sweep: Sweep, chunk_size: int, todo: Iterable[int], log_failures: bool,
+               in_process: bool = False) -> Iterator[Task]:
     """The tasks of the chunks in `todo`, made one at a time as a backend asks for them.
 
-    Rows validated at load time travel built (`ChunkTask`); the rows of a large sweep travel as
-    their values (`RowsTask`) and are made and validated by the worker.
+    Chunks run in this process (`in_process`) take the rows validated at load time as they are
+    (`ChunkTask`). Chunks sent to worker processes travel as their rows' values (`RowsTask`)
+    and the worker makes and validates the rows: pickling 200 validated scenarios per chunk
+    from the parent held a 2-worker pool to about half its speed (`benchmarks/bench_sweep.py`).
     """
     from dpctl.sweep.expand import row_base
 
     rows = sweep.rows
     n = len(rows)
-    base = row_base(sweep) if not isinstance(rows, list) else None
+    base = row_base(sweep) if not (in_process and isinstance(rows, list)) else None
     for k in todo:
         lo, hi = k * chunk_size, min(n, (k + 1) * chunk_size)
         if base is None:
@@ -288,7 +290,8 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     done_rows = n - sum(sizes[k] for k in todo)
 
     prog = Progress(sweep.name, n, done_rows, done_pass, enabled=progress, stream=stream)
-    tasks = make_tasks(sweep, cs, todo, log_failures)
+    inline = backend != "dask" and (n_workers == 1 or len(todo) == 1)
+    tasks = make_tasks(sweep, cs, todo, log_failures, in_process=inline)
     used = 0  # the workers that actually ran chunks (what the summary line reports)
     if not todo:
         results: Iterator[Result] = iter(())
@@ -296,7 +299,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
         results = run_dask(tasks, layout, client, sweep.fingerprint[:10])
         with contextlib.suppress(Exception):
             used = min(len(client.scheduler_info()["workers"]), len(todo)) or n_workers
-    elif n_workers == 1 or len(todo) == 1:
+    elif inline:
         results = run_inline(tasks, layout)
         used = 1
     else:
