@@ -177,6 +177,14 @@ def _writable_dir_problem(d: Path) -> str | None:
     return None
 
 
+def required_out(out: Path | None) -> Path:
+    """The results folder a command was given; a usage error when --out is missing."""
+    if out is None:
+        raise InputError([Problem.usage("--out", "is required: give the results folder, "
+                                        "--out DIR")])
+    return out
+
+
 def check_output_dir(path: Path, option: str) -> list[Problem]:
     """Problems with a folder an output goes into (it may not exist yet: its first existing
     ancestor must then be a writable folder). Nothing is created."""

@@ -44,26 +44,24 @@ class CurrentPlan:
         return hi - lo >= 360.0
 
     def variables(self) -> list[Variable]:
-        out = []
-        lo, hi = self.adv.direction_deg
-        if hi > lo:
-            if self.adv.max_turn_rate_degps is None:
-                out += [Variable(f"dir[{k}]", f"direction of piece {k}, deg")
-                        for k in range(self.n_points)]
-            else:
-                out.append(Variable("dir[0]", "direction of piece 0, deg"))
-                out += [Variable(f"turn[{k}]", f"turn into piece {k}") for k in
-                        range(1, self.n_points)]
-        slo, shi = self.speed
-        if shi > slo:
-            if self.adv.max_speed_rate_mps2 is None:
-                out += [Variable(f"speed[{k}]", f"speed of piece {k}, m/s")
-                        for k in range(self.n_points)]
-            else:
-                out.append(Variable("speed[0]", "speed of piece 0, m/s"))
-                out += [Variable(f"dspeed[{k}]", f"speed change into piece {k}") for k in
-                        range(1, self.n_points)]
-        return out
+        a = self.adv
+        return (self._walk_variables(*a.direction_deg, a.max_turn_rate_degps, "dir",
+                                     "direction", "deg", "turn", "turn")
+                + self._walk_variables(*self.speed, a.max_speed_rate_mps2, "speed", "speed",
+                                       "m/s", "dspeed", "speed change"))
+
+    def _walk_variables(self, lo: float, hi: float, rate: float | None, name: str, what: str,
+                        unit: str, step: str, step_what: str) -> list[Variable]:
+        """The variables `_walk` reads for one quantity: none when its range is a point, a
+        value per piece without a rate limit, else the first value and a step per piece."""
+        n = self.n_points
+        if hi <= lo:
+            return []
+        if rate is None:
+            return [Variable(f"{name}[{k}]", f"{what} of piece {k}, {unit}") for k in range(n)]
+        return [Variable(f"{name}[0]", f"{what} of piece 0, {unit}"),
+                *(Variable(f"{step}[{k}]", f"{step_what} into piece {k}")
+                  for k in range(1, n))]
 
     def _walk(self, u: np.ndarray, lo: float, hi: float, rate: float | None, clip: bool
               ) -> tuple[np.ndarray, int]:

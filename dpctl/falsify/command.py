@@ -18,6 +18,7 @@ from dpctl.falsify.envelope import paper_bound, run_envelope
 from dpctl.falsify.load import load_envelope, load_falsify
 from dpctl.falsify.models import METHODS, EnvelopeSpec, Loaded
 from dpctl.falsify.search import SearchRun, run_search
+from dpctl.paths import required_out
 
 EXIT_NONE, EXIT_FOUND = 0, 1
 
@@ -144,9 +145,7 @@ def falsify_command(
     if baseline not in (None, "random"):
         raise InputError([Problem.usage("--baseline", f"got an unknown baseline '{baseline}'; "
                                   "the baseline is random")])
-    if out is None:
-        raise InputError([Problem.usage("--out", "is required: give the results folder, "
-                                        "--out DIR")])
+    out = required_out(out)
     loaded = load_falsify(file)
     _override(loaded, budget, seed, method)
     space = build_problem(loaded)
@@ -218,9 +217,7 @@ def envelope_command(
     )
     from dpctl.falsify.plots import envelope_figure
 
-    if out is None:
-        raise InputError([Problem.usage("--out", "is required: give the results folder, "
-                                        "--out DIR")])
+    out = required_out(out)
     loaded = load_envelope(file)
     spec: EnvelopeSpec = loaded.spec
     prepare_out(out, "envelope", force)

@@ -39,16 +39,15 @@ STATUS_NAMES: tuple[str, ...] = _layout.STATUS_NAMES
 #: column of each field in a state row (`Trajectory.samples`) and in a kernel event row
 STATE_COLUMN = {f: i for i, f in enumerate(STATE_FIELDS)}
 EVENT_COLUMN = {f: i for i, f in enumerate(EVENT_FIELDS)}
-_COLUMN = EVENT_COLUMN
 
 
 def event_message(row: Sequence[float]) -> tuple[str, dict[str, Any]]:
     """A kernel event row (columns `EVENT_FIELDS`) as its topic and JSON message."""
-    kind = int(row[_COLUMN["kind"]])
+    kind = int(row[EVENT_COLUMN["kind"]])
     mode = kind == _layout.KIND_MODE
     msg: dict[str, Any] = {}
     for f in MODE_FIELDS if mode else FLIP_FIELDS:
-        v = row[_COLUMN["kind" if f == "which" else f]]
+        v = row[EVENT_COLUMN["kind" if f == "which" else f]]
         if f in ("from", "to"):
             msg[f] = int(v)
         elif f == "region":

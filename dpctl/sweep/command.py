@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from dpctl.errors import InputError, Problem
+from dpctl.paths import required_out
 
 EXIT_PASS, EXIT_FAIL = 0, 1
 
@@ -72,9 +73,7 @@ def sweep_command(
         echo(scenario_yaml(row.scenario_json, replay_header(sweep.name, rec, sweep.axes))
              .rstrip("\n"))
         return EXIT_PASS
-    if out is None:
-        raise InputError([Problem.usage("--out", "is required: give the results folder, "
-                                        "--out DIR")])
+    out = required_out(out)
 
     from dpctl.sweep.engine import run_sweep
 
