@@ -1,6 +1,7 @@
 """Kernel speed on the paper's fig7 against the C yardstick, and the whole-process `dpctl run`.
 
 Run: python benchmarks/bench_kernel.py [--rounds N] [--skip-process]
+     DPCTL_KERNEL=jit python benchmarks/bench_kernel.py   # numba's JIT instead of the native module
 
 The C yardstick (benchmarks/yardstick/refsim.c, plain C99 RK4 of the same model without event
 location or logs: a lower bound) is built with `gcc -std=c99 -O2 -ffp-contract=off` into a
@@ -26,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from dpctl.core import layout as L
-from dpctl.core.kernel import simulate_one
+from dpctl.native import kernel_module
 from dpctl.pack import KernelInputs, pack
 from dpctl.scenario.loader import load_scenario
 
@@ -74,6 +75,8 @@ def kernel_timer(inputs: KernelInputs):
     hbuf = np.zeros(10_000)
     metrics = np.zeros(L.N_METRICS)
 
+    simulate_one = kernel_module().simulate_one
+
     def once() -> tuple[float, float, int]:
         """(wall s, CPU s of this thread, RK4 sub-steps) of one run."""
         c0 = time.thread_time()
@@ -106,10 +109,13 @@ def main() -> None:
     ap.add_argument("--skip-process", action="store_true", help="skip the whole-process timing")
     args = ap.parse_args()
 
-    once = kernel_timer(pack(load_scenario(FIG7)))
     t0 = time.perf_counter()
+    once = kernel_timer(pack(load_scenario(FIG7)))
     steps = once()[2]
-    print(f"first kernel call (compile or cache load): {time.perf_counter() - t0:.2f} s")
+    module = kernel_module().__name__
+    kind = "numba's JIT" if module == "dpctl.core.kernel" else f"the native module {module}"
+    print(f"kernel: {kind}; first call (build, compile or load): "
+          f"{time.perf_counter() - t0:.2f} s")
     with tempfile.TemporaryDirectory(prefix="dpctl-bench-") as tmp:
         exe = build_yardstick(Path(tmp))
         k_wall: list[float] = []

@@ -125,11 +125,11 @@ def pure_python_run(path: Path) -> dict[str, float]:
 
 # -- timing ------------------------------------------------------------------------------------
 
-def timed(cmd: list[str]) -> tuple[float, float, str]:
+def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, str]:
     """(wall s, CPU s of the child: user + sys, stdout) of one process."""
     before = os.times()
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, capture_output=True, text=True)
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     after = os.times()
     if done.returncode not in (0, 1):
@@ -139,7 +139,7 @@ def timed(cmd: list[str]) -> tuple[float, float, str]:
     return wall, cpu, done.stdout
 
 
-def phases(with_probe: bool) -> None:
+def phases() -> None:
     """One `dpctl run fig7` in this (fresh) process, phase by phase (wall and CPU seconds)."""
     marks = [(time.perf_counter(), time.process_time())]
 
@@ -153,16 +153,15 @@ def phases(with_probe: bool) -> None:
 
     scenario = load_scenario(FIG7)
     mark()
-    if not with_probe:
-        from dpctl.startup import import_numba_without_blas_probe
-
-        import_numba_without_blas_probe()
+    from dpctl import native
     from dpctl.log.writer import write_log
     from dpctl.simulate import simulate
     from dpctl.verdict import evaluate
 
     mark()
-    simulate(scenario, log_every=10**9)  # numba's first dispatch: the kernel from the cache
+    module = native.kernel_module(skip_blas_probe=True)  # as the CLI loads it
+    mark()
+    simulate(scenario, log_every=10**9)  # the first call (numba: its first dispatch)
     mark()
     traj = simulate(scenario)
     verdict = evaluate(scenario, traj.metrics)
@@ -170,15 +169,17 @@ def phases(with_probe: bool) -> None:
     with tempfile.TemporaryDirectory() as d:
         write_log(Path(d) / "fig7.mcap", traj, verdict)
     mark()
+    kind = "numba JIT" if module.__name__ == "dpctl.core.kernel" else "native module"
     names = ["import the CLI (typer)", "import + validate the scenario",
-             "import numba, kernel, writer", "numba's first dispatch (cache)",
-             "simulate 40 s at 1 kHz + verdict", "write the MCAP log"]
+             "import simulate, verdict, writer", f"load the kernel ({kind})",
+             "first call of the kernel", "simulate 40 s at 1 kHz + verdict",
+             "write the MCAP log"]
     print(f"  {'phase':<34} {'wall s':>7} {'CPU s':>7}")
     for name, (w0, c0), (w1, c1) in zip(names, marks[:-1], marks[1:], strict=True):
         print(f"  {name:<34} {w1 - w0:7.3f} {c1 - c0:7.3f}")
     (w0, c0), (w1, c1) = marks[0], marks[-1]
     print(f"  {'total in process':<34} {w1 - w0:7.3f} {c1 - c0:7.3f}  "
-          f"(scipy.linalg imported: {'scipy.linalg' in sys.modules})")
+          f"(numba imported: {'numba' in sys.modules})")
 
 
 def main() -> None:
@@ -188,14 +189,12 @@ def main() -> None:
     ap.add_argument("--pure-python", type=Path, metavar="SCENARIO",
                     help="run the yardstick on SCENARIO in this process and print its metrics")
     ap.add_argument("--phases", action="store_true", help="print the breakdown of one run")
-    ap.add_argument("--with-blas-probe", action="store_true",
-                    help="with --phases: let numba import scipy.linalg (as before)")
     args = ap.parse_args()
     if args.pure_python is not None:
         print(pure_python_run(args.pure_python))
         return
     if args.phases:
-        phases(args.with_blas_probe)
+        phases()
         return
 
     py = sys.executable
@@ -217,12 +216,11 @@ def main() -> None:
     print(f"  pure-Python RK4 of the same model (no log)          {pw:6.3f} s / {pc:6.3f} s")
     print(f"  ratio dpctl / pure Python: wall {dw / pw:.2f}, CPU {dc / pc:.2f} (target <= 0.6)")
     print(f"  yardstick's result: {yard_out.strip()}")
-    for probe in (False, True):
-        print("breakdown of one run" + (" with numba's BLAS probe (scipy.linalg), as before:"
-                                        if probe else ", as `dpctl run` does it:"))
-        cmd = [py, str(Path(__file__).resolve()), "--phases"] + (
-            ["--with-blas-probe"] if probe else [])
-        print(timed(cmd)[2].rstrip())
+    for kernel in ("auto", "jit"):
+        print("breakdown of one run" + (", as `dpctl run` does it:" if kernel == "auto" else
+                                        " on numba's JIT (DPCTL_KERNEL=jit), as before:"))
+        cmd = [py, str(Path(__file__).resolve()), "--phases"]
+        print(timed(cmd, {**os.environ, "DPCTL_KERNEL": kernel})[2].rstrip())
     print("(CPU seconds are steadier than wall seconds when other processes share the cores)")
 
 

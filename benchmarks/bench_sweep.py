@@ -9,7 +9,9 @@ second, summed over scenarios), and the same against the C yardstick
 (benchmarks/yardstick/refsim.c, built with gcc into a temporary directory when gcc is present):
 its one-core batch figure (`batch=1000`, fig7 over 1000 current directions) is measured in the
 same run, before and after the sweep, and the sweep's figure is quoted as a fraction of two C
-cores. Target (issue 12): sweep >= 1.5x the C one-core figure (75 % of two C cores).
+cores. Target (issue 12): sweep >= 1.5x the C one-core figure (75 % of two C cores). It also
+runs one C process per worker at once, before and after: what the cores really give together
+(two vCPUs of a virtual machine are not twice one).
 """
 
 from __future__ import annotations
@@ -60,16 +62,25 @@ def show(r: dict[str, float]) -> None:
           f"({r['steps']:,} steps; {r['passed']:,} passed)", flush=True)
 
 
-def c_batch_steps_per_s(tmp: Path) -> float | None:
-    """The C yardstick's one-core scenario-steps/s (fig7 x 1000 directions), or None."""
+def c_batch_steps_per_s(tmp: Path, processes: int = 1) -> float | None:
+    """The C yardstick's scenario-steps/s (fig7 x 1000 directions) with `processes` copies
+    running at once (their sum), or None without gcc."""
+    import subprocess
+
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from bench_kernel import build_yardstick, yardstick_output
+    from bench_kernel import build_yardstick
 
     exe = build_yardstick(tmp)
     if exe is None:
         return None
-    out = yardstick_output(exe, "scenario=fig7", "dt=1e-3", "batch=1000")
-    return float(out["scenario_steps_per_s"])
+    cmd = [str(exe), "scenario=fig7", "dt=1e-3", "batch=1000"]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(processes)]
+    total = 0.0
+    for p in procs:
+        out, _ = p.communicate()
+        fields = dict(line.split("=", 1) for line in out.splitlines() if "=" in line)
+        total += float(fields["scenario_steps_per_s"])
+    return total
 
 
 def main() -> int:
@@ -89,9 +100,11 @@ def main() -> int:
         print(f"bench_sweep: {args.n:,} fig7-like scenarios, 40 s at 1 kHz "
               f"({args.n * 40_000 / 1e6:.0f} M nominal steps)", flush=True)
         c_before = c_batch_steps_per_s(tmp)
+        c2_before = c_batch_steps_per_s(tmp, args.workers)
         results = [one(f, tmp / "all", args.workers, args.chunk_size)]
         show(results[0])
         c_after = c_batch_steps_per_s(tmp)
+        c2_after = c_batch_steps_per_s(tmp, args.workers)
         if not args.skip_one and args.workers != 1:
             results.append(one(f, tmp / "one", 1, args.chunk_size))
             show(results[1])
@@ -105,6 +118,12 @@ def main() -> int:
                   f"{c_after / 1e6:.2f} M after the sweep (scenario-steps/s)")
             print(f"sweep / C one core = {ratio:.2f}x = {ratio / 2:.0%} of two C cores "
                   f"(target >= {SWEEP_TARGET}x: {'met' if ratio >= SWEEP_TARGET else 'NOT met'})")
+        if c2_before is not None and c2_after is not None and c_before and c_after:
+            c2 = 0.5 * (c2_before + c2_after)
+            print(f"C yardstick, {args.workers} processes at once: {c2_before / 1e6:.2f} M before, "
+                  f"{c2_after / 1e6:.2f} M after (= {c2 / c:.2f}x one process: what "
+                  f"{args.workers} cores of this machine really give); sweep / that = "
+                  f"{best / c2:.0%}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

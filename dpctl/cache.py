@@ -31,7 +31,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TextIO
 
 #: environment variable that moves dpctl's cache folder
 ENV_VAR = "DPCTL_CACHE_DIR"
@@ -41,6 +41,10 @@ TEMP_ENV_VAR = "DPCTL_KERNEL_TEMP_DIR"
 KERNEL_SUBDIR = "kernel"
 #: numba's cache files: an index per function and the compiled code per signature
 CACHE_SUFFIXES = (".nbi", ".nbc")
+#: subfolder of the kernel folder holding the native modules (`dpctl.native`), and the prefix
+#: of their file names (with their ``.failed`` notes, the only files `clear` touches there)
+NATIVE_SUBDIR = "native"
+NATIVE_PREFIX = "dpctl_kernel_"
 #: say that the kernel compiles if its first call has not returned after this long: when its
 #: cache index is missing (a compile is certain), when numba's cache cannot be inspected, and
 #: when the index exists (a load; under heavy load it can take a second or two, but a stale
@@ -187,11 +191,19 @@ def location() -> CacheLocation:
     return configure()
 
 
+def _is_cache_file(p: Path, folder: Path) -> bool:
+    if p.suffix in CACHE_SUFFIXES:
+        return p.is_file()
+    return (p.parent == folder / NATIVE_SUBDIR and p.name.startswith(NATIVE_PREFIX)
+            and p.is_file())
+
+
 def cache_files(folder: Path) -> list[Path]:
-    """numba's cache files (``*.nbi``, ``*.nbc``) under `folder`; nothing else."""
+    """The kernel's cache files under `folder`: numba's (``*.nbi``, ``*.nbc``) and the native
+    modules (``native/dpctl_kernel_*``); nothing else."""
     if not folder.is_dir():
         return []
-    return sorted(p for p in folder.rglob("*") if p.suffix in CACHE_SUFFIXES and p.is_file())
+    return sorted(p for p in folder.rglob("*") if _is_cache_file(p, folder))
 
 
 def cache_size(folder: Path) -> tuple[int, int]:
@@ -201,9 +213,9 @@ def cache_size(folder: Path) -> tuple[int, int]:
 
 
 def clear(folder: Path) -> tuple[int, int]:
-    """Delete numba's cache files under `folder` and the folders they leave empty.
+    """Delete the kernel's cache files under `folder` and the folders they leave empty.
 
-    Only ``*.nbi`` / ``*.nbc`` files are removed, so a mistaken ``DPCTL_CACHE_DIR`` cannot
+    Only `cache_files` are removed, so a mistaken ``DPCTL_CACHE_DIR`` cannot
     cost anything else. Returns (files removed, bytes freed).
     """
     files = cache_files(folder)
@@ -290,90 +302,3 @@ def run_with_notice(
     if failure:
         raise failure[0]
     return time.perf_counter() - t0 if shown else None
-
-
-def load_kernel(batch: bool = False) -> None:
-    """Call the kernel once on a two-step scenario: compiles it or loads it from the cache.
-
-    Parameters
-    ----------
-    batch : bool
-        Load `simulate_batch` (sweeps) instead of `simulate_one` (single runs).
-    """
-    from dpctl.pack import pack
-    from dpctl.scenario.models import Scenario
-    from dpctl.simulate import simulate, simulate_packed
-
-    s = Scenario.model_validate({
-        "name": "warm", "current": {"speed_mps": 0.1, "direction_deg": 0},
-        "controller": {"knows_current": True}, "initial": {"x": 1.0, "y": 1.0},
-        "simulation": {"duration_s": 0.002, "dt_s": 0.001},
-    })
-    if batch:
-        simulate_packed([pack(s)])
-    else:
-        simulate(s)
-
-
-def cache_state(batch: bool = False) -> str:
-    """``"warm"`` if numba's cache index of the kernel entry point exists, ``"cold"`` if not,
-    ``"unknown"`` if this numba does not say where it is (imports the kernel module)."""
-    from dpctl.core import kernel
-
-    entry: Any = kernel.simulate_batch if batch else kernel.simulate_one
-    try:
-        index = Path(entry._cache._cache_file._index_path)  # numba internals: guarded
-    except AttributeError:
-        return "unknown"
-    return "warm" if index.is_file() else "cold"
-
-
-def prepare_kernel(batch: bool = False, stream: TextIO | None = None) -> float | None:
-    """What every command calls before it simulates: load or compile the kernel, and say so.
-
-    Prints nothing when the compiled kernel is in the cache. When it is not (the first run
-    after installing or upgrading), prints on `stream` (default stderr) what is happening,
-    why and roughly for how long, with a spinner on a terminal. If the cache folder is
-    unusable, says that too (once per process).
-
-    Parameters
-    ----------
-    batch : bool
-        Also prepare `simulate_batch` (sweeps) after `simulate_one`.
-    stream : text stream, optional
-        Where the messages go (default `sys.stderr`).
-
-    Returns
-    -------
-    float or None
-        The compile time in seconds if it compiled, else None.
-    """
-    stream = sys.stderr if stream is None else stream
-    loc = location()
-    if loc.problem is not None and loc.problem not in _warned:
-        _warned.add(loc.problem)
-        stream.write(f"dpctl: cannot keep the compiled kernel in {loc.root / KERNEL_SUBDIR} "
-                     f"({loc.problem}); compiling into a temporary folder for this process "
-                     f"only, so every run compiles again. Set {ENV_VAR} to a writable "
-                     "folder to keep it.\n")
-    if loc.problem is None:
-        notice = (f"dpctl: compiling the simulation kernel, {COMPILE_ESTIMATE}: numba does "
-                  f"this once after installing or upgrading; it is then cached in "
-                  f"{loc.kernel_dir}")
-    else:
-        notice = (f"dpctl: compiling the simulation kernel, {COMPILE_ESTIMATE} (not cached, "
-                  "see above)")
-
-    states = {cache_state(False), cache_state(True) if batch else "warm"}
-    state = next(s for s in ("cold", "unknown", "warm") if s in states)
-
-    def work() -> None:
-        load_kernel(False)
-        if batch:
-            load_kernel(True)
-
-    return run_with_notice(work, notice, stream, done="dpctl: compiled the simulation kernel "
-                           "in {:.1f} s", after_s=NOTICE_AFTER_S[state])
-
-
-_warned: set[str] = set()

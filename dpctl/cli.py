@@ -237,9 +237,6 @@ def run(
 
     from dpctl import ci
     from dpctl.errors import OutputError
-    from dpctl.startup import import_numba_without_blas_probe
-
-    import_numba_without_blas_probe()
     from dpctl.run import run_loaded
 
     try:
@@ -250,7 +247,7 @@ def run(
         ci.report_input_errors(exc.problems, junit_file if safe else None)
         raise
 
-    from dpctl.cache import prepare_kernel
+    from dpctl.prepare import prepare_kernel
 
     prepare_kernel()
     outcomes = [ci.Outcome(str(f), s) for f, s in scenarios]
@@ -483,7 +480,8 @@ def cache(
     """Show where the compiled kernel is cached and how big it is; --clear empties it.
 
     The folder is the user's cache folder (e.g. ~/.cache/dpctl/kernel on Linux) or
-    $DPCTL_CACHE_DIR/kernel. --clear deletes only numba's cache files (*.nbi, *.nbc) there.
+    $DPCTL_CACHE_DIR/kernel. --clear deletes only the kernel's files there: numba's cache
+    (*.nbi, *.nbc) and the native modules (native/dpctl_kernel_*).
     """
     from dpctl.cache import KERNEL_SUBDIR, cache_size, format_bytes, location
     from dpctl.cache import clear as clear_cache
@@ -501,6 +499,25 @@ def cache(
     else:
         n, size = cache_size(folder)
         typer.echo(f"size: {format_bytes(size)} in {n} file(s)" if n else "empty")
+        _echo_native_state()
+
+
+def _echo_native_state() -> None:
+    """Say which kernel the next run uses (`dpctl.native`), and why if not the native one."""
+    from dpctl import native
+
+    path, name = native.module_file()
+    failed = native.failure_path(path.parent.parent, name)
+    if native.choice() == "jit":
+        typer.echo(f"kernel: numba's JIT ({native.ENV_VAR}=jit)")
+    elif path.is_file():
+        typer.echo(f"kernel: native module {path.name}")
+    elif failed.is_file():
+        reason = failed.read_text(encoding="utf-8", errors="replace").strip()[:300]
+        typer.echo(f"kernel: numba's JIT; the native module could not be built: {reason} "
+                   "(--clear tries again)")
+    else:
+        typer.echo("kernel: the native module is built by the next run")
 
 
 # -- falsification and envelopes (dpctl/falsify) ----------------------------------------------
@@ -690,6 +707,8 @@ def entry() -> None:
     code = main()
     from dpctl.cache import remove_temporary
 
+    if "dpctl.native" in sys.modules:
+        sys.modules["dpctl.native"].stop_builds()
     remove_temporary()  # os._exit skips atexit
     for stream in (sys.stdout, sys.stderr):
         try:

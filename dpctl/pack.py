@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -14,7 +14,11 @@ from dpctl.scenario.options import SENSOR_CHANNELS, SENSOR_TO_SI, GaussMarkov
 
 @dataclass(frozen=True)
 class KernelInputs:
-    """Everything `simulate_one` needs, as plain arrays (see `dpctl.core.layout`)."""
+    """Everything `simulate_one` needs, as plain arrays (see `dpctl.core.layout`).
+
+    Every array is made C-contiguous float64 here, the one form the kernel's entry points take
+    (the native module reads its arguments as such).
+    """
 
     plant: np.ndarray
     controller: np.ndarray
@@ -24,6 +28,11 @@ class KernelInputs:
     current_direction: np.ndarray
     initial_state: np.ndarray
     sensor_noise: np.ndarray  # standard normal draws, one row of N_SENSOR per control sample
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            a = getattr(self, f.name)
+            object.__setattr__(self, f.name, np.ascontiguousarray(a, dtype=np.float64))
 
     @property
     def n_steps(self) -> int:

@@ -9,13 +9,13 @@ import numpy as np
 
 from dpctl import modes as MODES
 from dpctl.core import layout as L
-from dpctl.core.kernel import simulate_batch, simulate_one
 
 # re-exported for code outside the kernel's rooms: the names of `Trajectory.samples` and
 # `.events` columns, and the length of a metrics vector
 from dpctl.core.layout import EVENT_FIELDS as EVENT_FIELDS
 from dpctl.core.layout import LOG_FIELDS as LOG_FIELDS
 from dpctl.core.layout import N_METRICS as N_METRICS
+from dpctl.native import kernel_module
 from dpctl.pack import KernelInputs, pack
 from dpctl.scenario.models import Scenario
 from dpctl.trajectory import Metrics, Trajectory, metrics_frame
@@ -120,7 +120,7 @@ def simulate_inputs(
     events = np.zeros((event_capacity, L.N_EVENT))
     hbuf = np.zeros(HEADING_BUFFER)
     metrics = np.zeros(L.N_METRICS)
-    ns, ne = simulate_one(
+    ns, ne = kernel_module().simulate_one(  # arrays as KernelInputs guarantees them
         inputs.plant, inputs.controller, settings, inputs.current_t, inputs.current_speed,
         inputs.current_direction, inputs.initial_state, inputs.sensor_noise, samples, events,
         hbuf, metrics,
@@ -207,7 +207,7 @@ def simulate_packed(packed: list[KernelInputs]) -> np.ndarray:
     offsets[1:] = np.cumsum([p.current_t.size for p in packed])
     noise_offsets = np.zeros(n + 1, dtype=np.int64)
     noise_offsets[1:] = np.cumsum([p.sensor_noise.shape[0] for p in packed])
-    simulate_batch(
+    kernel_module().simulate_batch(  # C-contiguous float64, as KernelInputs guarantees
         np.stack([p.plant for p in packed]), np.stack([p.controller for p in packed]),
         np.stack([p.settings for p in packed]), offsets,
         np.concatenate([p.current_t for p in packed]),

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from dpctl import cache
+from dpctl.prepare import load_kernel
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -41,8 +42,8 @@ def cli_environment(**extra: str) -> dict[str, str]:
 def warm_kernel() -> None:
     """Both kernel entry points compiled (or loaded) and written to the session's cache, so a
     subprocess started after this finds them warm."""
-    cache.load_kernel(batch=False)
-    cache.load_kernel(batch=True)
+    load_kernel(batch=False)
+    load_kernel(batch=True)
 
 
 @pytest.fixture

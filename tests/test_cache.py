@@ -12,7 +12,7 @@ import pytest
 from conftest import KERNEL_CACHE, PAPER, cli_environment
 
 import dpctl
-from dpctl import cache
+from dpctl import cache, native, prepare
 
 # -- where ------------------------------------------------------------------------------------
 
@@ -59,7 +59,7 @@ def test_kernel_is_cached_outside_the_package(warm_kernel: None) -> None:
     assert any(n.startswith("kernel.simulate_batch-") and n.endswith(".nbc") for n in files)
     package = Path(dpctl.__file__).parent
     assert cache.cache_files(package) == [], "numba wrote into the installed package"
-    assert cache.cache_state(batch=False) == cache.cache_state(batch=True) == "warm"
+    assert prepare.cache_state(batch=False) == prepare.cache_state(batch=True) == "warm"
 
 
 _CHILD = ("import subprocess, sys; " + _SHOW.format(first="") + "; sys.stdout.flush(); "
@@ -104,10 +104,10 @@ def test_prepare_kernel_warns_once_about_an_unusable_cache(
     loc = cache.CacheLocation(Path("/nowhere"), KERNEL_CACHE.kernel_dir, "DPCTL_CACHE_DIR",
                               "/nowhere is not writable")
     monkeypatch.setattr(cache, "_location", loc)
-    monkeypatch.setattr(cache, "_warned", set())
+    monkeypatch.setattr(prepare, "_warned", set())
     err = io.StringIO()
-    assert cache.prepare_kernel(stream=err) is None  # loaded: no compile notice
-    cache.prepare_kernel(stream=err)
+    assert prepare.prepare_kernel(stream=err) is None  # loaded: no compile notice
+    prepare.prepare_kernel(stream=err)
     text = err.getvalue()
     assert text.count("cannot keep the compiled kernel") == 1
     assert "/nowhere is not writable" in text and "DPCTL_CACHE_DIR" in text
@@ -115,13 +115,19 @@ def test_prepare_kernel_warns_once_about_an_unusable_cache(
 
 # -- dpctl cache ------------------------------------------------------------------------------
 
-def test_cache_command_shows_and_clears_only_numba_files(tmp_path: Path) -> None:
+def test_cache_command_shows_and_clears_only_kernel_files(tmp_path: Path) -> None:
     sub = tmp_path / "kernel" / "core_0123"
     sub.mkdir(parents=True)
     (sub / "kernel.f-10.py311.nbi").write_bytes(b"x" * 1000)
-    (sub / "kernel.f-10.py311.1.nbc").write_bytes(b"y" * 2072)
+    (sub / "kernel.f-10.py311.1.nbc").write_bytes(b"y" * 1000)
+    built = tmp_path / "kernel" / native.SUBDIR
+    built.mkdir()
+    (built / f"{native.PREFIX}0a1b.so").write_bytes(b"z" * 1000)
+    (built / f"{native.PREFIX}2c3d.failed").write_bytes(b"w" * 72)
     keep = tmp_path / "kernel" / "notes.txt"
     keep.write_text("not numba's")
+    other = built / "mine.so"
+    other.write_text("not dpctl's")
     env = cli_environment(DPCTL_CACHE_DIR=str(tmp_path))
 
     def dpctl_cache(*args: str) -> str:
@@ -131,9 +137,11 @@ def test_cache_command_shows_and_clears_only_numba_files(tmp_path: Path) -> None
 
     shown = dpctl_cache()
     assert f"kernel cache: {tmp_path / 'kernel'}" in shown and "DPCTL_CACHE_DIR" in shown
-    assert "size: 3.0 KiB in 2 file(s)" in shown
-    assert "cleared: 2 file(s), 3.0 KiB" in dpctl_cache("--clear")
+    assert "size: 3.0 KiB in 4 file(s)" in shown
+    assert "kernel: the native module is built by the next run" in shown
+    assert "cleared: 4 file(s), 3.0 KiB" in dpctl_cache("--clear")
     assert not sub.exists() and keep.read_text() == "not numba's"
+    assert [p.name for p in built.iterdir()] == ["mine.so"]
     assert "empty" in dpctl_cache()
 
 

@@ -114,7 +114,7 @@ def _summary(loaded: Loaded, runs: list[SearchRun], replay: dict[str, Any],
 def _prepare_kernel(backend: str) -> None:
     """Compile or load the kernel (with the first-run notice) before local workers start."""
     if backend == "local":
-        from dpctl.cache import prepare_kernel
+        from dpctl.prepare import prepare_kernel
 
         prepare_kernel(batch=True)
 

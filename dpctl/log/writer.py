@@ -7,11 +7,10 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from mcap.writer import Writer
-
 from dpctl import __version__
 from dpctl.atomic import atomic_path
 from dpctl.log.foxglove import foxglove_records
+from dpctl.log.mcap_writer import McapWriter
 from dpctl.log.schemas import (
     DPCTL_TOPICS,
     LOG_FORMAT_VERSION,
@@ -62,6 +61,30 @@ def _clean(v: Any) -> Any:
     return v
 
 
+def _metadata(traj: Trajectory, verdict: Verdict) -> list[tuple[str, dict[str, str]]]:
+    """The log's metadata records: run information, metrics and verdict."""
+    samples, dt_s = traj.samples, traj.scenario.simulation.dt_s
+    every = str(int(round((samples[1, COL_T] - samples[0, COL_T]) / dt_s))
+                ) if len(samples) > 1 else "1"
+    return [
+        ("dpctl", {
+            "format_version": str(LOG_FORMAT_VERSION),
+            "dpctl_version": __version__,
+            "scenario": traj.scenario.name,
+            "log_every_steps": every,
+            "dt_s": repr(dt_s),
+        }),
+        ("dpctl.metrics", {k: json.dumps(_clean(v)) for k, v in traj.metrics.items()}),
+        ("dpctl.verdict", {
+            "passed": json.dumps(verdict.passed),
+            "failed": json.dumps(verdict.failed),
+            "margin": json.dumps(_clean(verdict.margin)),
+            "criteria": json.dumps(verdict.to_dict()["criteria"], default=_clean),
+            "notes": json.dumps(verdict.notes),
+        }),
+    ]
+
+
 def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
     """Write `traj` and its verdict to an MCAP log.
 
@@ -81,8 +104,7 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
     """
     path = Path(path)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        w = Writer(fh, enable_data_crcs=True)
-        w.start(profile=LOG_PROFILE, library=f"dpctl {__version__}")
+        w = McapWriter(fh, profile=LOG_PROFILE, library=f"dpctl {__version__}")
         chan = {}
         for topic, (schema_name, factory) in DPCTL_TOPICS.items():
             sid = w.register_schema(schema_name, "jsonschema", json.dumps(factory()).encode())
@@ -99,29 +121,7 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
             messages.append((ns(msg["t"]), chan[topic], json.dumps(msg).encode()))
         messages.extend(foxglove_records(w, traj, verdict))
         messages.sort(key=lambda m: m[0])
-        for seq, (t_ns, cid, data) in enumerate(messages):
-            w.add_message(cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=seq)
-
-        w.add_attachment(0, 0, "scenario.yaml", "application/yaml",
-                         scenario_to_yaml(traj.scenario).encode())
-        w.add_metadata("dpctl", {
-            "format_version": str(LOG_FORMAT_VERSION),
-            "dpctl_version": __version__,
-            "scenario": traj.scenario.name,
-            "log_every_steps": str(int(round(
-                (traj.samples[1, COL_T] - traj.samples[0, COL_T]) / traj.scenario.simulation.dt_s
-            ))) if len(traj.samples) > 1 else "1",
-            "dt_s": repr(traj.scenario.simulation.dt_s),
-        })
-        w.add_metadata("dpctl.metrics", {
-            k: json.dumps(_clean(v)) for k, v in traj.metrics.items()
-        })
-        w.add_metadata("dpctl.verdict", {
-            "passed": json.dumps(verdict.passed),
-            "failed": json.dumps(verdict.failed),
-            "margin": json.dumps(_clean(verdict.margin)),
-            "criteria": json.dumps(verdict.to_dict()["criteria"], default=_clean),
-            "notes": json.dumps(verdict.notes),
-        })
-        w.finish()
+        w.finish(messages, attachments=[
+            ("scenario.yaml", "application/yaml", scenario_to_yaml(traj.scenario).encode()),
+        ], metadata=_metadata(traj, verdict))
     return path

@@ -78,7 +78,7 @@ def sweep_command(
     from dpctl.sweep.engine import run_sweep
 
     if backend == "local":  # after validation, before the workers start (they load the cache)
-        from dpctl.cache import prepare_kernel
+        from dpctl.prepare import prepare_kernel
 
         prepare_kernel(batch=True)
     res = run_sweep(sweep, out, workers=workers, backend=backend, address=address,
