@@ -50,9 +50,6 @@ NATIVE_PREFIX = "dpctl_kernel_"
 #: when the index exists (a load; under heavy load it can take a second or two, but a stale
 #: index means a compile)
 NOTICE_AFTER_S = {"cold": 0.2, "unknown": 2.0, "warm": 10.0}
-#: what the notice says a compile takes (measured 21 s on an idle 2-core machine, 33-35 s of CPU
-#: under heavy load)
-COMPILE_ESTIMATE = "about 15 s on a 2-core machine"
 
 
 @dataclass(frozen=True)

@@ -703,7 +703,11 @@ def entry() -> None:
 
     Every output is closed (and atomically renamed) before `main` returns; skipping the
     teardown of numba's and LLVM's objects saves about a quarter of a second per command.
+    OpenBLAS is asked for one thread (unless the environment says otherwise): nothing dpctl
+    runs calls BLAS on large matrices, and its idle threads cost each process (and each sweep
+    worker, which inherits the setting) about 0.1 s of CPU at start-up.
     """
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     code = main()
     from dpctl.cache import remove_temporary
 

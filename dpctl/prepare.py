@@ -14,8 +14,9 @@ from typing import Any, TextIO
 
 from dpctl import cache, native
 
-#: what the notice says a build takes
-COMPILE_ESTIMATE = cache.COMPILE_ESTIMATE
+#: what the notice says a first build takes: numba's compile (35-40 s of CPU on a loaded 2-core
+#: machine, 12-13 s on an idle one) plus pycc's C helpers, compiled on the other core meanwhile
+COMPILE_ESTIMATE = "about half a minute on a 2-core machine"
 
 
 def load_kernel(batch: bool = False) -> None:
