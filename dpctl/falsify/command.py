@@ -111,9 +111,10 @@ def _summary(loaded: Loaded, runs: list[SearchRun], replay: dict[str, Any],
     return "\n".join(lines), html
 
 
-def _prepare_kernel(backend: str) -> None:
-    """Compile or load the kernel (with the first-run notice) before local workers start."""
-    if backend == "local":
+def _prepare_kernel(backend: str, address: str | None, scheduler_file: str | None) -> None:
+    """Build or load the kernel (with the first-run notice) before workers on this machine
+    start: the process pool's, or a Dask LocalCluster's (no address given)."""
+    if backend == "local" or (address is None and scheduler_file is None):
         from dpctl.prepare import prepare_kernel
 
         prepare_kernel(batch=True)
@@ -155,7 +156,7 @@ def falsify_command(
     plan = [s.method] + (["random"] if baseline == "random" and s.method != "random" else [])
     t0 = time.perf_counter()
     runs = []
-    _prepare_kernel(backend)
+    _prepare_kernel(backend, address, scheduler_file)
     with BatchEvaluator(workers, backend, address, scheduler_file) as ev:
         for m in plan:
             runs.append(run_search(space, ev, method=m, budget=s.budget, seed=s.seed,
@@ -227,7 +228,7 @@ def envelope_command(
         if not quiet:
             sys.stderr.write(msg + "\n")
 
-    _prepare_kernel(backend)
+    _prepare_kernel(backend, address, scheduler_file)
     with BatchEvaluator(workers, backend, address, scheduler_file) as ev:
         res = run_envelope(loaded, ev, say)
     bound, label = paper_bound(loaded)

@@ -16,7 +16,8 @@ about 2x slower on a full-rate log (fig8 at 1 kHz, 44,147 messages: 1.95x this p
 measured by `python benchmarks/bench_reader.py`, which holds the library-based reader with the
 missing checks added). The time goes into building a record object per message and an
 incremental CRC over every small read; this parser keeps one CRC per buffer and reads only the
-fields it needs. The library still writes the logs, and the tests read them with it too.
+fields it needs. The logs are written by dpctl's own writer (`dpctl.log.mcap_writer`); the tests
+read them with the library too.
 """
 
 from __future__ import annotations

@@ -77,7 +77,8 @@ def sweep_command(
 
     from dpctl.sweep.engine import run_sweep
 
-    if backend == "local":  # after validation, before the workers start (they load the cache)
+    if backend == "local" or (address is None and scheduler_file is None):
+        # after validation, before workers on this machine start (they load what it built)
         from dpctl.prepare import prepare_kernel
 
         prepare_kernel(batch=True)
