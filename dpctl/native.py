@@ -236,6 +236,10 @@ def _compile(out_dir: Path, name: str) -> None:
     setattr(pycc_compiler, "Flags", _kernel_flags())  # noqa: B010  (pycc reads its global)
     entry_points = _entry_points()
     with tempfile.TemporaryDirectory(prefix=".build-", dir=out_dir) as tmp:
+        # pycc's toolchain probes the compiler in temporary folders it never removes: make
+        # them here, so that they go with this one (this is the build's own process)
+        tempfile.tempdir = tmp
+        os.environ["TMPDIR"] = tmp
         cc = CC(name)
         cc.output_dir = tmp
         cc.target_cpu = "host"

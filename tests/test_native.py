@@ -142,6 +142,18 @@ def test_a_failed_build_falls_back_to_the_jit_once(tmp_path: Path, warm_kernel: 
     assert not list((kernel_dir / native.SUBDIR).glob(native.PREFIX + "*.so"))
     assert "cleared" in run("cache", "--clear").stdout
     assert not list((kernel_dir / native.SUBDIR).glob("*.failed"))
+    # with setuptools back, the next run builds the module, leaving no temporary files
+    shutil.copytree(KERNEL_CACHE.kernel_dir, kernel_dir, dirs_exist_ok=True,  # warm again
+                    ignore=shutil.ignore_patterns(native.SUBDIR))
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    env["TMPDIR"] = str(temp)
+    built = run("run", str(PAPER / "fig4.yaml"), "--no-log", "--quiet", "--json", "d.json")
+    assert built.returncode == 0, built.stderr
+    assert "could not build" not in built.stderr
+    assert len(list((kernel_dir / native.SUBDIR).glob(native.PREFIX + "*.so"))) == 1
+    assert list(temp.iterdir()) == [], "the build left files in the temporary folder"
+    assert json.loads((tmp_path / "d.json").read_text())["results"] == jit["results"]
 
 
 def test_dpctl_kernel_jit_never_builds(tmp_path: Path, warm_kernel: None) -> None:
