@@ -506,14 +506,13 @@ def _echo_native_state() -> None:
     """Say which kernel the next run uses (`dpctl.native`), and why if not the native one."""
     from dpctl import native
 
-    path, name = native.module_file()
-    failed = native.failure_path(path.parent.parent, name)
+    f = native.files()
     if native.choice() == "jit":
         typer.echo(f"kernel: numba's JIT ({native.ENV_VAR}=jit)")
-    elif path.is_file():
-        typer.echo(f"kernel: native module {path.name}")
-    elif failed.is_file():
-        reason = failed.read_text(encoding="utf-8", errors="replace").strip()[:300]
+    elif f.module.is_file():
+        typer.echo(f"kernel: native module {f.module.name}")
+    elif f.failure.is_file():
+        reason = f.failure.read_text(encoding="utf-8", errors="replace").strip()[:300]
         typer.echo(f"kernel: numba's JIT; the native module could not be built: {reason} "
                    "(--clear tries again)")
     else:

@@ -32,7 +32,7 @@ import sys
 import tempfile
 from pathlib import Path
 from types import ModuleType
-from typing import Any, TextIO
+from typing import Any, NamedTuple, TextIO
 
 from dpctl import cache
 
@@ -42,8 +42,6 @@ CHOICES = ("auto", "jit", "native")
 #: subfolder of the kernel cache folder holding the built modules, and their names' prefix
 SUBDIR = cache.NATIVE_SUBDIR
 PREFIX = cache.NATIVE_PREFIX
-#: bumped when what this module builds changes without a change of the kernel's source
-BUILD_FORMAT = "1"
 #: the kernel's entry points and their exact argument types (C-contiguous float64 arrays,
 #: int64 offsets); `simulate.py` passes exactly these
 EXPORTS = {
@@ -54,8 +52,9 @@ EXPORTS = {
 }
 #: a build that takes longer than this is abandoned (it normally takes 15-40 s)
 BUILD_TIMEOUT_S = 900.0
-#: the kernel's source files: the key of the built module
-SOURCES = ("kernel.py", "layout.py")
+#: the files (under the dpctl package) the built module's code comes from: the kernel's source
+#: and this file, which says how it is built
+SOURCES = ("core/kernel.py", "core/layout.py", "native.py")
 
 
 class NativeBuildError(RuntimeError):
@@ -70,7 +69,7 @@ def choice() -> str:
 
 def _cpu_identity() -> str:
     """What tells this CPU's instruction set apart (the module is built for the host CPU)."""
-    parts = [platform.machine(), platform.processor()]
+    parts = [sys.platform, platform.machine()]  # (platform.processor() spawns `uname -p`)
     try:
         with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
             for line in f:
@@ -99,11 +98,10 @@ def _versions() -> str:
 def module_name() -> str:
     """The built module's name: `PREFIX` + a hash of everything its machine code depends on."""
     h = hashlib.sha256()
-    core = Path(__file__).resolve().parent / "core"
+    package = Path(__file__).resolve().parent
     for name in SOURCES:
-        h.update(name.encode() + b"\0" + (core / name).read_bytes() + b"\0")
-    for part in (BUILD_FORMAT, repr(sorted(EXPORTS.items())), _versions(),
-                 sys.implementation.cache_tag or "", _cpu_identity()):
+        h.update(name.encode() + b"\0" + (package / name).read_bytes() + b"\0")
+    for part in (_versions(), sys.implementation.cache_tag or "", _cpu_identity()):
         h.update(part.encode() + b"\0")
     return PREFIX + h.hexdigest()[:24]
 
@@ -265,24 +263,33 @@ def selected() -> Any | None:
     return _selected
 
 
-def module_file() -> tuple[Path, str]:
-    """(path, name) of this installation's native module in this process's kernel cache."""
-    name = module_name()
-    return module_path(cache.location().kernel_dir, name), name
+class NativeFiles(NamedTuple):
+    """This installation's native module in this process's kernel cache."""
+
+    folder: Path  # the kernel cache folder
+    name: str  # the module's name
+    module: Path  # the built module
+    failure: Path  # the note of a failed build
+
+
+def files() -> NativeFiles:
+    """Where this installation's native module and its failure note are (or would be)."""
+    folder, name = cache.location().kernel_dir, module_name()
+    return NativeFiles(folder, name, module_path(folder, name), failure_path(folder, name))
 
 
 def built() -> bool:
     """Whether the native module for this installation is built (and will be used)."""
-    return choice() != "jit" and module_file()[0].is_file()
+    return choice() != "jit" and files().module.is_file()
 
 
 def will_build() -> bool:
     """Whether the next `kernel_module` call builds the native module (a slow first call)."""
     if choice() == "jit":
         return False
-    path, name = module_file()
-    failed = failure_path(path.parent.parent, name).is_file() and choice() != "native"
-    return not path.is_file() and not failed
+    f = files()
+    remembered = f.failure.is_file() and choice() != "native"
+    return not f.module.is_file() and not remembered
 
 
 def kernel_module(stream: TextIO | None = None, skip_blas_probe: bool = False) -> Any:
@@ -321,14 +328,13 @@ def _remember_failure(path: Path, reason: str) -> None:
 
 def _native(stream: TextIO) -> ModuleType | None:
     """Load (building first if needed) the native module; None where that fails."""
-    path, name = module_file()
-    failure = failure_path(path.parent.parent, name)
+    folder, name, path, failure = files()
     strict = choice() == "native"
     if not path.is_file():
         if failure.is_file() and not strict:
             return None  # said when it failed; `dpctl cache` shows why
         try:
-            build(path.parent.parent, name)
+            build(folder, name)
         except (NativeBuildError, OSError) as exc:
             if strict:
                 raise NativeBuildError(f"{ENV_VAR}=native, but the native kernel could not "

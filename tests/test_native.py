@@ -34,13 +34,13 @@ def _has_c_compiler() -> bool:
 
 def test_the_native_module_is_what_runs(warm_kernel: None) -> None:
     chosen = native.selected()
-    path, name = native.module_file()
+    f = native.files()
     if _has_c_compiler():
-        assert chosen is not jit_kernel and chosen.__name__ == name
-        assert path.is_file() and Path(chosen.__file__) == path
+        assert chosen is not jit_kernel and chosen.__name__ == f.name
+        assert f.module.is_file() and Path(chosen.__file__) == f.module
     else:  # no compiler: the JIT, and the reason remembered
         assert chosen is jit_kernel
-        assert native.failure_path(path.parent.parent, name).is_file()
+        assert f.failure.is_file()
 
 
 def test_the_module_name_changes_with_what_its_code_depends_on(
@@ -48,7 +48,7 @@ def test_the_module_name_changes_with_what_its_code_depends_on(
 ) -> None:
     name = native.module_name()
     assert name.startswith(native.PREFIX) and name == native.module_name()
-    monkeypatch.setattr(native, "SOURCES", ("layout.py",))
+    monkeypatch.setattr(native, "SOURCES", native.SOURCES[1:])
     assert native.module_name() != name
     monkeypatch.undo()
     monkeypatch.setattr(native, "_versions", lambda: "numba 0.0.0")

@@ -67,6 +67,7 @@ class McapWriter:
     def __init__(self, stream: BinaryIO, profile: str, library: str) -> None:
         self._out = stream
         self._written = 0  # messages framed so far: the next sequence number
+        self._compression, self._compressor = _compressor()
         self._schemas: list[bytes] = []
         self._channels: list[bytes] = []
         self._head = MAGIC + _record(OP_HEADER, _string(profile) + _string(library))
@@ -141,7 +142,7 @@ class McapWriter:
             offset += len(head) + len(payload)
         self._written = seq0 + len(messages)
         raw = b"".join(parts)
-        compression, compressor = _compressor()
+        compression, compressor = self._compression, self._compressor
         stored = raw if compressor is None else compressor.compress(raw)  # type: ignore[attr-defined]
         start = min(m[0] for m in messages)
         end = max(m[0] for m in messages)
