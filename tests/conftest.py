@@ -1,6 +1,6 @@
 """Shared paths, and the one kernel cache every test of a session uses.
 
-The compiled kernel costs about half a minute to build, so the whole session (in-process
+The compiled kernel costs 15 to 60 s to build, so the whole session (in-process
 tests, `dpctl` subprocesses, sweep workers) shares ONE cache folder: the one dpctl would use
 anyway (``DPCTL_CACHE_DIR`` if set, as `.ci/run` and the workflow do, else the user's cache
 folder). It is pinned in the environment here, before any test imports the kernel, so a test
