@@ -499,24 +499,9 @@ def cache(
     else:
         n, size = cache_size(folder)
         typer.echo(f"size: {format_bytes(size)} in {n} file(s)" if n else "empty")
-        _echo_native_state()
+        from dpctl import native
 
-
-def _echo_native_state() -> None:
-    """Say which kernel the next run uses (`dpctl.native`), and why if not the native one."""
-    from dpctl import native
-
-    f = native.files()
-    if native.choice() == "jit":
-        typer.echo(f"kernel: numba's JIT ({native.ENV_VAR}=jit)")
-    elif f.module.is_file():
-        typer.echo(f"kernel: native module {f.module.name}")
-    elif f.failure.is_file():
-        reason = f.failure.read_text(encoding="utf-8", errors="replace").strip()[:300]
-        typer.echo(f"kernel: numba's JIT; the native module could not be built: {reason} "
-                   "(--clear tries again)")
-    else:
-        typer.echo("kernel: the native module is built by the next run")
+        typer.echo(f"kernel: {native.status()}")
 
 
 # -- falsification and envelopes (dpctl/falsify) ----------------------------------------------

@@ -283,6 +283,19 @@ def built() -> bool:
     return choice() != "jit" and files().module.is_file()
 
 
+def status() -> str:
+    """Which kernel the next run uses, and why if not the native module (`dpctl cache`)."""
+    f = files()
+    if choice() == "jit":
+        return f"numba's JIT ({ENV_VAR}=jit)"
+    if f.module.is_file():
+        return f"native module {f.module.name}"
+    if f.failure.is_file() and choice() != "native":
+        reason = f.failure.read_text(encoding="utf-8", errors="replace").strip()[:300]
+        return f"numba's JIT; the native module could not be built: {reason} (--clear tries again)"
+    return "the native module is built by the next run"
+
+
 def will_build() -> bool:
     """Whether the next `kernel_module` call builds the native module (a slow first call)."""
     if choice() == "jit":
