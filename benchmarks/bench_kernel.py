@@ -92,7 +92,7 @@ def kernel_timer(inputs: KernelInputs):
 
 def process_seconds(repeats: int) -> float:
     with tempfile.TemporaryDirectory() as out:
-        cmd = [sys.executable, "-m", "dpctl.cli", "run", str(FIG7), "--out", out, "--quiet"]
+        cmd = [sys.executable, "-m", "dpctl", "run", str(FIG7), "--out", out, "--quiet"]
         subprocess.run(cmd, check=True, capture_output=True)  # warm the cache
         times = []
         for _ in range(repeats):

@@ -124,7 +124,7 @@ def first_chunk_s(out_dir: Path, started: float) -> float:
 
 
 def memory_section(args: argparse.Namespace, tmp: Path) -> None:
-    dpctl = [sys.executable, "-m", "dpctl.cli"]
+    dpctl = [sys.executable, "-m", "dpctl"]
     print(f"memory: random sweeps of fig7, {args.duration_s:g} s at dt = {args.dt_s:g} s a row, "
           f"{args.workers} workers, whole process tree")
     print(f"  {'rows':>9} {'peak PSS':>9} {'1st chunk':>9} {'wall':>8} {'rows done':>10} "

@@ -13,8 +13,9 @@ interleaved, `repeats` times each; the benchmark prints the medians of wall time
 and <= 0.5 s of wall time on an idle machine).
 
 `--phases` prints the breakdown of one `dpctl run` in a fresh process (imports, validation,
-numba's first dispatch, simulation, log), with numba's BLAS probe skipped as the CLI does, and
-`--phases --with-blas-probe` the same without that (the start-up before it was skipped).
+kernel load, first call, simulation, log), with the environment defaults the console script
+sets. Both byte-compile dpctl's modules first where that cache is missing (see
+`byte_compile_dpctl`), as a `pip install` leaves them.
 """
 
 from __future__ import annotations
@@ -146,8 +147,9 @@ def phases() -> None:
     def mark() -> None:
         marks.append((time.perf_counter(), time.process_time()))
 
-    import dpctl.cli  # noqa: F401  (typer, the CLI)
+    import dpctl.cli  # typer, the CLI
 
+    dpctl.cli.process_defaults()  # as the console script sets them
     mark()
     from dpctl.scenario.loader import load_scenario
 
@@ -182,6 +184,23 @@ def phases() -> None:
           f"(numba imported: {'numba' in sys.modules})")
 
 
+def byte_compile_dpctl(say: bool = True) -> None:
+    """Byte-compile dpctl's modules where their cache is missing or stale, as `pip install`
+    does. An editable install under PYTHONDONTWRITEBYTECODE never writes it, and every process
+    would compile about 30 modules from source (about 0.2 s on a slow machine): not what a
+    user's installed dpctl does."""
+    import compileall
+    import importlib.util
+
+    spec = importlib.util.find_spec("dpctl")
+    if spec is None or spec.origin is None:
+        sys.exit("dpctl is not installed in this Python")
+    package = Path(spec.origin).parent
+    compileall.compile_dir(package, quiet=1)
+    if say:
+        print(f"(dpctl's modules in {package} are byte-compiled, as `pip install` leaves them)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -194,12 +213,14 @@ def main() -> None:
         print(pure_python_run(args.pure_python))
         return
     if args.phases:
+        byte_compile_dpctl(say=False)
         phases()
         return
 
     py = sys.executable
+    byte_compile_dpctl()
     with tempfile.TemporaryDirectory() as out:
-        dpctl_cmd = [py, "-m", "dpctl.cli", "run", str(FIG7), "--out", out, "--quiet"]
+        dpctl_cmd = [py, "-m", "dpctl", "run", str(FIG7), "--out", out, "--quiet"]
         yard_cmd = [py, str(Path(__file__).resolve()), "--pure-python", str(FIG7)]
         timed(dpctl_cmd)  # warm numba's cache (compiles once after an install or an edit)
         runs: dict[str, list[tuple[float, float]]] = {"dpctl": [], "python": []}

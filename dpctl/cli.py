@@ -682,16 +682,26 @@ def _other_error(exc: Exception, debug: bool) -> int:
     return EXIT_INTERNAL
 
 
+def process_defaults() -> None:
+    """Environment defaults of a `dpctl` process (each kept when the environment sets it).
+
+    OpenBLAS is asked for one thread: nothing dpctl runs calls BLAS on large matrices, and its
+    idle threads cost each process (and each sweep worker, which inherits the setting) about
+    0.1 s of CPU at start-up. Pydantic's plugins are not looked for: the CLI runs no user code
+    that could use one, and the search reads every installed package's entry points (about
+    0.03 s per process).
+    """
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "1")
+
+
 def entry() -> None:
     """The `dpctl` console script: `main`, then exit without the interpreter's teardown.
 
     Every output is closed (and atomically renamed) before `main` returns; skipping the
     teardown of numba's and LLVM's objects saves about a quarter of a second per command.
-    OpenBLAS is asked for one thread (unless the environment says otherwise): nothing dpctl
-    runs calls BLAS on large matrices, and its idle threads cost each process (and each sweep
-    worker, which inherits the setting) about 0.1 s of CPU at start-up.
     """
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    process_defaults()
     code = main()
     from dpctl.cache import remove_temporary
 

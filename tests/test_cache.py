@@ -83,7 +83,7 @@ def test_unusable_cache_dir_falls_back_to_a_temporary_folder(tmp_path: Path) -> 
     assert child[:2] == parent[:2], "a child process must reuse its parent's temporary folder"
     assert list(temp.iterdir()) == [], "the temporary folder must be removed at exit"
     # the console script leaves with os._exit: it removes the folder itself
-    shown = subprocess.run([sys.executable, "-m", "dpctl.cli", "cache"], capture_output=True,
+    shown = subprocess.run([sys.executable, "-m", "dpctl", "cache"], capture_output=True,
                            text=True, env=env)
     assert shown.returncode == 0 and "not usable" in shown.stdout
     assert list(temp.iterdir()) == []
@@ -131,7 +131,7 @@ def test_cache_command_shows_and_clears_only_kernel_files(tmp_path: Path) -> Non
     env = cli_environment(DPCTL_CACHE_DIR=str(tmp_path))
 
     def dpctl_cache(*args: str) -> str:
-        res = subprocess.run([sys.executable, "-m", "dpctl.cli", "cache", *args],
+        res = subprocess.run([sys.executable, "-m", "dpctl", "cache", *args],
                              capture_output=True, text=True, env=env, check=True)
         return res.stdout
 
@@ -186,7 +186,7 @@ def test_errors_of_the_work_reach_the_caller() -> None:
 
 
 def test_warm_run_prints_no_notice(tmp_path: Path, cli_env: dict[str, str]) -> None:
-    res = subprocess.run([sys.executable, "-m", "dpctl.cli", "run", str(PAPER / "fig4.yaml"),
+    res = subprocess.run([sys.executable, "-m", "dpctl", "run", str(PAPER / "fig4.yaml"),
                           "--no-log", "--quiet"], capture_output=True, text=True, env=cli_env,
                          cwd=tmp_path, timeout=120)
     assert res.returncode == 0, res.stderr

@@ -28,8 +28,16 @@ criteria: {enter_within_s: 1}
 
 
 def _help(capsys, *args: str) -> str:
-    os.environ.setdefault("COLUMNS", "120")
-    assert main([*args, "--help"]) == 0
+    """The help of `dpctl *args`, rendered 120 columns wide (pytest-xdist's workers say 80)."""
+    before = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = "120"
+    try:
+        assert main([*args, "--help"]) == 0
+    finally:
+        if before is None:
+            del os.environ["COLUMNS"]
+        else:
+            os.environ["COLUMNS"] = before
     return capsys.readouterr().out
 
 
@@ -96,7 +104,7 @@ def test_shell_completion_completes_commands_and_choices() -> None:
     def complete(words: str, cword: int) -> list[str]:
         env = {**os.environ, "_DPCTL_COMPLETE": "complete_bash", "COMP_WORDS": words,
                "COMP_CWORD": str(cword), "PYTHONPATH": str(ROOT)}
-        proc = subprocess.run([sys.executable, "-m", "dpctl.cli"], env=env, capture_output=True,
+        proc = subprocess.run([sys.executable, "-m", "dpctl"], env=env, capture_output=True,
                               text=True, timeout=60)
         return proc.stdout.split()
 
@@ -119,7 +127,7 @@ def test_colour_only_on_a_terminal_without_no_color() -> None:
 def _run_on_pty(args: list[str], env: dict[str, str]) -> str:
     """Run `dpctl args` with stdout and stderr on a pseudo-terminal; what it printed."""
     master, slave = pty.openpty()
-    proc = subprocess.Popen([sys.executable, "-m", "dpctl.cli", *args], stdout=slave,
+    proc = subprocess.Popen([sys.executable, "-m", "dpctl", *args], stdout=slave,
                             stderr=slave, env={**os.environ, "PYTHONPATH": str(ROOT), **env})
     os.close(slave)
     chunks = []
@@ -153,7 +161,7 @@ def test_run_colours_verdicts_and_errors_on_a_tty(tmp_path: Path) -> None:
     assert "\x1b[" in err and "error:" in err
     plain = _run_on_pty(["validate", str(bad)], {"NO_COLOR": "1"})
     assert "error:" in plain and "\x1b[" not in plain
-    piped = subprocess.run([sys.executable, "-m", "dpctl.cli", "run", str(f), "--no-log"],
+    piped = subprocess.run([sys.executable, "-m", "dpctl", "run", str(f), "--no-log"],
                            capture_output=True, text=True, env={**os.environ, "PYTHONPATH":
                                                                 str(ROOT)}, timeout=120)
     assert "FAIL short" in piped.stdout and "\x1b[" not in piped.stdout + piped.stderr

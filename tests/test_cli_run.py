@@ -79,7 +79,7 @@ def test_diverging_run_is_a_fail_not_a_crash(tmp_path: Path, capsys) -> None:
 def test_invalid_input_exits_2_without_traceback(tmp_path: Path) -> None:
     text = (PAPER / "fig7.yaml").read_text().replace("r0_m: 0.15", "r0_m: -0.15")
     p = write(tmp_path, "bad.yaml", text)
-    proc = subprocess.run([sys.executable, "-m", "dpctl.cli", "run", str(p)],
+    proc = subprocess.run([sys.executable, "-m", "dpctl", "run", str(p)],
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr

@@ -82,7 +82,7 @@ def test_malformed_file_is_reported_at_its_line_and_column(name: str, capsys) ->
 
 def test_validate_the_whole_corpus_in_one_go() -> None:
     """A real `dpctl validate` process on the folder: every file reported, exit 2."""
-    proc = subprocess.run([sys.executable, "-m", "dpctl.cli", "validate",
+    proc = subprocess.run([sys.executable, "-m", "dpctl", "validate",
                            str(CORPUS / "scenario"), str(CORPUS / "sweep")],
                           capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert proc.returncode == 2, proc.stderr

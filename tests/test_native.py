@@ -122,7 +122,7 @@ def test_a_failed_build_falls_back_to_the_jit_once(tmp_path: Path, warm_kernel: 
     env.pop(native.ENV_VAR, None)
 
     def run(*args: str) -> subprocess.CompletedProcess[str]:
-        return subprocess.run([sys.executable, "-m", "dpctl.cli", *args], capture_output=True,
+        return subprocess.run([sys.executable, "-m", "dpctl", *args], capture_output=True,
                               text=True, env=env, cwd=tmp_path, timeout=600)
 
     first = run("run", str(PAPER / "fig4.yaml"), "--no-log", "--quiet", "--json", "a.json")
@@ -161,11 +161,11 @@ def test_dpctl_kernel_jit_never_builds(tmp_path: Path, warm_kernel: None) -> Non
     shutil.copytree(KERNEL_CACHE.kernel_dir, kernel_dir,
                     ignore=shutil.ignore_patterns(native.SUBDIR))
     env = cli_environment(DPCTL_CACHE_DIR=str(tmp_path / "cache"), DPCTL_KERNEL="jit")
-    res = subprocess.run([sys.executable, "-m", "dpctl.cli", "run", str(PAPER / "fig4.yaml"),
+    res = subprocess.run([sys.executable, "-m", "dpctl", "run", str(PAPER / "fig4.yaml"),
                           "--no-log", "--quiet"], capture_output=True, text=True, env=env,
                          cwd=tmp_path, timeout=600)
     assert res.returncode == 0 and res.stderr == "", res.stderr
     assert not (kernel_dir / native.SUBDIR).exists()
-    shown = subprocess.run([sys.executable, "-m", "dpctl.cli", "cache"], capture_output=True,
+    shown = subprocess.run([sys.executable, "-m", "dpctl", "cache"], capture_output=True,
                            text=True, env=env, check=True).stdout
     assert "kernel: numba's JIT (DPCTL_KERNEL=jit)" in shown

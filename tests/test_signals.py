@@ -34,7 +34,7 @@ def _long(name: str) -> str:
 def _start(tmp: Path, *files: str) -> subprocess.Popen:
     env = {k: v for k, v in os.environ.items() if not k.startswith("GITHUB_")}
     return subprocess.Popen(
-        [sys.executable, "-m", "dpctl.cli", "run", *files, "--out", str(tmp / "logs"),
+        [sys.executable, "-m", "dpctl", "run", *files, "--out", str(tmp / "logs"),
          "--json", str(tmp / "results.json"), "--junit", str(tmp / "results.xml"), "--quiet"],
         cwd=tmp, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 

@@ -104,6 +104,35 @@ def test_scenario_id_ignores_the_name_and_fingerprint_tracks_content() -> None:
     assert s1.find(s1.rows[2].scenario_id) is s1.rows[2]
 
 
+def test_rows_share_nothing_with_the_base_and_carry_its_canonical_json() -> None:
+    """A row's id is the SHA-256 of its scenario's sorted compact JSON without name and
+    description, and its JSON is the whole of it; making rows never changes the base."""
+    import copy
+    import hashlib
+    import json
+
+    from dpctl.sweep.expand import build_row, row_base
+
+    s = sweep_from_text(sweep_text(
+        "    initial: {values: [{x: 2.0}, {y: 1.5}]}\n"
+        "    controller.gains.k1: {values: [0.1, 0.2]}\n"))
+    base = row_base(s)
+    before = copy.deepcopy(base)
+    rows = [build_row(base, s.name, s.space.n, i, s.space.values(i)) for i in range(s.space.n)]
+    assert base == before
+    assert [(r.scenario.initial.x, r.scenario.initial.y) for r in rows] == [
+        (2.0, -0.5), (2.0, -0.5), (-1.0, 1.5), (-1.0, 1.5)]
+    for r in rows:
+        full = r.scenario.model_dump(mode="json")
+        assert json.loads(r.scenario_json) == full
+        assert r.scenario_json == json.dumps(full, sort_keys=True, separators=(",", ":"))
+        simulated = {k: v for k, v in full.items() if k not in ("name", "description")}
+        canonical = json.dumps(simulated, sort_keys=True, separators=(",", ":"))
+        assert r.scenario_id == hashlib.sha256(canonical.encode()).hexdigest()[:16]
+    assert rows[1].scenario.description == (
+        'row 1 of sweep t: initial={"x":2.0}, controller.gains.k1=0.2')
+
+
 def test_unknown_keys_and_paths_are_positioned_with_did_you_mean() -> None:
     text = sweep_text("    current.directon_deg: {values: [0]}\n"
                       "    controller.gains.k1: {valuez: [1]}\n")

@@ -176,7 +176,7 @@ def _pose_indices(samples: np.ndarray) -> list[int]:
     """Samples that get a /vehicle/pose and /tf message: at most POSE_MAX_RATE_HZ, and the last."""
     if len(samples) == 0:
         return []
-    t = samples[:, COL_T]
+    t = samples[:, COL_T].tolist()
     gap = 1.0 / POSE_MAX_RATE_HZ - 1e-9
     out = [0]
     for i in range(1, len(t)):
@@ -202,7 +202,7 @@ def _path_instants(samples: np.ndarray) -> list[tuple[int, list[int]]]:
     period = max(0.5, span / PATH_MAX_MESSAGES)
     keep: list[int] = []
     next_keep = -math.inf
-    for i, ti in enumerate(t):
+    for i, ti in enumerate(t.tolist()):
         if ti >= next_keep:
             keep.append(i)
             next_keep = ti + spacing
@@ -227,6 +227,13 @@ def _pose_json(x: float, y: float, psi: float) -> str:
     return _POSE_JSON % (x, y, math.sin(0.5 * psi), math.cos(0.5 * psi))
 
 
+def _poses(samples: np.ndarray, needed: set[int]) -> dict[int, str]:
+    """The pose JSON of the samples in `needed` (not of every sample: a full-rate log has many
+    more samples than poses)."""
+    xs, ys, psis = (samples[:, c].tolist() for c in (COL_X, COL_Y, COL_PSI))
+    return {i: _pose_json(xs[i], ys[i], psis[i]) for i in sorted(needed)}
+
+
 def _stamp_json(t_ns: int) -> str:
     return _STAMP_JSON % divmod(t_ns, 1_000_000_000)
 
@@ -240,9 +247,11 @@ def foxglove_messages(traj: Any, verdict: Any) -> list[tuple[int, str, bytes]]:
     s = traj.scenario
     samples = traj.samples
     out: list[tuple[int, str, bytes]] = []
-    t_all = [log_time_ns(float(t)) for t in samples[:, COL_T]]
-    poses = [_pose_json(float(r[COL_X]), float(r[COL_Y]), float(r[COL_PSI])) for r in samples]
-    for i in _pose_indices(samples):
+    t_all = [log_time_ns(t) for t in samples[:, COL_T].tolist()]
+    pose_at = _pose_indices(samples)
+    trails = _path_instants(samples)
+    poses = _poses(samples, {*pose_at, *(k for _, trail in trails for k in trail)})
+    for i in pose_at:
         t_ns = t_all[i]
         st = _stamp_json(t_ns)
         pose = poses[i]
@@ -252,7 +261,7 @@ def foxglove_messages(traj: Any, verdict: Any) -> list[tuple[int, str, bytes]]:
         tf = (f'{{"timestamp":{st},"parent_frame_id":"{FRAME_WORLD}","child_frame_id":'
               f'"{FRAME_BODY}","translation":{pose[12:k]},"rotation":{pose[k + 15:-1]}}}')
         out.append((t_ns, "/tf", tf.encode()))
-    for idx, trail in _path_instants(samples):
+    for idx, trail in trails:
         t_ns = t_all[idx]
         body = ",".join(poses[k] for k in trail)
         out.append((t_ns, "/vehicle/path", (

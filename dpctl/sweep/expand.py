@@ -213,30 +213,55 @@ def _merge(dst: dict[str, Any], src: dict[str, Any]) -> None:
 
 
 def apply_values(base: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
-    """A copy of the base scenario's data with each dotted path set (mappings are merged)."""
-    data = _copy(base)
+    """The base scenario's data with each dotted path set (mappings are merged).
+
+    `base` is never changed: the mappings on each path are copied before they are written, and
+    the rest is shared with `base` (validation only reads its input).
+    """
+    data = dict(base)
     for path, value in values.items():
         parts = path.split(".")
         node = data
         for part in parts[:-1]:
-            if not isinstance(node.get(part), dict):
-                node[part] = {}
+            child = node.get(part)
+            node[part] = dict(child) if isinstance(child, dict) else {}
             node = node[part]
         last = parts[-1]
         if isinstance(value, dict) and isinstance(node.get(last), dict):
+            node[last] = _copy(node[last])
             _merge(node[last], value)
         else:
             node[last] = _copy(value)
     return data
 
 
+#: the canonical JSON of scenario data: sorted keys, compact, finite numbers only
+_CANONICAL = json.JSONEncoder(sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
 def _dumps(d: Any) -> str:
-    return json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return _CANONICAL.encode(d)
+
+
+#: the top-level keys a scenario's id leaves out: they name it, they do not change what runs
+_UNHASHED = ("name", "description")
 
 
 def _hash_of(full: dict[str, Any]) -> str:
-    d = {k: v for k, v in full.items() if k not in ("name", "description")}
-    return hashlib.sha256(_dumps(d).encode()).hexdigest()[:16]
+    d = {k: v for k, v in full.items() if k not in _UNHASHED}
+    return _digest(_dumps(d))
+
+
+def _digest(canonical: str) -> str:
+    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
+def _id_and_json(full: dict[str, Any]) -> tuple[str, str]:
+    """(`_hash_of(full)`, `_dumps(full)`), encoding each top-level value once: both are the
+    same sorted, compact JSON, with and without the unhashed keys."""
+    parts = {k: f"{_dumps(k)}:{_dumps(v)}" for k, v in sorted(full.items())}
+    hashed = "{" + ",".join(v for k, v in parts.items() if k not in _UNHASHED) + "}"
+    return _digest(hashed), "{" + ",".join(parts.values()) + "}"
 
 
 def scenario_id(scenario: Scenario) -> str:
@@ -250,7 +275,14 @@ def row_name(sweep_name: str, index: int, n_rows: int) -> str:
 
 
 def _fmt_values(values: dict[str, Any]) -> str:
-    return ", ".join(f"{p}={json.dumps(v, separators=(',', ':'))}" for p, v in values.items())
+    return ", ".join(f"{p}={_value_text(v)}" for p, v in values.items())
+
+
+def _value_text(v: Any) -> str:
+    """A varied value as compact JSON (a finite float's repr is its JSON)."""
+    if type(v) is float and math.isfinite(v):
+        return repr(v)
+    return json.dumps(v, separators=(",", ":"))
 
 
 def _blame(err_loc: Loc, locs: dict[str, Loc], spec_criteria: bool) -> Loc:
@@ -293,8 +325,7 @@ def build_row(base: dict[str, Any], sweep_name: str, n_rows: int, i: int,
     except ValidationError as exc:
         return [(_clean_loc(e["loc"]), e["msg"].removeprefix("Value error, "))
                 for e in exc.errors(include_url=False)]
-    full = scen.model_dump(mode="json")
-    return Row(i, values, scen, _hash_of(full), _dumps(full))
+    return Row(i, values, scen, *_id_and_json(scen.model_dump(mode="json")))
 
 
 def row_problems(sweep: Sweep, invalid: list[tuple[int, RowErrors]]) -> list[Problem]:
