@@ -203,3 +203,15 @@ def test_full_rate_log_keeps_poses_at_50_hz(tmp_path: Path) -> None:
     assert len(traj.samples) == 20001
     assert len(poses) == 1001 == len([1 for _, topic, _ in msgs if topic == "/tf"])
     assert poses[-1] == fx.log_time_ns(traj.samples[-1, L.L_T])
+
+
+def test_log_times_at_once_round_as_the_scalar_rule() -> None:
+    """The vectorised time base rounds half to even exactly as `round` does, at any size."""
+    rng = np.random.default_rng(3)
+    ties = [x for x in ((k + 0.5) / 1e9 for k in range(200)) if (x * 1e9) % 1 == 0.5]
+    assert len(ties) > 100  # nanosecond ties: k + 0.5 exactly, rounded to the even k
+    t = np.concatenate([rng.uniform(0, 1e4, 2000), rng.integers(0, 10**6, 200) * 1e-3,
+                        ties, [0.0, 0.25, 1e9, 1.1e12]])
+    assert fx.log_times_ns(t) == [int(round(x * 1e9)) for x in t.tolist()]
+    assert fx.log_times_ns(ties)[:4] == [0, 2, 2, 4]
+    assert all(type(v) is int for v in fx.log_times_ns(t[:5]))

@@ -50,8 +50,13 @@ SIGMA_NAMES = {m.number: m.name for m in MODES}
 
 
 def log_time_ns(t: float) -> int:
-    """Simulation time in seconds to integer nanoseconds (the same rule as the writer's)."""
+    """Simulation time in seconds to integer nanoseconds: the log's time base."""
     return int(round(t * 1e9))
+
+
+def log_times_ns(t: np.ndarray) -> list[int]:
+    """`log_time_ns` of every time in `t`, at once (np.rint rounds half to even, as round)."""
+    return [int(v) for v in np.rint(np.asarray(t, dtype=np.float64) * 1e9).tolist()]
 
 
 def stamp(t_ns: int) -> dict[str, int]:
@@ -247,7 +252,7 @@ def foxglove_messages(traj: Any, verdict: Any) -> list[tuple[int, str, bytes]]:
     s = traj.scenario
     samples = traj.samples
     out: list[tuple[int, str, bytes]] = []
-    t_all = [log_time_ns(t) for t in samples[:, COL_T].tolist()]
+    t_all = log_times_ns(samples[:, COL_T])
     pose_at = _pose_indices(samples)
     trails = _path_instants(samples)
     poses = _poses(samples, {*pose_at, *(k for _, trail in trails for k in trail)})

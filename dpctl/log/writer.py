@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from dpctl import __version__
 from dpctl.atomic import atomic_path
-from dpctl.log.foxglove import foxglove_records
+from dpctl.log.foxglove import foxglove_records, log_time_ns, log_times_ns
 from dpctl.log.mcap_writer import McapWriter
 from dpctl.log.schemas import (
     DPCTL_TOPICS,
@@ -76,11 +76,6 @@ def _column_text(col: Any) -> list[str]:
     return [repr(v) for v in col.tolist()]
 
 
-def ns(t: float) -> int:
-    """Simulation time in seconds to integer nanoseconds (the log time base)."""
-    return int(round(t * 1e9))
-
-
 def _clean(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return None
@@ -139,12 +134,12 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
         # merge samples and events in time order so the file reads well front to back
         messages: list[tuple[int, int, bytes]] = []
         state = chan["/dpctl/state"]
-        times = traj.samples[:, COL_T].tolist()
-        messages += [(ns(t), state, data)
-                     for t, data in zip(times, state_messages(traj.samples), strict=True)]
+        times = log_times_ns(traj.samples[:, COL_T])
+        messages += [(t_ns, state, data)
+                     for t_ns, data in zip(times, state_messages(traj.samples), strict=True)]
         for ev in traj.events:
             topic, msg = event_message(ev)
-            messages.append((ns(msg["t"]), chan[topic], json.dumps(msg).encode()))
+            messages.append((log_time_ns(msg["t"]), chan[topic], json.dumps(msg).encode()))
         messages.extend(foxglove_records(w, traj, verdict))
         messages.sort(key=lambda m: m[0])
         w.finish(messages, attachments=[
