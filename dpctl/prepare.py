@@ -14,10 +14,10 @@ from typing import Any, TextIO
 
 from dpctl import cache, native
 
-#: what the notice says a first build takes: numba's compile (34-40 s on a slow, loaded 2-core
-#: machine, 12-13 s of CPU on an idle faster one) plus pycc's C helpers, compiled on the other
-#: core meanwhile (41 s in all on the slow machine)
-COMPILE_ESTIMATE = "15 to 60 s on a 2-core machine"
+#: what the notice says a first build takes: numba's compile (43-56 s of CPU on a slow, loaded
+#: 2-core machine; 12-13 s on an idle faster one before the main loop got its own step) plus
+#: pycc's C helpers, compiled on the other core meanwhile (72 s in all on the slow machine)
+COMPILE_ESTIMATE = "20 to 90 s on a 2-core machine"
 
 
 def load_kernel(batch: bool = False) -> None:

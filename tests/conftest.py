@@ -1,6 +1,6 @@
 """Shared paths, and the one kernel cache every test of a session uses.
 
-The compiled kernel costs 15 to 60 s to build, so the whole session (in-process
+The compiled kernel costs 20 to 90 s to build, so the whole session (in-process
 tests, `dpctl` subprocesses, sweep workers) shares ONE cache folder: the one dpctl would use
 anyway (``DPCTL_CACHE_DIR`` if set, as `.ci/run` and the workflow do, else the user's cache
 folder). It is pinned in the environment here, before any test imports the kernel, so a test
@@ -64,3 +64,11 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     if dropped:
         config.hook.pytest_deselected(items=dropped)
         items[:] = keep
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter, exitstatus: int,
+                            config: pytest.Config) -> None:
+    """Say that the fuzz campaign was left out: pytest-xdist reports no deselected count."""
+    if "fuzz" not in (config.option.markexpr or ""):
+        terminalreporter.write_line(
+            "not run: the long fuzzing campaign (tests marked fuzz; run it with -m fuzz)")

@@ -397,9 +397,15 @@ def step(P, C, t: float, h: float, t_to: float, s: State, mode: Mode, seg: Segme
          k1: State) -> tuple[State, Point]:
     """RK4 from (t, s) over h, and the closed loop at its end t_to (= t + h as the caller rounds
     it): the end point's evaluation serves the guards and, if nothing jumps, as the next step's
-    k1. The one compiled copy of the four evaluations a step takes (main loop and bisection)."""
+    k1. Called by the bisection and after it; the main loop has its own copy (`inline_step`)."""
     end = rk4(P, C, t, h, s, mode, seg, hold, k1)
     return end, closed_loop(P, C, t_to, end, mode, seg, hold)
+
+
+#: `step` compiled into the main loop, where it runs once per sub-step: a call copies its
+#: arguments (P and C are tuples of about 20 floats each) onto the stack every time. About 7 %
+#: faster on fig7, for about a third more compile time (a second copy of the four evaluations).
+inline_step = njit(cache=True, error_model="numpy", inline="always")(step.py_func)
 
 
 @njit(cache=True, error_model="numpy")
@@ -872,7 +878,7 @@ def simulate_one(P_arr, C_arr, S, cur_t, cur_v, cur_b, y0, noise, samples, event
             # RK4 with the discrete state frozen, and the guards at the end point
             h = t_stop - t
             run = counted_step(run, f, h)
-            s_end, f1 = step(P, C, t, h, t_stop, s, mode, seg, hold, f.d)
+            s_end, f1 = inline_step(P, C, t, h, t_stop, s, mode, seg, hold, f.d)
             if not finite(s_end):
                 status = L.STATUS_NONFINITE
                 break
