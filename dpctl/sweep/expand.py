@@ -247,27 +247,21 @@ def _dumps(d: Any) -> str:
 _UNHASHED = ("name", "description")
 
 
-def _hash_of(full: dict[str, Any]) -> str:
-    d = {k: v for k, v in full.items() if k not in _UNHASHED}
-    return _digest(_dumps(d))
-
-
-def _digest(canonical: str) -> str:
-    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
-
-
 def _id_and_json(full: dict[str, Any]) -> tuple[str, str]:
-    """(`_hash_of(full)`, `_dumps(full)`), encoding each top-level value once: both are the
-    same sorted, compact JSON, with and without the unhashed keys."""
+    """(id, canonical JSON) of a scenario's full data, each top-level value encoded once.
+
+    The id is the first 16 hex digits of the SHA-256 of the same sorted, compact JSON without
+    the unhashed keys; the JSON is `_dumps(full)`.
+    """
     parts = {k: f"{_dumps(k)}:{_dumps(v)}" for k, v in sorted(full.items())}
     hashed = "{" + ",".join(v for k, v in parts.items() if k not in _UNHASHED) + "}"
-    return _digest(hashed), "{" + ",".join(parts.values()) + "}"
+    return hashlib.sha256(hashed.encode()).hexdigest()[:16], "{" + ",".join(parts.values()) + "}"
 
 
 def scenario_id(scenario: Scenario) -> str:
     """Stable hash of what is simulated (name and description excluded): the first 16 hex
     digits of the SHA-256 of its canonical JSON."""
-    return _hash_of(scenario.model_dump(mode="json"))
+    return _id_and_json(scenario.model_dump(mode="json"))[0]
 
 
 def row_name(sweep_name: str, index: int, n_rows: int) -> str:
