@@ -1,0 +1,79 @@
+"""Two builds of the native kernel module against each other, call by call in one process.
+
+Run: python benchmarks/bench_kernel_ab.py OLD.so NEW.so [--calls N]
+
+On a noisy shared machine two runs of `bench_kernel.py` minutes apart can differ by 2x; a
+kernel change is judged reliably only by calling both builds alternately in one process, the
+order swapped every call, and comparing per-pair ratios. Build the old module first (its file
+stays in the kernel cache's `native/` folder under its own hash after the source changes; see
+`dpctl cache`), then the new one, and pass both paths. Both must give bit-identical metrics on
+fig7 (checked first); the benchmark prints the median per-pair ratio NEW / OLD of thread CPU
+time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dpctl.core import layout as L
+from dpctl.native import load
+from dpctl.pack import pack
+from dpctl.scenario.loader import load_scenario
+
+FIG7 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "fig7.yaml"
+
+
+def timer(module, inputs):
+    """A function running fig7 once on `module`: (thread CPU s, metrics)."""
+    samples = np.zeros((0, L.N_LOG))
+    events = np.zeros((0, L.N_EVENT))
+    hbuf = np.zeros(10_000)
+
+    def once() -> tuple[float, np.ndarray]:
+        metrics = np.zeros(L.N_METRICS)
+        c0 = time.thread_time()
+        module.simulate_one(inputs.plant, inputs.controller, inputs.settings, inputs.current_t,
+                            inputs.current_speed, inputs.current_direction,
+                            inputs.initial_state, inputs.sensor_noise, samples, events, hbuf,
+                            metrics)
+        return time.thread_time() - c0, metrics
+
+    return once
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("old", type=Path)
+    ap.add_argument("new", type=Path)
+    ap.add_argument("--calls", type=int, default=200, help="calls of each build")
+    args = ap.parse_args()
+    inputs = pack(load_scenario(FIG7))
+    runs = {}
+    for key, path in (("old", args.old), ("new", args.new)):
+        if not path.is_file():
+            sys.exit(f"bench_kernel_ab: {path}: no such file")
+        runs[key] = timer(load(path, path.name.split(".")[0]), inputs)
+    m_old, m_new = runs["old"]()[1], runs["new"]()[1]
+    if not (m_old.view(np.int64) == m_new.view(np.int64)).all():
+        sys.exit("bench_kernel_ab: the two builds give different metrics on fig7")
+    times: dict[str, list[float]] = {"old": [], "new": []}
+    for k in range(args.calls):
+        for key in (("old", "new") if k % 2 == 0 else ("new", "old")):
+            times[key].append(runs[key]()[0])
+    ratios = [n / o for o, n in zip(times["old"], times["new"], strict=True)]
+    print(f"fig7, {args.calls} calls of each build, alternating (thread CPU time):")
+    print(f"  old {statistics.median(times['old']) * 1e3:.2f} ms, "
+          f"new {statistics.median(times['new']) * 1e3:.2f} ms (medians)")
+    print(f"  new / old, median of per-pair ratios: {statistics.median(ratios):.3f} "
+          "(metrics bit-identical)")
+
+
+if __name__ == "__main__":
+    main()
