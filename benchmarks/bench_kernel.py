@@ -68,14 +68,15 @@ def c_seconds(exe: Path, reps: int) -> tuple[list[float], float]:
     return [float(v) for v in out["wall_s_each"].split(",")], cpu
 
 
-def kernel_timer(inputs: KernelInputs):
-    """A function timing one no-log kernel run of `inputs` (compiled or loaded on first call)."""
+def kernel_timer(inputs: KernelInputs, module=None, metrics: np.ndarray | None = None):
+    """A function timing one no-log kernel run of `inputs` on `module` (default: the kernel
+    dpctl selects, compiled or loaded on first call); each run fills `metrics` if given."""
     samples = np.zeros((0, L.N_LOG))
     events = np.zeros((0, L.N_EVENT))
     hbuf = np.zeros(10_000)
-    metrics = np.zeros(L.N_METRICS)
+    metrics = np.zeros(L.N_METRICS) if metrics is None else metrics
 
-    simulate_one = kernel_module().simulate_one
+    simulate_one = (kernel_module() if module is None else module).simulate_one
 
     def once() -> tuple[float, float, int]:
         """(wall s, CPU s of this thread, RK4 sub-steps) of one run."""

@@ -16,10 +16,10 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+from bench_kernel import kernel_timer
 
 from dpctl.core import layout as L
 from dpctl.native import load
@@ -27,24 +27,6 @@ from dpctl.pack import pack
 from dpctl.scenario.loader import load_scenario
 
 FIG7 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "fig7.yaml"
-
-
-def timer(module, inputs):
-    """A function running fig7 once on `module`: (thread CPU s, metrics)."""
-    samples = np.zeros((0, L.N_LOG))
-    events = np.zeros((0, L.N_EVENT))
-    hbuf = np.zeros(10_000)
-
-    def once() -> tuple[float, np.ndarray]:
-        metrics = np.zeros(L.N_METRICS)
-        c0 = time.thread_time()
-        module.simulate_one(inputs.plant, inputs.controller, inputs.settings, inputs.current_t,
-                            inputs.current_speed, inputs.current_direction,
-                            inputs.initial_state, inputs.sensor_noise, samples, events, hbuf,
-                            metrics)
-        return time.thread_time() - c0, metrics
-
-    return once
 
 
 def main() -> None:
@@ -55,18 +37,19 @@ def main() -> None:
     ap.add_argument("--calls", type=int, default=200, help="calls of each build")
     args = ap.parse_args()
     inputs = pack(load_scenario(FIG7))
-    runs = {}
+    runs, metrics = {}, {}
     for key, path in (("old", args.old), ("new", args.new)):
         if not path.is_file():
             sys.exit(f"bench_kernel_ab: {path}: no such file")
-        runs[key] = timer(load(path, path.name.split(".")[0]), inputs)
-    m_old, m_new = runs["old"]()[1], runs["new"]()[1]
-    if not (m_old.view(np.int64) == m_new.view(np.int64)).all():
+        metrics[key] = np.zeros(L.N_METRICS)
+        runs[key] = kernel_timer(inputs, load(path, path.name.split(".")[0]), metrics[key])
+        runs[key]()
+    if not (metrics["old"].view(np.int64) == metrics["new"].view(np.int64)).all():
         sys.exit("bench_kernel_ab: the two builds give different metrics on fig7")
     times: dict[str, list[float]] = {"old": [], "new": []}
     for k in range(args.calls):
         for key in (("old", "new") if k % 2 == 0 else ("new", "old")):
-            times[key].append(runs[key]()[0])
+            times[key].append(runs[key]()[1])  # thread CPU s
     ratios = [n / o for o, n in zip(times["old"], times["new"], strict=True)]
     print(f"fig7, {args.calls} calls of each build, alternating (thread CPU time):")
     print(f"  old {statistics.median(times['old']) * 1e3:.2f} ms, "
