@@ -1,8 +1,8 @@
-"""Sweep throughput: 10,000 fig7-like scenarios of 40 s at 1 kHz (random current direction and
-start pose), with every worker and with one.
+"""Sweep throughput: 10,000 fig7 scenarios of 40 s at 1 kHz, with every worker and with one.
 
     python benchmarks/bench_sweep.py            # all CPUs, then 1 worker
     python benchmarks/bench_sweep.py --n 2000 --skip-one
+    python benchmarks/bench_sweep.py --mix poses --skip-one
 
 Prints wall time, scenarios/s and scenario-steps/s (kernel steps actually integrated per wall
 second, summed over scenarios), and the same against the C yardstick
@@ -12,6 +12,13 @@ same run, before and after the sweep, and the sweep's figure is quoted as a frac
 cores. Target (issue 12): sweep >= 1.5x the C one-core figure (75 % of two C cores). It also
 runs one C process per worker at once, before and after: what the cores really give together
 (two vCPUs of a virtual machine are not twice one).
+
+The mix. A step's cost depends on the mode it is in (outside the goal ball each of the four
+evaluations calls atan2), so the ratio means something only when both do the same work:
+`--mix directions` (the default) varies the current direction alone, uniformly over the circle,
+as the yardstick's batch does. `--mix poses` also draws the start pose (x, y in [-2, 2] m, any
+heading): longer approaches, more steps outside the ball, so fewer steps per second on both
+sides; the yardstick cannot run that mix, and its figure is then only a reference.
 """
 
 from __future__ import annotations
@@ -35,10 +42,14 @@ sweep:
   seed: 2024
   vary:
     current.direction_deg: {{distribution: {{uniform: [0, 360]}}}}
-    initial.x: {{distribution: {{uniform: [-2.0, 2.0]}}}}
-    initial.y: {{distribution: {{uniform: [-2.0, 2.0]}}}}
-    initial.psi_deg: {{distribution: {{uniform: [-180, 180]}}}}
-"""
+{more}"""
+#: what each mix varies besides the current direction
+MIXES = {
+    "directions": "",
+    "poses": "    initial.x: {distribution: {uniform: [-2.0, 2.0]}}\n"
+             "    initial.y: {distribution: {uniform: [-2.0, 2.0]}}\n"
+             "    initial.psi_deg: {distribution: {uniform: [-180, 180]}}\n",
+}
 
 
 def one(sweep_file: Path, out: Path, workers: int, chunk: int | None) -> dict[str, float]:
@@ -91,14 +102,19 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=default_workers())
     ap.add_argument("--chunk-size", type=int, default=None)
     ap.add_argument("--skip-one", action="store_true", help="skip the 1-worker run")
+    ap.add_argument("--mix", choices=sorted(MIXES), default="directions",
+                    help="what varies: the current direction only (as the C batch), or the "
+                         "start pose too")
     args = ap.parse_args()
 
     tmp = Path(tempfile.mkdtemp(prefix="dpctl-bench-sweep-"))
     try:
         f = tmp / "bench.yaml"
-        f.write_text(SWEEP.format(base=ROOT / "scenarios" / "paper" / "fig7.yaml", n=args.n))
-        print(f"bench_sweep: {args.n:,} fig7-like scenarios, 40 s at 1 kHz "
-              f"({args.n * 40_000 / 1e6:.0f} M nominal steps)", flush=True)
+        f.write_text(SWEEP.format(base=ROOT / "scenarios" / "paper" / "fig7.yaml", n=args.n,
+                                  more=MIXES[args.mix]))
+        varied = "current direction" if args.mix == "directions" else "direction and start pose"
+        print(f"bench_sweep: {args.n:,} fig7 scenarios, 40 s at 1 kHz "
+              f"({args.n * 40_000 / 1e6:.0f} M nominal steps), random {varied}", flush=True)
         c_before = c_batch_steps_per_s(tmp)
         c2_before = c_batch_steps_per_s(tmp, args.workers)
         results = [one(f, tmp / "all", args.workers, args.chunk_size)]
@@ -116,8 +132,11 @@ def main() -> int:
             ratio = best / c
             print(f"C yardstick one-core batch: {c_before / 1e6:.2f} M before, "
                   f"{c_after / 1e6:.2f} M after the sweep (scenario-steps/s)")
+            verdict = "met" if ratio >= SWEEP_TARGET else "NOT met"
+            if args.mix != "directions":
+                verdict = "not comparable: the C batch varies the direction only"
             print(f"sweep / C one core = {ratio:.2f}x = {ratio / 2:.0%} of two C cores "
-                  f"(target >= {SWEEP_TARGET}x: {'met' if ratio >= SWEEP_TARGET else 'NOT met'})")
+                  f"(target >= {SWEEP_TARGET}x: {verdict})")
         if c2_before is not None and c2_after is not None and c_before and c_after:
             c2 = 0.5 * (c2_before + c2_after)
             print(f"C yardstick, {args.workers} processes at once: {c2_before / 1e6:.2f} M before, "

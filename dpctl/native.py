@@ -225,8 +225,10 @@ def _compile_and_link(cc: Any, build_dir: str) -> None:
 
 def _compile(out_dir: Path, name: str) -> None:
     """The child's work: compile the kernel's entry points into `out_dir/name*.so`."""
+    from dpctl import stack_chunks
     from dpctl.startup import import_numba_without_blas_probe
 
+    stack_chunks.install(out_dir)  # a third less wall time; see its module
     import_numba_without_blas_probe()
     import numba.pycc.compiler as pycc_compiler
     from numba.pycc import CC
