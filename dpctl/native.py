@@ -226,25 +226,15 @@ def _compile_and_link(cc: Any, build_dir: str) -> None:
 def _compile(out_dir: Path, name: str) -> None:
     """The child's work: compile the kernel's entry points into `out_dir/name*.so`."""
     from dpctl import stack_chunks
-    from dpctl.startup import import_numba_without_blas_probe
 
-    stack_chunks.install(out_dir)  # a third less wall time; see its module
-    import_numba_without_blas_probe()
-    import numba.pycc.compiler as pycc_compiler
-    from numba.pycc import CC
-
-    setattr(pycc_compiler, "Flags", _kernel_flags())  # noqa: B010  (pycc reads its global)
-    entry_points = _entry_points()
     with tempfile.TemporaryDirectory(prefix=".build-", dir=out_dir) as tmp:
+        stack_chunks.install(Path(tmp))  # a fifth less wall time; see its module
         # pycc's toolchain probes the compiler in temporary folders it never removes: make
         # them here, so that they go with this one (this is the build's own process)
         tempfile.tempdir = tmp
         os.environ["TMPDIR"] = tmp
-        cc = CC(name)
+        cc = _pycc(name)
         cc.output_dir = tmp
-        cc.target_cpu = "host"
-        for symbol, signature in EXPORTS.items():
-            cc.export(symbol, signature)(entry_points[symbol])
         build_dir = os.path.join(tmp, "objects")
         os.mkdir(build_dir)
         try:
@@ -253,6 +243,23 @@ def _compile(out_dir: Path, name: str) -> None:
             cc.compile()
         os.replace(Path(tmp) / cc.output_file,
                    out_dir / (name + importlib.machinery.EXTENSION_SUFFIXES[0]))
+
+
+def _pycc(name: str) -> Any:
+    """pycc's compiler object for module `name`, with the kernel's flags and entry points."""
+    from dpctl.startup import import_numba_without_blas_probe
+
+    import_numba_without_blas_probe()
+    import numba.pycc.compiler as pycc_compiler
+    from numba.pycc import CC
+
+    setattr(pycc_compiler, "Flags", _kernel_flags())  # noqa: B010  (pycc reads its global)
+    entry_points = _entry_points()
+    cc = CC(name)
+    cc.target_cpu = "host"
+    for symbol, signature in EXPORTS.items():
+        cc.export(symbol, signature)(entry_points[symbol])
+    return cc
 
 
 # -- which kernel this process calls ------------------------------------------------------------
