@@ -3,8 +3,9 @@
 Why: since Python 3.11 an interpreter keeps its frames in 16 KiB chunks that it maps with
 ``mmap`` when a call goes deeper than the current chunk and unmaps as soon as the call returns.
 numba's compiler recurses up and down across such a boundary all the time: building the native
-kernel made about 1.1 million ``mmap``/``munmap`` pairs and as many page faults, a third of the
-build's wall time on a 2-core machine (76 s against 52 s with this cache).
+kernel made about 1.1 million ``mmap``/``munmap`` pairs and 1.3 million page faults, about a
+fifth of the build's wall time on a 2-core machine (69 s against 54 s with this cache, in one
+run of `benchmarks/bench_build.py`).
 
 How: CPython takes that memory from its arena allocator (``PyObject_SetArenaAllocator``, a
 public C API). `install` compiles a ten-line C wrapper around the current allocator that keeps

@@ -3,6 +3,7 @@ faults of CPython unmapping and remapping frame chunks, changes no result, and f
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
 import subprocess
@@ -53,11 +54,20 @@ def test_the_cache_removes_the_page_faults_of_frame_chunks(tmp_path: Path) -> No
     assert not list(tmp_path.iterdir()), "the wrapper's scratch files were left behind"
 
 
+def _allocator() -> tuple[int | None, int | None]:
+    """This process's arena allocator functions, as addresses."""
+    current = stack_chunks._Arena()
+    ctypes.pythonapi.PyObject_GetArenaAllocator(ctypes.byref(current))
+    return current.alloc, current.free
+
+
 def test_no_compiler_leaves_the_allocator_alone(tmp_path: Path,
                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(stack_chunks, "_library", None)
     monkeypatch.setattr(stack_chunks, "_compiler", lambda: None)
+    before = _allocator()
     assert stack_chunks.install(tmp_path) is False
+    assert _allocator() == before
 
 
 def test_a_failing_compiler_leaves_the_allocator_alone(tmp_path: Path,
@@ -65,7 +75,9 @@ def test_a_failing_compiler_leaves_the_allocator_alone(tmp_path: Path,
     monkeypatch.setattr(stack_chunks, "_library", None)
     monkeypatch.setattr(stack_chunks, "_compiler", lambda: ["false"])
     monkeypatch.delenv(stack_chunks.ENV_VAR, raising=False)
+    before = _allocator()
     assert stack_chunks.install(tmp_path) is False
+    assert _allocator() == before
     assert not list(tmp_path.iterdir())
 
 
