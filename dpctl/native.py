@@ -228,7 +228,7 @@ def _compile(out_dir: Path, name: str) -> None:
     from dpctl import stack_chunks
 
     with tempfile.TemporaryDirectory(prefix=".build-", dir=out_dir) as tmp:
-        stack_chunks.install(Path(tmp))  # a fifth less wall time; see its module
+        stack_chunks.install(Path(tmp))  # less system time; see its module
         # pycc's toolchain probes the compiler in temporary folders it never removes: make
         # them here, so that they go with this one (this is the build's own process)
         tempfile.tempdir = tmp

@@ -2,10 +2,10 @@
 
 Why: since Python 3.11 an interpreter keeps its frames in 16 KiB chunks that it maps with
 ``mmap`` when a call goes deeper than the current chunk and unmaps as soon as the call returns.
-numba's compiler recurses up and down across such a boundary all the time: building the native
-kernel made about 1.1 million ``mmap``/``munmap`` pairs and 1.3 million page faults, about a
-fifth of the build's wall time on a 2-core machine (69 s against 54 s with this cache, in one
-run of `benchmarks/bench_build.py`).
+numba's compiler recurses up and down across such a boundary all the time: a build of the
+native kernel made 0.6 to 1.3 million page faults (as many ``mmap``/``munmap`` pairs), 6 to 14 s
+of system time on a 2-core machine; with this cache 0.15 million and 1 s
+(`benchmarks/bench_build.py` builds with and without it).
 
 How: CPython takes that memory from its arena allocator (``PyObject_SetArenaAllocator``, a
 public C API). `install` compiles a ten-line C wrapper around the current allocator that keeps

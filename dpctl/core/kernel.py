@@ -372,11 +372,28 @@ def moved(s: State, h: float, d: State) -> State:
 @njit(cache=True, error_model="numpy", inline="always")
 def rk4(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment, hold: Hold,
         k1: State) -> State:
-    """One classical RK4 step of length h with the discrete state frozen; k1 = s' given."""
+    """One classical RK4 step of length h with the discrete state frozen; k1 = s' given.
+
+    The three stages share one call site of the closed loop: numba compiles every inlined site
+    anew, with all that the callee inlines in turn. Three sites made the native build about a
+    third longer (54 s against 39 s here) for the same speed; one site for the end point's
+    evaluation too is 3-5 % slower (`benchmarks/bench_kernel_ab.py`)."""
     h2 = 0.5 * h
-    a = closed_loop(P, C, t + h2, moved(s, h2, k1), mode, seg, hold).d
-    b = closed_loop(P, C, t + h2, moved(s, h2, a), mode, seg, hold).d
-    c = closed_loop(P, C, t + h, moved(s, h, b), mode, seg, hold).d
+    a = b = c = k1
+    for j in range(3):
+        if j == 0:
+            t_j, s_j = t + h2, moved(s, h2, k1)
+        elif j == 1:
+            t_j, s_j = t + h2, moved(s, h2, a)
+        else:
+            t_j, s_j = t + h, moved(s, h, b)
+        d = closed_loop(P, C, t_j, s_j, mode, seg, hold).d
+        if j == 0:
+            a = d
+        elif j == 1:
+            b = d
+        else:
+            c = d
     h6 = h / 6.0
     return State(
         s.x + h6 * (k1.x + 2.0 * (a.x + b.x) + c.x),
