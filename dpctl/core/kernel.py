@@ -379,15 +379,10 @@ def rk4(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment, hold: Hold
     third longer (54 s against 39 s here) for the same speed; one site for the end point's
     evaluation too is 3-5 % slower (`benchmarks/bench_kernel_ab.py`)."""
     h2 = 0.5 * h
-    a = b = c = k1
-    for j in range(3):
-        if j == 0:
-            t_j, s_j = t + h2, moved(s, h2, k1)
-        elif j == 1:
-            t_j, s_j = t + h2, moved(s, h2, a)
-        else:
-            t_j, s_j = t + h, moved(s, h, b)
-        d = closed_loop(P, C, t_j, s_j, mode, seg, hold).d
+    a = b = c = d = k1
+    for j in range(3):  # stage j starts from s along the previous stage's derivative d
+        h_j = h2 if j < 2 else h
+        d = closed_loop(P, C, t + h_j, moved(s, h_j, d), mode, seg, hold).d
         if j == 0:
             a = d
         elif j == 1:
