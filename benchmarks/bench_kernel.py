@@ -1,20 +1,26 @@
 """Kernel speed on the paper's fig7 against the C yardstick, and the whole-process `dpctl run`.
 
-Run: python benchmarks/bench_kernel.py [--rounds N] [--skip-process]
+Run: python benchmarks/bench_kernel.py [--pairs N] [--rounds N] [--skip-process]
      DPCTL_KERNEL=jit python benchmarks/bench_kernel.py   # numba's JIT instead of the native module
 
 The C yardstick (benchmarks/yardstick/refsim.c, plain C99 RK4 of the same model without event
 location or logs: a lower bound) is built with `gcc -std=c99 -O2 -ffp-contract=off` into a
-temporary directory when gcc is present. dpctl's kernel (fig7, 40 s at 1 kHz, no log) and the C
-binary are timed interleaved, round after round, and the medians compared: the machine is noisy,
-only the ratio measured in one run means anything; the CPU-time ratio (thread CPU time of the
-kernel, rusage of the C process) is the one that holds up on a loaded machine. Target (issue 12):
-kernel <= 1.25x the C time.
+temporary directory when gcc is present, twice: as its command-line program, and as a shared
+library whose one function runs fig7 as `refsim scenario=fig7 dt=1e-3` does.
+
+The headline ratio is call by call: dpctl's kernel (fig7, 40 s at 1 kHz, no log) and the C
+library's run alternate in this one thread, the order swapped every pair, and the median of the
+per-pair ratios of thread CPU time is compared with the target. On a noisy virtual machine,
+where separate runs of the same thing differ by 2x minutes apart, this is the figure that holds
+still. The older figure follows it: rounds of kernel runs against the C program's repetitions
+(its own loop timer, and its process CPU from rusage). Target (issue 12): kernel <= 1.25x the C
+time.
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import resource
 import shutil
 import statistics
@@ -56,6 +62,63 @@ def yardstick_output(exe: Path, *args: str) -> dict[str, str]:
     """key=value lines of one refsim run."""
     out = subprocess.run([str(exe), *args], check=True, capture_output=True, text=True).stdout
     return dict(line.split("=", 1) for line in out.splitlines() if "=" in line)
+
+
+#: the C library's source: refsim.c itself, with its `main` renamed and one entry point added
+LIBRARY_SOURCE = """
+#define main refsim_command_line
+#include "refsim.c"
+/* one fig7 run at step dt, as `refsim scenario=fig7 dt=...` does it; returns its steps */
+long refsim_fig7(double dt)
+{
+    Config c;
+    Metrics m;
+    set_scenario(&c, "fig7");
+    c.dt = dt;
+    run(&c, &m, NULL);
+    return m.steps;
+}
+"""
+
+
+def build_yardstick_library(tmp: Path) -> ctypes.CDLL | None:
+    """refsim.c as a shared library with `refsim_fig7`; None (and say why) if it cannot be."""
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        return None
+    src, lib = tmp / "refsim_lib.c", tmp / "librefsim.so"
+    src.write_text(LIBRARY_SOURCE, encoding="utf-8")
+    cmd = [gcc, "-std=c99", "-O2", "-ffp-contract=off", "-shared", "-fPIC",
+           f"-I{YARDSTICK.parent}", "-o", str(lib), str(src), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        print(f"C yardstick library: build failed ({res.stderr.strip()[:200]})", flush=True)
+        return None
+    library = ctypes.CDLL(str(lib))
+    library.refsim_fig7.argtypes = [ctypes.c_double]
+    library.refsim_fig7.restype = ctypes.c_long
+    return library
+
+
+def paired_ratios(once, library: ctypes.CDLL, pairs: int) -> list[float]:
+    """Kernel CPU / C CPU (thread CPU time) of `pairs` pairs of calls, the order swapped every
+    pair, both in this thread."""
+
+    def c_once() -> float:
+        c0 = time.thread_time()
+        library.refsim_fig7(1e-3)
+        return time.thread_time() - c0
+
+    ratios = []
+    for k in range(pairs):
+        if k % 2 == 0:
+            kernel_cpu = once()[1]
+            c_cpu = c_once()
+        else:
+            c_cpu = c_once()
+            kernel_cpu = once()[1]
+        ratios.append(kernel_cpu / c_cpu)
+    return ratios
 
 
 def c_seconds(exe: Path, reps: int) -> tuple[list[float], float]:
@@ -105,6 +168,8 @@ def process_seconds(repeats: int) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--pairs", type=int, default=100,
+                    help="kernel and C calls alternated in one thread (default 100)")
     ap.add_argument("--rounds", type=int, default=10, help="interleaved rounds (default 10)")
     ap.add_argument("--per-round", type=int, default=5, help="runs of each per round")
     ap.add_argument("--skip-process", action="store_true", help="skip the whole-process timing")
@@ -118,6 +183,15 @@ def main() -> None:
     print(f"kernel: {kind}; first call (build, compile or load): "
           f"{time.perf_counter() - t0:.2f} s")
     with tempfile.TemporaryDirectory(prefix="dpctl-bench-") as tmp:
+        library = build_yardstick_library(Path(tmp))
+        if library is not None:
+            library.refsim_fig7(1e-3)
+            ratios = paired_ratios(once, library, args.pairs)
+            q1, median, q3 = statistics.quantiles(ratios, n=4)
+            print(f"kernel / C, call by call in one thread ({len(ratios)} pairs, thread CPU "
+                  f"time): median {median:.2f}x, quartiles {q1:.2f}x-{q3:.2f}x (target <= "
+                  f"{KERNEL_TARGET}x: {'met' if median <= KERNEL_TARGET else 'NOT met'})",
+                  flush=True)
         exe = build_yardstick(Path(tmp))
         k_wall: list[float] = []
         k_cpu: list[float] = []
