@@ -100,25 +100,31 @@ def build_yardstick_library(tmp: Path) -> ctypes.CDLL | None:
     return library
 
 
-def paired_ratios(once, library: ctypes.CDLL, pairs: int) -> list[float]:
-    """Kernel CPU / C CPU (thread CPU time) of `pairs` pairs of calls, the order swapped every
-    pair, both in this thread."""
+def alternate(first, second, pairs: int) -> tuple[list[float], list[float]]:
+    """The results (CPU seconds) of `pairs` calls of each of two timed functions, called
+    alternately in this thread, the order swapped every pair: on a noisy machine the one
+    comparison that holds still."""
+    a: list[float] = []
+    b: list[float] = []
+    for k in range(pairs):
+        if k % 2 == 0:
+            a.append(first())
+            b.append(second())
+        else:
+            b.append(second())
+            a.append(first())
+    return a, b
 
-    def c_once() -> float:
+
+def c_timer(library: ctypes.CDLL):
+    """A function timing one fig7 run of the C library (thread CPU seconds)."""
+
+    def once() -> float:
         c0 = time.thread_time()
         library.refsim_fig7(1e-3)
         return time.thread_time() - c0
 
-    ratios = []
-    for k in range(pairs):
-        if k % 2 == 0:
-            kernel_cpu = once()[1]
-            c_cpu = c_once()
-        else:
-            c_cpu = c_once()
-            kernel_cpu = once()[1]
-        ratios.append(kernel_cpu / c_cpu)
-    return ratios
+    return once
 
 
 def c_seconds(exe: Path, reps: int) -> tuple[list[float], float]:
@@ -186,7 +192,8 @@ def main() -> None:
         library = build_yardstick_library(Path(tmp))
         if library is not None:
             library.refsim_fig7(1e-3)
-            ratios = paired_ratios(once, library, args.pairs)
+            kernel_cpu, c_cpu = alternate(lambda: once()[1], c_timer(library), args.pairs)
+            ratios = [k / c for k, c in zip(kernel_cpu, c_cpu, strict=True)]
             q1, median, q3 = statistics.quantiles(ratios, n=4)
             print(f"kernel / C, call by call in one thread ({len(ratios)} pairs, thread CPU "
                   f"time): median {median:.2f}x, quartiles {q1:.2f}x-{q3:.2f}x (target <= "

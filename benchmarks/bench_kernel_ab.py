@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from bench_kernel import kernel_timer
+from bench_kernel import alternate, kernel_timer
 
 from dpctl.core import layout as L
 from dpctl.native import load
@@ -46,11 +46,9 @@ def main() -> None:
         runs[key]()
     if not (metrics["old"].view(np.int64) == metrics["new"].view(np.int64)).all():
         sys.exit("bench_kernel_ab: the two builds give different metrics on fig7")
-    times: dict[str, list[float]] = {"old": [], "new": []}
-    for k in range(args.calls):
-        for key in (("old", "new") if k % 2 == 0 else ("new", "old")):
-            times[key].append(runs[key]()[1])  # thread CPU s
-    ratios = [n / o for o, n in zip(times["old"], times["new"], strict=True)]
+    old, new = alternate(lambda: runs["old"]()[1], lambda: runs["new"]()[1], args.calls)
+    times = {"old": old, "new": new}  # thread CPU s
+    ratios = [n / o for o, n in zip(old, new, strict=True)]
     print(f"fig7, {args.calls} calls of each build, alternating (thread CPU time):")
     print(f"  old {statistics.median(times['old']) * 1e3:.2f} ms, "
           f"new {statistics.median(times['new']) * 1e3:.2f} ms (medians)")

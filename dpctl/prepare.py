@@ -14,9 +14,9 @@ from typing import Any, TextIO
 
 from dpctl import cache, native
 
-#: what the notice says a first build takes: numba's compile (43-56 s of CPU on a slow, loaded
-#: 2-core machine; 12-13 s on an idle faster one before the main loop got its own step) plus
-#: pycc's C helpers, compiled on the other core meanwhile (72 s in all on the slow machine)
+#: what the notice says a first build takes: numba's compile plus pycc's C helpers, compiled on
+#: the other core meanwhile (33-47 s in all on a slow, noisy 2-core machine,
+#: `benchmarks/bench_build.py`; numba's JIT alone when the build fails)
 COMPILE_ESTIMATE = "20 to 90 s on a 2-core machine"
 
 
