@@ -20,6 +20,8 @@ from dpctl import __version__
 from dpctl.errors import InputError, Problem
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+#: exit code after Ctrl-C (128 + SIGINT, as a shell reports it)
+EXIT_INTERRUPTED = 130
 
 HELP = f"""dpctl {__version__}: dynamic positioning of an underactuated marine
 vehicle under current, with the hybrid controller of Panagou & Kyriakopoulos.
@@ -652,10 +654,11 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else EXIT_INTERNAL
     except KeyboardInterrupt:
-        err("interrupted")
-        code = 130
+        code = EXIT_INTERRUPTED
     except Exception as exc:
         code = _other_error(exc, debug)
+    if code == EXIT_INTERRUPTED:  # Ctrl-C, whether typer turned it into an exit code or not
+        err("interrupted")
     try:
         sys.stdout.flush()
     except BrokenPipeError:
@@ -674,8 +677,7 @@ def _other_error(exc: Exception, debug: bool) -> int:
         report_problems([usage_problem(exc)], hint)
         return EXIT_INPUT
     if type(exc).__name__ == "Abort":
-        err("aborted")
-        return 130
+        return EXIT_INTERRUPTED
     if debug:
         traceback.print_exc()
     err(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)")

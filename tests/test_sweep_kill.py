@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
+import pytest
 
 from dpctl.sweep.engine import run_sweep
 from dpctl.sweep.load import load_sweep
@@ -93,3 +94,35 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path: Path) -> None
     assert resumed.num_rows == 216
     assert resumed["index"].to_pylist() == list(range(216))  # no lost, no duplicated rows
     assert tables_equal(resumed, ref.table)
+
+
+@pytest.mark.parametrize(("to_group", "delay_s"), [(False, 0.0), (True, 0.0), (True, 0.5)])
+def test_ctrl_c_while_the_workers_start_leaves_no_traceback(tmp_path: Path, to_group: bool,
+                                                            delay_s: float) -> None:
+    """SIGINT as soon as the pool's forkserver exists (the parent then waits for it to fork the
+    first worker), to the parent alone or, as a terminal's Ctrl-C, to the whole process group:
+    exit 130 with one line, no worker traceback, no leaked semaphores, no process left."""
+    f = tmp_path / "kill.yaml"
+    f.write_text(SWEEP)
+    cmd = [sys.executable, "-c", "from dpctl.cli import entry; entry()", "sweep", str(f),
+           "--out", str(tmp_path / "out"), "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None and not descendants(proc.pid):
+        time.sleep(0.005)
+    time.sleep(delay_s)
+    family = descendants(proc.pid)
+    assert family and proc.poll() is None, "the sweep ended before its pool started"
+    if to_group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)  # EOF once every process holding stderr is gone
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "leaked" not in err, err
+    assert err.strip().endswith("interrupted"), err
+    t0 = time.monotonic()
+    while any(_alive(p) for p in family) and time.monotonic() - t0 < 10:
+        time.sleep(0.1)
+    assert not [p for p in family if _alive(p)]

@@ -142,7 +142,8 @@ def run_pool(tasks: Iterable[Task], layout: AxisLayout, workers: int
                 if task is None:
                     more = False
                 else:
-                    pending.add(ex.submit(run_task, task, layout))
+                    with _sigint_deferred():  # a submit may start a worker
+                        pending.add(ex.submit(run_task, task, layout))
             if not pending:
                 break
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -157,7 +158,40 @@ def run_pool(tasks: Iterable[Task], layout: AxisLayout, workers: int
             for p in procs:
                 with contextlib.suppress(Exception):
                     p.terminate()
-        ex.shutdown(wait=ok, cancel_futures=True)
+        with _sigint_deferred():  # a second Ctrl-C must not leave workers or semaphores behind
+            ex.shutdown(wait=True, cancel_futures=True)
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """Ctrl-C held back while a worker process starts or the pool stops, raised on exit.
+
+    Interrupted while it waits for the forkserver, the parent would exit without knowing the
+    worker's pid: the worker then starts with its pool's semaphores already removed and prints
+    a traceback, and the resource tracker warns of leaked semaphores. Python runs signal
+    handlers in the main thread only, so a handler that just takes note holds the interrupt
+    back whichever thread the signal reached. SIGINT is blocked in this thread too, as the
+    standard library does when it starts its resource tracker: a process started here (the
+    forkserver, a spawned worker) inherits the mask, so a terminal's Ctrl-C, which reaches the
+    whole process group, cannot interrupt its interpreter's start-up either.
+    """
+    import signal
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    mask = getattr(signal, "pthread_sigmask", None)
+    blocked = mask(signal.SIG_BLOCK, {signal.SIGINT}) if mask is not None else None
+    try:
+        yield
+    finally:
+        if mask is not None:
+            mask(signal.SIG_SETMASK, blocked)  # a pending SIGINT is noted here
+        signal.signal(signal.SIGINT, signal.default_int_handler if previous is None else previous)
+    if caught:
+        raise KeyboardInterrupt
 
 
 def dask_client(address: str | None, scheduler_file: str | None, workers: int) -> tuple[Any, Any]:
