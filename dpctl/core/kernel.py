@@ -51,6 +51,11 @@ INV_TWO_PI = 1.0 / TWO_PI
 MAX_HALVINGS = 64
 TOL_ULPS = 4.0
 EPS = 2.220446049250313e-16  # float64 machine epsilon
+#: an integer 0 that numba types as int64, not as the literal 0: a counter started at a literal
+#: (or a literal argument) makes numba compile the function it is passed to twice, once for
+#: Literal[int](0) while it infers the counter's type and once for int64 (3 s for
+#: control_sample alone)
+ZERO = np.int64(0)
 #: lengths of the plant and controller vectors, as compile-time constants
 N_PLANT = L.N_PLANT
 N_CTRL = L.N_CTRL
@@ -550,8 +555,8 @@ def apply_jump(C, D, t, xm, ym, psim, kcb, ksb, x, y, psi, timing, continuous, e
                 D[L.D_N_H] = n_h + 1
         metrics[L.M_SWITCHES] += 1.0
         metrics[L.M_TRANSITIONS + 3 * (sigma - 1) + new_sigma - 1] += 1.0
-        record_event(events, D, metrics, t, L.KIND_MODE, sigma, new_sigma, reg, x, y, psi, pos,
-                     timing)
+        record_event(events, D, metrics, t, L.KIND_MODE, float(sigma), float(new_sigma), reg,
+                     x, y, psi, pos, timing)  # floats, as the sign flips' (one compiled copy)
     if new_sigma == 1:
         ns1 = sgn(xm * math.cos(psim) + ym * math.sin(psim))
         px, py, _ = dipole_moment(C, kcb, ksb)
@@ -736,7 +741,7 @@ def heapsort(a, n: int) -> None:
         sift_down(a, start, n - 1)
     for end in range(n - 1, 0, -1):
         a[0], a[end] = a[end], a[0]
-        sift_down(a, 0, end - 1)
+        sift_down(a, ZERO, end - 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -830,7 +835,7 @@ def simulate_one(P_arr, C_arr, S, cur_t, cur_v, cur_b, y0, noise, samples, event
     ring = np.full(cap, -math.inf)  # times of the last `cap` located events (Zeno guard)
     ring_pos = 0
 
-    i_seg = 0
+    i_seg = ZERO
     seg = schedule_segment(cur_t, cur_v, cur_b, i_seg, linear)
     s = State(y0[0], y0[1], y0[2], y0[3], y0[4], y0[5])
     kcb, ksb = known_direction(C, 0.0, seg)
@@ -844,12 +849,12 @@ def simulate_one(P_arr, C_arr, S, cur_t, cur_v, cur_b, y0, noise, samples, event
     run = Running(0, 0.0, 0.0, 0.0, pos, pos, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0,
                   math.inf)
 
-    j_sample = 0
+    j_sample = ZERO
     next_sample = 0.0 if sampled else math.inf
     hold = Hold(sampled, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     meas = (s.x, s.y, s.psi)  # the controller's last measured pose (sampled control)
     f_ok = False
-    ev_filled = 0
+    ev_filled = ZERO
     n_samples = 0
     status = L.STATUS_OK
     t = 0.0
