@@ -52,9 +52,9 @@ EXPORTS = {
 }
 #: a build that takes longer than this is abandoned (it normally takes 15-40 s)
 BUILD_TIMEOUT_S = 900.0
-#: the files (under the dpctl package) the built module's code comes from: the kernel's source
-#: and this file, which says how it is built
-SOURCES = ("core/kernel.py", "core/layout.py", "native.py")
+#: the files (under the dpctl package) the built module's code comes from: the kernel's source,
+#: this file, which says how it is built, and the build's changes to numba's inliner
+SOURCES = ("core/kernel.py", "core/layout.py", "native.py", "inline_cache.py")
 
 
 class NativeBuildError(RuntimeError):
@@ -247,9 +247,11 @@ def _compile(out_dir: Path, name: str) -> None:
 
 def _pycc(name: str) -> Any:
     """pycc's compiler object for module `name`, with the kernel's flags and entry points."""
+    from dpctl import inline_cache
     from dpctl.startup import import_numba_without_blas_probe
 
     import_numba_without_blas_probe()
+    inline_cache.install()  # less compile time; see its module
     import numba.pycc.compiler as pycc_compiler
     from numba.pycc import CC
 
