@@ -440,11 +440,26 @@ def sweep(
     """Run a grid or Monte Carlo sweep; print the pass rate and worst cases."""
     from dpctl.sweep.command import sweep_command
 
-    raise typer.Exit(sweep_command(
-        file, out, workers=workers, backend=backend, address=address,
-        scheduler_file=scheduler_file, resume=resume, require_pass_rate=require_pass_rate,
-        log_failures=log_failures, chunk_size=chunk_size, emit_scenario=emit_scenario,
-        quiet=quiet, echo=echo))
+    try:
+        code = sweep_command(
+            file, out, workers=workers, backend=backend, address=address,
+            scheduler_file=scheduler_file, resume=resume, require_pass_rate=require_pass_rate,
+            log_failures=log_failures, chunk_size=chunk_size, emit_scenario=emit_scenario,
+            quiet=quiet, echo=echo)
+    except (KeyboardInterrupt, SystemExit) as exc:
+        if isinstance(exc, KeyboardInterrupt) or exc.code in _signal_exit_codes():
+            _say_how_to_resume(out)
+        raise
+    raise typer.Exit(code)
+
+
+def _say_how_to_resume(out: Path | None) -> None:
+    """After a Ctrl-C or SIGTERM: what an interrupted sweep kept, and how to go on."""
+    chunks = out / "chunks" if out is not None else None
+    n_done = len(list(chunks.glob("chunk-*.parquet"))) if chunks and chunks.is_dir() else 0
+    if n_done:
+        err(f"{n_done} finished chunk{'s' if n_done != 1 else ''} kept in {out}: the same "
+            "command with --resume goes on from there")
 
 
 @app.command()
@@ -579,6 +594,12 @@ TERMINATING = ("SIGTERM", "SIGHUP", "SIGQUIT")
 
 def _on_sigterm(signum: int, frame: Any) -> None:
     raise SystemExit(128 + signum)
+
+
+def _signal_exit_codes() -> set[int]:
+    """The exit codes `_on_sigterm` gives, and Ctrl-C's."""
+    sigs = [getattr(signal, name) for name in TERMINATING if hasattr(signal, name)]
+    return {EXIT_INTERRUPTED, *(128 + sig for sig in sigs)}
 
 
 def _install_signal_handlers() -> None:

@@ -126,3 +126,33 @@ def test_ctrl_c_while_the_workers_start_leaves_no_traceback(tmp_path: Path, to_g
     while any(_alive(p) for p in family) and time.monotonic() - t0 < 10:
         time.sleep(0.1)
     assert not [p for p in family if _alive(p)]
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupted_sweep_says_what_it_kept_and_how_to_go_on(tmp_path: Path, sig: int,
+                                                              code: int) -> None:
+    """Ctrl-C or SIGTERM part-way: the exit code of the signal, and a line that counts the
+    finished chunks kept in --out and names --resume; then --resume finishes the sweep."""
+    f = tmp_path / "kill.yaml"
+    f.write_text(SWEEP)
+    out = tmp_path / "out"
+    cmd = [*CLI, "sweep", str(f), "--out", str(out), "--workers", "2", "--chunk-size", "4",
+           "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    chunks = out / "chunks"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if chunks.is_dir() and len(list(chunks.glob("chunk-*.parquet"))) >= 4:
+            break
+        time.sleep(0.01)
+    assert proc.poll() is None, "the sweep finished before it could be interrupted"
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert "Traceback" not in err, err
+    kept = len(list(chunks.glob("chunk-*.parquet")))
+    assert f"{kept} finished chunks kept in {out}" in err, err
+    assert "--resume" in err, err
+    res = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert pq.read_table(out / "results.parquet").num_rows == 216
