@@ -115,7 +115,8 @@ def install() -> bool:
     inline_ir = _one_memo_inline_ir(worker, inline_closurecall)
     if inline_ir is None or not hasattr(worker, "run_untyped_passes"):
         return False
-    worker.inline_ir = inline_ir
-    worker.run_untyped_passes = _kept_front_end(worker.run_untyped_passes)
+    setattr(worker, "inline_ir", inline_ir)  # noqa: B010  (a method of numba's class)
+    setattr(worker, "run_untyped_passes",  # noqa: B010
+            _kept_front_end(worker.run_untyped_passes))
     _installed = True
     return True
