@@ -8,14 +8,17 @@ two things whose cost grows faster than the kernel:
   helpers, recursively), although the result depends on the helper alone;
 - it copies the helper's IR block by block, each block with a fresh ``copy.deepcopy`` memo, so
   the variable scope that all blocks share (every variable of the helper) is copied once per
-  block: blocks times variables.
+  block: blocks times variables; and it does so twice, the second copy only to return an
+  unchanged original, which numba's callers drop (numba issue #8989, numba-cuda #689).
 
-About a sixth of the kernel's first compile went into the two (`benchmarks/bench_build.py`
-builds with and without this). Here the front end's result is kept per helper, and each inline
-site gets it under a fresh function identity, which is what names the inlined variables; the
-copy uses one memo for all the blocks of one IR, so the copy has one scope, as the original
-does. The IR that reaches type inference is the same apart from variable names, so the kernel
-compiles to the same arithmetic (the tests compare every result bit for bit with the JIT's).
+Here the front end's result is kept per helper, and each inline site gets it under a fresh
+function identity, which is what names the inlined variables; the copy uses one memo for all
+the blocks of one IR, so the copy has one scope, as the original does; and the IR as it came
+in, which is not changed, is returned as the original. The IR that reaches type inference is
+the same apart from variable names, so the kernel compiles to the same arithmetic (the tests
+compare every result bit for bit with the JIT's). numba's JIT compile of the kernel takes about
+a sixth less time, the native build about a twentieth (`benchmarks/bench_build.py` builds with
+and without this).
 
 `install` changes numba's ``InlineWorker`` for the rest of the process, and only where numba's
 source is the one this was written against; elsewhere it leaves numba alone and returns False.
@@ -27,14 +30,17 @@ from __future__ import annotations
 
 import inspect
 import os
-import textwrap
 from typing import Any
 
 #: the environment variable that turns the shortcut off ("0")
 ENV_VAR = "DPCTL_INLINE_CACHE"
 
-#: numba's copy of a callee's IR in ``InlineWorker.inline_ir`` (numba 0.57 to 0.61 and later)
-_COPY_PER_BLOCK = """\
+#: the edits to numba's ``InlineWorker.inline_ir`` (numba 0.68's text, as in its source file):
+#: copy a callee's IR with one memo for all its blocks; return the callee's IR as it came in
+#: (it is not changed: the first thing done is the copy) as the unchanged original, instead of
+#: a second copy (both of numba's callers drop it)
+_EDITS = (
+    ("""\
         def copy_ir(the_ir):
             kernel_copy = the_ir.copy()
             kernel_copy.blocks = {}
@@ -42,8 +48,7 @@ _COPY_PER_BLOCK = """\
                 new_block = copy.deepcopy(the_ir.blocks[block_label])
                 kernel_copy.blocks[block_label] = new_block
             return kernel_copy
-"""
-_COPY_ONE_MEMO = """\
+""", """\
         def copy_ir(the_ir):
             kernel_copy = the_ir.copy()
             kernel_copy.blocks = {}
@@ -52,7 +57,20 @@ _COPY_ONE_MEMO = """\
                 new_block = copy.deepcopy(the_ir.blocks[block_label], memo)
                 kernel_copy.blocks[block_label] = new_block
             return kernel_copy
-"""
+"""),
+    ("""\
+        callee_ir = copy_ir(callee_ir)
+""", """\
+        callee_ir_original = callee_ir
+        callee_ir = copy_ir(callee_ir)
+"""),
+    ("""\
+        # save an unmutated copy of the callee_ir to return
+        callee_ir_original = copy_ir(callee_ir)
+""", """\
+        # callee_ir_original: the callee's IR as it came in, unchanged
+"""),
+)
 
 _installed = False
 
@@ -62,22 +80,22 @@ def enabled() -> bool:
     return os.environ.get(ENV_VAR, "1").strip() != "0"
 
 
-def _one_memo_inline_ir(worker_class: Any, module: Any) -> Any | None:
-    """numba's ``inline_ir`` with the one-memo copy, or None if its source is not the known
-    one."""
+def _edited_inline_ir(worker_class: Any, module: Any) -> Any | None:
+    """numba's ``inline_ir`` with `_EDITS`, or None if its source is not the known one."""
     try:
         lines, first_line = inspect.getsourcelines(worker_class.inline_ir)
     except (OSError, TypeError):
         return None
-    source = textwrap.dedent("".join(lines))
-    old, new = (textwrap.indent(textwrap.dedent(s), "    ") for s in (_COPY_PER_BLOCK,
-                                                                     _COPY_ONE_MEMO))
-    if source.count(old) != 1:
-        return None
+    source = "".join(lines)
+    for old, new in _EDITS:
+        if source.count(old) != 1:
+            return None
+        source = source.replace(old, new)
     namespace: dict[str, Any] = {}
-    # at its own line numbers, so that a traceback shows numba's lines
-    code = compile("\n" * (first_line - 1) + source.replace(old, new), module.__file__, "exec")
-    exec(code, module.__dict__, namespace)  # noqa: S102  (numba's own source, one line changed)
+    # the method's text as it stands in the class (indented), under an `if` at its own line
+    # numbers, so that a traceback shows numba's lines
+    text = "\n" * max(0, first_line - 2) + "if True:\n" + source
+    exec(compile(text, module.__file__, "exec"), module.__dict__, namespace)  # noqa: S102
     return namespace["inline_ir"]
 
 
@@ -112,7 +130,7 @@ def install() -> bool:
     from numba.core import inline_closurecall
 
     worker = inline_closurecall.InlineWorker
-    inline_ir = _one_memo_inline_ir(worker, inline_closurecall)
+    inline_ir = _edited_inline_ir(worker, inline_closurecall)
     if inline_ir is None or not hasattr(worker, "run_untyped_passes"):
         return False
     setattr(worker, "inline_ir", inline_ir)  # noqa: B010  (a method of numba's class)

@@ -94,7 +94,8 @@ def test_unknown_numba_source_leaves_numba_alone(monkeypatch: pytest.MonkeyPatch
 
     before = (inline_closurecall.InlineWorker.inline_ir,
               inline_closurecall.InlineWorker.run_untyped_passes)
-    monkeypatch.setattr(inline_cache, "_COPY_PER_BLOCK", "        def copy_ir(other):\n")
+    monkeypatch.setattr(inline_cache, "_EDITS", (
+        *inline_cache._EDITS, ("        def copy_ir(other):\n", "")))
     monkeypatch.setattr(inline_cache, "_installed", False)
     assert inline_cache.install() is False
     assert (inline_closurecall.InlineWorker.inline_ir,
