@@ -57,20 +57,30 @@ def descendants(pid: int) -> list[int]:
     return out
 
 
-def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path: Path) -> None:
+def _sweep_until_chunks(tmp_path: Path, n_chunks: int = 4,
+                        ) -> tuple[list[str], Path, subprocess.Popen[str]]:
+    """Start the kill sweep (chunks of 4 rows, 2 workers) and wait until `n_chunks` chunk files
+    are written: (its command, its --out, the running process)."""
     f = tmp_path / "kill.yaml"
     f.write_text(SWEEP)
     out = tmp_path / "out"
     cmd = [*CLI, "sweep", str(f), "--out", str(out), "--workers", "2", "--chunk-size", "4",
            "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     chunks = out / "chunks"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
-        if chunks.is_dir() and len(list(chunks.glob("chunk-*.parquet"))) >= 4:
+        if chunks.is_dir() and len(list(chunks.glob("chunk-*.parquet"))) >= n_chunks:
             break
         time.sleep(0.01)
-    assert proc.poll() is None, "the sweep finished before it could be killed"
+    assert proc.poll() is None, "the sweep finished before it could be stopped"
+    return cmd, out, proc
+
+
+def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path: Path) -> None:
+    cmd, out, proc = _sweep_until_chunks(tmp_path)
+    chunks = out / "chunks"
+    f = tmp_path / "kill.yaml"
     family = descendants(proc.pid)
     assert family, "no worker processes"
     os.kill(proc.pid, signal.SIGKILL)
@@ -133,19 +143,8 @@ def test_interrupted_sweep_says_what_it_kept_and_how_to_go_on(tmp_path: Path, si
                                                               code: int) -> None:
     """Ctrl-C or SIGTERM part-way: the exit code of the signal, and a line that counts the
     finished chunks kept in --out and names --resume; then --resume finishes the sweep."""
-    f = tmp_path / "kill.yaml"
-    f.write_text(SWEEP)
-    out = tmp_path / "out"
-    cmd = [*CLI, "sweep", str(f), "--out", str(out), "--workers", "2", "--chunk-size", "4",
-           "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd, out, proc = _sweep_until_chunks(tmp_path)
     chunks = out / "chunks"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and proc.poll() is None:
-        if chunks.is_dir() and len(list(chunks.glob("chunk-*.parquet"))) >= 4:
-            break
-        time.sleep(0.01)
-    assert proc.poll() is None, "the sweep finished before it could be interrupted"
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err
