@@ -1,6 +1,6 @@
 """The first compile: building the native kernel module from nothing, as dpctl does it and with
 each of its two build shortcuts turned off: the frame-stack chunk cache (`dpctl.stack_chunks`)
-and the inline cache (`dpctl.inline_cache`).
+and the lean build, which skips numba's JIT by-products (`dpctl.lean_build`).
 
 Run: python benchmarks/bench_build.py [--only-default] [--rounds N]
 
@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from dpctl import cache, inline_cache, native, stack_chunks
+from dpctl import cache, lean_build, native, stack_chunks
 
 TARGET_S = 15.0
 
@@ -28,7 +28,7 @@ TARGET_S = 15.0
 VARIANTS = [
     ("dpctl's default (both shortcuts on)", {}),
     ("frame-stack chunk cache off", {stack_chunks.ENV_VAR: "0"}),
-    ("inline cache off", {inline_cache.ENV_VAR: "0"}),
+    ("lean build off (JIT wrappers, machine code and cache too)", {lean_build.ENV_VAR: "0"}),
 ]
 
 

@@ -53,8 +53,8 @@ EXPORTS = {
 #: a build that takes longer than this is abandoned (it normally takes 15-40 s)
 BUILD_TIMEOUT_S = 900.0
 #: the files (under the dpctl package) the built module's code comes from: the kernel's source,
-#: this file, which says how it is built, and the build's changes to numba's inliner
-SOURCES = ("core/kernel.py", "core/layout.py", "native.py", "inline_cache.py")
+#: this file, which says how it is built, and what the build skips of numba's JIT work
+SOURCES = ("core/kernel.py", "core/layout.py", "native.py", "lean_build.py")
 
 
 class NativeBuildError(RuntimeError):
@@ -189,8 +189,8 @@ def _entry_points() -> dict[str, Any]:
     """Thin entry points that call the kernel's jitted functions.
 
     pycc compiles an exported function's own body itself; through these wrappers the kernel's
-    body is compiled once, by its own dispatcher (into numba's cache, which the JIT path then
-    shares), and linked into the module.
+    body is compiled once, by its own dispatchers (for linking only: `dpctl.lean_build`), and
+    linked into the module.
     """
     from dpctl.core import kernel
 
@@ -247,11 +247,12 @@ def _compile(out_dir: Path, name: str) -> None:
 
 def _pycc(name: str) -> Any:
     """pycc's compiler object for module `name`, with the kernel's flags and entry points."""
-    from dpctl import inline_cache
+    from dpctl import lean_build
+    from dpctl.core import kernel
     from dpctl.startup import import_numba_without_blas_probe
 
     import_numba_without_blas_probe()
-    inline_cache.install()  # less compile time; see its module
+    lean_build.install(kernel)  # less compile time; see its module
     import numba.pycc.compiler as pycc_compiler
     from numba.pycc import CC
 

@@ -15,9 +15,9 @@ from typing import Any, TextIO
 from dpctl import cache, native
 
 #: what the notice says a first build takes: numba's compile plus pycc's C helpers, compiled on
-#: the other core meanwhile (33-47 s in all on a slow, noisy 2-core machine,
-#: `benchmarks/bench_build.py`; numba's JIT alone when the build fails)
-COMPILE_ESTIMATE = "20 to 90 s on a 2-core machine"
+#: the other core meanwhile (13-17 s on a 2-core Zen 3, about twice that on older or busier
+#: machines, `benchmarks/bench_build.py`; numba's JIT alone, about 25 s, when the build fails)
+COMPILE_ESTIMATE = "15 to 60 s on a 2-core machine"
 
 
 def load_kernel(batch: bool = False) -> None:

@@ -53,7 +53,7 @@ def test_import_points_numba_at_the_cache(tmp_path: Path, first: str) -> None:
     assert not any(tmp_path.iterdir()), "importing dpctl must not write anything"
 
 
-def test_kernel_is_cached_outside_the_package(warm_kernel: None) -> None:
+def test_kernel_is_cached_outside_the_package(warm_kernel: None, warm_jit: None) -> None:
     files = [p.name for p in cache.cache_files(KERNEL_CACHE.kernel_dir)]
     assert any(n.startswith("kernel.simulate_one-") and n.endswith(".nbi") for n in files)
     assert any(n.startswith("kernel.simulate_batch-") and n.endswith(".nbc") for n in files)

@@ -15,6 +15,8 @@ from dpctl.scenario.loader import load_scenario, scenario_from_text
 from dpctl.simulate import simulate
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper"
+#: these call numba's JIT kernel in this process
+pytestmark = pytest.mark.usefixtures("warm_jit")
 
 
 def log_rms_and_min(traj) -> tuple[float, float]:

@@ -75,7 +75,7 @@ def _run(module: object, inputs: object) -> tuple[np.ndarray, ...]:
 
 
 @pytest.mark.skipif(not _has_c_compiler(), reason="no C compiler: the JIT is the only kernel")
-def test_native_and_jit_agree_bit_for_bit(warm_kernel: None) -> None:
+def test_native_and_jit_agree_bit_for_bit(warm_kernel: None, warm_jit: None) -> None:
     module = native.selected()
     assert module is not jit_kernel
     packed = []
@@ -113,7 +113,8 @@ def _fake_setuptools(folder: Path) -> Path:
     return folder
 
 
-def test_a_failed_build_falls_back_to_the_jit_once(tmp_path: Path, warm_kernel: None) -> None:
+def test_a_failed_build_falls_back_to_the_jit_once(tmp_path: Path, warm_kernel: None,
+                                                   warm_jit: None) -> None:
     kernel_dir = tmp_path / "cache" / "kernel"
     shutil.copytree(KERNEL_CACHE.kernel_dir, kernel_dir,  # numba's cache, warm, no module
                     ignore=shutil.ignore_patterns(native.SUBDIR))
@@ -142,9 +143,8 @@ def test_a_failed_build_falls_back_to_the_jit_once(tmp_path: Path, warm_kernel: 
     assert not list((kernel_dir / native.SUBDIR).glob(native.PREFIX + "*.so"))
     assert "cleared" in run("cache", "--clear").stdout
     assert not list((kernel_dir / native.SUBDIR).glob("*.failed"))
-    # with setuptools back, the next run builds the module, leaving no temporary files
-    shutil.copytree(KERNEL_CACHE.kernel_dir, kernel_dir, dirs_exist_ok=True,  # warm again
-                    ignore=shutil.ignore_patterns(native.SUBDIR))
+    # with setuptools back, the next run builds the module (from nothing: the build neither
+    # reads nor writes numba's cache), leaving no temporary files
     temp = tmp_path / "tmp"
     temp.mkdir()
     env["TMPDIR"] = str(temp)
@@ -156,7 +156,8 @@ def test_a_failed_build_falls_back_to_the_jit_once(tmp_path: Path, warm_kernel: 
     assert json.loads((tmp_path / "d.json").read_text())["results"] == jit["results"]
 
 
-def test_dpctl_kernel_jit_never_builds(tmp_path: Path, warm_kernel: None) -> None:
+def test_dpctl_kernel_jit_never_builds(tmp_path: Path, warm_kernel: None,
+                                      warm_jit: None) -> None:
     kernel_dir = tmp_path / "cache" / "kernel"
     shutil.copytree(KERNEL_CACHE.kernel_dir, kernel_dir,
                     ignore=shutil.ignore_patterns(native.SUBDIR))

@@ -56,6 +56,18 @@ EPS = 2.220446049250313e-16  # float64 machine epsilon
 #: Literal[int](0) while it infers the counter's type and once for int64 (3 s for
 #: control_sample alone)
 ZERO = np.int64(0)
+
+#: how every kernel function is compiled: kept in numba's cache, numpy's error model (a float
+#: division by zero gives inf or nan, as in C, rather than raising), and inlined only where
+#: LLVM's cost model finds it pays. forceinline is given on every function, because numba
+#: otherwise lets a callee inherit it from whichever caller compiles it first
+kernel_function = njit(cache=True, error_model="numpy", forceinline=False)
+#: the helpers LLVM inlines at every call site (LLVM's ``alwaysinline``): the closed loop and
+#: what the main loop runs every sub-step. numba compiles each once, as a function of its own;
+#: its ``inline="always"`` would instead type and lower it again at every call site
+inlined_function = njit(cache=True, error_model="numpy", forceinline=True)
+#: the two entry points, which also release the GIL (sweep threads, a responsive main thread)
+entry_point = njit(cache=True, error_model="numpy", nogil=True, forceinline=False)
 #: lengths of the plant and controller vectors, as compile-time constants
 N_PLANT = L.N_PLANT
 N_CTRL = L.N_CTRL
@@ -84,13 +96,13 @@ Running = namedtuple("Running", (
     "peak_r_cmd", "max_speed", "sat_u", "sat_r", "err2_sum", "err2_count", "min_pos2"))
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def sgn(a: float) -> float:
     """The paper's sign: +1 for a >= 0, -1 for a < 0."""
     return 1.0 if a >= 0.0 else -1.0
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def wrap(a: float) -> float:
     """Wrap an angle to [-pi, pi).
 
@@ -98,18 +110,18 @@ def wrap(a: float) -> float:
     return a - TWO_PI * np.floor((a + math.pi) * INV_TWO_PI)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def clip(a: float, lo: float, hi: float) -> float:
     return lo if a < lo else (hi if a > hi else a)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def dipole_direction(x: float, y: float, phi_p: float) -> float:
     """Direction of F(r) = 2 (p.r) r - p (r.r): 2 atan2(y, x) - phi_p (lambda = 2)."""
     return 2.0 * math.atan2(y, x) - phi_p
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def dipole_moment(C: np.ndarray, kcb: float, ksb: float) -> tuple[float, float, float]:
     """Dipole moment p = (px, py) and phi_p the controller uses.
 
@@ -124,7 +136,7 @@ def dipole_moment(C: np.ndarray, kcb: float, ksb: float) -> tuple[float, float, 
     return 1.0, 0.0, 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def side(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> float:
     """Side function s(r): known current r . vhat, unknown current -x. s >= 0 is A / G1."""
     if C[L.C_KNOWN] > 0.5:
@@ -132,7 +144,7 @@ def side(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> float:
     return -x
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def region_of(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> int:
     """Region code A, B (outside the goal ball) or G1, G2 (inside)."""
     r0 = C[L.C_R0]
@@ -142,7 +154,7 @@ def region_of(C: np.ndarray, x: float, y: float, kcb: float, ksb: float) -> int:
     return L.REGION_G1 if downstream else L.REGION_G2
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
     """The hysteresis table of docs/model.md section 4, applied until it no longer changes."""
     known = C[L.C_KNOWN] > 0.5
@@ -169,7 +181,7 @@ def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
     return sigma
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def heading_error_raw(
     C: np.ndarray, sigma: int, x: float, y: float, psi: float, kcb: float, ksb: float
 ) -> float:
@@ -183,13 +195,13 @@ def heading_error_raw(
     return psi
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def continue_branch(raw: float, e_prev: float) -> float:
     """The heading error on the branch held since the last accepted point (continuous in time)."""
     return e_prev + wrap(raw - e_prev)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def known_current(C: np.ndarray, vc: float, cbc: float, sbc: float) -> Known:
     """What the controller is told of the current: all of it if known, else NaN (never read)."""
     if C[L.C_KNOWN] > 0.5:
@@ -197,7 +209,7 @@ def known_current(C: np.ndarray, vc: float, cbc: float, sbc: float) -> Known:
     return Known(math.nan, math.nan, math.nan)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inlined_function
 def control(
     C: np.ndarray, sigma: int, s1: float, s2: float, e: float, s: State, vel: Ground, kn: Known
 ) -> tuple[float, float, float, float]:
@@ -267,7 +279,7 @@ def control(
     return tau_u, tau_r, urd, rd
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def plant_accelerations(
     P: np.ndarray, ur: float, vr: float, r: float, tau_u: float, tau_r: float
 ) -> tuple[float, float, float]:
@@ -285,7 +297,7 @@ def plant_accelerations(
 
 # --- the current schedule ------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def schedule_segment(cur_t, cur_v, cur_b, i: int, linear: bool) -> Segment:
     """Segment i of the current schedule. A linear segment too short for finite slopes (e.g.
     5e-324 s) is taken as a step at its start."""
@@ -302,13 +314,13 @@ def schedule_segment(cur_t, cur_v, cur_b, i: int, linear: bool) -> Segment:
     return Segment(cur_t[i], cur_v[i], b0, dv, db, math.cos(b0), math.sin(b0))
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def current_at(t: float, seg: Segment) -> tuple[float, float]:
     """True current (speed, direction) at t inside the segment (linear in t)."""
     return seg.v0 + seg.dv * (t - seg.t0), seg.b0 + seg.db * (t - seg.t0)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def current_vector(t: float, seg: Segment) -> tuple[float, float, float]:
     """True current speed and cos/sin of its direction at t (trig reused when constant)."""
     vc = seg.v0 + seg.dv * (t - seg.t0)
@@ -318,7 +330,7 @@ def current_vector(t: float, seg: Segment) -> tuple[float, float, float]:
     return vc, math.cos(bc), math.sin(bc)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def known_direction(C: np.ndarray, t: float, seg: Segment) -> tuple[float, float]:
     """cos/sin of the current direction if the controller knows it, else NaN."""
     if C[L.C_KNOWN] > 0.5:
@@ -329,7 +341,7 @@ def known_direction(C: np.ndarray, t: float, seg: Segment) -> tuple[float, float
 
 # --- the continuous flow -------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inlined_function
 def closed_loop(
     P: np.ndarray, C: np.ndarray, t: float, s: State, mode: Mode, seg: Segment, hold: Hold
 ) -> Point:
@@ -367,22 +379,21 @@ def closed_loop(
                  e, s.x * cpsi + s.y * spsi)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def moved(s: State, h: float, d: State) -> State:
     """s + h d, component by component."""
     return State(s.x + h * d.x, s.y + h * d.y, s.psi + h * d.psi, s.ur + h * d.ur,
                  s.vr + h * d.vr, s.r + h * d.r)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inlined_function
 def rk4(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment, hold: Hold,
         k1: State) -> State:
     """One classical RK4 step of length h with the discrete state frozen; k1 = s' given.
 
-    The three stages share one call site of the closed loop: numba compiles every inlined site
-    anew, with all that the callee inlines in turn. Three sites made the native build about a
-    third longer (54 s against 39 s here) for the same speed; one site for the end point's
-    evaluation too is 3-5 % slower (`benchmarks/bench_kernel_ab.py`)."""
+    The three stages share one call site of the closed loop, which LLVM inlines: fewer copies
+    of the closed loop to optimise for the same speed; one site for the end point's evaluation
+    too was 3-5 % slower (`benchmarks/bench_kernel_ab.py`)."""
     h2 = 0.5 * h
     a = b = c = d = k1
     for j in range(3):  # stage j starts from s along the previous stage's derivative d
@@ -406,10 +417,10 @@ def rk4(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment, hold: Hold
 
 
 #: the closed loop as a called function: the evaluation after a jump or a control sample
-evaluate = njit(cache=True, error_model="numpy")(closed_loop.py_func)
+evaluate = kernel_function(closed_loop.py_func)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def step(P, C, t: float, h: float, t_to: float, s: State, mode: Mode, seg: Segment, hold: Hold,
          k1: State) -> tuple[State, Point]:
     """RK4 from (t, s) over h, and the closed loop at its end t_to (= t + h as the caller rounds
@@ -422,10 +433,10 @@ def step(P, C, t: float, h: float, t_to: float, s: State, mode: Mode, seg: Segme
 #: `step` compiled into the main loop, where it runs once per sub-step: a call copies its
 #: arguments (P and C are tuples of about 20 floats each) onto the stack every time. About 7 %
 #: faster on fig7, for the compile time of a second copy of the four evaluations.
-inline_step = njit(cache=True, error_model="numpy", inline="always")(step.py_func)
+inline_step = inlined_function(step.py_func)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def finite(s: State) -> bool:
     return (math.isfinite(s.x) and math.isfinite(s.y) and math.isfinite(s.psi)
             and math.isfinite(s.ur) and math.isfinite(s.vr) and math.isfinite(s.r))
@@ -433,7 +444,7 @@ def finite(s: State) -> bool:
 
 # --- guards and the crossing bisection -----------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def jump_pending(C, mode: Mode, x: float, y: float, e: float, rh: float, kcb: float,
                  ksb: float) -> bool:
     """Has the state crossed a surface the held discrete state depends on? From the point's
@@ -452,7 +463,7 @@ def jump_pending(C, mode: Mode, x: float, y: float, e: float, rh: float, kcb: fl
     return False
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def locate_crossing(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment,
                     hold: Hold, k1: State, tol: float) -> float:
     """Bracket the first guard change in (t, t + h] by bisection on re-integration from s.
@@ -480,13 +491,13 @@ def locate_crossing(P, C, t: float, h: float, s: State, mode: Mode, seg: Segment
 
 # --- discrete dynamics ---------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def mode_of(D: np.ndarray) -> Mode:
     """The held discrete state as one value."""
     return Mode(int(D[L.D_SIGMA]), D[L.D_S1], D[L.D_S2], D[L.D_E])
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def initial_discrete(C: np.ndarray, s: State, kcb: float, ksb: float) -> np.ndarray:
     """The discrete state at t = 0: sigma = 1 outside B(0, r0), else 3; branches from s."""
     r0 = C[L.C_R0]
@@ -502,7 +513,7 @@ def initial_discrete(C: np.ndarray, s: State, kcb: float, ksb: float) -> np.ndar
     return D
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def record_event(events, D, metrics, t, kind, frm, to, region, x, y, psi, pos, timing) -> None:
     n = int(D[L.D_N_EVENTS])
     if n < events.shape[0]:
@@ -522,7 +533,7 @@ def record_event(events, D, metrics, t, kind, frm, to, region, x, y, psi, pos, t
         metrics[L.M_EVENTS_DROPPED] += 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def apply_jump(C, D, t, xm, ym, psim, kcb, ksb, x, y, psi, timing, continuous, events, hbuf,
                metrics) -> None:
     """Apply the discrete dynamics at time t: sigma by the table, then the sgn branches and the
@@ -582,14 +593,14 @@ def apply_jump(C, D, t, xm, ym, psim, kcb, ksb, x, y, psi, timing, continuous, e
 
 # --- sampled control -----------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inlined_function
 def measure(S: np.ndarray, noise: np.ndarray, j: int, ch: int, value: float) -> float:
     """Sensor channel `ch` at control sample j: truth + std * N(0, 1) draw + bias."""
     z = noise[j, ch] if j < noise.shape[0] else 0.0
     return value + S[L.S_SENSOR_STD + ch] * z + S[L.S_SENSOR_BIAS + ch]
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def control_sample(P, C, S, t: float, s: State, seg: Segment, noise, j: int, D, hold: Hold,
                    events, hbuf, metrics) -> tuple[Hold, tuple[float, float, float]]:
     """Control sample j at time t: measure, switch (on the measurement), command, limit, hold.
@@ -627,7 +638,7 @@ def control_sample(P, C, S, t: float, s: State, seg: Segment, noise, j: int, D, 
 
 # --- logging -------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def log_row(row, t: float, s: State, f: Point, sigma: int, vc: float, bc: float,
             meas: tuple[float, float, float]) -> None:
     """One logged sample (columns `layout.LOG_FIELDS`)."""
@@ -655,7 +666,7 @@ def log_row(row, t: float, s: State, f: Point, sigma: int, vc: float, bc: float,
     row[L.L_PSI_MEAS] = meas[2]
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def fill_event_torques(events, first: int, n_events: int, f: Point) -> int:
     """The torques just after the jumps of this instant go into their event rows."""
     n = min(n_events, events.shape[0])
@@ -669,7 +680,7 @@ def fill_event_torques(events, first: int, n_events: int, f: Point) -> int:
 
 # --- metrics -------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def at_point(run: Running, f: Point, vc: float, s: State, on_grid: bool,
              entered: bool) -> Running:
     """Running metrics at an accepted point: peaks, current speed, grid-point error sums."""
@@ -689,7 +700,7 @@ def at_point(run: Running, f: Point, vc: float, s: State, on_grid: bool,
         max(run.max_speed, abs(vc)), run.sat_u, run.sat_r, err2_sum, err2_count, min_pos2)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def counted_step(run: Running, f: Point, h: float) -> Running:
     """One more RK4 sub-step of length h from the point f: count and saturated time."""
     sat_u = run.sat_u + h if f.tau_u != f.tau_u_cmd else run.sat_u
@@ -700,7 +711,7 @@ def counted_step(run: Running, f: Point, h: float) -> Running:
         run.err2_count, run.min_pos2)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def accepted_step(run: Running, sigma: int, dt_mode: float, pos: float, was_entered: bool,
                   entered: bool, eps_entry: float) -> Running:
     """An accepted sub-step of dt_mode in mode sigma ending at |r| = pos: time in mode, max |r|
@@ -720,7 +731,7 @@ def accepted_step(run: Running, sigma: int, dt_mode: float, pos: float, was_ente
         run.err2_count, run.min_pos2)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def sift_down(a, start: int, end: int) -> None:
     root = start
     while 2 * root + 1 <= end:
@@ -734,7 +745,7 @@ def sift_down(a, start: int, end: int) -> None:
             return
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def heapsort(a, n: int) -> None:
     """Sort a[:n] ascending in place (the median's; np.median costs seconds of compile)."""
     for start in range((n - 2) // 2, -1, -1):
@@ -744,7 +755,7 @@ def heapsort(a, n: int) -> None:
         sift_down(a, ZERO, end - 1)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def init_metrics(metrics) -> None:
     for i in range(L.N_METRICS):
         metrics[i] = 0.0
@@ -754,7 +765,7 @@ def init_metrics(metrics) -> None:
     metrics[L.M_MIN_ERROR] = math.inf
 
 
-@njit(cache=True, error_model="numpy")
+@kernel_function
 def finish_metrics(C, D, metrics, hbuf, run: Running, s: State, sigma: int, t: float,
                    status: int, entered: bool) -> None:
     """Write the running metrics and the end-of-run ones into the metrics vector."""
@@ -802,7 +813,7 @@ def finish_metrics(C, D, metrics, hbuf, run: Running, s: State, sigma: int, t: f
 
 # --- the integration loop ------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy", nogil=True)
+@entry_point
 def simulate_one(P_arr, C_arr, S, cur_t, cur_v, cur_b, y0, noise, samples, events, hbuf, metrics):
     """Integrate one scenario. Returns (number of logged samples, number of logged events).
 
@@ -967,7 +978,7 @@ def simulate_one(P_arr, C_arr, S, cur_t, cur_v, cur_b, y0, noise, samples, event
     return n_samples, int(D[L.D_N_EVENTS])
 
 
-@njit(cache=True, error_model="numpy", nogil=True)
+@entry_point
 def simulate_batch(P, C, S, cur_offsets, cur_t, cur_v, cur_b, Y0, noise_offsets, noise,
                    hbuf_len, metrics):
     """Integrate many scenarios (rows of P, C, S, Y0) without logs; fills metrics row by row.
