@@ -13,9 +13,10 @@ emitted once, from the linked module, by pycc. About 40 % of the build's time we
 - compiles the kernel's dispatchers without the CPython and C-callable wrappers
   (numba's ``no_cpython_wrapper`` and ``no_cfunc_wrapper`` options);
 - leaves a JIT library's machine code unmade (``JITCodeLibrary._finalize_specific``, which
-  emits it, does nothing; asking for a function's address gives 0, and a function's
-  environment, which numba writes into the machine code's memory, is not written), while its
-  LLVM module is optimised and linked as before;
+  emits it, does nothing; asking such a library for a function's address gives 0, and a
+  function's environment, which numba writes into the machine code's memory, is not written),
+  while its LLVM module is optimised and linked as before. numba's runtime, which this process
+  may run, is compiled first, as usual;
 - neither saves to nor loads from numba's cache: what it holds is that machine code, and a
   function loaded from it runs set-up code at addresses that are not made here.
 
@@ -71,13 +72,23 @@ def install(kernel: Any, prepared: tuple[str, ...] = ("simulate_one",)) -> bool:
               (caching.Cache, "load_overload"))
     if not all(callable(getattr(owner, name, None)) for owner, name in needed):
         return False
+    # numba's runtime (its allocator's atomic operations, compiled on first use) is machine
+    # code this process may run: make it now, before machine code stops being made
+    from numba.core.registry import cpu_target
+
+    cpu_target.target_context.refresh()
+
+    get_pointer = library.get_pointer_to_function
 
     def no_machine_code(self: Any) -> None:
         """The module is kept for linking; no machine code for this process."""
+        self._dpctl_linking_only = True
 
     def no_address(self: Any, name: str) -> int:
         self._ensure_finalized()  # optimised and ready to link, as before
-        return 0
+        if getattr(self, "_dpctl_linking_only", False):
+            return 0
+        return int(get_pointer(self, name))  # made before (numba's runtime)
 
     set_env = codegen.JITCPUCodegen.set_env
     # an environment's name holds its function's mangled name (length, name, then "B" + tags)

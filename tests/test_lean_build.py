@@ -21,6 +21,7 @@ from dpctl import lean_build
 from dpctl.startup import import_numba_without_blas_probe
 import_numba_without_blas_probe()
 from numba.core import codegen
+from numba.core.runtime import rtsys
 from dpctl.core import kernel
 original = codegen.JITCodeLibrary.__dict__["_finalize_specific"]
 installed = lean_build.install(kernel)
@@ -33,6 +34,7 @@ print(json.dumps({
     "python_wrapper": any(n.startswith("_ZN7cpython") for n in names),
     "c_wrapper": any(n.startswith("cfunc.") for n in names),
     "wrap_defined": any("4wrapB" in n for n in names),
+    "runtime_made": rtsys.library.get_pointer_to_function("nrt_atomic_add") != 0,
 }))
 """
 
@@ -51,6 +53,7 @@ def test_the_lean_build_compiles_for_linking_only(tmp_path: Path) -> None:
     assert shown["installed"] and not shown["numba_untouched"]
     assert shown["wrap_defined"], "the function itself is compiled, for linking"
     assert not shown["python_wrapper"] and not shown["c_wrapper"]
+    assert shown["runtime_made"], "numba's runtime must still be machine code"
     assert cached == [], "the lean build wrote to numba's cache"
 
 
