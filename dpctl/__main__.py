@@ -1,5 +1,5 @@
 """`python -m dpctl`: the same as the `dpctl` command."""
 
-from dpctl.cli import entry
+from dpctl.console import entry
 
 entry()

@@ -17,11 +17,10 @@ from typing import IO, Annotated, Any, Literal
 import typer
 
 from dpctl import __version__
+from dpctl.console import EXIT_INTERRUPTED
 from dpctl.errors import InputError, Problem
 
 EXIT_PASS, EXIT_FAIL, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
-#: exit code after Ctrl-C (128 + SIGINT, as a shell reports it)
-EXIT_INTERRUPTED = 130
 
 HELP = f"""dpctl {__version__}: dynamic positioning of an underactuated marine
 vehicle under current, with the hybrid controller of Panagou & Kyriakopoulos.

@@ -202,6 +202,35 @@ def test_signal_during_a_long_kernel_call_acts_at_once(tmp_path: Path, sig: int,
     assert not (tmp_path / "r.json").exists() and not list(tmp_path.glob(".*.tmp"))
 
 
+#: the console script as pip writes it, with the import of typer held until the parent signals
+_SLOW_TYPER = """
+import sys, time
+class HoldTyper:
+    def find_spec(self, name, path=None, target=None):
+        if name == "typer":
+            print("importing typer", file=sys.stderr, flush=True)
+            time.sleep(30)
+        return None
+sys.meta_path.insert(0, HoldTyper())
+from dpctl.console import entry
+sys.exit(entry())
+"""
+
+
+def test_ctrl_c_while_the_command_line_loads_is_no_traceback(tmp_path: Path) -> None:
+    """A Ctrl-C in the tenths of a second before the CLI runs (its imports) is `interrupted`."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GITHUB_")}
+    env["PYTHONPATH"] = str(ROOT)
+    proc = subprocess.Popen([sys.executable, "-c", _SLOW_TYPER, "--version"], cwd=tmp_path,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stderr is not None
+    assert proc.stderr.readline().strip() == "importing typer"
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert err.strip() == "interrupted" and out == ""
+
+
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGHUP, 129), (signal.SIGQUIT, 131)])
 def test_sighup_sigquit_while_the_log_is_written_leave_nothing(tmp_path: Path, sig: int,
                                                                code: int) -> None:

@@ -1,0 +1,28 @@
+"""The `dpctl` console script's entry point, which imports nothing until it runs.
+
+Why: the command line's modules (typer, pydantic, numpy) take a few tenths of a second to load,
+and a console script that imports its entry point from `dpctl.cli` would show a Python
+traceback for a Ctrl-C in that time. Here a Ctrl-C while they load ends the way one during a
+command does: ``interrupted`` on stderr, exit status 130.
+"""
+
+from __future__ import annotations
+
+import sys
+
+#: exit code after Ctrl-C (128 + SIGINT, as a shell reports it); `dpctl.cli` uses it too
+EXIT_INTERRUPTED = 130
+
+
+def entry() -> None:
+    """Load the command line and run it (`dpctl.cli.entry`)."""
+    try:
+        from dpctl.cli import entry as run
+    except KeyboardInterrupt:
+        try:
+            sys.stderr.write("interrupted\n")
+            sys.stderr.flush()
+        except (BrokenPipeError, ValueError):
+            pass
+        raise SystemExit(EXIT_INTERRUPTED) from None
+    run()
