@@ -17,10 +17,15 @@ from typing import IO, Annotated, Any, Literal
 import typer
 
 from dpctl import __version__
-from dpctl.console import EXIT_INTERRUPTED
-from dpctl.errors import InputError, Problem
-
-EXIT_PASS, EXIT_FAIL, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+from dpctl.errors import (
+    EXIT_FAIL,
+    EXIT_INPUT,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_PASS,
+    InputError,
+    Problem,
+)
 
 HELP = f"""dpctl {__version__}: dynamic positioning of an underactuated marine
 vehicle under current, with the hybrid controller of Panagou & Kyriakopoulos.

@@ -1,4 +1,4 @@
-"""The `dpctl` console script's entry point, which imports nothing until it runs.
+"""The `dpctl` console script's entry point, which loads the command line only when it runs.
 
 Why: the command line's modules (typer, pydantic, numpy) take a few tenths of a second to load,
 and a console script that imports its entry point from `dpctl.cli` would show a Python
@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import sys
 
-#: exit code after Ctrl-C (128 + SIGINT, as a shell reports it); `dpctl.cli` uses it too
-EXIT_INTERRUPTED = 130
+from dpctl.errors import EXIT_INTERRUPTED
 
 
 def entry() -> None:

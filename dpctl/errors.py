@@ -11,7 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["InputError", "OutputError", "Problem"]
+__all__ = ["EXIT_FAIL", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_PASS",
+           "InputError", "OutputError", "Problem"]
+
+#: the exit statuses of every dpctl command: all passed; a criterion failed; bad input (these
+#: errors); an internal error; interrupted by Ctrl-C (128 + SIGINT, as a shell reports it)
+EXIT_PASS, EXIT_FAIL, EXIT_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 @dataclass(frozen=True)

@@ -7,10 +7,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from dpctl.errors import InputError, Problem
+from dpctl.errors import EXIT_FAIL, EXIT_PASS, InputError, Problem
 from dpctl.paths import required_out
-
-EXIT_PASS, EXIT_FAIL = 0, 1
 
 
 def parse_rate(text: str | None) -> float | None:
