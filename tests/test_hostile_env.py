@@ -18,7 +18,13 @@ from hostile.tools import ROOT, dpctl, scenario, write_yaml
 
 from dpctl.cli import main
 
-pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX files and signals")
+pytestmark = [
+    pytest.mark.skipif(sys.platform == "win32", reason="POSIX files and signals"),
+    # the kernel is built before any test here starts a dpctl process: one that had to build
+    # it under a file-size limit, or be signalled while it builds, would test the build instead
+    # (and leave the session's cache a failed build to remember)
+    pytest.mark.usefixtures("warm_kernel"),
+]
 
 
 def _run(capsys, *args: str) -> tuple[int, str]:
