@@ -432,7 +432,7 @@ def step(P, C, t: float, h: float, t_to: float, s: State, mode: Mode, seg: Segme
 
 #: `step` compiled into the main loop, where it runs once per sub-step: a call copies its
 #: arguments (P and C are tuples of about 20 floats each) onto the stack every time. About 7 %
-#: faster on fig7, for the compile time of a second copy of the four evaluations.
+#: faster on fig7, for LLVM's optimisation of a second copy of the four evaluations.
 inline_step = inlined_function(step.py_func)
 
 
