@@ -64,21 +64,31 @@ def install(kernel: Any, prepared: tuple[str, ...] = ("simulate_one",)) -> bool:
     if not enabled():
         return False
     from numba.core import caching, codegen
-    from numba.core.registry import CPUDispatcher
+    from numba.core.registry import CPUDispatcher, cpu_target
 
-    library = codegen.JITCodeLibrary
-    needed = ((library, "_finalize_specific"), (library, "get_pointer_to_function"),
-              (codegen.JITCPUCodegen, "set_env"), (caching.Cache, "save_overload"),
-              (caching.Cache, "load_overload"))
-    if not all(callable(getattr(owner, name, None)) for owner, name in needed):
+    replacements = _replacements(codegen, caching, prepared)
+    if not all(callable(getattr(owner, name, None)) for owner, name, _ in replacements):
         return False
     # numba's runtime (its allocator's atomic operations, compiled on first use) is machine
     # code this process may run: make it now, before machine code stops being made
-    from numba.core.registry import cpu_target
-
     cpu_target.target_context.refresh()
+    for owner, name, function in replacements:
+        setattr(owner, name, function)
+    for value in vars(kernel).values():
+        if isinstance(value, CPUDispatcher):
+            value.targetoptions["no_cpython_wrapper"] = True
+            value.targetoptions["no_cfunc_wrapper"] = True
+    return True
 
-    get_pointer = library.get_pointer_to_function
+
+def _replacements(codegen: Any, caching: Any, prepared: tuple[str, ...]
+                  ) -> list[tuple[Any, str, Any]]:
+    """(class, method name, replacement) for each of numba's methods `install` replaces."""
+    library = codegen.JITCodeLibrary
+    get_pointer: Any = getattr(library, "get_pointer_to_function", None)
+    set_env: Any = getattr(codegen.JITCPUCodegen, "set_env", None)
+    # an environment's name holds its function's mangled name (length, name, then "B" + tags)
+    keep = tuple(f"{len(name)}{name}B" for name in prepared)
 
     def no_machine_code(self: Any) -> None:
         """The module is kept for linking; no machine code for this process."""
@@ -89,10 +99,6 @@ def install(kernel: Any, prepared: tuple[str, ...] = ("simulate_one",)) -> bool:
         if getattr(self, "_dpctl_linking_only", False):
             return 0
         return int(get_pointer(self, name))  # made before (numba's runtime)
-
-    set_env = codegen.JITCPUCodegen.set_env
-    # an environment's name holds its function's mangled name (length, name, then "B" + tags)
-    keep = tuple(f"{len(name)}{name}B" for name in prepared)
 
     def no_environment(self: Any, env_name: str, env: Any) -> None:
         """No address to write it to: asking for one makes the module's machine code."""
@@ -105,13 +111,8 @@ def install(kernel: Any, prepared: tuple[str, ...] = ("simulate_one",)) -> bool:
     def no_load(self: Any, sig: Any, target_context: Any) -> None:
         """Compile afresh: a cached function needs the addresses of its machine code."""
 
-    setattr(library, "_finalize_specific", no_machine_code)  # noqa: B010
-    setattr(library, "get_pointer_to_function", no_address)  # noqa: B010
-    setattr(codegen.JITCPUCodegen, "set_env", no_environment)  # noqa: B010
-    setattr(caching.Cache, "save_overload", no_save)  # noqa: B010
-    setattr(caching.Cache, "load_overload", no_load)  # noqa: B010
-    for value in vars(kernel).values():
-        if isinstance(value, CPUDispatcher):
-            value.targetoptions["no_cpython_wrapper"] = True
-            value.targetoptions["no_cfunc_wrapper"] = True
-    return True
+    return [(library, "_finalize_specific", no_machine_code),
+            (library, "get_pointer_to_function", no_address),
+            (codegen.JITCPUCodegen, "set_env", no_environment),
+            (caching.Cache, "save_overload", no_save),
+            (caching.Cache, "load_overload", no_load)]
