@@ -27,7 +27,7 @@ from dpctl.core import layout as L
 from dpctl.native import load
 from dpctl.pack import pack
 from dpctl.scenario.loader import load_scenario
-from dpctl.simulate import HEADING_BUFFER
+from dpctl.simulate import batch_arguments
 
 FIG7 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "fig7.yaml"
 
@@ -74,17 +74,7 @@ def batch_timer(module, count: int):
         s = base.model_copy(deep=True)
         s.current.direction_deg = 10.0 * k
         packed.append(pack(s))
-    cur = np.zeros(count + 1, dtype=np.int64)
-    cur[1:] = np.cumsum([p.current_t.size for p in packed])
-    noise = np.zeros(count + 1, dtype=np.int64)
-    noise[1:] = np.cumsum([p.sensor_noise.shape[0] for p in packed])
-    args = (np.stack([p.plant for p in packed]), np.stack([p.controller for p in packed]),
-            np.stack([p.settings for p in packed]), cur,
-            np.concatenate([p.current_t for p in packed]),
-            np.concatenate([p.current_speed for p in packed]),
-            np.concatenate([p.current_direction for p in packed]),
-            np.stack([p.initial_state for p in packed]), noise,
-            np.concatenate([p.sensor_noise for p in packed]), HEADING_BUFFER)
+    args = batch_arguments(packed)
     metrics = np.zeros((count, L.N_METRICS))
 
     def once() -> tuple[float, float]:

@@ -199,21 +199,25 @@ def simulate_packed(packed: list[KernelInputs]) -> np.ndarray:
     numpy.ndarray, shape (len(packed), layout.N_METRICS)
         One metrics vector per scenario (name them with `metrics_from_vector`).
     """
+    metrics = np.zeros((len(packed), L.N_METRICS))
+    if packed:
+        kernel_module().simulate_batch(*batch_arguments(packed), metrics)
+    return metrics
+
+
+def batch_arguments(packed: list[KernelInputs]) -> tuple[Any, ...]:
+    """`simulate_batch`'s arguments for `packed` (one or more), all but the metrics table:
+    the scenarios' vectors stacked row by row, their schedules and noise draws concatenated
+    with offsets (C-contiguous float64 and int64, as KernelInputs guarantees)."""
     n = len(packed)
-    metrics = np.zeros((n, L.N_METRICS))
-    if n == 0:
-        return metrics
     offsets = np.zeros(n + 1, dtype=np.int64)
     offsets[1:] = np.cumsum([p.current_t.size for p in packed])
     noise_offsets = np.zeros(n + 1, dtype=np.int64)
     noise_offsets[1:] = np.cumsum([p.sensor_noise.shape[0] for p in packed])
-    kernel_module().simulate_batch(  # C-contiguous float64, as KernelInputs guarantees
-        np.stack([p.plant for p in packed]), np.stack([p.controller for p in packed]),
-        np.stack([p.settings for p in packed]), offsets,
-        np.concatenate([p.current_t for p in packed]),
-        np.concatenate([p.current_speed for p in packed]),
-        np.concatenate([p.current_direction for p in packed]),
-        np.stack([p.initial_state for p in packed]), noise_offsets,
-        np.concatenate([p.sensor_noise for p in packed]), HEADING_BUFFER, metrics,
-    )
-    return metrics
+    return (np.stack([p.plant for p in packed]), np.stack([p.controller for p in packed]),
+            np.stack([p.settings for p in packed]), offsets,
+            np.concatenate([p.current_t for p in packed]),
+            np.concatenate([p.current_speed for p in packed]),
+            np.concatenate([p.current_direction for p in packed]),
+            np.stack([p.initial_state for p in packed]), noise_offsets,
+            np.concatenate([p.sensor_noise for p in packed]), HEADING_BUFFER)
