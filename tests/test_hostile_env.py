@@ -170,7 +170,7 @@ def test_log_that_cannot_be_written_is_exit_2_and_json_still_written(tmp_path: P
 def test_epipe_ends_quietly_and_writes_the_files(tmp_path: Path, base: Path) -> None:
     env = {k: v for k, v in os.environ.items() if not k.startswith("GITHUB_")}
     env["PYTHONPATH"] = str(ROOT)
-    cmd = (f"{sys.executable} -c 'from dpctl.cli import entry; entry()' run base.yaml "
+    cmd = (f"{sys.executable} -c 'from dpctl.console import entry; entry()' run base.yaml "
            "--out logs --json r.json | head -1; echo \"rc=${PIPESTATUS[0]}\" >&2")
     proc = subprocess.run(["bash", "-c", cmd], cwd=tmp_path, env=env, capture_output=True,
                           text=True, timeout=120)
@@ -183,12 +183,13 @@ def test_epipe_ends_quietly_and_writes_the_files(tmp_path: Path, base: Path) -> 
 
 # -- signals -------------------------------------------------------------------------------------
 
-def _start(tmp: Path, *args: str) -> subprocess.Popen:
+def _start(tmp: Path, *args: str, code: str = "from dpctl.console import entry; entry()"
+           ) -> subprocess.Popen:
+    """`dpctl ARGS` started in `tmp` (by `code`, the console script's own by default)."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("GITHUB_")}
     env["PYTHONPATH"] = str(ROOT)
-    return subprocess.Popen([sys.executable, "-c", "from dpctl.cli import entry; entry()",
-                             *args], cwd=tmp, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen([sys.executable, "-c", code, *args], cwd=tmp, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
@@ -225,10 +226,7 @@ sys.exit(entry())
 
 def test_ctrl_c_while_the_command_line_loads_is_no_traceback(tmp_path: Path) -> None:
     """A Ctrl-C in the tenths of a second before the CLI runs (its imports) is `interrupted`."""
-    env = {k: v for k, v in os.environ.items() if not k.startswith("GITHUB_")}
-    env["PYTHONPATH"] = str(ROOT)
-    proc = subprocess.Popen([sys.executable, "-c", _SLOW_TYPER, "--version"], cwd=tmp_path,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = _start(tmp_path, "--version", code=_SLOW_TYPER)
     assert proc.stderr is not None
     assert proc.stderr.readline().strip() == "importing typer"
     proc.send_signal(signal.SIGINT)

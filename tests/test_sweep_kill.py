@@ -114,7 +114,7 @@ def test_ctrl_c_while_the_workers_start_leaves_no_traceback(tmp_path: Path, to_g
     exit 130 with one line, no worker traceback, no leaked semaphores, no process left."""
     f = tmp_path / "kill.yaml"
     f.write_text(SWEEP)
-    cmd = [sys.executable, "-c", "from dpctl.cli import entry; entry()", "sweep", str(f),
+    cmd = [sys.executable, "-c", "from dpctl.console import entry; entry()", "sweep", str(f),
            "--out", str(tmp_path / "out"), "--workers", "2", "--quiet"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)

@@ -67,7 +67,7 @@ def dpctl(*args: str, cwd: Path, timeout: float = 60, stdin: Any = None,
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     t0 = time.monotonic()
     proc = subprocess.run(
-        [sys.executable, "-c", "from dpctl.cli import entry; entry()", *args], cwd=cwd,
+        [sys.executable, "-c", "from dpctl.console import entry; entry()", *args], cwd=cwd,
         env=env, capture_output=True, text=True, timeout=timeout, stdin=stdin,
         preexec_fn=preexec)
     return Result(proc.returncode, proc.stdout, proc.stderr, time.monotonic() - t0)
