@@ -184,6 +184,26 @@ def phases() -> None:
           f"(numba imported: {'numba' in sys.modules})")
 
 
+#: the floor under any `dpctl run`: a process that only imports the third-party packages dpctl's
+#: run path loads (numpy, pydantic with one model built, typer, PyYAML, zstandard) and does
+#: nothing else, with the environment defaults of the console script and its exit without
+#: teardown. No change inside dpctl can take a run below it.
+DEPENDENCY_FLOOR = """
+import os
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "1")
+import numpy, typer, yaml, zstandard
+from pydantic import BaseModel, ConfigDict
+
+class Floor(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    x: float = 0.0
+
+Floor.model_validate({"x": 1.0})
+os._exit(0)
+"""
+
+
 def byte_compile_dpctl(say: bool = True) -> None:
     """Byte-compile dpctl's modules where their cache is missing or stale, as `pip install`
     does. An editable install under PYTHONDONTWRITEBYTECODE never writes it, and every process
@@ -222,20 +242,26 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as out:
         dpctl_cmd = [py, "-m", "dpctl", "run", str(FIG7), "--out", out, "--quiet"]
         yard_cmd = [py, str(Path(__file__).resolve()), "--pure-python", str(FIG7)]
+        floor_cmd = [py, "-c", DEPENDENCY_FLOOR]
         timed(dpctl_cmd)  # warm numba's cache (compiles once after an install or an edit)
-        runs: dict[str, list[tuple[float, float]]] = {"dpctl": [], "python": []}
+        runs: dict[str, list[tuple[float, float]]] = {"dpctl": [], "python": [], "floor": []}
         for _ in range(args.repeats):
             w, c, _ = timed(dpctl_cmd)
             runs["dpctl"].append((w, c))
             w, c, yard_out = timed(yard_cmd)
             runs["python"].append((w, c))
+            w, c, _ = timed(floor_cmd)
+            runs["floor"].append((w, c))
     med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
            for k, v in runs.items()}
-    (dw, dc), (pw, pc) = med["dpctl"], med["python"]
+    (dw, dc), (pw, pc), (fw, fc) = med["dpctl"], med["python"], med["floor"]
     print(f"whole process, median of {args.repeats}, interleaved (wall / CPU user+sys):")
     print(f"  dpctl run fig7.yaml (warm cache, with its MCAP log)  {dw:6.3f} s / {dc:6.3f} s")
     print(f"  pure-Python RK4 of the same model (no log)          {pw:6.3f} s / {pc:6.3f} s")
+    print(f"  the dependency floor (imports only, see DEPENDENCY_FLOOR) {fw:6.3f} s / {fc:6.3f} s")
     print(f"  ratio dpctl / pure Python: wall {dw / pw:.2f}, CPU {dc / pc:.2f} (target <= 0.6)")
+    print(f"  ratio floor / pure Python: wall {fw / pw:.2f}, CPU {fc / pc:.2f}; dpctl's own "
+          f"work above the floor: {dw - fw:.3f} s wall, {dc - fc:.3f} s CPU")
     print(f"  yardstick's result: {yard_out.strip()}")
     for kernel in ("auto", "jit"):
         print("breakdown of one run" + (", as `dpctl run` does it:" if kernel == "auto" else

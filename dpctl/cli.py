@@ -137,6 +137,11 @@ def file_kind(path: Path) -> str | None:
         data, _, _ = parse_yaml_lenient(read_text(path), str(path))
     except InputError:
         return None
+    return data_kind(data)
+
+
+def data_kind(data: Any) -> str | None:
+    """`file_kind` of a file's parsed YAML."""
     return next((k for k in FILE_KINDS if k in data), None) if isinstance(data, dict) else None
 
 
@@ -172,14 +177,20 @@ def summary_lines(result: Any) -> list[str]:
 
 def _load_for_run(paths: list[str], quiet: bool, no_log: bool) -> list[tuple[Path, Any]]:
     """Every scenario `dpctl run` would simulate, validated; InputError lists all problems."""
-    from dpctl.scenario.loader import load_scenario
+    from dpctl.scenario.loader import parse_yaml_lenient, read_text, scenario_from_parsed
 
     files = expand_paths(paths)
     explicit = {Path(p).resolve() for p in paths if Path(p).is_file()}
     scenarios = []
     problems: list[Problem] = []
     for f in files:
-        kind = file_kind(f)
+        try:  # parsed once: for its kind, then validated
+            text = read_text(f)
+            parsed = parse_yaml_lenient(text, str(f))
+        except InputError as exc:
+            problems.extend(exc.problems)
+            continue
+        kind = data_kind(parsed[0])
         if kind is not None:
             if f.resolve() in explicit:
                 problems.append(Problem.in_file(
@@ -188,7 +199,7 @@ def _load_for_run(paths: list[str], quiet: bool, no_log: bool) -> list[tuple[Pat
                 err(f"skipping {kind} file {f} (run it with `dpctl {kind}`)")
             continue
         try:
-            scenarios.append((f, load_scenario(f)))
+            scenarios.append((f, scenario_from_parsed(text, str(f), parsed)))
         except InputError as exc:
             problems.extend(exc.problems)
     if problems:

@@ -513,7 +513,14 @@ def scenario_from_text(text: str, file: str = "<string>") -> Scenario:
     InputError
         Every problem of the text at once, each with line, column and field.
     """
-    data, smap, problems = parse_yaml_lenient(text, file)
+    return scenario_from_parsed(text, file, parse_yaml_lenient(text, file))
+
+
+def scenario_from_parsed(text: str, file: str,
+                         parsed: tuple[Any, SourceMap, list[Problem]]) -> Scenario:
+    """`scenario_from_text` for text already parsed by `parse_yaml_lenient` (a caller that
+    looked at the data first, as `dpctl run` does for the file's kind, parses it once)."""
+    data, smap, problems = parsed
     if not any(isinstance(k, str) and k in Scenario.model_fields for k in data):
         raise InputError([Problem(file, 1, 1, "", not_a_scenario(data))])
     try:
