@@ -10,7 +10,9 @@ the same step, re-testing the switching conditions once per step, in plain Pytho
 single run would cost without the compiled kernel. It writes no log. Both commands run
 interleaved, `repeats` times each; the benchmark prints the medians of wall time and of CPU time
 (user + sys, steadier on a loaded machine) and dpctl's ratio to the yardstick (target <= 0.6,
-and <= 0.5 s of wall time on an idle machine).
+and <= 0.5 s of wall time on an idle machine). A third process, interleaved with both, is the
+dependency floor (`DEPENDENCY_FLOOR`): it imports the other packages dpctl's run path loads and
+does nothing else, so dpctl's time minus the floor's is what dpctl itself spends.
 
 `--phases` prints the breakdown of one `dpctl run` in a fresh process (imports, validation,
 kernel load, first call, simulation, log), with the environment defaults the console script

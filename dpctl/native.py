@@ -366,8 +366,8 @@ def _native(stream: TextIO) -> ModuleType | None:
                                        f"be built: {exc}") from exc
             _remember_failure(failure, str(exc))
             stream.write(f"dpctl: could not build the native kernel ({exc}); using numba's "
-                         "JIT instead: the same results, but each process starts about a "
-                         "second later and the kernel runs about 1.5x slower. "
+                         "JIT instead: the same results at about the same speed, but each "
+                         "process starts about a second later. "
                          "`dpctl cache --clear` tries again.\n")
             return None
     try:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 import subprocess
 import sys
 import time
@@ -60,6 +61,41 @@ def test_kernel_is_cached_outside_the_package(warm_kernel: None, warm_jit: None)
     package = Path(dpctl.__file__).parent
     assert cache.cache_files(package) == [], "numba wrote into the installed package"
     assert prepare.cache_state(batch=False) == prepare.cache_state(batch=True) == "warm"
+
+
+_COLD_JIT = """
+import json, sys
+from dpctl.startup import import_numba_without_blas_probe
+import_numba_without_blas_probe()
+from numba.core.registry import CPUDispatcher
+from dpctl.core import kernel
+from dpctl.scenario.loader import load_scenario
+from dpctl.simulate import simulate
+simulate(load_scenario(sys.argv[1]), log_every=10**9)
+functions = {n: d for n in dir(kernel) if isinstance(d := getattr(kernel, n), CPUDispatcher)}
+print(json.dumps({
+    "reloaded": sorted(n for n, d in functions.items() if d.stats.cache_hits),
+    "compiled": sum(len(d.stats.cache_misses) for d in functions.values()),
+    "inlined_and_cached": sorted(n for n, d in functions.items()
+                                 if d.targetoptions.get("forceinline")
+                                 and type(d._cache).__name__ != "NullCache"),
+}))
+"""
+
+
+def test_a_cold_jit_compile_reloads_nothing_from_numbas_cache(tmp_path: Path) -> None:
+    """A callee loaded from numba's cache is linked as machine code, which LLVM cannot inline:
+    numba reloaded the closed loop it had just saved, and the JIT's RK4 called it out of line
+    four times a sub-step (1.5x the native module's time). The helpers LLVM inlines are not
+    cached at all, and a cold compile of the kernel compiles everything it links."""
+    out = subprocess.run([sys.executable, "-c", _COLD_JIT, str(PAPER / "fig7.yaml")],
+                         check=True, capture_output=True, text=True, timeout=600,
+                         env=cli_environment(DPCTL_CACHE_DIR=str(tmp_path),
+                                             DPCTL_KERNEL="jit")).stdout
+    report = json.loads(out.strip().splitlines()[-1])
+    assert report["compiled"] > 20, "the compile was not cold"
+    assert report["reloaded"] == []
+    assert report["inlined_and_cached"] == []
 
 
 _CHILD = ("import subprocess, sys; " + _SHOW.format(first="") + "; sys.stdout.flush(); "

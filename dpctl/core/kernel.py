@@ -64,8 +64,13 @@ ZERO = np.int64(0)
 kernel_function = njit(cache=True, error_model="numpy", forceinline=False)
 #: the helpers LLVM inlines at every call site (LLVM's ``alwaysinline``): the closed loop and
 #: what the main loop runs every sub-step. numba compiles each once, as a function of its own;
-#: its ``inline="always"`` would instead type and lower it again at every call site
-inlined_function = njit(cache=True, error_model="numpy", forceinline=True)
+#: its ``inline="always"`` would instead type and lower it again at every call site. Not kept
+#: in numba's cache: a callee loaded from the cache is linked as machine code, which LLVM
+#: cannot inline, and numba reloads one it has just saved when a later caller needs it again
+#: (the closed loop, in every cold compile). The JIT's RK4 then called the closed loop four
+#: times a sub-step, and ran 1.5x slower than the native module; the cached entry points hold
+#: their inlined copies, so nothing is lost
+inlined_function = njit(cache=False, error_model="numpy", forceinline=True)
 #: the two entry points, which also release the GIL (sweep threads, a responsive main thread)
 entry_point = njit(cache=True, error_model="numpy", nogil=True, forceinline=False)
 #: lengths of the plant and controller vectors, as compile-time constants
