@@ -70,8 +70,11 @@ import_numba_without_blas_probe()
 from numba.core.registry import CPUDispatcher
 from dpctl.core import kernel
 from dpctl.scenario.loader import load_scenario
-from dpctl.simulate import simulate
-simulate(load_scenario(sys.argv[1]), log_every=10**9)
+from dpctl.pack import pack
+from dpctl.simulate import simulate, simulate_packed
+scenario = load_scenario(sys.argv[1])
+simulate(scenario, log_every=10**9)
+simulate_packed([pack(scenario)])  # and the batch entry point, as a sweep compiles it
 functions = {n: d for n in dir(kernel) if isinstance(d := getattr(kernel, n), CPUDispatcher)}
 print(json.dumps({
     "reloaded": sorted(n for n, d in functions.items() if d.stats.cache_hits),
@@ -87,7 +90,7 @@ def test_a_cold_jit_compile_reloads_nothing_from_numbas_cache(tmp_path: Path) ->
     """A callee loaded from numba's cache is linked as machine code, which LLVM cannot inline:
     numba reloaded the closed loop it had just saved, and the JIT's RK4 called it out of line
     four times a sub-step (1.5x the native module's time). The helpers LLVM inlines are not
-    cached at all, and a cold compile of the kernel compiles everything it links."""
+    cached at all, and a cold compile of both entry points compiles everything they link."""
     out = subprocess.run([sys.executable, "-c", _COLD_JIT, str(PAPER / "fig7.yaml")],
                          check=True, capture_output=True, text=True, timeout=600,
                          env=cli_environment(DPCTL_CACHE_DIR=str(tmp_path),
