@@ -112,21 +112,30 @@ def simulate_inputs(
     -------
     Trajectory
     """
+    args = one_arguments(inputs, log_every, event_capacity)
+    ns, ne = kernel_module().simulate_one(*args)
+    samples, events, metrics = args[8], args[9], args[11]
+    return Trajectory(scenario, samples[:ns].copy(), events[:ne].copy(), metrics,
+                      metrics_from_vector(metrics))
+
+
+def one_arguments(inputs: KernelInputs, log_every: int | None = None,
+                  event_capacity: int = EVENT_CAPACITY) -> tuple[np.ndarray, ...]:
+    """`simulate_one`'s arguments for `inputs`: the inputs, then the output buffers.
+
+    The sample, event and heading buffers are left unzeroed: the kernel writes every value of
+    the rows it reports and reads only what it wrote (the tests fill them with NaN and compare).
+    Zeroing the 22 MB event log cost about a fifth of a fig7 run on every call after a
+    process's first, once the allocator serves blocks that size from its heap.
+    """
     settings = inputs.settings.copy()
     if log_every is not None:
         settings[L.S_LOG_EVERY] = max(1, int(log_every))
     n_log = inputs.n_steps // int(settings[L.S_LOG_EVERY]) + 2
-    samples = np.zeros((n_log, L.N_LOG))
-    events = np.zeros((event_capacity, L.N_EVENT))
-    hbuf = np.zeros(HEADING_BUFFER)
-    metrics = np.zeros(L.N_METRICS)
-    ns, ne = kernel_module().simulate_one(  # arrays as KernelInputs guarantees them
-        inputs.plant, inputs.controller, settings, inputs.current_t, inputs.current_speed,
-        inputs.current_direction, inputs.initial_state, inputs.sensor_noise, samples, events,
-        hbuf, metrics,
-    )
-    return Trajectory(scenario, samples[:ns].copy(), events[:ne].copy(), metrics,
-                      metrics_from_vector(metrics))
+    return (inputs.plant, inputs.controller, settings, inputs.current_t, inputs.current_speed,
+            inputs.current_direction, inputs.initial_state, inputs.sensor_noise,
+            np.empty((n_log, L.N_LOG)), np.empty((event_capacity, L.N_EVENT)),
+            np.empty(HEADING_BUFFER), np.zeros(L.N_METRICS))
 
 
 def simulate(scenario: Scenario, log_every: int | None = None) -> Trajectory:

@@ -17,10 +17,11 @@ import numpy as np
 import pytest
 
 from dpctl.core import layout as L
+from dpctl.native import kernel_module
 from dpctl.pack import pack
 from dpctl.scenario.loader import load_scenario
 from dpctl.scenario.models import Scenario
-from dpctl.simulate import simulate, simulate_packed
+from dpctl.simulate import one_arguments, simulate, simulate_packed
 
 GOLDEN = Path(__file__).resolve().parent / "data" / "golden"
 _spec = importlib.util.spec_from_file_location("golden_record", GOLDEN / "record.py")
@@ -73,6 +74,23 @@ def test_run_is_bit_identical(path: Path) -> None:
             where = (f"row {first * record.LOG_STRIDE}: {old[first]!r} -> {sub[first]!r}"
                      if first is not None else "between the stored rows")
             pytest.fail(f"{c}: logged column {field} differs ({where})")
+
+
+@pytest.mark.parametrize("path", CASES, ids=record.case_name)
+def test_what_the_kernel_returns_does_not_depend_on_its_buffers(path: Path) -> None:
+    """simulate does not zero the sample, event and heading buffers: every value it returns
+    must be one the kernel wrote, whatever the buffers held before."""
+    inputs = pack(load_scenario(path))
+    runs = []
+    for fill in (0.0, np.nan, -1.0e300):
+        args = one_arguments(inputs, log_every=1)
+        for buffer in args[8:11]:
+            buffer.fill(fill)
+        n_samples, n_events = kernel_module().simulate_one(*args)
+        runs.append((args[8][:n_samples], args[9][:n_events], args[11]))
+    for other in runs[1:]:
+        assert all(same_bits(a, b) for a, b in zip(runs[0], other, strict=True))
+    assert len(runs[0][1]) > 0, "a case with events"
 
 
 def test_sweep_rows_are_bit_identical() -> None:

@@ -128,3 +128,16 @@ def test_a_subnormal_linear_schedule_segment_gives_no_nan() -> None:
     assert np.isfinite(traj.samples).all() and np.isfinite(traj.events).all()
     speed = traj.column("current_speed")
     assert speed[0] == 0.1 and speed[1] == pytest.approx(0.05 + 0.05 * 1e-3)
+
+
+def test_an_event_row_is_written_whole() -> None:
+    """simulate's event buffer is not zeroed, and the torques of an event are filled in only
+    if the run evaluates the law after the jump: the event itself writes every column."""
+    events = np.full((2, L.N_EVENT), np.nan)
+    disc = np.zeros(L.N_DISC)
+    metrics = np.zeros(L.N_METRICS)
+    K.record_event(events, disc, metrics, 1.5, L.KIND_MODE, 1.0, 2.0, 3.0, 0.1, 0.2, 0.3, 0.4,
+                   0.0)
+    assert not np.isnan(events[0]).any(), [f for f, v in zip(L.EVENT_FIELDS, events[0],
+                                                            strict=True) if np.isnan(v)]
+    assert np.isnan(events[1]).all() and disc[L.D_N_EVENTS] == 1

@@ -533,6 +533,10 @@ def record_event(events, D, metrics, t, kind, frm, to, region, x, y, psi, pos, t
         ev[L.E_PSI] = psi
         ev[L.E_POS_ERR] = pos
         ev[L.E_LOCATED] = timing
+        ev[L.E_TAU_U] = 0.0  # the torques after the jump, filled in by fill_event_torques
+        ev[L.E_TAU_R] = 0.0  # if the run goes on to evaluate them
+        ev[L.E_TAU_U_CMD] = 0.0
+        ev[L.E_TAU_R_CMD] = 0.0
         D[L.D_N_EVENTS] = n + 1
     elif events.shape[0] > 0:  # a full event log (none at all: a sweep row, nothing dropped)
         metrics[L.M_EVENTS_DROPPED] += 1.0
