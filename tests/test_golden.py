@@ -83,11 +83,11 @@ def test_what_the_kernel_returns_does_not_depend_on_its_buffers(path: Path) -> N
     inputs = pack(load_scenario(path))
     runs = []
     for fill in (0.0, np.nan, -1.0e300):
-        args = one_arguments(inputs, log_every=1)
-        for buffer in args[8:11]:
+        call = one_arguments(inputs, log_every=1)
+        for buffer in (call.samples, call.events, call.heading_buffer):
             buffer.fill(fill)
-        n_samples, n_events = kernel_module().simulate_one(*args)
-        runs.append((args[8][:n_samples], args[9][:n_events], args[11]))
+        n_samples, n_events = kernel_module().simulate_one(*call)
+        runs.append((call.samples[:n_samples], call.events[:n_events], call.metrics))
     for other in runs[1:]:
         assert all(same_bits(a, b) for a, b in zip(runs[0], other, strict=True))
     assert len(runs[0][1]) > 0, "a case with events"
