@@ -146,14 +146,13 @@ def kernel_timer(inputs: KernelInputs, module=None, metrics: np.ndarray | None =
     metrics = np.zeros(L.N_METRICS) if metrics is None else metrics
 
     simulate_one = (kernel_module() if module is None else module).simulate_one
+    arguments = inputs.arguments()
 
     def once() -> tuple[float, float, int]:
         """(wall s, CPU s of this thread, RK4 sub-steps) of one run."""
         c0 = time.thread_time()
         t0 = time.perf_counter()
-        simulate_one(inputs.plant, inputs.controller, inputs.settings, inputs.current_t,
-                     inputs.current_speed, inputs.current_direction, inputs.initial_state,
-                     inputs.sensor_noise, samples, events, hbuf, metrics)
+        simulate_one(*arguments, samples, events, hbuf, metrics)
         t1 = time.perf_counter()
         return t1 - t0, time.thread_time() - c0, int(metrics[L.M_STEPS])
 

@@ -34,6 +34,10 @@ class KernelInputs:
             a = getattr(self, f.name)
             object.__setattr__(self, f.name, np.ascontiguousarray(a, dtype=np.float64))
 
+    def arguments(self) -> tuple[np.ndarray, ...]:
+        """The arrays in `simulate_one`'s order (the fields' order), before its outputs."""
+        return tuple(getattr(self, f.name) for f in fields(self))
+
     @property
     def n_steps(self) -> int:
         s = self.settings

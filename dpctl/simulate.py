@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -112,33 +113,24 @@ def simulate_inputs(
     -------
     Trajectory
     """
-    call = one_arguments(inputs, log_every, event_capacity)
-    n_samples, n_events = kernel_module().simulate_one(*call)
-    return Trajectory(scenario, call.samples[:n_samples].copy(),
-                      call.events[:n_events].copy(), call.metrics,
-                      metrics_from_vector(call.metrics))
+    run_inputs, out = run_buffers(inputs, log_every, event_capacity)
+    n_samples, n_events = kernel_module().simulate_one(*run_inputs.arguments(), *out)
+    return Trajectory(scenario, out.samples[:n_samples].copy(), out.events[:n_events].copy(),
+                      out.metrics, metrics_from_vector(out.metrics))
 
 
-class OneCall(NamedTuple):
-    """`simulate_one`'s arguments, in its order: the packed inputs, then what it fills."""
+class OutputBuffers(NamedTuple):
+    """What `simulate_one` fills, in its order after the inputs."""
 
-    plant: np.ndarray
-    controller: np.ndarray
-    settings: np.ndarray
-    current_t: np.ndarray
-    current_speed: np.ndarray
-    current_direction: np.ndarray
-    initial_state: np.ndarray
-    sensor_noise: np.ndarray
     samples: np.ndarray
     events: np.ndarray
     heading_buffer: np.ndarray
     metrics: np.ndarray
 
 
-def one_arguments(inputs: KernelInputs, log_every: int | None = None,
-                  event_capacity: int = EVENT_CAPACITY) -> OneCall:
-    """`simulate_one`'s arguments for `inputs`, with fresh output buffers.
+def run_buffers(inputs: KernelInputs, log_every: int | None = None,
+                event_capacity: int = EVENT_CAPACITY) -> tuple[KernelInputs, OutputBuffers]:
+    """The inputs of one `simulate_one` call (`log_every` applied) and fresh output buffers.
 
     The sample, event and heading buffers are left unzeroed: the kernel writes every value of
     the rows it reports and reads only what it wrote (the tests fill them with NaN and compare).
@@ -149,11 +141,9 @@ def one_arguments(inputs: KernelInputs, log_every: int | None = None,
     if log_every is not None:
         settings[L.S_LOG_EVERY] = max(1, int(log_every))
     n_log = inputs.n_steps // int(settings[L.S_LOG_EVERY]) + 2
-    return OneCall(inputs.plant, inputs.controller, settings, inputs.current_t,
-                   inputs.current_speed, inputs.current_direction, inputs.initial_state,
-                   inputs.sensor_noise, np.empty((n_log, L.N_LOG)),
-                   np.empty((event_capacity, L.N_EVENT)), np.empty(HEADING_BUFFER),
-                   np.zeros(L.N_METRICS))
+    return replace(inputs, settings=settings), OutputBuffers(
+        np.empty((n_log, L.N_LOG)), np.empty((event_capacity, L.N_EVENT)),
+        np.empty(HEADING_BUFFER), np.zeros(L.N_METRICS))
 
 
 def simulate(scenario: Scenario, log_every: int | None = None) -> Trajectory:

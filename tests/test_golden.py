@@ -21,7 +21,7 @@ from dpctl.native import kernel_module
 from dpctl.pack import pack
 from dpctl.scenario.loader import load_scenario
 from dpctl.scenario.models import Scenario
-from dpctl.simulate import one_arguments, simulate, simulate_packed
+from dpctl.simulate import run_buffers, simulate, simulate_packed
 
 GOLDEN = Path(__file__).resolve().parent / "data" / "golden"
 _spec = importlib.util.spec_from_file_location("golden_record", GOLDEN / "record.py")
@@ -83,11 +83,11 @@ def test_what_the_kernel_returns_does_not_depend_on_its_buffers(path: Path) -> N
     inputs = pack(load_scenario(path))
     runs = []
     for fill in (0.0, np.nan, -1.0e300):
-        call = one_arguments(inputs, log_every=1)
-        for buffer in (call.samples, call.events, call.heading_buffer):
+        run_inputs, out = run_buffers(inputs, log_every=1)
+        for buffer in (out.samples, out.events, out.heading_buffer):
             buffer.fill(fill)
-        n_samples, n_events = kernel_module().simulate_one(*call)
-        runs.append((call.samples[:n_samples], call.events[:n_events], call.metrics))
+        n_samples, n_events = kernel_module().simulate_one(*run_inputs.arguments(), *out)
+        runs.append((out.samples[:n_samples], out.events[:n_events], out.metrics))
     for other in runs[1:]:
         assert all(same_bits(a, b) for a, b in zip(runs[0], other, strict=True))
     assert len(runs[0][1]) > 0, "a case with events"
