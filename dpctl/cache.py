@@ -1,54 +1,92 @@
-"""Where the compiled kernel is cached, and what a command says while it compiles.
+"""Where numba keeps the compiled kernel, why dpctl trusts it, and what a command says meanwhile.
 
-numba compiles the simulation kernel on its first call and caches the machine code. dpctl
-keeps that cache in the user's cache folder, never inside the installed package (which may be
+The kernel (`dpctl.core.kernel`) is compiled by numba's JIT, ``@njit(cache=True)``, on its
+first call; numba saves the machine code in its cache and later processes load it. dpctl keeps
+that cache in the user's cache folder, never inside the installed package (which may be
 read-only, and whose leftovers would outlive an uninstall):
 
 - Linux and other Unixes: ``$XDG_CACHE_HOME/dpctl`` (default ``~/.cache/dpctl``),
 - macOS: ``~/Library/Caches/dpctl``,
 - Windows: ``%LOCALAPPDATA%\\dpctl\\Cache``,
 
-or the folder named by the ``DPCTL_CACHE_DIR`` environment variable. The compiled files go
-into its ``kernel`` subfolder. `configure` points numba there; ``import dpctl`` calls it, so
-the location is set before the kernel module is imported (numba picks a function's cache
-folder when the function is decorated).
+or the folder named by ``DPCTL_CACHE_DIR``; the compiled files go into its ``kernel``
+subfolder.
 
-If that folder cannot be created or written, dpctl compiles into a private temporary folder
-that is deleted when the process ends: the run works, but every run compiles again, and the
-commands say so (`prepare_kernel`).
+How numba is told: through its documented ``NUMBA_CACHE_DIR`` environment variable, which
+numba reads when it is imported, and when a function is decorated picks that function's cache
+folder from. `configure` (run by ``import dpctl``) sets it **only if the user has not**; a
+``NUMBA_CACHE_DIR`` of the user's own is used as it is (dpctl neither checks nor clears it,
+and ``dpctl cache`` says so). Setting it is process-wide: any other ``cache=True`` function
+decorated later in the same process, or in a child process (which inherits the variable),
+is cached in dpctl's kernel folder too (``dpctl cache --clear`` then removes it as well; it
+is recompiled when next needed). If numba was imported before dpctl and no compile has run
+since, numba does not see the variable and caches the kernel where its own defaults say.
+
+Trust: numba's cache files are pickles, and loading one runs code. dpctl therefore loads
+nothing from a kernel folder that another user could have written into: the folder and every
+entry in it must belong to the current user and must not be writable by group or others, no
+symbolic links (`unsafe`; checked when dpctl is imported and again just before the kernel
+is). dpctl creates the folder with mode 0700 and, while numba writes into it (the kernel's
+import and first calls), narrows the process's umask so that nothing numba writes is group-
+or world-writable (`private_umask`). Where the folder fails the check, or cannot be created
+or written, dpctl compiles into a private temporary folder (mode 0700) that is removed when
+the process ends, says so once, and its worker processes share that folder
+(``DPCTL_KERNEL_TEMP_DIR``) instead of compiling again.
+
+Damage: a cache file that numba cannot read (truncated, overwritten) makes numba raise from
+``pickle`` at the kernel's first call; dpctl then removes numba's files (``*.nbi``, ``*.nbc``)
+from its own kernel folder, says so, and calls again, so numba recompiles (`first_call`). A
+cache that cannot be written (a full disk, a quota) makes numba raise after it has compiled
+and registered the function; calling again finds it, so the run goes on and dpctl says once
+that it cannot keep the compiled kernel.
 """
 
 from __future__ import annotations
 
 import atexit
+import contextlib
 import itertools
 import os
 import shutil
+import stat
 import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TextIO
+from types import ModuleType
+from typing import Any, TextIO
+
+from dpctl.errors import InputError, Problem
 
 #: environment variable that moves dpctl's cache folder
 ENV_VAR = "DPCTL_CACHE_DIR"
+#: numba's documented variable naming its cache folder
+NUMBA_ENV_VAR = "NUMBA_CACHE_DIR"
+#: the value dpctl gave NUMBA_CACHE_DIR, so that a child process tells it from the user's
+OWN_NUMBA_VAR = "DPCTL_NUMBA_CACHE_DIR"
 #: a fallback kernel folder made by a parent dpctl process (which removes it): workers reuse it
 TEMP_ENV_VAR = "DPCTL_KERNEL_TEMP_DIR"
 #: subfolder of the cache folder that holds numba's files (the only one `clear` touches)
 KERNEL_SUBDIR = "kernel"
-#: numba's cache files: an index per function and the compiled code per signature
+#: numba's cache files: an index per function and the compiled code per signature (numba's
+#: "Notes on caching"); deleting them is how numba's documentation clears its cache
 CACHE_SUFFIXES = (".nbi", ".nbc")
-#: subfolder of the kernel folder holding the native modules (`dpctl.native`), and the prefix
-#: of their file names (with their ``.failed`` notes, the only files `clear` touches there)
-NATIVE_SUBDIR = "native"
-NATIVE_PREFIX = "dpctl_kernel_"
-#: say that the kernel compiles if its first call has not returned after this long: when its
-#: cache index is missing (a compile is certain), when numba's cache cannot be inspected, and
-#: when the index exists (a load; under heavy load it can take a second or two, but a stale
-#: index means a compile)
+#: what earlier dpctl versions left in the kernel folder: native modules (and the ``.failed``
+#: notes beside them) named with this prefix, in this subfolder, and ``.build-*`` folders of a
+#: build that was killed
+OLD_NATIVE_SUBDIR = "native"
+OLD_NATIVE_PREFIX = "dpctl_kernel_"
+OLD_BUILD_PREFIX = ".build-"
+#: the kernel's entry points, whose first call in a process goes through `first_call`
+ENTRY_POINTS = ("simulate_one", "simulate_batch")
+#: at most this many calls while numba cannot save (each adds at least one compiled function)
+MAX_ATTEMPTS = 64
+#: say that the kernel compiles if its first call has not returned after this long: when no
+#: cache index exists (a compile is certain), when it cannot be told (a NUMBA_CACHE_DIR of the
+#: user's), and when an index exists (a load; a stale one means a compile)
 NOTICE_AFTER_S = {"cold": 0.2, "unknown": 2.0, "warm": 10.0}
 
 
@@ -61,17 +99,23 @@ class CacheLocation:
     root : Path
         dpctl's cache folder (``DPCTL_CACHE_DIR`` or the platform's default).
     kernel_dir : Path
-        Where numba writes (``root / "kernel"``, or a temporary folder, see `problem`).
+        Where numba writes: ``root / "kernel"``, a private temporary folder (see `problem`),
+        or the user's ``NUMBA_CACHE_DIR``.
     source : str
-        ``"DPCTL_CACHE_DIR"`` or ``"default"``.
+        ``"DPCTL_CACHE_DIR"``, ``"default"`` or ``"NUMBA_CACHE_DIR"`` (the user's own).
     problem : str or None
-        Why `root` is not usable (then `kernel_dir` is a temporary folder), else None.
+        Why ``root / "kernel"`` is not used (then `kernel_dir` is a temporary folder).
     """
 
     root: Path
     kernel_dir: Path
     source: str
     problem: str | None = None
+
+    @property
+    def own(self) -> bool:
+        """Whether `kernel_dir` is dpctl's (its kernel folder or its temporary one)."""
+        return self.source != NUMBA_ENV_VAR
 
 
 def default_cache_dir(
@@ -133,6 +177,66 @@ def _unwritable(path: Path) -> str | None:
     return None
 
 
+def _foreign(path: Path, st: os.stat_result, uid: int) -> str | None:
+    if stat.S_ISLNK(st.st_mode):
+        return f"{path} is a symbolic link"
+    if st.st_uid != uid:
+        return f"{path} belongs to another user (uid {st.st_uid})"
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return f"{path} can be written by other users (mode {stat.S_IMODE(st.st_mode):o})"
+    return None
+
+
+def unsafe(folder: Path) -> str | None:
+    """Why numba must not load from `folder`, or None (also when it does not exist).
+
+    Unsafe: the folder, or any entry below it, is not the current user's, is writable by
+    group or others, or is a symbolic link (numba's cache files are pickles: loading one runs
+    code). On Windows (no POSIX owners) nothing is checked.
+    """
+    getuid = getattr(os, "getuid", None)
+    if getuid is None:  # pragma: no cover - Windows
+        return None
+    uid = getuid()
+    try:
+        top = folder.stat()
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        return f"{folder} cannot be inspected ({exc.strerror})"
+    problem = _foreign(folder, top, uid)
+    failures: list[OSError] = []
+    for here, dirs, files in os.walk(folder, onerror=failures.append):
+        if problem is not None:
+            break
+        for name in (*dirs, *files):
+            path = Path(here, name)
+            try:
+                problem = _foreign(path, path.lstat(), uid)
+            except OSError as exc:
+                problem = f"{path} cannot be inspected ({exc.strerror})"
+            if problem is not None:
+                break
+    if problem is None and failures:
+        problem = f"{failures[0].filename} cannot be listed ({failures[0].strerror})"
+    return problem
+
+
+@contextlib.contextmanager
+def private_umask() -> Iterator[None]:
+    """While numba writes its cache: nothing it creates is writable by group or others.
+
+    The umask is the process's: a file another thread creates meanwhile gets the same
+    narrowing (group and others' write bits only).
+    """
+    old = os.umask(0o022)
+    os.umask(old | 0o022)
+    try:
+        yield
+    finally:
+        os.umask(old)
+
+
 _location: CacheLocation | None = None
 _temporary: list[Path] = []
 
@@ -147,38 +251,47 @@ def remove_temporary() -> None:
     _temporary.clear()
 
 
-def configure() -> CacheLocation:
-    """Point numba's cache at dpctl's kernel cache folder (idempotent); return the location.
+def _temporary_folder(problem: str) -> tuple[Path, str]:
+    """The private temporary kernel folder: a parent dpctl process's (inherited), else a new
+    one (removed at exit, named in ``DPCTL_KERNEL_TEMP_DIR`` for worker processes)."""
+    inherited = os.environ.get(TEMP_ENV_VAR, "")
+    if inherited and Path(inherited).is_dir() and unsafe(Path(inherited)) is None \
+            and _unwritable(Path(inherited)) is None:
+        return Path(inherited), problem
+    try:
+        folder = Path(tempfile.mkdtemp(prefix="dpctl-kernel-"))  # mode 0700
+    except OSError as exc:  # nowhere to write: numba falls back to its own locations
+        return Path(tempfile.gettempdir()) / "dpctl-kernel", (
+            f"{problem}; no temporary folder either ({exc.strerror})")
+    _temporary.append(folder)
+    atexit.register(remove_temporary)
+    os.environ[TEMP_ENV_VAR] = str(folder)
+    return folder, problem
 
-    Sets ``NUMBA_CACHE_DIR`` (read when numba is imported, and inherited by worker processes)
-    and, if numba is already imported, ``numba.config.CACHE_DIR``. Nothing is written unless
-    the folder is unusable: then a private temporary folder is made (removed at exit by
-    `remove_temporary`) and named in ``DPCTL_KERNEL_TEMP_DIR``, so that worker processes
-    share it instead of compiling again.
+
+def _point_numba_at(folder: Path) -> None:
+    os.environ[NUMBA_ENV_VAR] = os.environ[OWN_NUMBA_VAR] = str(folder)
+
+
+def configure() -> CacheLocation:
+    """Choose the kernel's cache folder for this process (idempotent) and point numba at it.
+
+    Reads nothing but the folder's metadata and writes nothing, unless the folder is unusable
+    (see the module's docstring): then a private temporary folder is made.
     """
     global _location
     if _location is not None:
         return _location
     root, source = cache_dir()
+    users = os.environ.get(NUMBA_ENV_VAR, "")
+    if users.strip() and users != os.environ.get(OWN_NUMBA_VAR):
+        _location = CacheLocation(root, Path(users), NUMBA_ENV_VAR)
+        return _location
     kernel_dir = root / KERNEL_SUBDIR
-    problem = _unwritable(kernel_dir)
+    problem = _unwritable(kernel_dir) or unsafe(kernel_dir)
     if problem is not None:
-        inherited = os.environ.get(TEMP_ENV_VAR, "")
-        if inherited and Path(inherited).is_dir() and _unwritable(Path(inherited)) is None:
-            kernel_dir = Path(inherited)  # a worker of a dpctl process: share its kernel
-        else:
-            try:
-                kernel_dir = Path(tempfile.mkdtemp(prefix="dpctl-kernel-"))
-            except OSError as exc:  # nowhere to write: numba falls back to its own locations
-                problem += f"; no temporary folder either ({exc.strerror})"
-            else:
-                _temporary.append(kernel_dir)
-                atexit.register(remove_temporary)
-                os.environ[TEMP_ENV_VAR] = str(kernel_dir)
-    os.environ["NUMBA_CACHE_DIR"] = str(kernel_dir)
-    config = sys.modules.get("numba.core.config")
-    if config is not None:
-        config.CACHE_DIR = str(kernel_dir)  # type: ignore[attr-defined]
+        kernel_dir, problem = _temporary_folder(problem)
+    _point_numba_at(kernel_dir)
     _location = CacheLocation(root, kernel_dir, source, problem)
     return _location
 
@@ -188,42 +301,230 @@ def location() -> CacheLocation:
     return configure()
 
 
-def _is_cache_file(p: Path, folder: Path) -> bool:
-    if p.suffix in CACHE_SUFFIXES:
-        return p.is_file()
-    return (p.parent == folder / NATIVE_SUBDIR and p.name.startswith(NATIVE_PREFIX)
-            and p.is_file())
+def _make_kernel_folder(loc: CacheLocation) -> CacheLocation:
+    """Create dpctl's kernel folder (mode 0700) and check it once more, just before numba
+    reads it: it may have appeared since `configure` (e.g. made by someone else)."""
+    if not loc.own or loc.problem is not None:
+        return loc
+    try:
+        with private_umask():
+            loc.kernel_dir.mkdir(mode=0o700, parents=True, exist_ok=True)
+        problem = unsafe(loc.kernel_dir)
+    except OSError as exc:
+        problem = f"{loc.kernel_dir} cannot be created ({exc.strerror})"
+    if problem is None:
+        return loc
+    folder, problem = _temporary_folder(problem)
+    _point_numba_at(folder)
+    return replace(loc, kernel_dir=folder, problem=problem)
+
+
+_said: set[str] = set()
+
+
+def say_once(message: str) -> None:
+    """Print `message` on stderr, once per process."""
+    if message not in _said:
+        _said.add(message)
+        sys.stderr.write(message + "\n")
+        sys.stderr.flush()
+
+
+def problem_message(loc: CacheLocation) -> str | None:
+    """What to say when the kernel folder is not used (None when it is)."""
+    if loc.problem is None:
+        return None
+    return (f"dpctl: cannot keep the compiled kernel in {loc.root / KERNEL_SUBDIR} "
+            f"({loc.problem}); compiling into a private temporary folder for this process "
+            f"only, so every run compiles again. Set {ENV_VAR} to a folder of your own to "
+            "keep it.")
+
+
+class EntryPoints:
+    """The kernel's entry points; each one's first call in the process goes through
+    `first_call`, later calls straight to numba's dispatcher."""
+
+    def __init__(self, module: ModuleType) -> None:
+        self._module = module
+
+    def __getattr__(self, name: str) -> Any:
+        entry = getattr(self._module, name)
+        if name not in ENTRY_POINTS:
+            return entry
+
+        def first(*args: Any) -> Any:
+            result = first_call(entry, args)
+            self.__dict__[name] = entry
+            return result
+
+        return first
+
+
+_kernel: EntryPoints | None = None
+_kernel_lock = threading.Lock()
+
+
+def kernel_module() -> EntryPoints:
+    """The kernel's entry points (``simulate_one``, ``simulate_batch``) for this process.
+
+    The first call makes sure of the cache folder (see the module's docstring), says once if
+    it is not used, and imports `dpctl.core.kernel`, whose decoration is when numba picks the
+    folder.
+    """
+    global _kernel, _location
+    with _kernel_lock:
+        if _kernel is None:
+            _location = _make_kernel_folder(configure())
+            message = problem_message(_location)
+            if message is not None:
+                say_once(message)
+            with private_umask():
+                from dpctl.core import kernel
+            _kernel = EntryPoints(kernel)
+    return _kernel
+
+
+def _os_error(exc: BaseException | None) -> OSError | None:
+    """The OSError in `exc`'s chain of causes, if any."""
+    seen = 0
+    while exc is not None and seen < 20:
+        if isinstance(exc, OSError):
+            return exc
+        exc = exc.__cause__ or exc.__context__
+        seen += 1
+    return None
+
+
+def _clear_unreadable(exc: BaseException) -> None:
+    """numba could not read the kernel's cache: remove dpctl's cache files, say so."""
+    loc = location()
+    what = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+    if not loc.own:
+        raise InputError([Problem.usage(
+            NUMBA_ENV_VAR, f"({loc.kernel_dir}, set in the environment): numba's cache there "
+            f"cannot be read ({what}); delete its *.nbi and *.nbc files, or unset "
+            f"{NUMBA_ENV_VAR} to use dpctl's own cache")]) from exc
+    files = [p for p in loc.kernel_dir.rglob("*") if p.suffix in CACHE_SUFFIXES]
+    for p in files:
+        with contextlib.suppress(FileNotFoundError):
+            p.unlink()
+    say_once(f"dpctl: the kernel cache in {loc.kernel_dir} could not be read ({what}); "
+             f"removed its {len(files)} file(s) and compiling the kernel again")
+
+
+def first_call(entry: Callable[..., Any], args: tuple[Any, ...]) -> Any:
+    """Call a kernel entry point for the first time in this process, surviving its cache.
+
+    numba compiles or loads the entry point now. A cache file numba cannot read (it raises
+    from ``pickle``, or the same OSError twice) is removed with the rest of dpctl's kernel
+    cache and the call made again, once. A cache numba cannot write (it raises OSError after
+    it has compiled and registered the function) is said once, and the call made again.
+    Anything else, or the same failure after the cache was removed, is raised.
+    """
+    cleared = False
+    previous: tuple[Any, ...] | None = None
+    for _ in range(MAX_ATTEMPTS):
+        try:
+            with private_umask():
+                return entry(*args)
+        except InputError:
+            raise
+        except Exception as exc:
+            error = _os_error(exc)
+            key = None if error is None else (error.errno, error.filename)
+            if error is not None and key != previous:
+                previous = key
+                say_once(f"dpctl: cannot keep the compiled kernel ({error.strerror or error}"
+                         f"{': ' + str(error.filename) if error.filename else ''}); it is used "
+                         "in this process, and the next one compiles it again")
+                continue
+            if cleared:
+                raise
+            _clear_unreadable(exc)
+            cleared, previous = True, None
+    raise RuntimeError(f"the kernel could not be compiled in {MAX_ATTEMPTS} attempts")
+
+
+# -- dpctl cache ---------------------------------------------------------------------------------
+
+def _old_layout(folder: Path) -> tuple[list[Path], list[Path]]:
+    """(files, .build-* folders) earlier dpctl versions left in the kernel `folder`."""
+    native = folder / OLD_NATIVE_SUBDIR
+    if not native.is_dir():
+        return [], []
+    files = [p for p in native.iterdir() if p.name.startswith(OLD_NATIVE_PREFIX) and p.is_file()]
+    builds = [p for p in native.iterdir() if p.name.startswith(OLD_BUILD_PREFIX) and p.is_dir()
+              and not p.is_symlink()]
+    return files, builds
 
 
 def cache_files(folder: Path) -> list[Path]:
-    """The kernel's cache files under `folder`: numba's (``*.nbi``, ``*.nbc``) and the native
-    modules (``native/dpctl_kernel_*``); nothing else."""
+    """The kernel's cache files under `folder`: numba's (``*.nbi``, ``*.nbc``), and what
+    earlier versions left (``native/dpctl_kernel_*`` modules and notes, every file in a
+    ``native/.build-*`` folder); nothing else."""
     if not folder.is_dir():
         return []
-    return sorted(p for p in folder.rglob("*") if _is_cache_file(p, folder))
+    numba = [p for p in folder.rglob("*") if p.suffix in CACHE_SUFFIXES and p.is_file()]
+    old, builds = _old_layout(folder)
+    built = [p for b in builds for p in b.rglob("*") if p.is_file() and not p.is_symlink()]
+    return sorted({*numba, *old, *built})
 
 
 def cache_size(folder: Path) -> tuple[int, int]:
     """(number of cache files, total bytes) under `folder`."""
     files = cache_files(folder)
-    return len(files), sum(p.stat().st_size for p in files)
+    return len(files), sum(p.lstat().st_size for p in files)
 
 
 def clear(folder: Path) -> tuple[int, int]:
     """Delete the kernel's cache files under `folder` and the folders they leave empty.
 
-    Only `cache_files` are removed, so a mistaken ``DPCTL_CACHE_DIR`` cannot
-    cost anything else. Returns (files removed, bytes freed).
+    Only `cache_files` are removed (with the ``.build-*`` folders holding them), so a
+    mistaken ``DPCTL_CACHE_DIR`` cannot cost anything else. Returns (files removed, bytes
+    freed).
     """
     files = cache_files(folder)
     freed = 0
     for p in files:
-        freed += p.stat().st_size
+        freed += p.lstat().st_size
         p.unlink()
+    for build in _old_layout(folder)[1]:
+        shutil.rmtree(build, ignore_errors=True)
     for d in sorted((d for d in folder.rglob("*") if d.is_dir()), key=lambda d: -len(d.parts)):
         if not any(d.iterdir()):
             d.rmdir()
     return len(files), freed
+
+
+def clear_cache() -> tuple[int, int]:
+    """``dpctl cache --clear``: empty dpctl's kernel folder (never a NUMBA_CACHE_DIR of the
+    user's); (files removed, bytes freed)."""
+    return clear(location().root / KERNEL_SUBDIR)
+
+
+def describe(sizes: bool = True) -> list[str]:
+    """What ``dpctl cache`` prints: where the kernel is cached and why; with `sizes`, how
+    much it holds and whether the kernel is compiled."""
+    loc = location()
+    folder = loc.root / KERNEL_SUBDIR
+    origin = ("from $DPCTL_CACHE_DIR" if loc.source == ENV_VAR
+              else "the default; set DPCTL_CACHE_DIR to move it")
+    lines = [f"kernel cache: {folder}  ({origin})"]
+    if not loc.own:
+        lines.append(f"  not used: numba caches in {loc.kernel_dir}, the NUMBA_CACHE_DIR you "
+                     "set (used as it is: dpctl neither checks nor clears it)")
+    elif loc.problem is not None:
+        lines.append(f"  not usable: {loc.problem}; runs compile into a temporary folder")
+    if sizes:
+        n, size = cache_size(folder)
+        lines.append(f"size: {format_bytes(size)} in {n} file(s)" if n else "empty")
+        if not loc.own:
+            lines.append(f"kernel: numba's JIT, cached in {loc.kernel_dir}")
+        elif loc.problem is None and any(p.suffix == ".nbi" for p in cache_files(folder)):
+            lines.append("kernel: compiled (numba's JIT cache, loaded by every run)")
+        else:
+            lines.append("kernel: not compiled yet (the next run compiles it)")
+    return lines
 
 
 def format_bytes(n: int) -> str:
@@ -245,8 +546,8 @@ def run_with_notice(
     """Run `work` in a worker thread; if it is still running after `after_s`, say `notice`.
 
     On a terminal the notice is followed by a short spinner line with the elapsed time, which
-    `done` (formatted with the seconds taken) replaces when `work` returns; otherwise the
-    notice is one plain line. When `work` returns in time nothing is printed. Exceptions of
+    `done` (formatted with the seconds taken) replaces when `work` returns; otherwise `done`
+    is a second plain line. When `work` returns in time nothing is printed. Exceptions of
     `work` are re-raised here.
 
     Parameters
@@ -294,8 +595,10 @@ def run_with_notice(
                 if not worker.is_alive():
                     break
             stream.write("\r" + done.format(time.perf_counter() - t0) + "\x1b[K\n")
-            stream.flush()
-        worker.join()
+        else:
+            worker.join()
+            stream.write(done.format(time.perf_counter() - t0) + "\n")
+        stream.flush()
     if failure:
         raise failure[0]
     return time.perf_counter() - t0 if shown else None

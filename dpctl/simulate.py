@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from dpctl import modes as MODES
+from dpctl.cache import kernel_module
 from dpctl.core import layout as L
 
 # re-exported for code outside the kernel's rooms: the names of `Trajectory.samples` and
@@ -16,7 +17,6 @@ from dpctl.core import layout as L
 from dpctl.core.layout import EVENT_FIELDS as EVENT_FIELDS
 from dpctl.core.layout import LOG_FIELDS as LOG_FIELDS
 from dpctl.core.layout import N_METRICS as N_METRICS
-from dpctl.native import kernel_module
 from dpctl.pack import KernelInputs, pack
 from dpctl.scenario.models import Scenario
 from dpctl.trajectory import Metrics, Trajectory, metrics_frame

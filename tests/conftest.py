@@ -1,9 +1,9 @@
 """Shared paths, and the one kernel cache every test of a session uses.
 
-The native kernel module takes 15 to 60 s to build and numba's JIT of the kernel about as long
-to compile, so the whole session (in-process tests, `dpctl` subprocesses, sweep workers) shares
-ONE cache folder: the one dpctl would use anyway (``DPCTL_CACHE_DIR`` if set, as `.ci/run` and
-the workflow do, else the user's cache folder). It is pinned in the environment here, before
+numba's JIT of the kernel takes 20 to 60 s to compile, so the whole session (in-process tests,
+`dpctl` subprocesses, sweep workers) shares ONE cache folder: the one dpctl would use anyway
+(``DPCTL_CACHE_DIR`` if set, as `.ci/run` and the workflow do, else the user's cache folder).
+It is pinned in the environment here, before
 any test imports the kernel, so a test that changes HOME or XDG_CACHE_HOME for a subprocess
 still shares it.
 
@@ -14,10 +14,8 @@ without `-m fuzz` deselects it (reported as deselected, not skipped).
 from __future__ import annotations
 
 import fcntl
+import hashlib
 import os
-import shutil
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -46,61 +44,15 @@ def cli_environment(**extra: str) -> dict[str, str]:
 
 @pytest.fixture(scope="session")
 def warm_kernel() -> None:
-    """Both kernel entry points compiled (or loaded) and written to the session's cache, so a
-    subprocess started after this finds them warm."""
-    load_kernel(batch=False)
-    load_kernel(batch=True)
-
-
-#: compile (or load) numba's JIT of both entry points into the session's cache
-_WARM_JIT = "from dpctl.prepare import load_kernel; load_kernel(False); load_kernel(True)"
-#: the same, holding the lock named by argv[1], and leaving argv[1] + ".done" when it worked
-_WARM_JIT_LOCKED = ("import fcntl, sys; held = open(sys.argv[1], 'w'); "
-                    "fcntl.flock(held, fcntl.LOCK_EX); " + _WARM_JIT + "; "
-                    "open(sys.argv[1] + '.done', 'w').close()")
-#: names the lock in the environment of every test process of the session
-_LOCK_VAR = "DPCTL_TESTS_JIT_LOCK"
-_background: list[subprocess.Popen[bytes]] = []
-
-
-def _start_jit_warm_up(config: pytest.Config) -> None:
-    """In the session's first process, when the tests run in several workers: compile the JIT
-    in the background from the start, on the time the workers leave over, rather than in the
-    worker that first needs it while the others may wait."""
-    if hasattr(config, "workerinput") or not config.getoption("numprocesses", None):
-        return
-    lock = Path(tempfile.mkdtemp(prefix="dpctl-tests-")) / "jit.lock"
-    os.environ[_LOCK_VAR] = str(lock)  # the workers inherit it
-    _background.append(subprocess.Popen(
-        [sys.executable, "-c", _WARM_JIT_LOCKED, str(lock)], stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-        env=cli_environment(DPCTL_KERNEL="jit")))
-
-
-def _stop_jit_warm_up() -> None:
-    for proc in _background:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
-    if _background and _LOCK_VAR in os.environ:
-        shutil.rmtree(Path(os.environ.pop(_LOCK_VAR)).parent, ignore_errors=True)
-    _background.clear()
-
-
-@pytest.fixture(scope="session")
-def warm_jit(tmp_path_factory: pytest.TempPathFactory) -> None:
-    """numba's JIT kernel (both entry points) compiled into the session's cache, for the tests
-    that call it or copy its cache. The native build leaves nothing of the JIT behind
-    (`dpctl.lean_build`), so the session compiles it once (about 20 s): in the background from
-    the start when it runs in workers, else here. Either way, one process compiles while any
-    other waits on the lock, then finds it cached."""
-    named = os.environ.get(_LOCK_VAR)
-    lock = Path(named) if named else tmp_path_factory.getbasetemp() / "dpctl-jit.lock"
+    """Both kernel entry points compiled (or loaded) into the session's cache, so that a
+    subprocess started after this finds them warm. Under pytest-xdist the first worker that
+    needs them compiles (about 30 s) while the others wait on a file lock, then load."""
+    key = hashlib.sha256(str(KERNEL_CACHE.kernel_dir).encode()).hexdigest()[:16]
+    lock = Path(tempfile.gettempdir()) / f"dpctl-tests-{key}.lock"
     with lock.open("a") as held:
         fcntl.flock(held, fcntl.LOCK_EX)
-        if not Path(str(lock) + ".done").is_file():  # not (or not yet) warmed in the background
-            subprocess.run([sys.executable, "-c", _WARM_JIT], check=True, timeout=900,
-                           env=cli_environment(DPCTL_KERNEL="jit"))
+        load_kernel(batch=False)
+        load_kernel(batch=True)
 
 
 @pytest.fixture
@@ -111,11 +63,6 @@ def cli_env(warm_kernel: None) -> dict[str, str]:
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "fuzz: the long fuzzing campaign (run with -m fuzz)")
-    _start_jit_warm_up(config)
-
-
-def pytest_unconfigure(config: pytest.Config) -> None:
-    _stop_jit_warm_up()
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dpctl.cache import kernel_module
 from dpctl.core import layout as L
-from dpctl.native import kernel_module
 from dpctl.pack import pack
 from dpctl.scenario.loader import load_scenario
 from dpctl.scenario.models import Scenario

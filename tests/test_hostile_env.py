@@ -20,9 +20,8 @@ from dpctl.cli import main
 
 pytestmark = [
     pytest.mark.skipif(sys.platform == "win32", reason="POSIX files and signals"),
-    # the kernel is built before any test here starts a dpctl process: one that had to build
-    # it under a file-size limit, or be signalled while it builds, would test the build instead
-    # (and leave the session's cache a failed build to remember)
+    # the kernel is compiled before any test here starts a dpctl process: one that had to
+    # compile it under a file-size limit, or be signalled meanwhile, would test the compile
     pytest.mark.usefixtures("warm_kernel"),
 ]
 

@@ -16,7 +16,7 @@ from dpctl.simulate import simulate
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper"
 #: these call numba's JIT kernel in this process
-pytestmark = pytest.mark.usefixtures("warm_jit")
+pytestmark = pytest.mark.usefixtures("warm_kernel")
 
 
 def log_rms_and_min(traj) -> tuple[float, float]:

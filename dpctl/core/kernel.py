@@ -31,6 +31,14 @@ Sampled control (an option). The controller runs at sample instants j Ts on meas
 noise + bias); its switching decisions and torques are made there and held (zero-order hold)
 while the plant integrates; actuator magnitude and rate limits apply to the held torques. Its
 jumps are recorded with timing TIMING_SAMPLE.
+
+numba's API. The kernel uses numba's public `njit` only, with one exception: `to_fixed_tuple`
+(``numba.np.unsafe.ndarray``, which numba's documentation does not list; its module calls
+itself "internal compiler utilities"). It turns the plant and controller vectors into tuples
+of a compile-time length, which the helpers take as plain registers; passing the arrays
+instead costs 1.11x the kernel's time (`benchmarks/bench_kernel_ab.py`, README's benchmark
+table). `tests/test_cache.py::test_numba_still_provides_to_fixed_tuple` fails when numba drops
+or changes it.
 """
 
 from __future__ import annotations
