@@ -215,3 +215,42 @@ def test_log_times_at_once_round_as_the_scalar_rule() -> None:
     assert fx.log_times_ns(t) == [int(round(x * 1e9)) for x in t.tolist()]
     assert fx.log_times_ns(ties)[:4] == [0, 2, 2, 4]
     assert all(type(v) is int for v in fx.log_times_ns(t[:5]))
+
+
+def _greedy_poses(t: list[float]) -> list[int]:
+    """The pose rule sample by sample (an independent statement of what _pose_indices finds by
+    search)."""
+    gap = 1.0 / fx.POSE_MAX_RATE_HZ - 1e-9
+    out = [0]
+    for i in range(1, len(t)):
+        if t[i] - t[out[-1]] >= gap:
+            out.append(i)
+    return out if out[-1] == len(t) - 1 else [*out, len(t) - 1]
+
+
+def _greedy_keep(t: list[float], spacing: float) -> list[int]:
+    keep, nxt = [], -math.inf
+    for i, ti in enumerate(t):
+        if ti >= nxt:
+            keep.append(i)
+            nxt = ti + spacing
+    return keep
+
+
+@pytest.mark.parametrize("kind", ["grid_1khz", "grid_3ms", "irregular", "one", "near_gap"])
+def test_pose_and_trail_search_agree_with_the_rule_sample_by_sample(kind: str) -> None:
+    """The writer finds the pose and trail samples by search (no Python object per sample of
+    a long log); the result equals the rule applied to every sample."""
+    rng = np.random.default_rng(7)
+    t = {"grid_1khz": np.arange(30_001) * 1e-3, "grid_3ms": np.arange(20_000) * 3e-3,
+         "irregular": np.cumsum(rng.exponential(4e-3, 20_000)) - 1e-3,
+         "one": np.zeros(1),
+         "near_gap": np.cumsum(np.full(5_000, 0.02 - 1e-9))}[kind]
+    assert fx._pose_indices(t) == _greedy_poses(t.tolist())
+    trails = fx._path_instants(t)
+    span = max(float(t[-1] - t[0]), 1e-9)
+    keep = _greedy_keep(t.tolist(), max(0.05, span / fx.PATH_MAX_POSES))
+    for idx, trail in trails:
+        assert trail[:-1] == [k for k in keep if k < idx] or trail == [k for k in keep
+                                                                        if k <= idx]
+        assert trail[-1] == idx

@@ -275,3 +275,158 @@ def test_read_log_refuses_a_fifo_without_blocking(tmp_path: Path) -> None:
     os.mkfifo(fifo)
     with pytest.raises(InputError, match="named pipe"):
         read_log(fifo)
+
+
+# -- the file itself, through the mcap library ----------------------------------------------------
+
+def test_the_library_reads_every_message_in_order(good_log: Path, run8) -> None:
+    """The `mcap` library reads the log with every CRC checked: messages in log-time order
+    with sequence numbers 0, 1, ..., all inside zstd chunks, the summary's statistics true."""
+    from mcap.stream_reader import StreamReader
+
+    traj, _ = run8
+    with open(good_log, "rb") as fh:
+        reader = make_reader(fh, validate_crcs=True)
+        got = [(c.topic, m.log_time, m.publish_time, m.sequence)
+               for _, c, m in reader.iter_messages(log_time_order=False)]
+        summary = reader.get_summary()
+        attachments = [(a.name, a.media_type) for a in reader.iter_attachments()]
+        metadata = [m.name for m in reader.iter_metadata()]
+    times = [t for _, t, _, _ in got]
+    assert times == sorted(times) and [p for _, _, p, _ in got] == times
+    assert [s for *_, s in got] == list(range(len(got)))
+    st = summary.statistics
+    assert st.message_count == len(got)
+    by_topic = {c.topic: st.channel_message_counts.get(c.id, 0)
+                for c in summary.channels.values()}
+    assert by_topic["/dpctl/state"] == len(traj.samples)
+    assert by_topic == {t: sum(1 for g in got if g[0] == t) for t in by_topic}
+    assert st.chunk_count == len(summary.chunk_indexes) > 1
+    assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+    assert (st.message_start_time, st.message_end_time) == (times[0], times[-1])
+    assert attachments == [("scenario.yaml", "application/yaml")]
+    assert metadata == ["dpctl", "dpctl.metrics", "dpctl.verdict"]
+    with open(good_log, "rb") as fh:  # a streamed read: no message outside a chunk
+        raw = list(StreamReader(fh, validate_crcs=True, emit_chunks=True).records)
+    assert not any(type(r).__name__ == "Message" for r in raw)
+    assert sum(type(r).__name__ == "Chunk" for r in raw) == st.chunk_count
+    data_end = next(r for r in raw if type(r).__name__ == "DataEnd")
+    footer = raw[-1]
+    assert data_end.data_section_crc != 0 and footer.summary_crc != 0
+
+
+def test_a_log_in_many_chunks_reads_back_the_same(run8, tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    traj, verdict = run8
+    one = read_log(log_writer.write_log(tmp_path / "one.mcap", traj, verdict))
+    monkeypatch.setattr(log_writer, "CHUNK_SIZE", 2048)
+    monkeypatch.setattr(log_writer, "ROW_BLOCK", 7)
+    many = read_log(log_writer.write_log(tmp_path / "many.mcap", traj, verdict))
+    assert many.samples.tobytes() == one.samples.tobytes() == traj.samples.tobytes()
+    assert many.modes.tobytes() == one.modes.tobytes()
+    assert many.stored_metrics == one.stored_metrics and many.topics == one.topics
+    with open(tmp_path / "many.mcap", "rb") as fh:
+        assert len(make_reader(fh).get_summary().chunk_indexes) > 100
+
+
+def _library_dump(path: Path) -> tuple[list, list, dict]:
+    with open(path, "rb") as fh:
+        r = make_reader(fh, validate_crcs=True)
+        msgs = [(c.topic, s.name, s.data, m.log_time, m.sequence, m.data)
+                for s, c, m in r.iter_messages(log_time_order=False)]
+        att = [(a.name, a.media_type, a.data) for a in r.iter_attachments()]
+        meta = {m.name: m.metadata for m in r.iter_metadata()}
+    return msgs, att, meta
+
+
+OLD_LOG = ROOT / "tests" / "data" / "log-9793fda-fig4.mcap"
+
+
+def test_a_log_written_by_9793fda_still_reads_and_matches_today(tmp_path: Path) -> None:
+    """`tests/data/log-9793fda-fig4.mcap` was written by dpctl's own MCAP writer at 9793fda
+    (fig4 at 10 Hz). It still reads; today's log of the same scenario holds the same messages,
+    byte for byte, and the same stored metrics. When this fails, the message content or a
+    metric changed: bump LOG_FORMAT_VERSION or METRICS_VERSION (dpctl/log/schemas.py), which
+    the reader checks, and write the fixture again."""
+    from dpctl.log.schemas import LOG_FORMAT_VERSION, METRICS_VERSION
+    from dpctl.scenario.loader import scenario_from_text
+
+    if (LOG_FORMAT_VERSION, METRICS_VERSION) != (1, 1):
+        with pytest.raises(InputError, match="rerun the scenario"):
+            read_log(OLD_LOG)
+        return
+    old = read_log(OLD_LOG)
+    assert "metrics_version" not in old.info and old.info["format_version"] == "1"
+    assert len(old.samples) == 201 and len(old.modes) == 7
+    s = scenario_from_text(old.scenario_text, "fig4-9793fda.yaml")
+    traj = simulate(s)
+    assert np.array_equal(old.samples, traj.samples)
+    assert old.stored_metrics == json.loads(json.dumps(traj.metrics, default=str))
+    new = log_writer.write_log(tmp_path / "new.mcap", traj, evaluate(s, traj.metrics))
+    was, now = _library_dump(OLD_LOG), _library_dump(new)
+    assert was[0] == now[0] and was[1] == now[1]
+    assert now[2]["dpctl"].pop("metrics_version") == "1"
+    assert was[2] == now[2]
+
+
+@pytest.mark.parametrize("version, words", [(2, "upgrade dpctl"), (0, "rerun the scenario")])
+def test_other_metrics_version(version: int, words: str, run8, tmp_path: Path, capsys,
+                               monkeypatch) -> None:
+    """Stored metrics of other definitions are never compared with today's (issue 25: a log of
+    an earlier build of the same version disagreed on 7 metrics)."""
+    monkeypatch.setattr(log_writer, "METRICS_VERSION", version)
+    bad = log_writer.write_log(tmp_path / "m.mcap", *run8)
+    line = report_error(bad, capsys, tmp_path)
+    assert f"metrics version {version}" in line and words in line
+
+
+def _zero_data_end_crc(data: bytearray) -> None:
+    """Set the DataEnd record's CRC to 0 (not checked) so an edit inside the data section
+    meets only the checks of its own record."""
+    at = data.rindex(b"\x0f\x04\x00\x00\x00\x00\x00\x00\x00")
+    struct.pack_into("<I", data, at + 9, 0)
+
+
+def test_attachment_crc_mismatch(good_log: Path, tmp_path: Path, capsys) -> None:
+    """The library skips attachment CRCs: dpctl checks them."""
+    data = bytearray(good_log.read_bytes())
+    _zero_data_end_crc(data)
+    at = data.index(b"simulation:", data.index(b"scenario.yaml"))
+    data[at] ^= 0x20  # 's' -> 'S': still UTF-8 and YAML-ish, so only the CRC can tell
+    bad = tmp_path / "att.mcap"
+    bad.write_bytes(bytes(data))
+    assert "CRC mismatch in the scenario.yaml attachment" in report_error(bad, capsys, tmp_path)
+
+
+def test_a_chunk_claiming_a_huge_size_is_refused_before_it_is_decompressed(
+        tmp_path: Path, capsys) -> None:
+    import zstandard
+
+    from dpctl.log.reader import MAX_CHUNK_BYTES
+
+    bad = tmp_path / "bomb.mcap"
+    with open(bad, "wb") as fh:  # one 65 MiB message: a chunk of 65 MiB that zstd packs small
+        w = Writer(fh, chunk_size=2 * MAX_CHUNK_BYTES)
+        w.start(profile="dpctl", library="test")
+        cid = w.register_channel("/dpctl/state", "json",
+                                 w.register_schema("dpctl.State", "jsonschema", b"{}"))
+        w.add_message(cid, log_time=0, publish_time=0, data=b" " * (MAX_CHUNK_BYTES + 2**20))
+        w.finish()
+    assert bad.stat().st_size < 100_000 and zstandard  # small on disk
+    assert "a chunk claims an impossible size" in report_error(bad, capsys, tmp_path)
+
+
+def test_many_topics_are_listed_briefly(tmp_path: Path, capsys) -> None:
+    """Issue 25: a 50,000-topic MCAP's error listed every topic (600 KB of stderr)."""
+    bad = tmp_path / "topics.mcap"
+    with open(bad, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="", library="someone else")
+        sid = w.register_schema("foo.Bar", "jsonschema", b'{"type": "object"}')
+        for k in range(50_000):
+            w.register_channel(f"/topic/{k:05d}", "json", sid)
+        w.add_message(1, log_time=1, publish_time=1, data=b"{}")
+        w.finish()
+    line = report_error(bad, capsys, tmp_path)
+    assert "not a dpctl log" in line and "/topic/00009" in line and "49990 more" in line
+    assert "/topic/00010" not in line and len(line) < 1000

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -177,40 +178,47 @@ def _flip_text(t: float, ev: np.ndarray) -> str:
             "(u_rd jumps)")
 
 
-def _pose_indices(samples: np.ndarray) -> list[int]:
-    """Samples that get a /vehicle/pose and /tf message: at most POSE_MAX_RATE_HZ, and the last."""
-    if len(samples) == 0:
+def _first_at_least(t: np.ndarray, i: int, gap: float) -> int:
+    """The first k > i with t[k] - t[i] >= gap (len(t) if none); t increasing. A search on
+    t[i] + gap, corrected by the exact difference rule (the sum may round either way)."""
+    k = max(i + 1, int(np.searchsorted(t, t[i] + gap, side="left")))
+    while k > i + 1 and t[k - 1] - t[i] >= gap:
+        k -= 1
+    while k < len(t) and t[k] - t[i] < gap:
+        k += 1
+    return k
+
+
+def _pose_indices(t: np.ndarray) -> list[int]:
+    """Samples (of times `t`) that get a /vehicle/pose and /tf message: at most
+    POSE_MAX_RATE_HZ, and the last. Found by search, without a Python object per sample."""
+    if len(t) == 0:
         return []
-    t = samples[:, COL_T].tolist()
     gap = 1.0 / POSE_MAX_RATE_HZ - 1e-9
     out = [0]
-    for i in range(1, len(t)):
-        if t[i] - t[out[-1]] >= gap:
-            out.append(i)
+    while (k := _first_at_least(t, out[-1], gap)) < len(t):
+        out.append(k)
     if out[-1] != len(t) - 1:
         out.append(len(t) - 1)
     return out
 
 
-def _path_instants(samples: np.ndarray) -> list[tuple[int, list[int]]]:
-    """When to publish the trail and which samples it holds: (sample index, trail indices).
+def _path_instants(t: np.ndarray) -> list[tuple[int, list[int]]]:
+    """When to publish the trail and which samples (of times `t`) it holds: (sample index,
+    trail indices).
 
     Trail points are at least `spacing` s apart, messages `period` s apart, so a message holds at
     most PATH_MAX_POSES poses and a run at most PATH_MAX_MESSAGES + 1 messages; each trail ends at
     the pose of its own instant.
     """
-    if len(samples) == 0:
+    if len(t) == 0:
         return []
-    t = samples[:, COL_T]
     span = max(float(t[-1] - t[0]), 1e-9)
     spacing = max(0.05, span / PATH_MAX_POSES)
     period = max(0.5, span / PATH_MAX_MESSAGES)
-    keep: list[int] = []
-    next_keep = -math.inf
-    for i, ti in enumerate(t.tolist()):
-        if ti >= next_keep:
-            keep.append(i)
-            next_keep = ti + spacing
+    keep = [0]  # each kept point: the first sample at least `spacing` after the last kept one
+    while (k := max(keep[-1] + 1, int(np.searchsorted(t, t[keep[-1]] + spacing)))) < len(t):
+        keep.append(k)
     out: list[tuple[int, list[int]]] = []
     j = 0
     for ti in [*np.arange(t[0], t[-1], period), t[-1]]:
@@ -226,79 +234,112 @@ def _path_instants(samples: np.ndarray) -> list[tuple[int, list[int]]]:
 _POSE_JSON = ('{"position":{"x":%r,"y":%r,"z":0.0},'
               '"orientation":{"x":0.0,"y":0.0,"z":%r,"w":%r}}')
 _STAMP_JSON = '{"sec":%d,"nsec":%d}'
+#: poses rendered at a time (a full-rate log has many more samples than poses)
+POSE_BLOCK = 4096
 
 
-def _pose_json(x: float, y: float, psi: float) -> str:
-    return _POSE_JSON % (x, y, math.sin(0.5 * psi), math.cos(0.5 * psi))
-
-
-def _poses(samples: np.ndarray, needed: set[int]) -> dict[int, str]:
-    """The pose JSON of the samples in `needed` (not of every sample: a full-rate log has many
-    more samples than poses)."""
-    xs, ys, psis = (samples[:, c].tolist() for c in (COL_X, COL_Y, COL_PSI))
-    return {i: _pose_json(xs[i], ys[i], psis[i]) for i in sorted(needed)}
+def _poses(samples: np.ndarray, idx: list[int]) -> list[str]:
+    """The pose JSON of the samples `idx`."""
+    xs, ys, psis = (samples[idx, c].tolist() for c in (COL_X, COL_Y, COL_PSI))
+    return [_POSE_JSON % (x, y, math.sin(0.5 * p), math.cos(0.5 * p))
+            for x, y, p in zip(xs, ys, psis, strict=True)]
 
 
 def _stamp_json(t_ns: int) -> str:
     return _STAMP_JSON % divmod(t_ns, 1_000_000_000)
 
 
-def foxglove_messages(traj: Any, verdict: Any) -> list[tuple[int, str, bytes]]:
-    """(log time ns, topic, JSON bytes) of every Foxglove-facing message of a run.
+Message = tuple[int, str, bytes]
 
-    The per-sample topics are rendered from templates (the same JSON `json.dumps` would give for
-    `pose_in_frame` / `frame_transform` / `poses_in_frame`, several times faster).
-    """
-    s = traj.scenario
-    samples = traj.samples
-    out: list[tuple[int, str, bytes]] = []
-    t_all = log_times_ns(samples[:, COL_T])
-    pose_at = _pose_indices(samples)
-    trails = _path_instants(samples)
-    poses = _poses(samples, {*pose_at, *(k for _, trail in trails for k in trail)})
-    for i in pose_at:
-        t_ns = t_all[i]
-        st = _stamp_json(t_ns)
-        pose = poses[i]
-        out.append((t_ns, "/vehicle/pose",
-                    f'{{"timestamp":{st},"frame_id":"{FRAME_WORLD}","pose":{pose}}}'.encode()))
-        k = pose.index(',"orientation":')
-        tf = (f'{{"timestamp":{st},"parent_frame_id":"{FRAME_WORLD}","child_frame_id":'
-              f'"{FRAME_BODY}","translation":{pose[12:k]},"rotation":{pose[k + 15:-1]}}}')
-        out.append((t_ns, "/tf", tf.encode()))
+
+def _pose_stream(samples: np.ndarray, pose_at: list[int]) -> Iterator[Message]:
+    """/vehicle/pose and /tf of the samples `pose_at`, rendered a block at a time."""
+    for b in range(0, len(pose_at), POSE_BLOCK):
+        idx = pose_at[b:b + POSE_BLOCK]
+        for t_ns, pose in zip(log_times_ns(samples[idx, COL_T]), _poses(samples, idx),
+                              strict=True):
+            st = _stamp_json(t_ns)
+            yield (t_ns, "/vehicle/pose",
+                   f'{{"timestamp":{st},"frame_id":"{FRAME_WORLD}","pose":{pose}}}'.encode())
+            k = pose.index(',"orientation":')
+            tf = (f'{{"timestamp":{st},"parent_frame_id":"{FRAME_WORLD}","child_frame_id":'
+                  f'"{FRAME_BODY}","translation":{pose[12:k]},"rotation":{pose[k + 15:-1]}}}')
+            yield t_ns, "/tf", tf.encode()
+
+
+def _path_stream(samples: np.ndarray, trails: list[tuple[int, list[int]]]) -> Iterator[Message]:
+    needed = sorted({k for _, trail in trails for k in trail})
+    poses = dict(zip(needed, _poses(samples, needed), strict=True))
     for idx, trail in trails:
-        t_ns = t_all[idx]
+        t_ns = log_time_ns(float(samples[idx, COL_T]))
         body = ",".join(poses[k] for k in trail)
-        out.append((t_ns, "/vehicle/path", (
+        yield (t_ns, "/vehicle/path", (
             f'{{"timestamp":{_stamp_json(t_ns)},"frame_id":"{FRAME_WORLD}","poses":[{body}]}}'
-        ).encode()))
+        ).encode())
 
-    def put(t_ns: int, topic: str, msg: dict[str, Any]) -> None:
-        out.append((t_ns, topic, json.dumps(msg, separators=(",", ":")).encode()))
 
+def _json(t_ns: int, topic: str, msg: dict[str, Any]) -> Message:
+    return t_ns, topic, json.dumps(msg, separators=(",", ":")).encode()
+
+
+def _start_messages(traj: Any) -> list[Message]:
+    s, samples = traj.scenario, traj.samples
     cur = None if s.current is None else (s.current.speed_mps, s.current_direction_rad)
-    put(0, "/goal", goal_scene(0, s.controller.r0_m, s.eps_m, cur))
     known = "known" if s.controller.knows_current else "unknown"
     sigma0 = int(samples[0, COL_SIGMA]) if len(samples) else APPROACH
-    put(0, "/controller/log", log_message(
-        0, INFO, f"start: scenario {s.name}, {known} current, sigma = {sigma0} "
-                 f"({SIGMA_NAMES[sigma0]}), r0 = {s.controller.r0_m:g} m, eps = {s.eps_m:g} m"))
-    for ev in traj.events:
+    return [_json(0, "/goal", goal_scene(0, s.controller.r0_m, s.eps_m, cur)),
+            _json(0, "/controller/log", log_message(
+                0, INFO, f"start: scenario {s.name}, {known} current, sigma = {sigma0} "
+                f"({SIGMA_NAMES[sigma0]}), r0 = {s.controller.r0_m:g} m, eps = {s.eps_m:g} m"))]
+
+
+def event_order(events: np.ndarray) -> list[int]:
+    """Indices of the event rows in order of log time (stable: ties keep their order)."""
+    t_ns = np.array(log_times_ns(events[:, EV_T]), dtype=np.int64)
+    return np.argsort(t_ns, kind="stable").tolist()
+
+
+def _event_stream(events: np.ndarray) -> Iterator[Message]:
+    for i in event_order(events):
+        ev = events[i]
         t = float(ev[EV_T])
         t_ns = log_time_ns(t)
         if ev[EV_KIND] == KIND_MODE:
             level, text = _switch_text(t, ev)
         else:
             level, text = DEBUG, _flip_text(t, ev)
-        put(t_ns, "/controller/log", log_message(t_ns, level, text))
-    m = traj.metrics
+        yield _json(t_ns, "/controller/log", log_message(t_ns, level, text))
+
+
+def _end_message(traj: Any, verdict: Any) -> Message:
+    s, m = traj.scenario, traj.metrics
     t_stop = float(m["t_stop_s"])
-    t_ns = t_all[-1] if t_all else 0
+    t_ns = log_time_ns(float(traj.samples[-1, COL_T])) if len(traj.samples) else 0
     level = ERROR if m["diverged"] else (INFO if verdict.passed else WARNING)
     text = (f"{'PASS' if verdict.passed else 'FAIL'} {s.name} at t = {t_stop:.6g} s"
             + (f" (failed: {', '.join(verdict.failed)})" if verdict.failed else ""))
-    put(t_ns, "/controller/log", log_message(t_ns, level, text))
-    return out
+    return _json(t_ns, "/controller/log", log_message(t_ns, level, text))
+
+
+def foxglove_streams(traj: Any, verdict: Any) -> list[Iterator[Message]]:
+    """The Foxglove-facing messages of a run, (log time ns, topic, JSON bytes), as streams each
+    in time order, rendered as they are consumed: merged by time (ties to the earlier stream),
+    they give the order of a stable sort of all of them by time.
+
+    The per-sample topics are rendered from templates (the same JSON `json.dumps` would give for
+    `pose_in_frame` / `frame_transform` / `poses_in_frame`, several times faster).
+    """
+    t = traj.samples[:, COL_T]
+    return [_pose_stream(traj.samples, _pose_indices(t)),
+            _path_stream(traj.samples, _path_instants(t)),
+            iter(_start_messages(traj)), _event_stream(traj.events),
+            iter([_end_message(traj, verdict)])]
+
+
+def foxglove_messages(traj: Any, verdict: Any) -> list[Message]:
+    """Every Foxglove-facing message of a run (the streams of `foxglove_streams`, one after
+    the other)."""
+    return [m for stream in foxglove_streams(traj, verdict) for m in stream]
 
 
 # -- embedded schemas (Foxglove's, as published) ---------------------------------------------
@@ -434,12 +475,3 @@ FOXGLOVE_TOPICS = {
     "/goal": ("foxglove.SceneUpdate", scene_update_schema),
     "/controller/log": ("foxglove.Log", log_schema),
 }
-
-
-def foxglove_records(writer: Any, traj: Any, verdict: Any) -> list[tuple[int, int, bytes]]:
-    """Register the Foxglove channels on an open mcap Writer; return its encoded messages."""
-    chan = {}
-    for topic, (name, factory) in FOXGLOVE_TOPICS.items():
-        sid = writer.register_schema(name, "jsonschema", json.dumps(factory()).encode())
-        chan[topic] = writer.register_channel(topic, "json", sid)
-    return [(t_ns, chan[topic], data) for t_ns, topic, data in foxglove_messages(traj, verdict)]

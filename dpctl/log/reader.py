@@ -1,36 +1,50 @@
-"""Read a dpctl MCAP log back: validate it end to end, decode it into arrays.
+"""Read a dpctl MCAP log back: validate it end to end, decode it into arrays, a chunk at a time.
 
 `read_log(path)` returns a `LogData` (samples as a numpy array, every mode switch and sgn flip,
 the attached scenario, the metrics and verdict stored at run time) or raises `InputError` with a
 one-line problem naming the file and what is wrong with it. Every way a file can be bad ends up
 there: empty, not MCAP, truncated or unfinished, a CRC that does not match, a chunk that does not
 decompress, a summary whose message counts disagree with the data, a valid MCAP that is not a
-dpctl log, or a log written by a different log format version.
+dpctl log, or a log written by a different log format or metrics version.
 
-The whole file is read in one pass with CRC validation (chunk CRCs, the data section CRC) and the
-summary section's CRC is checked too, so every byte of the file is covered by a check.
-
-Why not the `mcap` library's reader: its `StreamReader(validate_crcs=True)` checks chunk and
-data-section CRCs and record sizes, but not the summary CRC nor attachment CRCs, and it is
-about 2x slower on a full-rate log (fig8 at 1 kHz, 44,147 messages: 1.95x this parser's time,
-measured by `python benchmarks/bench_reader.py`, which holds the library-based reader with the
-missing checks added). The time goes into building a record object per message and an
-incremental CRC over every small read; this parser keeps one CRC per buffer and reads only the
-fields it needs. The logs are written by dpctl's own writer (`dpctl.log.mcap_writer`); the tests
-read them with the library too.
+The file is read once, front to back, by the `mcap` library's `StreamReader` with
+`validate_crcs=True` (it checks the CRC of every chunk and of the data section). Each chunk's
+JSON messages are decoded into rows as soon as the chunk is read, into a sample array allocated
+from the summary's message counts (checked against what is found), so memory is the arrays plus
+a chunk, not the file. This module adds only what the library does not check: the summary
+section's CRC, attachment CRCs, a chunk's claimed size before it is decompressed, the message
+and attachment counts against the summary's statistics, and dpctl's own format, metrics
+version and schemas.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
+from mcap.data_stream import RecordBuilder
+from mcap.exceptions import EndOfFile, InvalidMagic, RecordLengthLimitExceeded
+from mcap.reader import make_reader
+from mcap.records import (
+    Attachment,
+    Channel,
+    Chunk,
+    DataEnd,
+    Footer,
+    Header,
+    Message,
+    Metadata,
+    Schema,
+    Statistics,
+)
+from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
 from dpctl.errors import InputError, Problem
 
@@ -40,6 +54,7 @@ from dpctl.log.schemas import (
     FLIP_FIELDS,
     FLIP_WHICH,
     LOG_FORMAT_VERSION,
+    METRICS_VERSION,
     MODE_FIELDS,
     REGION_NAMES,
     STATE_COLUMN,
@@ -49,6 +64,16 @@ from dpctl.scenario.models import Scenario
 
 MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_LEN = 1 + 8 + 8 + 8 + 4  # opcode, length, summary_start, summary_offset_start, crc
+#: a chunk may hold at most this many bytes uncompressed (dpctl writes chunks of 1 MiB)
+MAX_CHUNK_BYTES = 64 * 2**20
+#: messages decoded at a time outside chunks
+ROW_BLOCK = 4096
+#: names listed in one error at most (a file may hold thousands of topics)
+LIST_MAX = 10
+#: a preallocated sample array may be at most this many times the file's size
+_PREALLOC_RATIO = 64
+#: the columns of each dpctl topic's rows
+FIELDS = {"/dpctl/state": STATE_FIELDS, "/dpctl/mode": MODE_FIELDS, "/dpctl/flip": FLIP_FIELDS}
 
 
 @dataclass
@@ -110,269 +135,256 @@ def _bad(path: Path, message: str) -> InputError:
     return InputError([Problem.in_file(str(path), message)])
 
 
+def listing(names: Any, limit: int = LIST_MAX) -> str:
+    """Sorted names, comma-separated, at most `limit` of them and a count of the rest."""
+    names = sorted(names)
+    more = f", ... {len(names) - limit} more" if len(names) > limit else ""
+    return ", ".join(names[:limit]) + more
+
+
+class _CorruptError(Exception):
+    """A structural problem found while reading (its message is the user's)."""
+
+
 def _describe(exc: BaseException) -> str:
-    """What an exception raised while parsing means for the user, in a few words."""
+    """What an exception raised while reading means for the user, in a few words."""
     name = type(exc).__name__
     module = type(exc).__module__ or ""
+    if isinstance(exc, CRCValidationError):
+        if isinstance(exc.record, DataEnd):
+            return ("corrupted: the data section CRC does not match (bytes of the header, the "
+                    "scenario attachment or the stored metrics changed)")
+        return "corrupted: CRC mismatch in a chunk"
+    if isinstance(exc, EndOfFile | RecordLengthLimitExceeded):
+        return "truncated or corrupted: a record runs past the end of the file"
+    if isinstance(exc, InvalidMagic):
+        return "corrupted: bytes after the footer record"
     if "zstd" in name.lower() or "zstandard" in module or "lz4" in module:
         return f"corrupted: a compressed chunk does not decompress ({exc})"
     if isinstance(exc, struct.error | IndexError):
         return "corrupted: a record is shorter than its length field says"
     if isinstance(exc, UnicodeDecodeError):
         return "corrupted: a record holds a string that is not UTF-8"
-    if isinstance(exc, MemoryError):
+    if isinstance(exc, MemoryError | OverflowError):
         return "corrupted: a record claims an impossible length"
     return f"corrupted: unreadable MCAP record ({name}: {exc})"
 
 
-class _CorruptError(Exception):
-    """A structural problem found while parsing (its message is the user's)."""
+class _Bounded:
+    """A file's reads capped at what is left of it: a length field claiming gigabytes makes
+    `read` return the rest of the file, never allocate what the field says."""
+
+    def __init__(self, fh: BinaryIO, size: int) -> None:
+        self.fh, self.size = fh, size
+
+    def read(self, n: int) -> bytes:
+        return self.fh.read(max(0, min(n, self.size - self.fh.tell())))
 
 
 @dataclass
-class _Rec:
-    """The fields of one MCAP record this reader uses."""
+class _Table:
+    """The rows of one dpctl topic's messages, decoded a chunk at a time into `rows` (allocated
+    from the summary's count) and, past that count, into further blocks."""
 
-    id: int = 0
-    schema_id: int = 0
-    name: str = ""
-    encoding: str = ""
-    topic: str = ""
-    message_encoding: str = ""
-    data: bytes = b""
+    topic: str
+    fields: tuple[str, ...]
+    convert: dict[str, Any] | None
+    rows: np.ndarray
+    n: int = 0
+    blocks: list[np.ndarray] = field(default_factory=list)
+    pending: list[Message] = field(default_factory=list)
+    ends: list[tuple[int, float]] = field(default_factory=list)  # first, last (log time, t)
+
+    def add(self, path: Path, msg: Message) -> None:
+        self.pending.append(msg)
+        if len(self.pending) >= ROW_BLOCK:
+            self.flush(path)
+
+    def flush(self, path: Path) -> None:
+        if not self.pending:
+            return
+        out = _rows(path, self.topic, _decode_json(path, self.topic, self.pending), self.fields,
+                    self.convert)
+        ends = [(self.pending[0].log_time, float(out[0, 0])),
+                (self.pending[-1].log_time, float(out[-1, 0]))]
+        self.ends = ends if not self.ends else [self.ends[0], ends[1]]
+        self.pending.clear()
+        fit = max(0, min(len(out), len(self.rows) - self.n))
+        self.rows[self.n:self.n + fit] = out[:fit]
+        self.n += fit
+        if fit < len(out):
+            self.blocks.append(out[fit:])
+
+    def array(self) -> np.ndarray:
+        """Every row, in time order (sorted only if the file was not)."""
+        out = self.rows[:self.n]
+        if self.blocks:
+            out = np.concatenate([out, *self.blocks])
+        if len(out) > 1 and not np.all(out[1:, 0] >= out[:-1, 0]):
+            out = out[np.argsort(out[:, 0], kind="stable")]
+        return out
 
 
-@dataclass
-class _Msg:
-    channel_id: int
-    log_time: int
-    data: bytes
+def _tables(fh: BinaryIO, size: int) -> dict[str, Any]:
+    """The row tables of the dpctl topics, by topic: field names, converters, and the number
+    of rows to allocate per channel id (the summary's counts, where the summary reads and the
+    count is plausible for the file's size; the stream checks them all)."""
+    region = {n: float(i) for i, n in enumerate(REGION_NAMES)}
+    which = {name: float(kind) for kind, name in FLIP_WHICH.items()}
+    spec: dict[str, Any] = {
+        "/dpctl/state": (STATE_FIELDS, None),
+        "/dpctl/mode": (MODE_FIELDS, {"region": lambda v: region[v], "located": float}),
+        "/dpctl/flip": (FLIP_FIELDS, {"which": lambda v: which[v], "located": float}),
+        "counts": {},
+    }
+    try:
+        summary = make_reader(fh).get_summary()
+        if summary is not None and summary.statistics is not None:
+            spec["counts"] = dict(summary.statistics.channel_message_counts)
+    except Exception:  # noqa: BLE001 - the stream reports what is wrong, with its own words
+        pass
+    fh.seek(0)
+    return spec
 
 
-@dataclass
-class _Stats:
-    message_count: int
-    attachment_count: int
-    channel_message_counts: dict[int, int]
-
-
-@dataclass
-class _Footer:
-    summary_start: int
-    summary_crc: int
+def _new_table(spec: dict[str, Any], ch: Channel, size: int) -> _Table:
+    fields, convert = spec[ch.topic]
+    n = int(spec["counts"].get(ch.id, 0))
+    if not 0 <= n * 8 * len(fields) <= _PREALLOC_RATIO * size:
+        n = 0
+    try:
+        rows = np.empty((n, len(fields)))
+    except MemoryError:
+        rows = np.empty((0, len(fields)))
+    return _Table(ch.topic, fields, convert, rows)
 
 
 @dataclass
 class _Raw:
-    header: _Rec | None = None
-    footer: _Footer | None = None
-    statistics: _Stats | None = None
-    schemas: dict[int, _Rec] = field(default_factory=dict)
-    channels: dict[int, _Rec] = field(default_factory=dict)
-    messages: dict[int, list[_Msg]] = field(default_factory=dict)  # dpctl topics only
+    header: Header | None = None
+    footer: Footer | None = None
+    statistics: Statistics | None = None
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    tables: dict[int, _Table] = field(default_factory=dict)  # dpctl topics only
     counts: dict[int, int] = field(default_factory=dict)  # messages per channel, all topics
-    keep: set[int] = field(default_factory=set)
-    attachments: list[_Rec] = field(default_factory=list)
+    attachments: list[Attachment] = field(default_factory=list)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     data_end: bool = False
 
 
-class _Cursor:
-    """Bounds-checked little-endian reads over one record body."""
-
-    __slots__ = ("buf", "pos", "end")
-
-    def __init__(self, buf: memoryview, pos: int = 0, end: int | None = None):
-        self.buf, self.pos = buf, pos
-        self.end = len(buf) if end is None else end
-
-    def take(self, n: int) -> memoryview:
-        if n < 0 or self.pos + n > self.end:
-            raise _CorruptError("corrupted: a field runs past the end of its record")
-        out = self.buf[self.pos:self.pos + n]
-        self.pos += n
-        return out
-
-    def u16(self) -> int:
-        return int.from_bytes(self.take(2), "little")
-
-    def u32(self) -> int:
-        return int.from_bytes(self.take(4), "little")
-
-    def u64(self) -> int:
-        return int.from_bytes(self.take(8), "little")
-
-    def text(self) -> str:
-        return str(self.take(self.u32()), "utf-8")
-
-    def strmap(self) -> dict[str, str]:
-        n = self.u32()
-        end = self.pos + n
-        out = {}
-        while self.pos < end:
-            k = self.text()
-            out[k] = self.text()
-        if self.pos != end:
-            raise _CorruptError("corrupted: a key-value map overruns its length")
-        return out
-
-
-def _schema(c: _Cursor) -> _Rec:
-    sid, name, enc = c.u16(), c.text(), c.text()
-    return _Rec(id=sid, name=name, encoding=enc, data=bytes(c.take(c.u32())))
-
-
-def _channel(c: _Cursor) -> _Rec:
-    cid, sid, topic, enc = c.u16(), c.u16(), c.text(), c.text()
-    c.strmap()
-    return _Rec(id=cid, schema_id=sid, topic=topic, message_encoding=enc)
-
-
-def _decompress(compression: str, payload: memoryview, size: int) -> bytes:
-    if compression == "":
-        return bytes(payload)
-    if compression == "zstd":
+def _check_chunk(chunk: Chunk) -> None:
+    """What the library does not check before it decompresses a chunk: its claimed size, and
+    for zstd that the frame's own content size agrees (the decompressor allocates that)."""
+    if chunk.compression not in ("", "zstd", "lz4"):
+        raise _CorruptError(f"cannot read: unsupported chunk compression "
+                            f"'{chunk.compression[:40]}'")
+    if chunk.uncompressed_size > MAX_CHUNK_BYTES:
+        raise _CorruptError("corrupted: a chunk claims an impossible size")
+    if chunk.compression == "":
+        claimed = len(chunk.data)
+    elif chunk.compression == "zstd":
         import zstandard
 
-        return zstandard.ZstdDecompressor().decompress(payload, max_output_size=size)
-    if compression == "lz4":
+        claimed = zstandard.frame_content_size(chunk.data)
+    else:
         import lz4.frame
 
-        return lz4.frame.decompress(payload)
-    raise _CorruptError(f"cannot read: unsupported chunk compression '{compression}'")
+        claimed = lz4.frame.get_frame_info(chunk.data)["content_size"]
+    if claimed != chunk.uncompressed_size:
+        raise _CorruptError("corrupted: a chunk decompresses to the wrong size")
 
 
-def _records(raw: _Raw, buf: memoryview, pos: int, end: int, in_chunk: bool,
-             in_summary: bool) -> None:
-    """Parse schema, channel and message records of buf[pos:end] into raw."""
-    msgs = raw.messages
-    counts = raw.counts
-    keep = raw.keep
-    while pos < end:
-        if pos + 9 > end:
-            raise _CorruptError("corrupted: a record header runs past the end of its chunk")
-        op = buf[pos]
-        length = int.from_bytes(buf[pos + 1:pos + 9], "little")
-        body = pos + 9
-        nxt = body + length
-        if nxt > end:
-            raise _CorruptError("corrupted: a record runs past the end of its chunk" if in_chunk
-                           else "truncated or corrupted: a record runs past the end of the file")
-        if op == 0x05:  # Message
-            if length < 22:
-                raise _CorruptError("corrupted: a message record is too short")
-            cid = int.from_bytes(buf[body:body + 2], "little")
-            if not in_summary:
-                counts[cid] = counts.get(cid, 0) + 1
-                if cid in keep:
-                    msgs.setdefault(cid, []).append(_Msg(
-                        cid, int.from_bytes(buf[body + 6:body + 14], "little"),
-                        bytes(buf[body + 22:nxt])))
-        elif op == 0x03:
-            rec = _schema(_Cursor(buf, body, nxt))
-            raw.schemas.setdefault(rec.id, rec)
-        elif op == 0x04:
-            rec = _channel(_Cursor(buf, body, nxt))
-            if rec.schema_id and rec.schema_id not in raw.schemas:
-                raise _CorruptError(f"corrupted: channel {rec.topic} refers to a missing schema")
-            raw.channels.setdefault(rec.id, rec)
-            if rec.topic.startswith("/dpctl/"):
-                keep.add(rec.id)
-        pos = nxt
+def _check_attachment(fh: BinaryIO, att: Attachment) -> None:
+    """The library skips an attachment's CRC: the stored one (the record's last four bytes, just
+    read) against the CRC of the fields read, as the library's writer computes it."""
+    built = RecordBuilder()
+    att.write(built)
+    want = int.from_bytes(built.end()[-4:], "little")
+    stored = int.from_bytes(os.pread(fh.fileno(), 4, fh.tell() - 4), "little")
+    if stored and stored != want:
+        raise _CorruptError(f"corrupted: CRC mismatch in the {att.name[:80]} attachment")
 
 
-def _scan(path: Path, data: bytes) -> _Raw:
-    """Parse the whole file, checking chunk, attachment, data section and summary CRCs."""
+def _record(path: Path, raw: _Raw, spec: dict[str, Any], size: int, rec: Any) -> None:
+    """One schema, channel or message record (top level or inside a chunk) into raw."""
+    if isinstance(rec, Message):
+        if raw.data_end:  # the summary holds no messages; a stray one is not data
+            return
+        raw.counts[rec.channel_id] = raw.counts.get(rec.channel_id, 0) + 1
+        table = raw.tables.get(rec.channel_id)
+        if table is not None:
+            table.add(path, rec)
+    elif isinstance(rec, Schema):
+        raw.schemas.setdefault(rec.id, rec)
+    elif isinstance(rec, Channel):
+        if rec.schema_id and rec.schema_id not in raw.schemas:
+            raise _CorruptError(f"corrupted: channel {rec.topic[:80]} refers to a missing "
+                                "schema")
+        raw.channels.setdefault(rec.id, rec)
+        if rec.topic in DPCTL_TOPICS and rec.id not in raw.tables:
+            raw.tables[rec.id] = _new_table(spec, rec, size)
+
+
+def _scan(path: Path, fh: BinaryIO, size: int) -> _Raw:
+    """Read the whole file with the library (chunk and data section CRCs), chunk by chunk."""
     raw = _Raw()
-    buf = memoryview(data)
-    end = len(data) - len(MAGIC)
-    pos = len(MAGIC)
-    in_summary = False
+    spec = _tables(fh, size)
+    reader = StreamReader(_Bounded(fh, size), emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
+                          record_size_limit=size)
     try:
-        while raw.footer is None:
-            if pos + 9 > end:
-                raise _CorruptError("truncated or unfinished: no footer record (the writer did not "
-                               "finish the file)")
-            op = data[pos]
-            length = int.from_bytes(buf[pos + 1:pos + 9], "little")
-            body, nxt = pos + 9, pos + 9 + length
-            if nxt > end:
-                raise _CorruptError("truncated or corrupted: a record runs past the end of the "
-                                    "file")
-            c = _Cursor(buf, body, nxt)
-            if op in (0x03, 0x04, 0x05):
-                _records(raw, buf, pos, nxt, False, in_summary)
-            elif op == 0x06:  # Chunk
-                c.u64(), c.u64()
-                size, crc = c.u64(), c.u32()
-                compression = c.text()
-                payload = c.take(c.u64())
-                if size > 64 * len(data) + 2**20:
-                    raise _CorruptError("corrupted: a chunk claims an impossible size")
-                inner = _decompress(compression, payload, size)
-                if len(inner) != size:
-                    raise _CorruptError("corrupted: a chunk decompresses to the wrong size")
-                if crc and zlib.crc32(inner) != crc:
-                    raise _CorruptError("corrupted: CRC mismatch in a chunk")
-                _records(raw, memoryview(inner), 0, len(inner), True, in_summary)
-            elif op == 0x01:  # Header
-                raw.header = _Rec(name=c.text(), encoding=c.text())
-            elif op == 0x09:  # Attachment
-                c.u64(), c.u64()
-                name, _ = c.text(), c.text()
-                blob = bytes(c.take(c.u64()))
-                crc = c.u32()
-                if crc and zlib.crc32(buf[body:nxt - 4]) != crc:
-                    raise _CorruptError(f"corrupted: CRC mismatch in the {name} attachment")
-                raw.attachments.append(_Rec(name=name, data=blob))
-            elif op == 0x0C:  # Metadata
-                name = c.text()
-                raw.metadata[name] = c.strmap()
-            elif op == 0x0F:  # DataEnd
-                crc = c.u32()
-                if crc and zlib.crc32(buf[:pos]) != crc:
-                    raise _CorruptError("corrupted: the data section CRC does not match (bytes of "
-                                   "the header, the scenario attachment or the stored metrics "
-                                   "changed)")
+        for rec in reader.records:
+            if isinstance(rec, Chunk):
+                _check_chunk(rec)
+                for inner in breakup_chunk(rec, validate_crc=True):
+                    _record(path, raw, spec, size, inner)
+                for table in raw.tables.values():
+                    table.flush(path)
+            elif isinstance(rec, Header):
+                raw.header = rec
+            elif isinstance(rec, Attachment):
+                _check_attachment(fh, rec)
+                raw.attachments.append(rec)
+            elif isinstance(rec, Metadata):
+                raw.metadata[rec.name] = rec.metadata
+            elif isinstance(rec, DataEnd):
                 raw.data_end = True
-                in_summary = True
-            elif op == 0x0B:  # Statistics
-                n_msgs = c.u64()
-                c.u16(), c.u32()
-                n_att = c.u32()
-                c.u32(), c.u32(), c.u64(), c.u64()
-                n_bytes = c.u32()
-                stop = c.pos + n_bytes
-                counts = {}
-                while c.pos < stop:
-                    cid = c.u16()
-                    counts[cid] = c.u64()
-                raw.statistics = _Stats(n_msgs, n_att, counts)
-            elif op == 0x02:  # Footer
-                start, _, crc = c.u64(), c.u64(), c.u32()
-                if nxt != end:
-                    raise _CorruptError("corrupted: bytes after the footer record")
-                raw.footer = _Footer(start, crc)
-            pos = nxt
+            elif isinstance(rec, Statistics):
+                raw.statistics = rec
+            elif isinstance(rec, Footer):
+                raw.footer = rec
+            else:
+                _record(path, raw, spec, size, rec)
+        for table in raw.tables.values():
+            table.flush(path)
     except _CorruptError as exc:
         raise _bad(path, str(exc)) from None
-    except KeyboardInterrupt:
+    except (InputError, KeyboardInterrupt):
         raise
-    except Exception as exc:  # decompressors and struct raise many types; all mean "damaged"
+    except Exception as exc:  # the library and the decompressors raise many types
         raise _bad(path, _describe(exc)) from None
+    if raw.footer is None or fh.tell() != size:
+        raise _bad(path, "corrupted: bytes after the footer record")
     if not raw.data_end:
         raise _bad(path, "corrupted: no data-end record before the footer")
-    _check_summary_crc(path, data, raw.footer)
+    _check_summary_crc(path, fh, size, raw.footer)
     return raw
 
 
-def _check_summary_crc(path: Path, data: bytes, footer: _Footer) -> None:
+def _check_summary_crc(path: Path, fh: BinaryIO, size: int, footer: Footer) -> None:
+    """The library does not check the footer's summary CRC: the summary section and the
+    footer's fields up to the CRC, read a block at a time."""
     if footer.summary_start == 0 or footer.summary_crc == 0:
         return
-    end = len(data) - len(MAGIC) - 4  # the CRC covers the summary up to the footer's crc field
+    end = size - len(MAGIC) - 4
     if not 0 < footer.summary_start <= end:
         raise _bad(path, "corrupted: the footer points outside the file")
-    if zlib.crc32(data[footer.summary_start:end]) != footer.summary_crc:
+    fh.seek(footer.summary_start)
+    crc, left = 0, end - footer.summary_start
+    while left > 0:
+        block = fh.read(min(left, 2**20))
+        crc, left = zlib.crc32(block, crc), left - len(block)
+    if crc != footer.summary_crc:
         raise _bad(path, "corrupted: CRC mismatch in the summary section")
 
 
@@ -388,13 +400,13 @@ def _check_counts(path: Path, raw: _Raw) -> None:
                          f"holds {total}")
     for cid, n in st.channel_message_counts.items():
         if found.get(cid, 0) != n:
-            topic = raw.channels[cid].topic if cid in raw.channels else f"channel {cid}"
+            topic = raw.channels[cid].topic[:80] if cid in raw.channels else f"channel {cid}"
             raise _bad(path, f"corrupted: the summary counts {n} messages on {topic} but the "
                              f"file holds {found.get(cid, 0)}")
     extra = set(found) - set(st.channel_message_counts)
     if extra:
-        topics = ", ".join(sorted(raw.channels[c].topic if c in raw.channels else str(c)
-                                  for c in extra))
+        topics = listing(raw.channels[c].topic[:80] if c in raw.channels else str(c)
+                         for c in extra)
         raise _bad(path, f"corrupted: messages on {topics} are missing from the summary")
     if len(raw.attachments) != st.attachment_count:
         raise _bad(path, f"corrupted: the summary counts {st.attachment_count} attachments but "
@@ -437,8 +449,6 @@ def _rows(path: Path, topic: str, dicts: list[dict[str, Any]], fields: tuple[str
             out = None
     if out is None:
         out = _rows_one_by_one(path, topic, dicts, fields, convert or {})
-    if len(out):
-        out = out[np.argsort(out[:, 0], kind="stable")]
     return out
 
 
@@ -469,6 +479,77 @@ def _json_field(path: Path, record: str, key: str, value: str) -> Any:
         raise _bad(path, f"corrupted: metadata {record}.{key} is not valid JSON") from None
 
 
+def _open(path: Path) -> tuple[BinaryIO, int]:
+    """The file, open, and its size, after the checks of its two ends: empty, not MCAP, cut
+    short or never finished."""
+    try:
+        fh = open(path, "rb")  # noqa: SIM115 - the caller closes it
+        size = os.fstat(fh.fileno()).st_size
+        head = fh.read(len(MAGIC))
+        fh.seek(max(0, size - len(MAGIC)))
+        tail = fh.read(len(MAGIC))
+    except OSError as exc:
+        raise _bad(path, f"cannot read: {exc.strerror}") from None
+    problem = None
+    if size == 0:
+        problem = "empty file (0 bytes): not an MCAP log"
+    elif head != MAGIC and MAGIC.startswith(head):
+        problem = f"truncated: only {size} bytes, not even the MCAP magic"
+    elif head != MAGIC:
+        problem = "not an MCAP file (it does not start with the MCAP magic bytes)"
+    elif size < 2 * len(MAGIC) + _FOOTER_LEN or tail != MAGIC:
+        problem = (f"truncated or unfinished: {size} bytes without the closing MCAP magic (cut "
+                   "short, or the writer did not finish)")
+    if problem:
+        fh.close()
+        raise _bad(path, problem)
+    fh.seek(0)
+    return fh, size
+
+
+def _check_versions(path: Path, meta: dict[str, str]) -> None:
+    """The log format and metrics versions: a newer layout should say so rather than fail on a
+    field, and stored metrics of other definitions are not compared with these."""
+    writer = meta.get("dpctl_version", "unknown")[:40]
+    for key, what, mine, default in (("format_version", "log format", LOG_FORMAT_VERSION, ""),
+                                     ("metrics_version", "metrics version", METRICS_VERSION,
+                                      "1")):
+        text = meta.get(key, default)
+        try:
+            ver = int(text)
+        except ValueError:
+            raise _bad(path, f"corrupted: {what} '{text[:40]}' is not a number") from None
+        if ver > mine:
+            raise _bad(path, f"written by dpctl {writer} in {what} {ver}; this dpctl reads "
+                             f"{what} {mine}: upgrade dpctl to read it")
+        if ver != mine:
+            raise _bad(path, f"written by dpctl {writer} in {what} {ver}; this dpctl reads only "
+                             f"{what} {mine}: rerun the scenario to get a new log")
+
+
+def _check_schemas(path: Path, raw: _Raw, by_topic: dict[str, int]) -> None:
+    """The dpctl topics' schemas: the names and fields this dpctl writes, in JSON."""
+    for topic, (schema_name, factory) in DPCTL_TOPICS.items():
+        if topic not in by_topic:
+            continue
+        ch = raw.channels[by_topic[topic]]
+        sch = raw.schemas.get(ch.schema_id)
+        if sch is None or sch.name != schema_name or ch.message_encoding != "json":
+            got = "none" if sch is None else f"'{sch.name[:40]}'"
+            raise _bad(path, f"{topic} uses schema {got} (encoding {ch.message_encoding[:40]}); "
+                             f"this dpctl expects '{schema_name}' in JSON")
+        try:
+            props = json.loads(sch.data).get("properties", {})
+        except (ValueError, UnicodeDecodeError, AttributeError):
+            raise _bad(path, f"corrupted: the embedded schema of {topic} is not JSON") from None
+        want = factory()["properties"]
+        if set(props) != set(want):
+            diff = listing(str(f)[:40] for f in set(props) ^ set(want))
+            raise _bad(path, f"{topic} was written with a different message schema (fields "
+                             f"{diff} differ): rerun the scenario with this dpctl to get a log "
+                             "it can read")
+
+
 def read_log(path: str | Path) -> LogData:
     """Open, validate and decode a dpctl log. Raises InputError (one problem) if it is bad."""
     from dpctl.log.checks import check_log_file
@@ -476,20 +557,9 @@ def read_log(path: str | Path) -> LogData:
 
     path = Path(path)
     check_log_file(path)  # a regular file of a sane size: never blocks, never reads unbounded
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise _bad(path, f"cannot read: {exc.strerror}") from None
-    if not data:
-        raise _bad(path, "empty file (0 bytes): not an MCAP log")
-    if not data.startswith(MAGIC):
-        if MAGIC.startswith(data):
-            raise _bad(path, f"truncated: only {len(data)} bytes, not even the MCAP magic")
-        raise _bad(path, "not an MCAP file (it does not start with the MCAP magic bytes)")
-    if len(data) < 2 * len(MAGIC) + _FOOTER_LEN or not data.endswith(MAGIC):
-        raise _bad(path, f"truncated or unfinished: {len(data)} bytes without the closing MCAP "
-                         "magic (cut short, or the writer did not finish)")
-    raw = _scan(path, data)
+    fh, size = _open(path)
+    with fh:
+        raw = _scan(path, fh, size)
     _check_counts(path, raw)
 
     by_topic = {ch.topic: cid for cid, ch in raw.channels.items()}
@@ -498,60 +568,22 @@ def read_log(path: str | Path) -> LogData:
                for ch in raw.channels.values()}
     meta = raw.metadata.get("dpctl")
     if "/dpctl/state" not in by_topic or meta is None:
-        listed = ", ".join(sorted(topics)) or "none"
+        listed = listing(t[:80] for t in topics) or "none"
         raise _bad(path, f"an MCAP file, but not a dpctl log (no /dpctl/state topic or dpctl "
                          f"metadata; topics: {listed})")
+    _check_versions(path, meta)
+    _check_schemas(path, raw, by_topic)
 
-    # version first: a newer layout should say so rather than fail on a field
-    ver_text = meta.get("format_version", "")
-    try:
-        ver = int(ver_text)
-    except ValueError:
-        raise _bad(path, f"corrupted: log format version '{ver_text}' is not a number") from None
-    writer = meta.get("dpctl_version", "unknown")
-    if ver > LOG_FORMAT_VERSION:
-        raise _bad(path, f"written by dpctl {writer} in log format {ver}; this dpctl reads log "
-                         f"format {LOG_FORMAT_VERSION}: upgrade dpctl to read it")
-    if ver != LOG_FORMAT_VERSION:
-        raise _bad(path, f"written by dpctl {writer} in log format {ver}; this dpctl reads only "
-                         f"log format {LOG_FORMAT_VERSION}: rerun the scenario to get a new log")
-    for topic, (schema_name, factory) in DPCTL_TOPICS.items():
-        if topic not in by_topic:
-            continue
-        ch = raw.channels[by_topic[topic]]
-        sch = raw.schemas.get(ch.schema_id)
-        if sch is None or sch.name != schema_name or ch.message_encoding != "json":
-            got = "none" if sch is None else f"'{sch.name}'"
-            raise _bad(path, f"{topic} uses schema {got} (encoding {ch.message_encoding}); this "
-                             f"dpctl expects '{schema_name}' in JSON")
-        try:
-            props = json.loads(sch.data).get("properties", {})
-        except (ValueError, UnicodeDecodeError, AttributeError):
-            raise _bad(path, f"corrupted: the embedded schema of {topic} is not JSON") from None
-        want = factory()["properties"]
-        if set(props) != set(want):
-            diff = sorted(set(props) ^ set(want))
-            raise _bad(path, f"{topic} was written with a different message schema (fields "
-                             f"{', '.join(diff)} differ) under log format {ver}: rerun the "
-                             "scenario with this dpctl to get a log it can read")
+    def table(topic: str) -> np.ndarray:
+        t = raw.tables.get(by_topic.get(topic, -1))
+        return t.array() if t is not None else np.zeros((0, len(FIELDS[topic])))
 
-    def msgs(topic: str) -> list[Any]:
-        return raw.messages.get(by_topic[topic], []) if topic in by_topic else []
-
-    states = _decode_json(path, "/dpctl/state", msgs("/dpctl/state"))
-    if not states:
+    samples = table("/dpctl/state")
+    if len(samples) == 0:
         raise _bad(path, "a dpctl log without any /dpctl/state sample")
-    samples = _rows(path, "/dpctl/state", states, STATE_FIELDS)
-    region = {n: float(i) for i, n in enumerate(REGION_NAMES)}
-    modes = _rows(path, "/dpctl/mode", _decode_json(path, "/dpctl/mode", msgs("/dpctl/mode")),
-                  MODE_FIELDS, {"region": lambda v: region[v], "located": lambda v: float(v)})
-    which = {name: float(kind) for kind, name in FLIP_WHICH.items()}
-    flips = _rows(path, "/dpctl/flip", _decode_json(path, "/dpctl/flip", msgs("/dpctl/flip")),
-                  FLIP_FIELDS, {"which": lambda v: which[v], "located": lambda v: float(v)})
-    for m in msgs("/dpctl/state")[:1] + msgs("/dpctl/state")[-1:]:
-        t = json.loads(m.data)["t"]
-        if m.log_time != int(round(t * 1e9)):
-            raise _bad(path, f"corrupted: /dpctl/state log time {m.log_time} ns does not match its "
+    for log_time, t in raw.tables[by_topic["/dpctl/state"]].ends:
+        if math.isfinite(t) and log_time != int(round(t * 1e9)):
+            raise _bad(path, f"corrupted: /dpctl/state log time {log_time} ns does not match its "
                              f"t = {t!r} s")
 
     att = [a for a in raw.attachments if a.name == "scenario.yaml"]
@@ -576,10 +608,11 @@ def read_log(path: str | Path) -> LogData:
                 c[k] = None
     header = raw.header
     return LogData(
-        path=path, scenario=scenario, scenario_text=text, samples=samples, modes=modes,
-        flips=flips, info=dict(meta), stored_metrics=stored_metrics,
-        stored_verdict=stored_verdict, topics=topics, schemas=schemas,
-        profile=header.name if header else "", library=header.encoding if header else "",
+        path=path, scenario=scenario, scenario_text=text, samples=samples,
+        modes=table("/dpctl/mode"), flips=table("/dpctl/flip"), info=dict(meta),
+        stored_metrics=stored_metrics, stored_verdict=stored_verdict, topics=topics,
+        schemas=schemas, profile=header.profile if header else "",
+        library=header.library if header else "",
     )
 
 

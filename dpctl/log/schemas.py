@@ -12,6 +12,12 @@ from dpctl.units import SAMPLES
 
 #: bumped whenever a message layout changes incompatibly; readers check it
 LOG_FORMAT_VERSION = 1
+#: bumped whenever a stored metric's definition changes (what the kernel computes, or how a log
+#: recomputes it): a log's stored metrics are compared with this dpctl's recomputation only
+#: under the same version, and the reader refuses another one. Stored in the `dpctl` metadata
+#: record as `metrics_version`; logs from before it was written (dpctl 0.1.0 up to 9793fda)
+#: are version 1.
+METRICS_VERSION = 1
 LOG_PROFILE = "dpctl"
 
 #: field -> "meaning, unit" (the table is `dpctl.units.SAMPLES`)

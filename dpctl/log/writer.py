@@ -1,20 +1,40 @@
-"""Write a run to an MCAP log: JSON messages with embedded JSON Schemas, atomically."""
+"""Write a run to an MCAP log: JSON messages with embedded JSON Schemas, atomically.
+
+The file is written by the `mcap` library's `Writer` (zstd chunks of about 1 MiB, chunk,
+attachment and metadata indexes, statistics, CRCs of the chunks, the data section and the
+summary). The messages are streamed: the samples and the events are merged by time through
+indices, each slice of JSON is rendered just before it is added, and the writer compresses and
+writes a chunk as soon as it is full, so memory stays bounded by a chunk and a block of rows,
+whatever the length of the run.
+"""
 
 from __future__ import annotations
 
+import heapq
 import json
 import math
+from collections.abc import Iterator
+from itertools import repeat
+from operator import itemgetter
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from mcap.writer import CompressionType, Writer
+
 from dpctl import __version__
 from dpctl.atomic import atomic_path
-from dpctl.log.foxglove import foxglove_records, log_time_ns, log_times_ns
-from dpctl.log.mcap_writer import McapWriter
+from dpctl.log.foxglove import (
+    FOXGLOVE_TOPICS,
+    event_order,
+    foxglove_streams,
+    log_time_ns,
+    log_times_ns,
+)
 from dpctl.log.schemas import (
     DPCTL_TOPICS,
     LOG_FORMAT_VERSION,
     LOG_PROFILE,
+    METRICS_VERSION,
     STATE_COLUMN,
     STATE_FIELDS,
     event_message,
@@ -23,6 +43,10 @@ from dpctl.scenario.loader import scenario_to_yaml
 
 #: the time column of a state row
 COL_T = STATE_COLUMN["t"]
+#: sample rows rendered to JSON at a time
+ROW_BLOCK = 4096
+#: uncompressed bytes of messages per chunk (the `mcap` library's default)
+CHUNK_SIZE = 1024 * 1024
 
 
 if TYPE_CHECKING:
@@ -90,6 +114,7 @@ def _metadata(traj: Trajectory, verdict: Verdict) -> list[tuple[str, dict[str, s
     return [
         ("dpctl", {
             "format_version": str(LOG_FORMAT_VERSION),
+            "metrics_version": str(METRICS_VERSION),
             "dpctl_version": __version__,
             "scenario": traj.scenario.name,
             "log_every_steps": every,
@@ -104,6 +129,31 @@ def _metadata(traj: Trajectory, verdict: Verdict) -> list[tuple[str, dict[str, s
             "notes": json.dumps(verdict.notes),
         }),
     ]
+
+
+def _state_stream(samples: Any, cid: int) -> Iterator[tuple[int, int, bytes]]:
+    """/dpctl/state of every sample row, rendered ROW_BLOCK rows at a time (views, no copy)."""
+    for b in range(0, len(samples), ROW_BLOCK):
+        block = samples[b:b + ROW_BLOCK]
+        times = log_times_ns(block[:, COL_T])
+        yield from zip(times, repeat(cid, len(times)), state_messages(block), strict=True)
+
+
+def _event_stream(events: Any, chan: dict[str, int]) -> Iterator[tuple[int, int, bytes]]:
+    """/dpctl/mode and /dpctl/flip of every event row, in time order."""
+    for i in event_order(events):
+        topic, msg = event_message(events[i])
+        yield log_time_ns(msg["t"]), chan[topic], json.dumps(msg).encode()
+
+
+def _messages(traj: Trajectory, verdict: Verdict, chan: dict[str, int]
+              ) -> Iterator[tuple[int, int, bytes]]:
+    """Every message of the log, (log time ns, channel id, data), in time order; equal times
+    keep the order samples, events, Foxglove topics (as a stable sort of all of them would)."""
+    foxglove = [((t_ns, chan[topic], data) for t_ns, topic, data in stream)
+                for stream in foxglove_streams(traj, verdict)]
+    return heapq.merge(_state_stream(traj.samples, chan["/dpctl/state"]),
+                       _event_stream(traj.events, chan), *foxglove, key=itemgetter(0))
 
 
 def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
@@ -125,24 +175,18 @@ def write_log(path: str | Path, traj: Trajectory, verdict: Verdict) -> Path:
     """
     path = Path(path)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        w = McapWriter(fh, profile=LOG_PROFILE, library=f"dpctl {__version__}")
+        w = Writer(fh, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD,
+                   enable_data_crcs=True)
+        w.start(profile=LOG_PROFILE, library=f"dpctl {__version__}")
         chan = {}
-        for topic, (schema_name, factory) in DPCTL_TOPICS.items():
+        for topic, (schema_name, factory) in {**DPCTL_TOPICS, **FOXGLOVE_TOPICS}.items():
             sid = w.register_schema(schema_name, "jsonschema", json.dumps(factory()).encode())
             chan[topic] = w.register_channel(topic, "json", sid)
-
-        # merge samples and events in time order so the file reads well front to back
-        messages: list[tuple[int, int, bytes]] = []
-        state = chan["/dpctl/state"]
-        times = log_times_ns(traj.samples[:, COL_T])
-        messages += [(t_ns, state, data)
-                     for t_ns, data in zip(times, state_messages(traj.samples), strict=True)]
-        for ev in traj.events:
-            topic, msg = event_message(ev)
-            messages.append((log_time_ns(msg["t"]), chan[topic], json.dumps(msg).encode()))
-        messages.extend(foxglove_records(w, traj, verdict))
-        messages.sort(key=lambda m: m[0])
-        w.finish(messages, attachments=[
-            ("scenario.yaml", "application/yaml", scenario_to_yaml(traj.scenario).encode()),
-        ], metadata=_metadata(traj, verdict))
+        for seq, (t_ns, cid, data) in enumerate(_messages(traj, verdict, chan)):
+            w.add_message(cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=seq)
+        w.add_attachment(0, 0, "scenario.yaml", "application/yaml",
+                         scenario_to_yaml(traj.scenario).encode())
+        for name, values in _metadata(traj, verdict):
+            w.add_metadata(name, values)
+        w.finish()
     return path

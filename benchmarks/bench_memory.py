@@ -1,0 +1,113 @@
+"""Peak memory of a long log: `dpctl run` and `dpctl report` on 2,000 s at 1 kHz, each a process.
+
+Run: python benchmarks/bench_memory.py [--duration-s 2000] [--rate-hz 1000] [--repeats 5]
+
+Issue 25: a valid 2,000 s run logged at 1 kHz (2,000,001 samples, under the default
+`simulation.max_log_mb: 500`) peaked at 7.3 GB RSS in `dpctl run` and 6.2 GB in `dpctl report`;
+the target is below 1 GB for both. The scenario is fig7 with a longer horizon and the full log
+rate. Each command runs as a child process; its peak RSS is the `ru_maxrss` that `os.wait4`
+returns for it, its time the wall clock around it. The yardsticks, measured in the same run:
+the kernel's own sample array (2M x 22 float64, which the run must hold), and the peak of a
+child that only imports dpctl's CLI.
+
+Then the write time of an ordinary fig7 log (40 s at 100 Hz), `dpctl.log.writer.write_log`
+in this process, the median of `--repeats`, against the simulation of the same run as yardstick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG7 = ROOT / "scenarios" / "paper" / "fig7.yaml"
+TARGET_MB = 1000.0
+
+
+def child(args: list[str]) -> tuple[int, float, float]:
+    """Run `python -m dpctl ARGS` (or `python ARGS` when args[0] == '-c'); return its exit
+    code, its peak RSS in MB and its wall time in s."""
+    cmd = [sys.executable, *(args if args[0] == "-c" else ["-m", "dpctl", *args])]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    err = proc.stderr.read().decode() if proc.stderr else ""
+    if proc.returncode not in (0, 1):
+        sys.exit(f"{' '.join(cmd)} exited {proc.returncode}:\n{err}")
+    return proc.returncode, usage.ru_maxrss / 1024, wall  # ru_maxrss is in KiB on Linux
+
+
+def long_scenario(folder: Path, duration_s: float, rate_hz: float) -> Path:
+    doc = yaml.safe_load(FIG7.read_text())
+    doc["name"] = "fig7-long"
+    doc["simulation"].update({"duration_s": duration_s, "log_rate_hz": rate_hz})
+    path = folder / "fig7-long.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def write_time(repeats: int) -> tuple[float, float]:
+    """Median write_log time of fig7 (40 s at 100 Hz) and median simulate time, in s."""
+    import dpctl
+    from dpctl.log.writer import write_log
+
+    s = dpctl.load_scenario(FIG7)
+    traj = dpctl.simulate(s)
+    verdict = dpctl.evaluate(s, traj.metrics)
+    writes, sims = [], []
+    with tempfile.TemporaryDirectory() as d:
+        for k in range(repeats):
+            t0 = time.perf_counter()
+            dpctl.simulate(s)
+            sims.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            write_log(Path(d) / f"fig7-{k}.mcap", traj, verdict)
+            writes.append(time.perf_counter() - t0)
+    return statistics.median(writes), statistics.median(sims)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--duration-s", type=float, default=2000.0)
+    ap.add_argument("--rate-hz", type=float, default=1000.0)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    n = int(round(args.duration_s * min(args.rate_hz, 1000.0))) + 1
+    print(f"fig7 for {args.duration_s:g} s logged at {args.rate_hz:g} Hz ({n:,} samples); "
+          f"target: peak RSS below {TARGET_MB:g} MB per command")
+    print(f"  yardstick: the kernel's sample array, {n * 22 * 8 / 2**20:7.0f} MB")
+    _, base, _ = child(["-c", "import dpctl.cli"])
+    print(f"  yardstick: a process importing dpctl.cli, {base:7.0f} MB")
+    with tempfile.TemporaryDirectory() as d:
+        folder = Path(d)
+        scen = long_scenario(folder, args.duration_s, args.rate_hz)
+        steps = [("dpctl run", ["run", str(scen), "--out", str(folder / "run"), "-q"])]
+        _, peak, wall = child(steps[0][1])
+        log = folder / "run" / "fig7-long.mcap"
+        rows = [("dpctl run", peak, wall)]
+        for fmt in ("json", "md"):
+            _, peak, wall = child(["report", str(log), "--format", fmt,
+                                   "--out", str(folder / f"report-{fmt}"), "-q"])
+            rows.append((f"dpctl report --format {fmt}", peak, wall))
+        print(f"  log: {log.stat().st_size / 1e6:.0f} MB")
+        for what, peak, wall in rows:
+            verdict = "ok" if peak < TARGET_MB else "OVER"
+            print(f"  {what:28s} peak RSS {peak:7.0f} MB ({peak / TARGET_MB:.2f}x the target, "
+                  f"{verdict}), wall {wall:6.1f} s")
+    w, sim = write_time(args.repeats)
+    print(f"fig7 (40 s at 100 Hz): write_log median {w * 1e3:.1f} ms, simulate median "
+          f"{sim * 1e3:.1f} ms ({w / sim:.2f}x the simulation)")
+
+
+if __name__ == "__main__":
+    main()
