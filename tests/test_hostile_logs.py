@@ -172,3 +172,25 @@ def test_scenario_yaml_kept_positions(good_log: Path) -> None:
     """The corpus logs are real: the attachment is the scenario that ran."""
     log = read_checked_log(good_log)
     assert yaml.safe_load(log.scenario_text)["simulation"]["duration_s"] == 2
+
+
+def test_a_run_stopped_between_two_logged_samples_reads(tmp_path: Path) -> None:
+    """Issue 25: `k3: 1e308` stops the run at a switch between two logged samples; its mode
+    record lies after the last sample, within one log interval, and the genuine log is read
+    (it was "a /dpctl/mode record ... lies outside the run"). One interval further is a lie."""
+    from dpctl.errors import InputError
+
+    d = yaml.safe_load((Path(__file__).parent.parent / "scenarios/paper/fig4.yaml").read_text())
+    d["name"] = "k3"
+    d["controller"].update({"allow_gain_violations": True})
+    d["controller"]["gains"]["k3"] = 1e308
+    res = dpctl.run_scenario(write_yaml(tmp_path / "k3.yaml", d), tmp_path)
+    log = read_checked_log(res.log)
+    assert log.stored_metrics["status"] != "ok"
+    t_last, interval = log.samples[-1, 0], log.log_every_steps * log.dt_s
+    assert t_last < log.modes[-1, 0] <= t_last + interval
+    far = t_last + 2 * interval
+    lie = edit_log(res.log, tmp_path / "far.mcap", lambda r: edit_messages(
+        r, "/dpctl/mode", lambda m: m.__setitem__("t", far), slice(-1, None)))
+    with pytest.raises(InputError, match="lies outside the run"):
+        read_checked_log(lie)

@@ -136,6 +136,8 @@ def validate_log(log: Any) -> None:
         raise _bad(path, "corrupted: a /dpctl/state sample has a mode sigma outside 1, 2, 3")
     t_last = float(t[-1])
     span = t_last * (1 + TIME_RTOL) + 1e-12
+    if stopped(log.stored_metrics):  # it stopped between two logged samples, at its last event
+        span += int(log.info["log_every_steps"]) * float(log.info["dt_s"])
     modes3 = {"from": {1.0, 2.0, 3.0}, "to": {1.0, 2.0, 3.0},
               "region": {float(i) for i in range(len(REGION_NAMES))}, "located": {0.0, 1.0}}
     _check_array(path, "/dpctl/mode", log.modes, MODE_FIELDS, span, modes3)
@@ -146,6 +148,12 @@ def validate_log(log: Any) -> None:
     _check_array(path, "/dpctl/flip", log.flips, FLIP_FIELDS, span, flips)
     _check_metrics(path, log.stored_metrics)
     _check_verdict(path, log.stored_verdict)
+
+
+def stopped(metrics: Any) -> bool:
+    """True when the stored metrics say the run stopped before its horizon."""
+    return isinstance(metrics, dict) and (metrics.get("status") not in (None, "ok")
+                                          or bool(metrics.get("diverged")))
 
 
 def _check_info(log: Any) -> None:
@@ -272,15 +280,13 @@ def consistency_checks(log: Any) -> list[Disagreement]:
                 "the samples are not spaced by log_every_steps * dt_s of the attached scenario")
     t_last, t_end = float(t[-1]), sim.duration_s
     tol = TIME_RTOL * max(1.0, t_end) + 1e-12
-    stopped = log.stored_metrics.get("status") not in (None, "ok") or bool(
-        log.stored_metrics.get("diverged"))
     if t_last > t_end + tol:
         bad("log.duration_s", t_end, t_last,
             f"the samples run to {t_last:.6g} s, past the attached scenario's duration_s")
-    elif t_last < t_end - max(tol, 1.0001 * step) and not stopped:
+    elif t_last < t_end - max(tol, 1.0001 * step) and not stopped(log.stored_metrics):
         bad("log.duration_s", t_end, t_last, f"the samples end at {t_last:.6g} s, short of "
             "duration_s, yet the stored run reached the horizon")
-    elif stopped and t_last >= t_end - tol:
+    elif stopped(log.stored_metrics) and t_last >= t_end - tol:
         bad("log.duration_s", t_end, t_last, "the stored run stopped early, yet the samples "
             "reach the horizon")
     mismatch = _current_mismatch(log)

@@ -21,12 +21,13 @@ from __future__ import annotations
 
 import json
 import math
+import operator
 import os
 import struct
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import IO, Any, BinaryIO, cast
 
 import numpy as np
 from mcap.data_stream import RecordBuilder
@@ -68,12 +69,16 @@ _FOOTER_LEN = 1 + 8 + 8 + 8 + 4  # opcode, length, summary_start, summary_offset
 MAX_CHUNK_BYTES = 64 * 2**20
 #: messages decoded at a time outside chunks
 ROW_BLOCK = 4096
-#: names listed in one error at most (a file may hold thousands of topics)
-LIST_MAX = 10
-#: a preallocated sample array may be at most this many times the file's size
+#: an array allocated from the summary's counts may be at most this many times the file
 _PREALLOC_RATIO = 64
-#: the columns of each dpctl topic's rows
-FIELDS = {"/dpctl/state": STATE_FIELDS, "/dpctl/mode": MODE_FIELDS, "/dpctl/flip": FLIP_FIELDS}
+_REGION = {n: float(i) for i, n in enumerate(REGION_NAMES)}
+_WHICH = {name: float(kind) for kind, name in FLIP_WHICH.items()}
+#: each dpctl topic's row columns, and the converters of its fields that are not numbers
+TABLES: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
+    "/dpctl/state": (STATE_FIELDS, {}),
+    "/dpctl/mode": (MODE_FIELDS, {"region": _REGION.__getitem__, "located": float}),
+    "/dpctl/flip": (FLIP_FIELDS, {"which": _WHICH.__getitem__, "located": float}),
+}
 
 
 @dataclass
@@ -135,7 +140,7 @@ def _bad(path: Path, message: str) -> InputError:
     return InputError([Problem.in_file(str(path), message)])
 
 
-def listing(names: Any, limit: int = LIST_MAX) -> str:
+def listing(names: Any, limit: int = 10) -> str:
     """Sorted names, comma-separated, at most `limit` of them and a count of the rest."""
     names = sorted(names)
     more = f", ... {len(names) - limit} more" if len(names) > limit else ""
@@ -148,8 +153,7 @@ class _CorruptError(Exception):
 
 def _describe(exc: BaseException) -> str:
     """What an exception raised while reading means for the user, in a few words."""
-    name = type(exc).__name__
-    module = type(exc).__module__ or ""
+    name, module = type(exc).__name__, type(exc).__module__ or ""
     if isinstance(exc, CRCValidationError):
         if isinstance(exc.record, DataEnd):
             return ("corrupted: the data section CRC does not match (bytes of the header, the "
@@ -171,8 +175,8 @@ def _describe(exc: BaseException) -> str:
 
 
 class _Bounded:
-    """A file's reads capped at what is left of it: a length field claiming gigabytes makes
-    `read` return the rest of the file, never allocate what the field says."""
+    """A file whose reads are capped at what is left of it: a length field claiming gigabytes
+    makes `read` return the rest of the file, never allocate what the field says."""
 
     def __init__(self, fh: BinaryIO, size: int) -> None:
         self.fh, self.size = fh, size
@@ -180,34 +184,36 @@ class _Bounded:
     def read(self, n: int) -> bytes:
         return self.fh.read(max(0, min(n, self.size - self.fh.tell())))
 
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.fh, name)
 
-@dataclass
+
 class _Table:
-    """The rows of one dpctl topic's messages, decoded a chunk at a time into `rows` (allocated
-    from the summary's count) and, past that count, into further blocks."""
+    """One dpctl topic's rows, decoded a chunk at a time into an array allocated from the
+    summary's count (if plausible for the file's size), and into blocks past that count."""
 
-    topic: str
-    fields: tuple[str, ...]
-    convert: dict[str, Any] | None
-    rows: np.ndarray
-    n: int = 0
-    blocks: list[np.ndarray] = field(default_factory=list)
-    pending: list[Message] = field(default_factory=list)
-    ends: list[tuple[int, float]] = field(default_factory=list)  # first, last (log time, t)
-
-    def add(self, path: Path, msg: Message) -> None:
-        self.pending.append(msg)
-        if len(self.pending) >= ROW_BLOCK:
-            self.flush(path)
+    def __init__(self, topic: str, n: int, size: int) -> None:
+        self.topic = topic
+        self.fields, self.convert = TABLES[topic]
+        width = len(self.fields)
+        n = n if 0 <= n * 8 * width <= _PREALLOC_RATIO * size else 0
+        try:
+            self.rows = np.empty((n, width))
+        except MemoryError:
+            self.rows = np.empty((0, width))
+        self.n = 0
+        self.blocks: list[np.ndarray] = []
+        self.pending: list[Message] = []
+        self.ends: list[tuple[int, float]] = []  # (log time, t) of the first and last message
 
     def flush(self, path: Path) -> None:
         if not self.pending:
             return
         out = _rows(path, self.topic, _decode_json(path, self.topic, self.pending), self.fields,
                     self.convert)
-        ends = [(self.pending[0].log_time, float(out[0, 0])),
-                (self.pending[-1].log_time, float(out[-1, 0]))]
-        self.ends = ends if not self.ends else [self.ends[0], ends[1]]
+        self.ends = [*self.ends[:1], (self.pending[-1].log_time, float(out[-1, 0]))]
+        if len(self.ends) == 1:
+            self.ends.insert(0, (self.pending[0].log_time, float(out[0, 0])))
         self.pending.clear()
         fit = max(0, min(len(out), len(self.rows) - self.n))
         self.rows[self.n:self.n + fit] = out[:fit]
@@ -225,42 +231,23 @@ class _Table:
         return out
 
 
-def _tables(fh: BinaryIO, size: int) -> dict[str, Any]:
-    """The row tables of the dpctl topics, by topic: field names, converters, and the number
-    of rows to allocate per channel id (the summary's counts, where the summary reads and the
-    count is plausible for the file's size; the stream checks them all)."""
-    region = {n: float(i) for i, n in enumerate(REGION_NAMES)}
-    which = {name: float(kind) for kind, name in FLIP_WHICH.items()}
-    spec: dict[str, Any] = {
-        "/dpctl/state": (STATE_FIELDS, None),
-        "/dpctl/mode": (MODE_FIELDS, {"region": lambda v: region[v], "located": float}),
-        "/dpctl/flip": (FLIP_FIELDS, {"which": lambda v: which[v], "located": float}),
-        "counts": {},
-    }
+def _summary_counts(fh: IO[bytes]) -> dict[int, int]:
+    """Messages per channel id by the summary's statistics, read by the library (only to size
+    the arrays: the stream pass checks every count)."""
     try:
         summary = make_reader(fh).get_summary()
-        if summary is not None and summary.statistics is not None:
-            spec["counts"] = dict(summary.statistics.channel_message_counts)
-    except Exception:  # noqa: BLE001 - the stream reports what is wrong, with its own words
-        pass
-    fh.seek(0)
-    return spec
-
-
-def _new_table(spec: dict[str, Any], ch: Channel, size: int) -> _Table:
-    fields, convert = spec[ch.topic]
-    n = int(spec["counts"].get(ch.id, 0))
-    if not 0 <= n * 8 * len(fields) <= _PREALLOC_RATIO * size:
-        n = 0
-    try:
-        rows = np.empty((n, len(fields)))
-    except MemoryError:
-        rows = np.empty((0, len(fields)))
-    return _Table(ch.topic, fields, convert, rows)
+        stats = summary.statistics if summary is not None else None
+        return dict(stats.channel_message_counts) if stats is not None else {}
+    except Exception:  # noqa: BLE001 - the stream pass reports what is wrong, in its words
+        return {}
+    finally:
+        fh.seek(0)
 
 
 @dataclass
 class _Raw:
+    counts_claimed: dict[int, int]
+    size: int
     header: Header | None = None
     footer: Footer | None = None
     statistics: Statistics | None = None
@@ -275,23 +262,22 @@ class _Raw:
 
 def _check_chunk(chunk: Chunk) -> None:
     """What the library does not check before it decompresses a chunk: its claimed size, and
-    for zstd that the frame's own content size agrees (the decompressor allocates that)."""
+    that the compressed frame's own size agrees (the decompressor allocates that one)."""
     if chunk.compression not in ("", "zstd", "lz4"):
         raise _CorruptError(f"cannot read: unsupported chunk compression "
                             f"'{chunk.compression[:40]}'")
     if chunk.uncompressed_size > MAX_CHUNK_BYTES:
         raise _CorruptError("corrupted: a chunk claims an impossible size")
-    if chunk.compression == "":
-        claimed = len(chunk.data)
-    elif chunk.compression == "zstd":
+    claimed = -1  # zstd: -1 when the frame does not store its size (then bounded by ours)
+    if chunk.compression == "zstd":
         import zstandard
 
         claimed = zstandard.frame_content_size(chunk.data)
-    else:
+    elif chunk.compression == "lz4":
         import lz4.frame
 
         claimed = lz4.frame.get_frame_info(chunk.data)["content_size"]
-    if claimed != chunk.uncompressed_size:
+    if claimed not in (-1, chunk.uncompressed_size):
         raise _CorruptError("corrupted: a chunk decompresses to the wrong size")
 
 
@@ -306,7 +292,7 @@ def _check_attachment(fh: BinaryIO, att: Attachment) -> None:
         raise _CorruptError(f"corrupted: CRC mismatch in the {att.name[:80]} attachment")
 
 
-def _record(path: Path, raw: _Raw, spec: dict[str, Any], size: int, rec: Any) -> None:
+def _record(path: Path, raw: _Raw, rec: Any) -> None:
     """One schema, channel or message record (top level or inside a chunk) into raw."""
     if isinstance(rec, Message):
         if raw.data_end:  # the summary holds no messages; a stray one is not data
@@ -314,7 +300,9 @@ def _record(path: Path, raw: _Raw, spec: dict[str, Any], size: int, rec: Any) ->
         raw.counts[rec.channel_id] = raw.counts.get(rec.channel_id, 0) + 1
         table = raw.tables.get(rec.channel_id)
         if table is not None:
-            table.add(path, rec)
+            table.pending.append(rec)
+            if len(table.pending) >= ROW_BLOCK:
+                table.flush(path)
     elif isinstance(rec, Schema):
         raw.schemas.setdefault(rec.id, rec)
     elif isinstance(rec, Channel):
@@ -322,26 +310,26 @@ def _record(path: Path, raw: _Raw, spec: dict[str, Any], size: int, rec: Any) ->
             raise _CorruptError(f"corrupted: channel {rec.topic[:80]} refers to a missing "
                                 "schema")
         raw.channels.setdefault(rec.id, rec)
-        if rec.topic in DPCTL_TOPICS and rec.id not in raw.tables:
-            raw.tables[rec.id] = _new_table(spec, rec, size)
+        if rec.topic in TABLES and rec.id not in raw.tables:
+            raw.tables[rec.id] = _Table(rec.topic, raw.counts_claimed.get(rec.id, 0), raw.size)
 
 
 def _scan(path: Path, fh: BinaryIO, size: int) -> _Raw:
     """Read the whole file with the library (chunk and data section CRCs), chunk by chunk."""
-    raw = _Raw()
-    spec = _tables(fh, size)
-    reader = StreamReader(_Bounded(fh, size), emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
-                          record_size_limit=size)
+    bounded = cast(IO[bytes], _Bounded(fh, size))
+    raw = _Raw(_summary_counts(bounded), size)
+    kinds = {Header: "header", Footer: "footer", Statistics: "statistics"}
     try:
-        for rec in reader.records:
+        for rec in StreamReader(bounded, emit_chunks=True, validate_crcs=True,
+                                record_size_limit=size).records:
             if isinstance(rec, Chunk):
                 _check_chunk(rec)
                 for inner in breakup_chunk(rec, validate_crc=True):
-                    _record(path, raw, spec, size, inner)
+                    _record(path, raw, inner)
                 for table in raw.tables.values():
                     table.flush(path)
-            elif isinstance(rec, Header):
-                raw.header = rec
+            elif type(rec) in kinds:
+                setattr(raw, kinds[type(rec)], rec)
             elif isinstance(rec, Attachment):
                 _check_attachment(fh, rec)
                 raw.attachments.append(rec)
@@ -349,12 +337,8 @@ def _scan(path: Path, fh: BinaryIO, size: int) -> _Raw:
                 raw.metadata[rec.name] = rec.metadata
             elif isinstance(rec, DataEnd):
                 raw.data_end = True
-            elif isinstance(rec, Statistics):
-                raw.statistics = rec
-            elif isinstance(rec, Footer):
-                raw.footer = rec
             else:
-                _record(path, raw, spec, size, rec)
+                _record(path, raw, rec)
         for table in raw.tables.values():
             table.flush(path)
     except _CorruptError as exc:
@@ -394,19 +378,19 @@ def _check_counts(path: Path, raw: _Raw) -> None:
     if st is None:
         return
     found = raw.counts
-    total = sum(found.values())
-    if st.message_count != total:
+
+    def topic(cid: int) -> str:
+        return raw.channels[cid].topic[:80] if cid in raw.channels else f"channel {cid}"
+
+    if st.message_count != sum(found.values()):
         raise _bad(path, f"corrupted: the summary counts {st.message_count} messages but the file "
-                         f"holds {total}")
+                         f"holds {sum(found.values())}")
     for cid, n in st.channel_message_counts.items():
         if found.get(cid, 0) != n:
-            topic = raw.channels[cid].topic[:80] if cid in raw.channels else f"channel {cid}"
-            raise _bad(path, f"corrupted: the summary counts {n} messages on {topic} but the "
-                             f"file holds {found.get(cid, 0)}")
-    extra = set(found) - set(st.channel_message_counts)
-    if extra:
-        topics = listing(raw.channels[c].topic[:80] if c in raw.channels else str(c)
-                         for c in extra)
+            raise _bad(path, f"corrupted: the summary counts {n} messages on {topic(cid)} but "
+                             f"the file holds {found.get(cid, 0)}")
+    if set(found) - set(st.channel_message_counts):
+        topics = listing(topic(c) for c in set(found) - set(st.channel_message_counts))
         raise _bad(path, f"corrupted: messages on {topics} are missing from the summary")
     if len(raw.attachments) != st.attachment_count:
         raise _bad(path, f"corrupted: the summary counts {st.attachment_count} attachments but "
@@ -420,44 +404,35 @@ def _decode_json(path: Path, topic: str, msgs: list[Any]) -> list[dict[str, Any]
             return out
     except (ValueError, UnicodeDecodeError):
         pass
-    out = []
     for m in msgs:  # find the bad one
         try:
             d = json.loads(m.data)
         except (ValueError, UnicodeDecodeError):
-            raise _bad(path, f"corrupted: a {topic} message at t = {m.log_time / 1e9:.6g} s is "
-                             "not valid JSON") from None
+            d = None
         if not isinstance(d, dict):
+            what = "not a JSON object" if d is not None else "not valid JSON"
             raise _bad(path, f"corrupted: a {topic} message at t = {m.log_time / 1e9:.6g} s is "
-                             "not a JSON object")
-        out.append(d)
-    return out
+                             f"{what}")
+    raise _bad(path, f"corrupted: the {topic} messages are not JSON objects")
 
 
 def _rows(path: Path, topic: str, dicts: list[dict[str, Any]], fields: tuple[str, ...],
-          convert: dict[str, Any] | None = None) -> np.ndarray:
-    out = None
-    if not convert:  # all-numeric rows: one conversion for the whole table
-        import operator
-
+          convert: dict[str, Any]) -> np.ndarray:
+    """The rows of decoded messages: an all-numeric table in one conversion; otherwise (or
+    when a cell is null or wrong) field by field, which names what is wrong."""
+    if not convert:
         get = operator.itemgetter(*fields)
         try:
             out = np.array([get(d) for d in dicts], dtype=float).reshape(len(dicts), len(fields))
+            if not np.isnan(out).any():  # null cells: the slow path says so
+                return out
         except (KeyError, TypeError, ValueError):
-            out = None
-        if out is not None and np.isnan(out).any():  # null (None) cells: the slow path says so
-            out = None
-    if out is None:
-        out = _rows_one_by_one(path, topic, dicts, fields, convert or {})
-    return out
-
-
-def _rows_one_by_one(path: Path, topic: str, dicts: list[dict[str, Any]],
-                     fields: tuple[str, ...], convert: dict[str, Any]) -> np.ndarray:
+            pass
     out = np.zeros((len(dicts), len(fields)))
+    conv = [convert.get(f, _float) for f in fields]
     for i, d in enumerate(dicts):
         try:
-            out[i] = [convert[f](d[f]) if f in convert else _float(d[f]) for f in fields]
+            out[i] = [c(d[f]) for c, f in zip(conv, fields, strict=True)]
         except (KeyError, TypeError, ValueError) as exc:
             raise _bad(path, f"corrupted: a {topic} message lacks a valid field ({exc})") from None
     return out
@@ -476,7 +451,7 @@ def _json_field(path: Path, record: str, key: str, value: str) -> Any:
     try:
         return json.loads(value)
     except ValueError:
-        raise _bad(path, f"corrupted: metadata {record}.{key} is not valid JSON") from None
+        raise _bad(path, f"corrupted: metadata {record}.{key[:40]} is not valid JSON") from None
 
 
 def _open(path: Path) -> tuple[BinaryIO, int]:
@@ -576,7 +551,7 @@ def read_log(path: str | Path) -> LogData:
 
     def table(topic: str) -> np.ndarray:
         t = raw.tables.get(by_topic.get(topic, -1))
-        return t.array() if t is not None else np.zeros((0, len(FIELDS[topic])))
+        return t.array() if t is not None else np.zeros((0, len(TABLES[topic][0])))
 
     samples = table("/dpctl/state")
     if len(samples) == 0:
