@@ -7,8 +7,9 @@ Issue 25: a valid 2,000 s run logged at 1 kHz (2,000,001 samples, under the defa
 the target is below 1 GB for both. The scenario is fig7 with a longer horizon and the full log
 rate. Each command runs as a child process; its peak RSS is the `ru_maxrss` that `os.wait4`
 returns for it, its time the wall clock around it. The yardsticks, measured in the same run:
-the kernel's own sample array (2M x 22 float64, which the run must hold), and the peak of a
-child that only imports dpctl's CLI.
+the kernel's own sample array (2M x 22 float64, which the run must hold), the peak of a child
+that only imports dpctl's CLI, and that of a child that only simulates the scenario (so the
+run's peak above it is what writing the log adds).
 
 Then the write time of an ordinary fig7 log (40 s at 100 Hz), `dpctl.log.writer.write_log`
 in this process, the median of `--repeats`, against the simulation of the same run as yardstick.
@@ -32,9 +33,9 @@ FIG7 = ROOT / "scenarios" / "paper" / "fig7.yaml"
 TARGET_MB = 1000.0
 
 
-def child(args: list[str]) -> tuple[int, float, float]:
+def child(args: list[str]) -> tuple[int, float, float, float]:
     """Run `python -m dpctl ARGS` (or `python ARGS` when args[0] == '-c'); return its exit
-    code, its peak RSS in MB and its wall time in s."""
+    code, its peak RSS in MB, its wall time and its CPU time (user + system) in s."""
     cmd = [sys.executable, *(args if args[0] == "-c" else ["-m", "dpctl", *args])]
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -44,7 +45,8 @@ def child(args: list[str]) -> tuple[int, float, float]:
     err = proc.stderr.read().decode() if proc.stderr else ""
     if proc.returncode not in (0, 1):
         sys.exit(f"{' '.join(cmd)} exited {proc.returncode}:\n{err}")
-    return proc.returncode, usage.ru_maxrss / 1024, wall  # ru_maxrss is in KiB on Linux
+    cpu = usage.ru_utime + usage.ru_stime
+    return proc.returncode, usage.ru_maxrss / 1024, wall, cpu  # ru_maxrss: KiB on Linux
 
 
 def long_scenario(folder: Path, duration_s: float, rate_hz: float) -> Path:
@@ -86,24 +88,26 @@ def main() -> None:
     print(f"fig7 for {args.duration_s:g} s logged at {args.rate_hz:g} Hz ({n:,} samples); "
           f"target: peak RSS below {TARGET_MB:g} MB per command")
     print(f"  yardstick: the kernel's sample array, {n * 22 * 8 / 2**20:7.0f} MB")
-    _, base, _ = child(["-c", "import dpctl.cli"])
+    _, base, _, _ = child(["-c", "import dpctl.cli"])
     print(f"  yardstick: a process importing dpctl.cli, {base:7.0f} MB")
     with tempfile.TemporaryDirectory() as d:
         folder = Path(d)
         scen = long_scenario(folder, args.duration_s, args.rate_hz)
-        steps = [("dpctl run", ["run", str(scen), "--out", str(folder / "run"), "-q"])]
-        _, peak, wall = child(steps[0][1])
+        sim = ["-c", f"import dpctl; dpctl.simulate(dpctl.load_scenario({str(scen)!r}))"]
+        _, peak, wall, cpu = child(sim)
+        print(f"  yardstick: dpctl.simulate alone, as a process: peak RSS {peak:7.0f} MB, wall "
+              f"{wall:6.1f} s, CPU {cpu:6.1f} s")
+        rows = [("dpctl run", *child(["run", str(scen), "--out", str(folder / "run"), "-q"])[1:])]
         log = folder / "run" / "fig7-long.mcap"
-        rows = [("dpctl run", peak, wall)]
         for fmt in ("json", "md"):
-            _, peak, wall = child(["report", str(log), "--format", fmt,
-                                   "--out", str(folder / f"report-{fmt}"), "-q"])
-            rows.append((f"dpctl report --format {fmt}", peak, wall))
+            rows.append((f"dpctl report --format {fmt}", *child(
+                ["report", str(log), "--format", fmt, "--out", str(folder / f"report-{fmt}"),
+                 "-q"])[1:]))
         print(f"  log: {log.stat().st_size / 1e6:.0f} MB")
-        for what, peak, wall in rows:
+        for what, peak, wall, cpu in rows:
             verdict = "ok" if peak < TARGET_MB else "OVER"
             print(f"  {what:28s} peak RSS {peak:7.0f} MB ({peak / TARGET_MB:.2f}x the target, "
-                  f"{verdict}), wall {wall:6.1f} s")
+                  f"{verdict}), wall {wall:6.1f} s, CPU {cpu:6.1f} s")
     w, sim = write_time(args.repeats)
     print(f"fig7 (40 s at 100 Hz): write_log median {w * 1e3:.1f} ms, simulate median "
           f"{sim * 1e3:.1f} ms ({w / sim:.2f}x the simulation)")

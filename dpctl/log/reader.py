@@ -179,13 +179,23 @@ class _Bounded:
     makes `read` return the rest of the file, never allocate what the field says."""
 
     def __init__(self, fh: BinaryIO, size: int) -> None:
-        self.fh, self.size = fh, size
+        self.fh, self.size, self.left = fh, size, size
 
     def read(self, n: int) -> bytes:
-        return self.fh.read(max(0, min(n, self.size - self.fh.tell())))
+        data = self.fh.read(max(0, min(n, self.left)))
+        self.left -= len(data)
+        return data
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.fh, name)
+    def seek(self, offset: int, whence: int = 0) -> int:
+        pos = self.fh.seek(offset, whence)
+        self.left = self.size - pos
+        return pos
+
+    def tell(self) -> int:
+        return self.size - self.left
+
+    def seekable(self) -> bool:
+        return True
 
 
 class _Table:

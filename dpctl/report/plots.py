@@ -160,18 +160,10 @@ def _path_points(log: LogData, t0: float, t1: float) -> tuple[np.ndarray, np.nda
     S = log.samples
     t = S[:, COL_T]
     sel = (t >= t0) & (t <= t1)
-    xs, ys = list(S[sel, COL_X]), list(S[sel, COL_Y])
-    ev = log.modes
-    if len(ev):
-        at0 = ev[ev[:, 0] == t0]
-        at1 = ev[ev[:, 0] == t1]
-        if len(at0):
-            xs.insert(0, at0[0, 4])
-            ys.insert(0, at0[0, 5])
-        if len(at1):
-            xs.append(at1[0, 4])
-            ys.append(at1[0, 5])
-    return np.array(xs), np.array(ys)
+    ev = log.modes  # arrays throughout: a full-rate log has millions of samples
+    at0, at1 = ev[ev[:, 0] == t0][:1], ev[ev[:, 0] == t1][:1]
+    return (np.concatenate([at0[:, 4], S[sel, COL_X], at1[:, 4]]),
+            np.concatenate([at0[:, 5], S[sel, COL_Y], at1[:, 5]]))
 
 
 def heading_arrow_indices(x: np.ndarray, y: np.ndarray, count: int,
