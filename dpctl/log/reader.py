@@ -164,14 +164,14 @@ def _describe(exc: BaseException) -> str:
     if isinstance(exc, InvalidMagic):
         return "corrupted: bytes after the footer record"
     if "zstd" in name.lower() or "zstandard" in module or "lz4" in module:
-        return f"corrupted: a compressed chunk does not decompress ({exc})"
+        return f"corrupted: a compressed chunk does not decompress ({str(exc)[:80]})"
     if isinstance(exc, struct.error | IndexError):
         return "corrupted: a record is shorter than its length field says"
     if isinstance(exc, UnicodeDecodeError):
         return "corrupted: a record holds a string that is not UTF-8"
     if isinstance(exc, MemoryError | OverflowError):
         return "corrupted: a record claims an impossible length"
-    return f"corrupted: unreadable MCAP record ({name}: {exc})"
+    return f"corrupted: unreadable MCAP record ({name}: {str(exc)[:80]})"
 
 
 class _Bounded:
@@ -190,9 +190,6 @@ class _Bounded:
         pos = self.fh.seek(offset, whence)
         self.left = self.size - pos
         return pos
-
-    def tell(self) -> int:
-        return self.size - self.left
 
     def seekable(self) -> bool:
         return True
@@ -219,8 +216,7 @@ class _Table:
     def flush(self, path: Path) -> None:
         if not self.pending:
             return
-        out = _rows(path, self.topic, _decode_json(path, self.topic, self.pending), self.fields,
-                    self.convert)
+        out = _rows(path, self.topic, self.pending, self.fields, self.convert)
         self.ends = [*self.ends[:1], (self.pending[-1].log_time, float(out[-1, 0]))]
         if len(self.ends) == 1:
             self.ends.insert(0, (self.pending[0].log_time, float(out[0, 0])))
@@ -407,44 +403,34 @@ def _check_counts(path: Path, raw: _Raw) -> None:
                          f"the file holds {len(raw.attachments)}")
 
 
-def _decode_json(path: Path, topic: str, msgs: list[Any]) -> list[dict[str, Any]]:
-    try:  # one parse for all messages is several times faster than one per message
-        out = json.loads(b"[" + b",".join(m.data for m in msgs) + b"]")
-        if all(isinstance(d, dict) for d in out) and len(out) == len(msgs):
-            return out
-    except (ValueError, UnicodeDecodeError):
-        pass
-    for m in msgs:  # find the bad one
+def _rows(path: Path, topic: str, msgs: list[Message], fields: tuple[str, ...],
+          convert: dict[str, Any]) -> np.ndarray:
+    """The rows of a batch of messages: all-numeric ones in one JSON parse and one conversion;
+    otherwise (or when a message or a cell is wrong) message by message, naming what is wrong."""
+    if not convert:
+        get = operator.itemgetter(*fields)
+        try:
+            dicts = json.loads(b"[" + b",".join(m.data for m in msgs) + b"]")
+            out = np.array([get(d) for d in dicts], dtype=float)
+            if out.shape == (len(msgs), len(fields)) and not np.isnan(out).any():
+                return out  # a null cell (NaN): the slow path says what it is
+        except (ValueError, UnicodeDecodeError, KeyError, TypeError, IndexError):
+            pass
+    out = np.zeros((len(msgs), len(fields)))
+    conv = [convert.get(f, _float) for f in fields]
+    for i, m in enumerate(msgs):
         try:
             d = json.loads(m.data)
         except (ValueError, UnicodeDecodeError):
             d = None
         if not isinstance(d, dict):
-            what = "not a JSON object" if d is not None else "not valid JSON"
             raise _bad(path, f"corrupted: a {topic} message at t = {m.log_time / 1e9:.6g} s is "
-                             f"{what}")
-    raise _bad(path, f"corrupted: the {topic} messages are not JSON objects")
-
-
-def _rows(path: Path, topic: str, dicts: list[dict[str, Any]], fields: tuple[str, ...],
-          convert: dict[str, Any]) -> np.ndarray:
-    """The rows of decoded messages: an all-numeric table in one conversion; otherwise (or
-    when a cell is null or wrong) field by field, which names what is wrong."""
-    if not convert:
-        get = operator.itemgetter(*fields)
-        try:
-            out = np.array([get(d) for d in dicts], dtype=float).reshape(len(dicts), len(fields))
-            if not np.isnan(out).any():  # null cells: the slow path says so
-                return out
-        except (KeyError, TypeError, ValueError):
-            pass
-    out = np.zeros((len(dicts), len(fields)))
-    conv = [convert.get(f, _float) for f in fields]
-    for i, d in enumerate(dicts):
+                             f"{'not valid JSON' if d is None else 'not a JSON object'}")
         try:
             out[i] = [c(d[f]) for c, f in zip(conv, fields, strict=True)]
         except (KeyError, TypeError, ValueError) as exc:
-            raise _bad(path, f"corrupted: a {topic} message lacks a valid field ({exc})") from None
+            raise _bad(path, f"corrupted: a {topic} message lacks a valid field "
+                             f"({str(exc)[:80]})") from None
     return out
 
 
