@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from dpctl import modes as MODES
+from dpctl import metrics as MX
 from dpctl.core import layout as L
 
 # re-exported for code outside the kernel's rooms: the names of `Trajectory.samples` and
@@ -33,7 +32,8 @@ EVENT_CAPACITY = 200_000
 
 
 def metrics_from_vector(m: np.ndarray) -> dict[str, Any]:
-    """Name the kernel's metrics vector. NaN becomes None (e.g. never entered the ball).
+    """Name the kernel's metrics vector: every metric of `dpctl.metrics.METRICS`, read from
+    its slot. NaN becomes None where a metric may be undefined (e.g. never entered the ball).
 
     Parameters
     ----------
@@ -43,53 +43,10 @@ def metrics_from_vector(m: np.ndarray) -> dict[str, Any]:
     Returns
     -------
     dict
-        Metric name -> value; units and meanings in `dpctl.units.METRICS`.
+        Metric name -> value, in the registry's order; units and meanings in
+        `dpctl.metrics.METRICS`.
     """
-
-    def num(i: int) -> float | None:
-        v = float(m[i])
-        return None if math.isnan(v) else v
-
-    n = len(MODES.NUMBERS)  # the kernel's transition table is n x n, row-major from sigma = 1
-    transitions = {
-        MODES.transition(a, b): int(m[L.M_TRANSITIONS + n * (a - 1) + b - 1])
-        for a in MODES.NUMBERS for b in MODES.NUMBERS
-        if a != b and m[L.M_TRANSITIONS + n * (a - 1) + b - 1] > 0
-    }
-    status = int(m[L.M_STATUS])
-    return {
-        "t_entry_s": num(L.M_T_ENTRY),
-        "eps_after_entry_m": num(L.M_EPS_AFTER_ENTRY),
-        "final_error_m": num(L.M_FINAL_ERROR),
-        "max_error_m": num(L.M_MAX_POS_ERR),
-        "rms_error_m": num(L.M_RMS_ERROR),
-        "min_error_m": num(L.M_MIN_ERROR),
-        "switches": int(m[L.M_SWITCHES]),
-        "transitions": transitions,
-        "min_dwell_s": num(L.M_MIN_DWELL),
-        "time_in_mode_s": {str(s): float(m[L.M_TIME_IN_MODE + s - 1]) for s in MODES.NUMBERS},
-        "heading_end_sigma3_median_rad": num(L.M_HEADING_END3_MEDIAN),
-        "heading_end_sigma3_max_rad": num(L.M_HEADING_END3_MAX),
-        "sigma3_intervals": int(m[L.M_HEADING_END3_COUNT]),
-        "sigma3_intervals_total": int(m[L.M_SIGMA3_TOTAL]),
-        "sgn_flips": int(m[L.M_SGN_FLIPS]),
-        "heading_wraps": int(m[L.M_HEADING_WRAPS]),
-        "peak_tau_u": float(m[L.M_PEAK_TAU_U]),
-        "peak_tau_r": float(m[L.M_PEAK_TAU_R]),
-        "events_located": int(m[L.M_EVENTS_LOCATED]),
-        "events_capped": int(m[L.M_EVENTS_CAPPED]),
-        "max_current_speed_mps": float(m[L.M_MAX_CURRENT_SPEED]),
-        "current_exceeds_vmax": bool(m[L.M_CURRENT_ABOVE_BOUND]),
-        "peak_tau_u_cmd": float(m[L.M_PEAK_TAU_U_CMD]),
-        "peak_tau_r_cmd": float(m[L.M_PEAK_TAU_R_CMD]),
-        "saturated_fraction_u": float(m[L.M_SAT_FRACTION_U]),
-        "saturated_fraction_r": float(m[L.M_SAT_FRACTION_R]),
-        "control_samples": int(m[L.M_CONTROL_SAMPLES]),
-        "steps": int(m[L.M_STEPS]),
-        "t_stop_s": float(m[L.M_T_STOP]),
-        "status": L.STATUS_NAMES[status],
-        "diverged": status != L.STATUS_OK,
-    }
+    return MX.from_vector(m)
 
 
 def simulate_inputs(

@@ -18,8 +18,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from dpctl import metrics as MX
 from dpctl import units as U
 from dpctl.core import layout as L
+from dpctl.modes import NUMBERS, TRANSITIONS
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -37,11 +39,16 @@ TIMINGS = {L.TIMING_STEP_END: "step_end", L.TIMING_LOCATED: "located",
 _INT_EVENT_COLUMNS = ("from", "to")
 
 
+#: the error of a table method without pandas: it names the extra that installs it
+PANDAS_MISSING = ("this needs pandas, an optional dependency of dpctl: "
+                  "pip install 'dpctl[pandas]'")
+
+
 def _pandas() -> Any:
     try:
         import pandas
     except ImportError:  # pragma: no cover - pandas is in the test extra
-        raise ImportError("to_pandas() needs pandas: pip install pandas") from None
+        raise ImportError(PANDAS_MISSING) from None
     return pandas
 
 
@@ -63,12 +70,12 @@ class Metrics(dict[str, Any]):
     @property
     def units(self) -> dict[str, str]:
         """Metric name -> unit ('' for counts, flags and labels; '1' for fractions)."""
-        return {k: U.METRICS[k][0] for k in self if k in U.METRICS}
+        return {k: MX.BY_NAME[k].unit for k in self if k in MX.BY_NAME}
 
     @property
     def descriptions(self) -> dict[str, str]:
         """Metric name -> what it measures."""
-        return {k: U.METRICS[k][1] for k in self if k in U.METRICS}
+        return {k: MX.BY_NAME[k].description for k in self if k in MX.BY_NAME}
 
     def flat(self) -> dict[str, Any]:
         """One scalar per key (`flat_metrics`): the columns of a sweep table's row."""
@@ -76,7 +83,7 @@ class Metrics(dict[str, Any]):
 
     def __repr__(self) -> str:
         def show(k: str, v: Any) -> str:
-            u = U.METRICS.get(k, ("", ""))[0]
+            u = MX.BY_NAME[k].unit if k in MX.BY_NAME else ""
             if isinstance(v, float):
                 return f"{k}={v:.4g}" + (f" {u}" if u and u != "1" else "")
             return f"{k}={v!r}"
@@ -86,16 +93,22 @@ class Metrics(dict[str, Any]):
 
 
 def flat_metrics(metrics: Mapping[str, Any]) -> dict[str, Any]:
-    """The metrics as flat scalar columns: ``transitions`` -> ``transitions_1_2`` ... (0 when
-    absent), ``time_in_mode_s`` -> ``time_in_mode_s_1`` ...; units: `units.flat_metric_units`."""
+    """The metrics as flat scalar columns (`dpctl.metrics.Metric.columns`): ``transitions`` ->
+    ``transitions_1_2`` ... (0 when absent), ``time_in_mode_s`` -> ``time_in_mode_s_1`` ...;
+    units: `units.flat_metric_units`. A mapping the registry does not know is flattened by its
+    own keys."""
     out: dict[str, Any] = {}
     for k, v in metrics.items():
-        if k == "transitions":
-            for t in U.TRANSITIONS:
-                out[f"transitions_{t.replace('->', '_')}"] = int(v.get(t, 0))
+        metric = MX.BY_NAME.get(k)
+        if metric is not None and metric.kind in ("per_mode", "per_transition"):
+            if metric.kind == "per_mode":
+                out.update((col, v.get(str(s), 0.0))
+                           for (col, _), s in zip(metric.columns(), NUMBERS, strict=True))
+            else:
+                out.update((col, int(v.get(t, 0)))
+                           for (col, _), t in zip(metric.columns(), TRANSITIONS, strict=True))
         elif isinstance(v, dict):
-            for sub, x in v.items():
-                out[f"{k}_{sub}"] = x
+            out.update((f"{k}_{sub}", x) for sub, x in v.items())
         else:
             out[k] = v
     return out
@@ -138,8 +151,9 @@ class Trajectory:
         One row per log instant, columns `names` (``dpctl.units.SAMPLES``).
     events : numpy.ndarray, shape (M, layout.N_EVENT)
         One row per jump (mode switch or gamma1 sgn flip), columns ``dpctl.units.EVENTS``.
-    metrics_vector : numpy.ndarray, shape (layout.N_METRICS,)
-        The kernel's metrics, as it returned them.
+    metrics_vector : numpy.ndarray, shape (layout.N_METRICS,), or None
+        The kernel's metrics, as it returned them (None for a log read back,
+        `dpctl.log.data.LogData`, which holds the named metrics only).
     metrics : dict
         The same, named (``dpctl.simulate.metrics_from_vector(metrics_vector)``).
 
@@ -157,9 +171,10 @@ class Trajectory:
 
     #: names of the logged signals, the columns of `samples`
     names: tuple[str, ...] = L.LOG_FIELDS
+    metrics_vector: np.ndarray | None
 
     def __init__(self, scenario: Scenario, samples: np.ndarray, events: np.ndarray,
-                 metrics_vector: np.ndarray, metrics: dict[str, Any]):
+                 metrics_vector: np.ndarray | None, metrics: dict[str, Any]):
         self.scenario = scenario
         self.samples = samples
         self.events = events
@@ -206,6 +221,21 @@ class Trajectory:
         return self.events[self.events[:, L.E_KIND] == L.KIND_MODE]
 
     @property
+    def sign_flips(self) -> np.ndarray:
+        """Rows of `events` that are flips of gamma1's sgn() factors."""
+        return self.events[self.events[:, L.E_KIND] != L.KIND_MODE]
+
+    def event_column(self, name: str, rows: np.ndarray | None = None) -> np.ndarray:
+        """One column of event rows by name (`layout.EVENT_FIELDS`): of `rows` (e.g.
+        ``traj.mode_switches``), by default of every event."""
+        try:
+            j = L.EVENT_FIELDS.index(name)
+        except ValueError:
+            raise KeyError(f"no event column {name!r}; choose from "
+                           f"{', '.join(L.EVENT_FIELDS)}") from None
+        return (self.events if rows is None else rows)[:, j]
+
+    @property
     def diverged(self) -> bool:
         """True when the run stopped early (non-finite state or left the sanity radius)."""
         return bool(self.metrics["diverged"])
@@ -250,7 +280,7 @@ class Trajectory:
         ev = self.events
         kind = ev[:, L.E_KIND].round().astype(np.int64)
         is_mode = kind == L.KIND_MODE
-        region = ev[:, L.E_REGION].round().astype(np.int64)
+        region = np.nan_to_num(ev[:, L.E_REGION], nan=-1.0).round().astype(np.int64)
         timing = ev[:, L.E_LOCATED].round().astype(np.int64)
         df = pd.DataFrame({
             "t": ev[:, L.E_T],

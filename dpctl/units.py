@@ -8,6 +8,7 @@ a dimensionless fraction.
 
 from __future__ import annotations
 
+from dpctl import metrics as _MX
 from dpctl.core.layout import EVENT_FIELDS, LOG_FIELDS
 from dpctl.modes import MODES
 from dpctl.modes import TRANSITIONS as _TRANSITIONS
@@ -57,40 +58,8 @@ EVENTS: dict[str, tuple[str, str]] = {
     "tau_r_cmd": ("N m", "commanded yaw moment just after the jump"),
 }
 
-#: metric -> (unit, meaning); the keys of `Trajectory.metrics`
-METRICS: dict[str, tuple[str, str]] = {
-    "t_entry_s": ("s", "first entry into the ball B(0, r0); None if never"),
-    "eps_after_entry_m": ("m", "largest position error after the first entry"),
-    "final_error_m": ("m", "position error at the end"),
-    "max_error_m": ("m", "largest position error"),
-    "rms_error_m": ("m", "root mean square position error after the first entry"),
-    "min_error_m": ("m", "smallest position error (grid points, t = 0 and the first entry)"),
-    "switches": ("", "number of mode switches"),
-    "transitions": ("", "number of switches per transition 'a->b' (only those that occur)"),
-    "min_dwell_s": ("s", "shortest time between two switches; None if fewer than two"),
-    "time_in_mode_s": ("s", "time spent in each mode '1', '2', '3'"),
-    "heading_end_sigma3_median_rad": ("rad", "median |heading| at the end of sigma=3 intervals"),
-    "heading_end_sigma3_max_rad": ("rad", "largest |heading| at the end of sigma=3 intervals"),
-    "sigma3_intervals": ("", "number of sigma=3 intervals the heading statistics cover"),
-    "sigma3_intervals_total": ("", "number of sigma=3 intervals, all of them"),
-    "sgn_flips": ("", "number of gamma1 sgn flips"),
-    "heading_wraps": ("", "number of heading wraps"),
-    "peak_tau_u": ("N", "largest applied |tau_u|"),
-    "peak_tau_r": ("N m", "largest applied |tau_r|"),
-    "events_located": ("", "jumps whose time was located on the switching surface"),
-    "events_capped": ("", "jumps applied at a step end by the Zeno guard"),
-    "max_current_speed_mps": ("m/s", "largest true current speed"),
-    "current_exceeds_vmax": ("", "an unknown-current controller met a current above its vmax"),
-    "peak_tau_u_cmd": ("N", "largest commanded |tau_u|"),
-    "peak_tau_r_cmd": ("N m", "largest commanded |tau_r|"),
-    "saturated_fraction_u": ("1", "fraction of time the applied tau_u differs from the command"),
-    "saturated_fraction_r": ("1", "fraction of time the applied tau_r differs from the command"),
-    "control_samples": ("", "number of control samples (sampled control)"),
-    "steps": ("", "integration steps"),
-    "t_stop_s": ("s", "time the run stopped"),
-    "status": ("", "ok, non-finite state, or left the sanity radius"),
-    "diverged": ("", "the run stopped early (status is not ok)"),
-}
+#: metric -> (unit, meaning); the keys of `Trajectory.metrics` (the table is `dpctl.metrics`)
+METRICS: dict[str, tuple[str, str]] = {m.name: (m.unit, m.description) for m in _MX.METRICS}
 
 #: mode-switch transitions, in the order of the flat metric columns (`dpctl.modes`)
 TRANSITIONS = _TRANSITIONS
@@ -121,12 +90,4 @@ def unit(table: dict[str, tuple[str, str]], name: str) -> str:
 
 def flat_metric_units() -> dict[str, str]:
     """Unit of every flat metric column (`dpctl.trajectory.flat_metrics`)."""
-    out: dict[str, str] = {}
-    for k, (u, _) in METRICS.items():
-        if k == "transitions":
-            out.update({f"transitions_{t.replace('->', '_')}": "" for t in TRANSITIONS})
-        elif k == "time_in_mode_s":
-            out.update({f"time_in_mode_s_{s}": u for s in ("1", "2", "3")})
-        else:
-            out[k] = u
-    return out
+    return _MX.flat_units()

@@ -266,10 +266,11 @@ def test_reading_and_judging_never_load_the_kernel(module: str) -> None:
 
 
 #: the modules that may read the kernel's slot numbers: the core itself, the bridge into it
-#: (pack), the modules that turn its arrays into named results (simulate, trajectory), and the
-#: name tables derived from its row layouts (log.schemas: the log's message fields; units)
+#: (pack), the modules that turn its arrays into named results (simulate, trajectory, the
+#: metric registry, a log read back as kernel rows: log.data), and the name tables derived
+#: from its row layouts (log.schemas: the log's message fields; units)
 LAYOUT_READERS = {"dpctl.pack", "dpctl.simulate", "dpctl.trajectory", "dpctl.log.schemas",
-                  "dpctl.units"}
+                  "dpctl.units", "dpctl.metrics", "dpctl.log.data"}
 
 
 def test_only_the_core_and_the_named_results_read_the_layout() -> None:

@@ -97,8 +97,9 @@ Point = namedtuple("Point", ("d", "tau_u", "tau_r", "u_rd", "r_d", "u", "v", "ta
                              "tau_r_cmd", "e", "rh"))
 #: the per-step metrics, carried in registers through the loop
 Running = namedtuple("Running", (
-    "steps", "time1", "time2", "time3", "eps", "max_pos", "peak_u", "peak_r", "peak_u_cmd",
-    "peak_r_cmd", "max_speed", "sat_u", "sat_r", "err2_sum", "err2_count", "min_pos2"))
+    "steps", "time_gamma1", "time_gamma2", "time_gamma3", "eps", "max_pos", "peak_u", "peak_r",
+    "peak_u_cmd", "peak_r_cmd", "max_speed", "sat_u", "sat_r", "err2_sum", "err2_count",
+    "min_pos2"))
 
 
 @kernel_function
@@ -165,21 +166,21 @@ def next_sigma(C: np.ndarray, sigma: int, region: int) -> int:
     known = C[L.C_KNOWN] > 0.5
     for _ in range(4):
         new = sigma
-        if sigma == 1:
+        if sigma == L.SIGMA_GAMMA1:
             if region == L.REGION_G1:
-                new = 2
+                new = L.SIGMA_GAMMA2
             elif region == L.REGION_G2:
-                new = 3
-        elif sigma == 2:
+                new = L.SIGMA_GAMMA3
+        elif sigma == L.SIGMA_GAMMA2:
             if region == L.REGION_A:
-                new = 2 if C[L.C_SIGMA2_STAY_IN_A] > 0.5 else 1
+                new = L.SIGMA_GAMMA2 if C[L.C_SIGMA2_STAY_IN_A] > 0.5 else L.SIGMA_GAMMA1
             elif region == L.REGION_B:
-                new = 3 if known else 1
+                new = L.SIGMA_GAMMA3 if known else L.SIGMA_GAMMA1
         else:
             if region == L.REGION_A:
-                new = 1
+                new = L.SIGMA_GAMMA1
             elif region == L.REGION_B:
-                new = 3 if known else 1
+                new = L.SIGMA_GAMMA3 if known else L.SIGMA_GAMMA1
         if new == sigma:
             return sigma
         sigma = new
@@ -191,10 +192,10 @@ def heading_error_raw(
     C: np.ndarray, sigma: int, x: float, y: float, psi: float, kcb: float, ksb: float
 ) -> float:
     """psi minus the active law's heading target (unwrapped)."""
-    if sigma == 1:
+    if sigma == L.SIGMA_GAMMA1:
         _, _, phi_p = dipole_moment(C, kcb, ksb)
         return psi - dipole_direction(x, y, phi_p)
-    if sigma == 2 and C[L.C_KNOWN] > 0.5:
+    if sigma == L.SIGMA_GAMMA2 and C[L.C_KNOWN] > 0.5:
         _, _, phi_p = dipole_moment(C, kcb, ksb)
         return psi - phi_p
     return psi
@@ -231,7 +232,7 @@ def control(
     x = s.x
     y = s.y
     r = s.r
-    if sigma == 1:
+    if sigma == L.SIGMA_GAMMA1:
         k1 = C[L.C_K1]
         k2 = C[L.C_K2]
         rn2 = x * x + y * y
@@ -242,7 +243,7 @@ def control(
         durd = -k1 * s1 * (x * vel.xd + y * vel.yd) * (rn * inv_rn2)
         theta_dot = (x * vel.yd - y * vel.xd) * inv_rn2
         drd = -k2 * (r - 2.0 * theta_dot)
-    elif sigma == 2:
+    elif sigma == L.SIGMA_GAMMA2:
         k = C[L.C_K4]
         if known:
             urd = -C[L.C_K3] * sgn(kn.cb) * vn
@@ -459,7 +460,7 @@ def jump_pending(C, mode: Mode, x: float, y: float, e: float, rh: float, kcb: fl
     sigma = mode.sigma
     if next_sigma(C, sigma, region_of(C, x, y, kcb, ksb)) != sigma:
         return True
-    if sigma == 1:
+    if sigma == L.SIGMA_GAMMA1:
         if sgn(rh) != mode.s1:
             return True
         px, py, _ = dipole_moment(C, kcb, ksb)
@@ -507,14 +508,14 @@ def initial_discrete(C: np.ndarray, s: State, kcb: float, ksb: float) -> np.ndar
     """The discrete state at t = 0: sigma = 1 outside B(0, r0), else 3; branches from s."""
     r0 = C[L.C_R0]
     D = np.zeros(L.N_DISC)
-    sigma = 1 if s.x * s.x + s.y * s.y > r0 * r0 else 3
+    sigma = L.SIGMA_GAMMA1 if s.x * s.x + s.y * s.y > r0 * r0 else L.SIGMA_GAMMA3
     D[L.D_SIGMA] = sigma
     D[L.D_S1] = sgn(s.x * math.cos(s.psi) + s.y * math.sin(s.psi))
     px, py, _ = dipole_moment(C, kcb, ksb)
     D[L.D_S2] = sgn(px * s.x + py * s.y)
     D[L.D_E] = wrap(heading_error_raw(C, sigma, s.x, s.y, s.psi, kcb, ksb))
     D[L.D_T_LAST_SWITCH] = math.nan
-    D[L.D_ENTERED] = 0.0 if sigma == 1 else 1.0
+    D[L.D_ENTERED] = 0.0 if sigma == L.SIGMA_GAMMA1 else 1.0
     return D
 
 
@@ -556,7 +557,7 @@ def apply_jump(C, D, t, xm, ym, psim, kcb, ksb, x, y, psi, timing, continuous, e
     new_sigma = next_sigma(C, sigma, reg)
     pos = math.sqrt(x * x + y * y)
     if new_sigma != sigma:
-        if continuous and sigma == 1 and D[L.D_ENTERED] == 0.0:
+        if continuous and sigma == L.SIGMA_GAMMA1 and D[L.D_ENTERED] == 0.0:
             D[L.D_ENTERED] = 1.0
             metrics[L.M_T_ENTRY] = t
             metrics[L.M_EPS_AFTER_ENTRY] = pos
@@ -568,20 +569,21 @@ def apply_jump(C, D, t, xm, ym, psim, kcb, ksb, x, y, psi, timing, continuous, e
                 metrics[L.M_MIN_DWELL] = dwell
         D[L.D_T_LAST_SWITCH] = t
         n_h = int(D[L.D_N_H])
-        if sigma == 3:
+        if sigma == L.SIGMA_GAMMA3:
             metrics[L.M_SIGMA3_TOTAL] += 1.0
             if n_h < hbuf.shape[0]:
                 hbuf[n_h] = abs(wrap(psi))
                 D[L.D_N_H] = n_h + 1
         metrics[L.M_SWITCHES] += 1.0
-        metrics[L.M_TRANSITIONS + 3 * (sigma - 1) + new_sigma - 1] += 1.0
+        metrics[L.M_TRANSITIONS + L.N_MODES * (sigma - L.SIGMA_GAMMA1)
+                + new_sigma - L.SIGMA_GAMMA1] += 1.0
         record_event(events, D, metrics, t, L.KIND_MODE, float(sigma), float(new_sigma), reg,
                      x, y, psi, pos, timing)  # floats, as the sign flips' (one compiled copy)
-    if new_sigma == 1:
+    if new_sigma == L.SIGMA_GAMMA1:
         ns1 = sgn(xm * math.cos(psim) + ym * math.sin(psim))
         px, py, _ = dipole_moment(C, kcb, ksb)
         ns2 = sgn(px * xm + py * ym)
-        if sigma == 1:
+        if sigma == L.SIGMA_GAMMA1:
             if ns1 != D[L.D_S1]:
                 metrics[L.M_SGN_FLIPS] += 1.0
                 record_event(events, D, metrics, t, L.KIND_FLIP_HEADING_SIGN, D[L.D_S1], ns1,
@@ -703,7 +705,7 @@ def at_point(run: Running, f: Point, vc: float, s: State, on_grid: bool,
             err2_sum += p2
             err2_count += 1
     return Running(
-        run.steps, run.time1, run.time2, run.time3, run.eps, run.max_pos,
+        run.steps, run.time_gamma1, run.time_gamma2, run.time_gamma3, run.eps, run.max_pos,
         max(run.peak_u, abs(f.tau_u)), max(run.peak_r, abs(f.tau_r)),
         max(run.peak_u_cmd, abs(f.tau_u_cmd)), max(run.peak_r_cmd, abs(f.tau_r_cmd)),
         max(run.max_speed, abs(vc)), run.sat_u, run.sat_r, err2_sum, err2_count, min_pos2)
@@ -715,9 +717,9 @@ def counted_step(run: Running, f: Point, h: float) -> Running:
     sat_u = run.sat_u + h if f.tau_u != f.tau_u_cmd else run.sat_u
     sat_r = run.sat_r + h if f.tau_r != f.tau_r_cmd else run.sat_r
     return Running(
-        run.steps + 1, run.time1, run.time2, run.time3, run.eps, run.max_pos, run.peak_u,
-        run.peak_r, run.peak_u_cmd, run.peak_r_cmd, run.max_speed, sat_u, sat_r, run.err2_sum,
-        run.err2_count, run.min_pos2)
+        run.steps + 1, run.time_gamma1, run.time_gamma2, run.time_gamma3, run.eps, run.max_pos,
+        run.peak_u, run.peak_r, run.peak_u_cmd, run.peak_r_cmd, run.max_speed, sat_u, sat_r,
+        run.err2_sum, run.err2_count, run.min_pos2)
 
 
 @kernel_function
@@ -725,9 +727,9 @@ def accepted_step(run: Running, sigma: int, dt_mode: float, pos: float, was_ente
                   entered: bool, eps_entry: float) -> Running:
     """An accepted sub-step of dt_mode in mode sigma ending at |r| = pos: time in mode, max |r|
     and max |r| since the first entry (which starts at eps_entry when this step entered)."""
-    time1 = run.time1 + dt_mode if sigma == 1 else run.time1
-    time2 = run.time2 + dt_mode if sigma == 2 else run.time2
-    time3 = run.time3 + dt_mode if sigma == 3 else run.time3
+    time_gamma1 = run.time_gamma1 + dt_mode if sigma == L.SIGMA_GAMMA1 else run.time_gamma1
+    time_gamma2 = run.time_gamma2 + dt_mode if sigma == L.SIGMA_GAMMA2 else run.time_gamma2
+    time_gamma3 = run.time_gamma3 + dt_mode if sigma == L.SIGMA_GAMMA3 else run.time_gamma3
     eps = run.eps
     if entered:
         if not was_entered:
@@ -735,9 +737,9 @@ def accepted_step(run: Running, sigma: int, dt_mode: float, pos: float, was_ente
         if pos > eps:
             eps = pos
     return Running(
-        run.steps, time1, time2, time3, eps, max(run.max_pos, pos), run.peak_u, run.peak_r,
-        run.peak_u_cmd, run.peak_r_cmd, run.max_speed, run.sat_u, run.sat_r, run.err2_sum,
-        run.err2_count, run.min_pos2)
+        run.steps, time_gamma1, time_gamma2, time_gamma3, eps, max(run.max_pos, pos), run.peak_u,
+        run.peak_r, run.peak_u_cmd, run.peak_r_cmd, run.max_speed, run.sat_u, run.sat_r,
+        run.err2_sum, run.err2_count, run.min_pos2)
 
 
 @kernel_function
@@ -779,7 +781,7 @@ def finish_metrics(C, D, metrics, hbuf, run: Running, s: State, sigma: int, t: f
                    status: int, entered: bool) -> None:
     """Write the running metrics and the end-of-run ones into the metrics vector."""
     n_h = int(D[L.D_N_H])
-    if sigma == 3 and status == L.STATUS_OK:
+    if sigma == L.SIGMA_GAMMA3 and status == L.STATUS_OK:
         metrics[L.M_SIGMA3_TOTAL] += 1.0
         if n_h < hbuf.shape[0]:
             hbuf[n_h] = abs(wrap(s.psi))
@@ -796,9 +798,9 @@ def finish_metrics(C, D, metrics, hbuf, run: Running, s: State, sigma: int, t: f
     if entered:
         metrics[L.M_EPS_AFTER_ENTRY] = run.eps
     metrics[L.M_STEPS] = run.steps
-    metrics[L.M_TIME_IN_MODE] = run.time1
-    metrics[L.M_TIME_IN_MODE + 1] = run.time2
-    metrics[L.M_TIME_IN_MODE + 2] = run.time3
+    metrics[L.M_TIME_IN_GAMMA1] = run.time_gamma1
+    metrics[L.M_TIME_IN_GAMMA2] = run.time_gamma2
+    metrics[L.M_TIME_IN_GAMMA3] = run.time_gamma3
     metrics[L.M_ERR2_SUM] = run.err2_sum
     metrics[L.M_ERR2_COUNT] = run.err2_count
     if run.err2_count > 0:

@@ -167,15 +167,27 @@ REGION_A, REGION_B, REGION_G1, REGION_G2 = range(len(REGION_NAMES))
 STATUS_NAMES = ("ok", "non-finite state", "left the sanity radius")
 STATUS_OK, STATUS_NONFINITE, STATUS_LEFT_SANITY_RADIUS = range(len(STATUS_NAMES))
 
+# --- modes (sigma), the values the switching table takes -----------------------------------
+# The kernel's integers for the three control laws; `dpctl.modes.MODES` names them (law, role,
+# colour) and `tests/test_registry.py` checks that the two agree. They are consecutive from
+# SIGMA_GAMMA1: the per-mode metric tables are indexed by sigma - SIGMA_GAMMA1.
+SIGMA_GAMMA1 = 1  # gamma1, approach (outside B(0, r0))
+SIGMA_GAMMA2 = 2  # gamma2
+SIGMA_GAMMA3 = 3  # gamma3, hold heading
+MODE_NUMBERS = (SIGMA_GAMMA1, SIGMA_GAMMA2, SIGMA_GAMMA3)
+N_MODES = len(MODE_NUMBERS)
+
 # --- metrics vector ------------------------------------------------------------------------
 _m = Slots()
 M_T_ENTRY = _m("t_entry")  # first entry into B(0, r0), s (NaN if never)
 M_EPS_AFTER_ENTRY = _m("eps_after_entry")  # max |r| over every step after first entry, m
 M_FINAL_ERROR = _m("final_error")
 M_SWITCHES = _m("switches")
-M_TRANSITIONS = _m("transitions", 9)  # row-major from-1..3 x to-1..3
+M_TRANSITIONS = _m("transitions", N_MODES * N_MODES)  # row-major: from, to in mode order
 M_MIN_DWELL = _m("min_dwell")  # shortest interval between two switches, s (NaN if < two)
-M_TIME_IN_MODE = _m("time_in_mode", 3)
+M_TIME_IN_MODE = _m("time_in_mode", N_MODES)  # in mode order
+M_TIME_IN_GAMMA1, M_TIME_IN_GAMMA2, M_TIME_IN_GAMMA3 = (
+    M_TIME_IN_MODE + sigma - SIGMA_GAMMA1 for sigma in MODE_NUMBERS)
 M_HEADING_END3_MEDIAN = _m("heading_end3_median")  # median |wrap(psi)| at sigma=3 ends, rad
 M_HEADING_END3_MAX = _m("heading_end3_max")
 M_HEADING_END3_COUNT = _m("heading_end3_count")  # capped by the heading buffer's length

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from dpctl import metrics as _MX
 from dpctl.errors import InputError, Problem
 from dpctl.log.schemas import (
     FLIP_FIELDS,
@@ -38,17 +39,11 @@ MAX_LOG_BYTES = 2 * 2**30
 #: relative tolerance of time comparisons (times are sums of many steps)
 TIME_RTOL = 1e-9
 
-#: stored metrics that are counts (whole numbers >= 0)
-COUNT_METRICS = ("switches", "sigma3_intervals", "sgn_flips", "heading_wraps", "events_located",
-                 "events_capped", "control_samples", "steps", "sigma3_intervals_total")
-#: stored metrics that are numbers or null
-NUMBER_METRICS = ("t_entry_s", "eps_after_entry_m", "final_error_m", "max_error_m",
-                  "min_dwell_s", "heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad",
-                  "peak_tau_u", "peak_tau_r", "max_current_speed_mps", "peak_tau_u_cmd",
-                  "peak_tau_r_cmd", "saturated_fraction_u", "saturated_fraction_r",
-                  "t_stop_s", "rms_error_m", "min_error_m")
-#: stored metrics that are true or false
-FLAG_METRICS = ("diverged", "current_exceeds_vmax", "sigma3_intervals_capped")
+#: stored metrics that are counts (whole numbers >= 0), numbers or null, true or false: their
+#: kinds in the metric registry (`dpctl.metrics`)
+COUNT_METRICS = _MX.of_kind("count")
+NUMBER_METRICS = _MX.of_kind("float_or_none", "float")
+FLAG_METRICS = _MX.of_kind("flag")
 
 
 #: columns of a state row, by name (`dpctl.log.schemas.STATE_FIELDS`)

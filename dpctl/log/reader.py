@@ -42,68 +42,15 @@ from dpctl.log.schemas import (
     LOG_FORMAT_VERSION,
     MODE_FIELDS,
     REGION_NAMES,
-    STATE_COLUMN,
     STATE_FIELDS,
 )
-from dpctl.scenario.models import Scenario
 
 MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_LEN = 1 + 8 + 8 + 8 + 4  # opcode, length, summary_start, summary_offset_start, crc
 
 
-@dataclass
-class LogData:
-    """A dpctl log, decoded.
-
-    `samples` has one row per /dpctl/state message, columns `layout.LOG_FIELDS`; `modes` one row
-    per /dpctl/mode message, columns `MODE_FIELDS` (region as its index in
-    `layout.REGION_NAMES`, located as 0/1); `flips` one row per /dpctl/flip message.
-    """
-
-    path: Path
-    scenario: Scenario
-    scenario_text: str
-    samples: np.ndarray
-    modes: np.ndarray
-    flips: np.ndarray
-    info: dict[str, str]
-    stored_metrics: dict[str, Any]
-    stored_verdict: dict[str, Any]
-    topics: dict[str, int] = field(default_factory=dict)
-    schemas: dict[str, str] = field(default_factory=dict)
-    profile: str = ""
-    library: str = ""
-
-    @property
-    def dt_s(self) -> float:
-        return float(self.info.get("dt_s", self.scenario.simulation.dt_s))
-
-    @property
-    def log_every_steps(self) -> int:
-        """Integration steps between two logged samples (1: every grid point is in the log)."""
-        try:
-            return max(1, int(self.info.get("log_every_steps", "0")))
-        except ValueError:
-            return 0
-
-    @property
-    def full_rate(self) -> bool:
-        """True when every integration grid point was logged (`log_rate_hz` = 1 / dt_s)."""
-        return self.log_every_steps == 1
-
-    @property
-    def log_rate_hz(self) -> float:
-        return 1.0 / (self.log_every_steps * self.dt_s)
-
-    def column(self, name: str) -> np.ndarray:
-        """One logged signal by name, e.g. `log.column("pos_err")`."""
-        return self.samples[:, STATE_COLUMN[name]]
-
-    @property
-    def has_foxglove_topics(self) -> bool:
-        from dpctl.log.foxglove import FOXGLOVE_TOPICS
-
-        return all(t in self.topics for t in FOXGLOVE_TOPICS)
+# the decoded log, a Trajectory read back from a file (re-exported)
+from dpctl.log.data import LogData  # noqa: E402
 
 
 def _bad(path: Path, message: str) -> InputError:

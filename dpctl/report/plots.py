@@ -1,6 +1,8 @@
 """Paper-style figures of a logged run (matplotlib, Agg backend; PNG and SVG).
 
 Only the report imports this module: neither the numerical core nor `dpctl run` needs matplotlib.
+Every figure takes a `dpctl.Trajectory`: a simulated run, or a log read back
+(`dpctl.traj.reader.read_log`, a `LogData`), the samples and events read by name.
 
 Figures (one function each, returning a matplotlib Figure):
 
@@ -33,9 +35,10 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Wedge  # noqa: E402
 
 from dpctl.atomic import atomic_path  # noqa: E402
-from dpctl.log.reader import LogData  # noqa: E402
 from dpctl.log.schemas import STATE_COLUMN, STATE_FIELDS  # noqa: E402
-from dpctl.modes import MODES  # noqa: E402
+from dpctl.metrics import BY_NAME as METRIC  # noqa: E402
+from dpctl.modes import APPROACH, MODES  # noqa: E402
+from dpctl.trajectory import Trajectory  # noqa: E402
 
 #: columns of a state row, by name (`dpctl.log.schemas.STATE_FIELDS`)
 COL_T, COL_X, COL_Y, COL_PSI, COL_SIGMA, COL_POS_ERR = (
@@ -67,6 +70,9 @@ MAX_POINTS = 4000
 #: heading arrows: at most this many candidate points along the path
 MAX_ARROW_CANDIDATES = 4000
 KINDS = ("path", "error", "states", "modes", "torques")
+#: largest |value| a time plot shows: matplotlib's tick computation overflows near the float
+#: maximum (a start at x = -1e308 made `dpctl report` fail)
+PLOT_LIMIT = 1e300
 
 plt.rcParams.update({
     "figure.dpi": 100, "savefig.dpi": PNG_DPI, "font.size": 10, "axes.grid": True,
@@ -77,20 +83,27 @@ plt.rcParams.update({
 
 # -- helpers ---------------------------------------------------------------------------------
 
-def mode_intervals(log: LogData) -> list[tuple[float, float, int]]:
+def switches(traj: Trajectory, name: str) -> np.ndarray:
+    """One column of the mode switches by name (`layout.EVENT_FIELDS`: t, from, to, x, ...)."""
+    return traj.event_column(name, traj.mode_switches)
+
+
+def mode_intervals(traj: Trajectory) -> list[tuple[float, float, int]]:
     """(start, end, sigma) of every interval between switches, from the exact switch times."""
-    S = log.samples
+    S = traj.samples
     out = []
     t0, sig = float(S[0, COL_T]), int(S[0, COL_SIGMA])
-    for ev in log.modes:
-        out.append((t0, float(ev[0]), sig))
-        t0, sig = float(ev[0]), int(ev[2])
+    for t, to in zip(switches(traj, "t"), switches(traj, "to"), strict=True):
+        out.append((t0, float(t), sig))
+        t0, sig = float(t), int(to)
     out.append((t0, float(S[-1, COL_T]), sig))
     return out
 
 
 def envelope(t: np.ndarray, *ys: np.ndarray, limit: int = MAX_POINTS) -> tuple[np.ndarray, ...]:
-    """Decimate for plotting, keeping each bucket's min and max of the first signal."""
+    """Decimate for plotting, keeping each bucket's min and max of the first signal; values
+    clipped to +-`PLOT_LIMIT` (an extreme run's state must not break the axis ticks)."""
+    ys = tuple(np.clip(y, -PLOT_LIMIT, PLOT_LIMIT) for y in ys)
     n = len(t)
     if n <= limit:
         return (t, *ys)
@@ -123,7 +136,7 @@ def mode_legend_handles(present: set[int]) -> list[Any]:
             for s in MODE_COLORS if s in present]
 
 
-def _with_mode_legend(fig: Figure, log: LogData, iv: list[tuple[float, float, int]],
+def _with_mode_legend(fig: Figure, traj: Trajectory, iv: list[tuple[float, float, int]],
                       what: str, title_y: float, lines: list[Any] | None = None) -> Figure:
     """Finish a figure of time panels: one legend (the lines, then the modes present) above
     the panels, where it covers no data; the title."""
@@ -131,13 +144,13 @@ def _with_mode_legend(fig: Figure, log: LogData, iv: list[tuple[float, float, in
     handles = [*(lines or []), *mode_legend_handles(present)]
     fig.legend(handles=handles, loc="upper center", ncol=min(len(handles), 5),
                bbox_to_anchor=(0.5, 1.0), frameon=False)
-    fig.suptitle(_title(log, what), y=title_y)
+    fig.suptitle(_title(traj, what), y=title_y)
     fig.tight_layout()
     return fig
 
 
-def _title(log: LogData, what: str) -> str:
-    return f"{log.scenario.name}: {what}"
+def _title(traj: Trajectory, what: str) -> str:
+    return f"{traj.scenario.name}: {what}"
 
 
 def save_figure(fig: Figure, out_dir: str | Path, stem: str) -> dict[str, Path]:
@@ -155,22 +168,20 @@ def save_figure(fig: Figure, out_dir: str | Path, stem: str) -> dict[str, Path]:
 
 # -- the figures -----------------------------------------------------------------------------
 
-def _path_points(log: LogData, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+def _path_points(traj: Trajectory, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
     """x, y of the samples inside [t0, t1] plus the exact switch points at both ends."""
-    S = log.samples
+    S = traj.samples
     t = S[:, COL_T]
     sel = (t >= t0) & (t <= t1)
     xs, ys = list(S[sel, COL_X]), list(S[sel, COL_Y])
-    ev = log.modes
-    if len(ev):
-        at0 = ev[ev[:, 0] == t0]
-        at1 = ev[ev[:, 0] == t1]
-        if len(at0):
-            xs.insert(0, at0[0, 4])
-            ys.insert(0, at0[0, 5])
-        if len(at1):
-            xs.append(at1[0, 4])
-            ys.append(at1[0, 5])
+    ts, ex, ey = switches(traj, "t"), switches(traj, "x"), switches(traj, "y")
+    at0, at1 = np.flatnonzero(ts == t0), np.flatnonzero(ts == t1)
+    if len(at0):
+        xs.insert(0, ex[at0[0]])
+        ys.insert(0, ey[at0[0]])
+    if len(at1):
+        xs.append(ex[at1[0]])
+        ys.append(ey[at1[0]])
     return np.array(xs), np.array(ys)
 
 
@@ -218,8 +229,8 @@ def heading_arrow_indices(x: np.ndarray, y: np.ndarray, count: int,
         sep *= 1.2
 
 
-def _draw_path(ax: Any, log: LogData, arrows: int, zoom: bool) -> None:
-    s = log.scenario
+def _draw_path(ax: Any, traj: Trajectory, arrows: int, zoom: bool) -> None:
+    s = traj.scenario
     r0, eps = s.controller.r0_m, s.eps_m
     ax.add_patch(Circle((0, 0), r0, facecolor=BALL_COLOR, alpha=0.18, edgecolor=BALL_COLOR,
                         linewidth=1.2, zorder=1))
@@ -227,8 +238,8 @@ def _draw_path(ax: Any, log: LogData, arrows: int, zoom: bool) -> None:
                         linewidth=1.2, zorder=1))
     ax.plot([0], [0], marker="+", color=BALL_COLOR, markersize=8, zorder=2)
     segs, colors = [], []
-    for a, b, sig in mode_intervals(log):
-        x, y = _path_points(log, a, b)
+    for a, b, sig in mode_intervals(traj):
+        x, y = _path_points(traj, a, b)
         if len(x) > 2 * MAX_POINTS:
             step = len(x) // MAX_POINTS
             keep = np.r_[np.arange(0, len(x) - 1, step), len(x) - 1]
@@ -238,10 +249,11 @@ def _draw_path(ax: Any, log: LogData, arrows: int, zoom: bool) -> None:
             segs.append(pts)
             colors.append(MODE_COLORS[sig])
     ax.add_collection(LineCollection(segs, colors=colors, linewidths=1.6, zorder=3))
-    if len(log.modes):
-        ax.plot(log.modes[:, 4], log.modes[:, 5], linestyle="none", marker="o", markersize=3,
-                markerfacecolor="white", markeredgecolor="black", markeredgewidth=0.7, zorder=4)
-    S = log.samples
+    if len(traj.mode_switches):
+        ax.plot(switches(traj, "x"), switches(traj, "y"), linestyle="none", marker="o",
+                markersize=3, markerfacecolor="white", markeredgecolor="black",
+                markeredgewidth=0.7, zorder=4)
+    S = traj.samples
     x, y, psi, sigmas = S[:, COL_X], S[:, COL_Y], S[:, COL_PSI], S[:, COL_SIGMA]
     lim = 1.6 * eps
     idx = np.flatnonzero((np.abs(x) <= lim) & (np.abs(y) <= lim)) if zoom else np.arange(len(S))
@@ -258,9 +270,9 @@ def _draw_path(ax: Any, log: LogData, arrows: int, zoom: bool) -> None:
     ax.set_ylabel("y [m]")
 
 
-def _current_panel(ax: Any, log: LogData) -> None:
+def _current_panel(ax: Any, traj: Trajectory) -> None:
     """The current's direction (and its deviation range) as an arrow in a small panel."""
-    s = log.scenario
+    s = traj.scenario
     cur = s.current
     ax.set_aspect("equal")
     ax.set_xlim(-1.3, 1.3)
@@ -287,17 +299,17 @@ def _current_panel(ax: Any, log: LogData) -> None:
                  fontsize=8.5)
 
 
-def path_figure(log: LogData) -> Figure:
+def path_figure(traj: Trajectory) -> Figure:
     """The x-y path coloured by mode, goal ball, eps ring, start pose, headings, current."""
-    s = log.scenario
-    S = log.samples
+    s = traj.scenario
+    S = traj.samples
     eps = s.eps_m
     fig = plt.figure(figsize=(12.5, 5.0))
     gs = fig.add_gridspec(1, 3, width_ratios=[1.3, 1, 0.36])
     ax = fig.add_subplot(gs[0, 0])
     az = fig.add_subplot(gs[0, 1])
     side = fig.add_subplot(gs[0, 2])
-    _draw_path(ax, log, arrows=16, zoom=False)
+    _draw_path(ax, traj, arrows=16, zoom=False)
     x0, y0, p0 = S[0, COL_X], S[0, COL_Y], S[0, COL_PSI]
     xs = np.r_[S[:, COL_X], -eps, eps]
     ys = np.r_[S[:, COL_Y], -eps, eps]
@@ -314,15 +326,15 @@ def path_figure(log: LogData) -> Figure:
     pad = 0.08 * span
     ax.set_xlim(xs.min() - pad, xs.max() + pad)
     ax.set_ylim(ys.min() - pad, ys.max() + pad)
-    ax.set_title(_title(log, "path in the x-y plane"))
+    ax.set_title(_title(traj, "path in the x-y plane"))
 
-    _draw_path(az, log, arrows=16, zoom=True)
+    _draw_path(az, traj, arrows=16, zoom=True)
     lim = 1.6 * eps
     az.set_xlim(-lim, lim)
     az.set_ylim(-lim, lim)
     az.set_title(f"near the goal (|x|, |y| ≤ {lim:.2g} m)")
 
-    present = {int(v) for v in np.unique(S[:, COL_SIGMA])} | {int(v) for v in log.modes[:, 2]}
+    present = {int(v) for v in np.unique(S[:, COL_SIGMA])} | {int(v) for v in switches(traj, "to")}
     handles = [*mode_legend_handles(present),
                Patch(facecolor=BALL_COLOR, alpha=0.3, edgecolor=BALL_COLOR,
                      label=f"B(0, r0), r0 = {s.controller.r0_m:g} m"),
@@ -332,7 +344,7 @@ def path_figure(log: LogData) -> Figure:
                Line2D([], [], linestyle="none", marker="s", color="black", label="start"),
                Line2D([], [], linestyle="none", marker=r"$\rightarrow$", color="grey",
                       markersize=12, label="heading ψ")]
-    _current_panel(side, log)
+    _current_panel(side, traj)
     fig.tight_layout()
     fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=4,
                frameon=False)  # below the panels, where it covers nothing
@@ -347,27 +359,27 @@ def _error_lines(ax: Any, t: np.ndarray, e: np.ndarray, r0: float, eps: float,
     ax.axhline(eps, **LINE_STYLES["eps"], label=f"ε = {eps:g} m" if labels else None)
 
 
-def error_figure(log: LogData) -> Figure:
+def error_figure(traj: Trajectory) -> Figure:
     """Position error e(t) = |r| with r0, eps and the entry time (the paper's figures (c));
     a side panel zooms on the time after the entry."""
-    s = log.scenario
-    S = log.samples
+    s = traj.scenario
+    S = traj.samples
     r0, eps = s.controller.r0_m, s.eps_m
     fig, (ax, side) = plt.subplots(1, 2, figsize=(11, 3.8), width_ratios=[2.3, 1])
-    iv = mode_intervals(log)
+    iv = mode_intervals(traj)
     shade_modes(ax, iv)
     t, e = envelope(S[:, COL_T], S[:, COL_POS_ERR])
     _error_lines(ax, t, e, r0, eps, labels=True)
-    entry = log.modes[log.modes[:, 1] == 1, 0] if len(log.modes) else np.zeros(0)
-    if int(S[0, COL_SIGMA]) == 1 and len(entry):
+    entry = switches(traj, "t")[switches(traj, "from") == APPROACH]
+    if int(S[0, COL_SIGMA]) == APPROACH and len(entry):
         ax.axvline(entry[0], **LINE_STYLES["entry"], label=f"entry t = {entry[0]:.3f} s")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("position error |r| [m]")
     ax.set_xlim(S[0, COL_T], S[-1, COL_T])
     ax.set_ylim(bottom=0)
-    ax.set_title(_title(log, "position error"))
+    ax.set_title(_title(traj, "position error"))
     present = {sg for _, _, sg in iv}
-    entered = len(entry) > 0 or int(S[0, COL_SIGMA]) != 1
+    entered = len(entry) > 0 or int(S[0, COL_SIGMA]) != APPROACH
     after = S[:, COL_T] >= (entry[0] if len(entry) else S[0, COL_T])
     if entered and after.any():
         ti, ei = envelope(S[after, COL_T], S[after, COL_POS_ERR])
@@ -395,11 +407,11 @@ STATE_PANELS = (
 )
 
 
-def states_figure(log: LogData) -> Figure:
+def states_figure(traj: Trajectory) -> Figure:
     """The six states against time with mode shading (the paper's figures (a))."""
-    S = log.samples
+    S = traj.samples
     fig, axes = plt.subplots(3, 2, figsize=(11, 7.2), sharex=True)
-    iv = mode_intervals(log)
+    iv = mode_intervals(traj)
     t = S[:, COL_T]
     for ax, (name, label, scale, ref) in zip(axes.flat, STATE_PANELS, strict=True):
         shade_modes(ax, iv)
@@ -414,13 +426,13 @@ def states_figure(log: LogData) -> Figure:
         ax.set_xlabel("t [s]")
     lines = [Line2D([], [], **LINE_STYLES["state"], label="state"),
              Line2D([], [], **LINE_STYLES["desired"], label="desired u_rd, r_d")]
-    return _with_mode_legend(fig, log, iv, "states", 1.04, lines)
+    return _with_mode_legend(fig, traj, iv, "states", 1.04, lines)
 
 
-def modes_figure(log: LogData) -> Figure:
+def modes_figure(traj: Trajectory) -> Figure:
     """The mode timeline sigma(t) with every switch."""
-    S = log.samples
-    iv = mode_intervals(log)
+    S = traj.samples
+    iv = mode_intervals(traj)
     fig, ax = plt.subplots(figsize=(11, 2.8))
     for a, b, sg in iv:
         ax.broken_barh([(a, max(b - a, 0))], (sg - 0.35, 0.7), facecolors=MODE_COLORS[sg],
@@ -433,26 +445,25 @@ def modes_figure(log: LogData) -> Figure:
     ax.set_xlim(S[0, COL_T], S[-1, COL_T])
     ax.set_xlabel("t [s]")
     ax.set_ylabel("mode σ")
-    n = len(log.modes)
-    dwell = np.diff(log.modes[:, 0]).min() if n > 1 else None
+    n = len(traj.mode_switches)
+    dwell = np.diff(switches(traj, "t")).min() if n > 1 else None
     extra = f", shortest dwell {dwell:.3g} s" if dwell is not None else ""
-    ax.set_title(_title(log, f"mode timeline ({n} switches{extra})"))
+    ax.set_title(_title(traj, f"mode timeline ({n} switches{extra})"))
     ax.grid(axis="y", alpha=0)
     fig.tight_layout()
     return fig
 
 
-def torques_figure(log: LogData) -> Figure:
+def torques_figure(traj: Trajectory) -> Figure:
     """tau_u and tau_r against time with mode shading and the peaks."""
-    S = log.samples
-    iv = mode_intervals(log)
+    S = traj.samples
+    iv = mode_intervals(traj)
     t = S[:, COL_T]
     fig, axes = plt.subplots(2, 1, figsize=(11, 5), sharex=True)
-    stored = log.stored_metrics
     limited = False
-    for ax, (name, label, unit, key) in zip(axes, (("tau_u", "τ_u", "N", "peak_tau_u"),
-                                                   ("tau_r", "τ_r", "N m", "peak_tau_r")),
-                                            strict=True):
+    for ax, (name, label) in zip(axes, (("tau_u", "τ_u"), ("tau_r", "τ_r")), strict=True):
+        key = f"peak_{name}"
+        unit = METRIC[key].unit
         shade_modes(ax, iv)
         applied = S[:, STATE_FIELDS.index(name)]
         commanded = S[:, STATE_FIELDS.index(name + "_cmd")]
@@ -462,7 +473,7 @@ def torques_figure(log: LogData) -> Figure:
             ax.plot(tc, yc, **LINE_STYLES["commanded"])
         tt, yy = envelope(t, applied)
         ax.plot(tt, yy, **LINE_STYLES["applied"])
-        peak = stored.get(key)
+        peak = traj.metrics.get(key)
         if isinstance(peak, int | float):
             ax.axhline(peak, **LINE_STYLES["peak"])
             ax.axhline(-peak, **LINE_STYLES["peak"])
@@ -476,19 +487,19 @@ def torques_figure(log: LogData) -> Figure:
              *([Line2D([], [], **LINE_STYLES["commanded"], label="commanded")] if limited
                else []),
              Line2D([], [], **LINE_STYLES["peak"], label="± peak in the run")]
-    return _with_mode_legend(fig, log, iv, "control inputs", 1.07, lines)
+    return _with_mode_legend(fig, traj, iv, "control inputs", 1.07, lines)
 
 
-def overlay_figure(logs: list[tuple[str, LogData]]) -> Figure:
+def overlay_figure(logs: list[tuple[str, Trajectory]]) -> Figure:
     """e(t) of several logs on one axis, with each distinct r0 and eps."""
     fig, ax = plt.subplots(figsize=(11, 4))
     cmap = plt.get_cmap("tab10")
     bounds: dict[tuple[float, float], None] = {}
-    for k, (label, log) in enumerate(logs):
-        S = log.samples
+    for k, (label, traj) in enumerate(logs):
+        S = traj.samples
         t, e = envelope(S[:, COL_T], S[:, COL_POS_ERR])
         ax.plot(t, e, color=cmap(k % 10), linewidth=1.1, label=label)
-        bounds[(log.scenario.controller.r0_m, log.scenario.eps_m)] = None
+        bounds[(traj.scenario.controller.r0_m, traj.scenario.eps_m)] = None
     for r0, eps in bounds:
         ax.axhline(r0, **LINE_STYLES["r0"])
         ax.axhline(eps, **LINE_STYLES["eps"])
@@ -515,7 +526,7 @@ FIGURES = {
 }
 
 
-def write_figures(log: LogData, out_dir: str | Path, prefix: str) -> dict[str, dict[str, Path]]:
+def write_figures(traj: Trajectory, out_dir: str | Path, prefix: str) -> dict[str, dict[str, Path]]:
     """Every figure of one log as `<prefix>-<kind>.png/.svg`; kind -> {"png", "svg"} paths."""
-    return {kind: save_figure(make(log), out_dir, f"{prefix}-{kind}")
+    return {kind: save_figure(make(traj), out_dir, f"{prefix}-{kind}")
             for kind, make in FIGURES.items()}

@@ -2,19 +2,14 @@
 
 The kernel computes its metrics on every integration step (grid points and located event
 points). A log holds the state at every `log_every`-th grid point plus every mode switch and sgn
-flip with its position, heading and |r|. From those this module recomputes each metric the way
-the kernel does, and says how far the log can take it:
-
-- exact: follows from the events and the last sample alone, whatever the log rate (entry time,
-  switches, transitions, dwell, time in each mode, heading at the end of sigma=3, flips, final
-  error).
-- upper: a minimum over points, of which the log holds only some: an upper bound, equal to
-  the kernel's value when the log is full-rate (closest approach).
-- bound: a maximum over points, of which the log holds only some: a lower bound, equal to the
-  kernel's value when the log is full-rate (eps after entry, max error, peak torques: the mode
-  and flip records carry the torques just after each jump) unless the maximum falls on an
-  instant the log does not hold (a heading-wrap or current-breakpoint jump).
-- unavailable: not in the log at all (heading wraps, RK4 step count).
+flip with its position and torques (`dpctl.log.data.LogData`, a `Trajectory`: its columns are
+read here by name). From those this module recomputes each metric of the registry
+(`dpctl.metrics.METRICS`, iterated in its order) the way the kernel does, and says how far the
+log can take it: the registry's exactness kind (``exact``, ``upper``, ``bound``, ``approx``,
+``unavailable``; see `dpctl.metrics`), or a weaker one that a particular run forces (a run that
+stopped before the horizon, sampled control). A metric of the registry without a recompute here
+is ``unavailable``; `tests/test_registry.py` checks that each one the registry says a log gives
+back has one.
 
 `recheck(log)` compares all of this with what the run stored and re-judges the criteria with
 `dpctl.verdict.evaluate`.
@@ -23,16 +18,23 @@ the kernel does, and says how far the log can take it:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any
+from functools import cached_property, partial
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from dpctl import criteria as C
-from dpctl.log.reader import LogData
-from dpctl.log.schemas import FLIP_FIELDS, MODE_FIELDS, STATE_FIELDS
+from dpctl import metrics as MX
+from dpctl.log.data import LogData
+from dpctl.metrics import APPROX, BOUND, EXACT, UNAVAILABLE, UPPER
 from dpctl.modes import APPROACH, HOLD_HEADING, NUMBERS, transition
+from dpctl.trajectory import TIMINGS
 from dpctl.verdict import CriterionResult, Verdict, evaluate
+
+__all__ = ["APPROX", "BOUND", "EXACT", "UNAVAILABLE", "UPPER", "CriterionCheck", "MetricCheck",
+           "Recheck", "check_log", "recheck", "recompute_metrics"]
 
 TWO_PI = 2.0 * math.pi
 #: how many |psi| values the kernel keeps for the sigma=3 median: dpctl.simulate.HEADING_BUFFER
@@ -40,8 +42,6 @@ TWO_PI = 2.0 * math.pi
 HEADING_BUFFER = 100_000
 #: relative tolerance for "equal to float precision" (sums of many increments)
 REL_TOL = 1e-9
-
-EXACT, BOUND, UPPER, APPROX, UNAVAILABLE = "exact", "bound", "upper", "approx", "unavailable"
 
 
 def wrap(a: float) -> float:
@@ -56,7 +56,7 @@ class MetricCheck:
     name: str
     stored: Any
     recomputed: Any
-    kind: str  # exact, bound, sampled, unavailable
+    kind: str  # exact, bound, upper, approx, unavailable
     status: str  # equal, close, lower, upper, approx, mismatch, n/a
     note: str = ""
 
@@ -116,244 +116,299 @@ class Recheck:
         return bool(self.log.stored_verdict.get("passed"))
 
 
+def _nanmax(arrays: tuple[np.ndarray, ...], start: float = -math.inf) -> float:
+    """The largest value of `arrays` and `start`, NaN skipped as the kernel's running max()
+    skips it (NaN when there is nothing else)."""
+    vals = [float(np.max(a, initial=-math.inf, where=~np.isnan(a))) for a in arrays]
+    best = max([start, *vals])
+    return math.nan if best == -math.inf else best
+
+
+def _peak(*arrays: np.ndarray) -> float:
+    """The kernel's peak |value|: a running max() from 0 over the values, NaN skipped."""
+    return _nanmax(tuple(np.abs(a) for a in arrays), 0.0)
+
+
 class _View:
-    """A log's rows by column name, and what several metric groups share."""
+    """A log (a `Trajectory`) by column name, and what several metrics share."""
 
     def __init__(self, log: LogData):
         self.log = log
         self.scenario = log.scenario
-        S = log.samples
-        self.t = self.state("t")
-        self.pos = self.state("pos_err")
+        self.t = log["t"]
+        self.pos = log["pos_err"]
         self.t_last = float(self.t[-1])
         t_end = self.scenario.simulation.duration_s
         # a run that reached the horizon logs its final instant; a diverged one stops short
         self.diverged = self.t_last < t_end - 1e-9 * max(1.0, t_end)
-        self.sigma0 = int(self.state("sigma")[0])
+        self.sigma0 = int(log["sigma"][0])
         self.sampled = getattr(self.scenario.controller, "sample_rate_hz", None) is not None
+        self.modes, self.flips = log.mode_switches, log.sign_flips
         x, y = self.flip("x"), self.flip("y")
-        self.flip_pos = np.sqrt(x * x + y * y)
-        self.n_samples = len(S)
-        # filled by _entry: first entry time and |r| there (NaN: never entered)
-        self.t_entry: float | None = None
-        self.eps0 = math.nan
-
-    def state(self, name: str) -> np.ndarray:
-        return self.log.samples[:, STATE_FIELDS.index(name)]
+        self.flip_pos = np.sqrt(x * x + y * y)  # the kernel's |r| at a flip (not in the record)
+        self.t_entry, self.eps0, self.entry_kind = self._entry()
 
     def mode(self, name: str) -> np.ndarray:
-        return self.log.modes[:, MODE_FIELDS.index(name)]
+        return self.log.event_column(name, self.modes)
 
     def flip(self, name: str) -> np.ndarray:
-        return self.log.flips[:, FLIP_FIELDS.index(name)]
+        return self.log.event_column(name, self.flips)
 
-
-Group = tuple[dict[str, Any], dict[str, str]]
-
-
-def _status(v: _View) -> Group:
-    """t_stop_s, diverged, status."""
-    if v.diverged:
-        st = v.log.stored_metrics.get("status")
-        status, kind = (st if st not in (None, "ok") else "stopped before the horizon",
-                        UNAVAILABLE)
-    else:
-        status, kind = "ok", EXACT
-    return ({"t_stop_s": v.t_last, "diverged": v.diverged, "status": status},
-            {"t_stop_s": BOUND if v.diverged else EXACT, "diverged": EXACT, "status": kind})
-
-
-def _entry(v: _View) -> Group:
-    """t_entry_s and eps_after_entry_m (sets v.t_entry, v.eps0)."""
-    r0 = v.scenario.controller.r0_m
-    if v.sigma0 != APPROACH:  # started inside the ball
-        v.t_entry, v.eps0, kind = 0.0, float(v.pos[0]), EXACT
-    elif not v.sampled:
-        # continuous control: the first switch out of sigma=1 (located exactly)
-        out = np.flatnonzero(v.mode("from") == APPROACH)
-        if len(out):
-            v.t_entry, v.eps0 = float(v.mode("t")[out[0]]), float(v.mode("pos_err")[out[0]])
-        kind = EXACT
-    else:
+    def _entry(self) -> tuple[float | None, float, str]:
+        """First entry time, |r| there (NaN: never entered) and how exact the time is."""
+        r0 = self.scenario.controller.r0_m
+        if self.sigma0 != APPROACH:  # started inside the ball
+            return 0.0, float(self.pos[0]), EXACT
+        if not self.sampled:  # continuous control: the first switch out of sigma=1, located
+            out = np.flatnonzero(self.mode("from") == APPROACH)
+            if len(out):
+                return float(self.mode("t")[out[0]]), float(self.mode("pos_err")[out[0]]), EXACT
+            return None, math.nan, EXACT
         # sampled control: the first point with |r| <= r0, interpolated in |r|^2 inside its
         # step as the kernel does (exact when the log holds every step)
-        x, y = v.state("x"), v.state("y")
+        x, y = self.log["x"], self.log["y"]
         p2 = x * x + y * y
         inside = np.flatnonzero(p2 <= r0 * r0)
-        v.eps0 = r0
-        if len(inside):
-            i = int(inside[0])
-            t_new = float(v.t[i])
-            if i == 0:
-                v.t_entry = t_new
-            else:
-                p_old, p_new, t_old = float(p2[i - 1]), float(p2[i]), float(v.t[i - 1])
-                frac = (p_old - r0 * r0) / (p_old - p_new) if p_old > p_new else 1.0
-                v.t_entry = t_old + frac * (t_new - t_old)
-        kind = BOUND if v.t_entry is None else APPROX
-    eps = None
-    if v.t_entry is not None:
-        cands = [v.eps0]
-        for pos, t in ((v.pos, v.t), (v.mode("pos_err"), v.mode("t")),
-                       (v.flip_pos, v.flip("t"))):
-            after = pos[t >= v.t_entry]
-            if after.size:
-                cands.append(float(after.max()))
-        eps = max(cands)
-    return ({"t_entry_s": v.t_entry, "eps_after_entry_m": eps},
-            {"t_entry_s": kind, "eps_after_entry_m": BOUND})
+        if not len(inside):
+            return None, r0, BOUND
+        i = int(inside[0])
+        if i == 0:
+            return float(self.t[0]), r0, APPROX
+        p_old, p_new, t_old = float(p2[i - 1]), float(p2[i]), float(self.t[i - 1])
+        frac = (p_old - r0 * r0) / (p_old - p_new) if p_old > p_new else 1.0
+        return t_old + frac * (float(self.t[i]) - t_old), r0, APPROX
+
+    @cached_property
+    def heading_ends(self) -> list[float]:
+        """|wrap(psi)| at every switch leaving sigma=3, and at the end if the run ends in it."""
+        head = [abs(wrap(float(p))) for p in self.mode("psi")[self.mode("from") == HOLD_HEADING]]
+        if int(self.log["sigma"][-1]) == HOLD_HEADING and not self.diverged:
+            head.append(abs(wrap(float(self.log["psi"][-1]))))
+        return head
+
+    @cached_property
+    def jump_times(self) -> tuple[set[float], set[float]]:
+        """Instants of located jumps, and of unlocated ones away from a current breakpoint
+        (applied by the Zeno guard); each instant counts once."""
+        from dpctl.pack import current_schedule
+
+        breaks = {float(t) for t in current_schedule(self.scenario)[0][1:]}
+        located: set[float] = set()
+        capped: set[float] = set()
+        for tk, how in zip(self.log.event_column("t"), self.log.event_column("located"),
+                           strict=True):
+            if TIMINGS[int(how)] == "located":
+                located.add(float(tk))
+            elif float(tk) not in breaks:
+                capped.add(float(tk))
+        return located, capped
 
 
-def _errors(v: _View) -> Group:
-    """final_error_m, max_error_m, rms_error_m, min_error_m."""
+class Kinded(NamedTuple):
+    """A recomputed value with the exactness this run gives it (instead of the registry's)."""
+
+    value: Any
+    kind: str
+
+
+#: metric name -> how a log gives it back (a function of the `_View`); a metric of
+#: `dpctl.metrics.METRICS` missing here is not recomputed (``unavailable``)
+RECOMPUTE: dict[str, Callable[[_View], Any]] = {}
+
+
+def recomputes(*names: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Register the decorated function as the recompute of these registry metrics (one
+    function for several: it gets the metric's name as its second argument)."""
+    def register(fn: Callable[..., Any]) -> Callable[..., Any]:
+        for name in names:
+            MX.get(name)  # a name the registry does not know fails at import
+            RECOMPUTE[name] = fn if len(names) == 1 else partial(_named, fn, name)
+        return fn
+    return register
+
+
+def _named(fn: Callable[[_View, str], Any], name: str, v: _View) -> Any:
+    return fn(v, name)
+
+
+@recomputes("t_stop_s")
+def _t_stop(v: _View) -> Kinded:
+    return Kinded(v.t_last, BOUND if v.diverged else EXACT)
+
+
+@recomputes("diverged")
+def _diverged(v: _View) -> bool:
+    return v.diverged
+
+
+@recomputes("status")
+def _status(v: _View) -> Any:
+    if not v.diverged:
+        return "ok"
+    st = v.log.stored_metrics.get("status")
+    return Kinded(st if st not in (None, "ok") else "stopped before the horizon", UNAVAILABLE)
+
+
+@recomputes("t_entry_s")
+def _t_entry(v: _View) -> Kinded:
+    return Kinded(v.t_entry, v.entry_kind)
+
+
+@recomputes("eps_after_entry_m")
+def _eps(v: _View) -> float | None:
+    if v.t_entry is None:
+        return None
+    t0 = v.t_entry
+    after = tuple(p[t >= t0] for p, t in ((v.pos, v.t), (v.mode("pos_err"), v.mode("t")),
+                                          (v.flip_pos, v.flip("t"))))
+    return _nanmax(after, v.eps0)
+
+
+@recomputes("final_error_m")
+def _final_error(v: _View) -> Kinded:
     # a stopped run's final state (at the stop) is not among the logged samples: the last
     # logged one stands in for it
-    m: dict[str, Any] = {"final_error_m": float(v.pos[-1])}
-    kinds = {"final_error_m": APPROX if v.diverged else EXACT, "max_error_m": BOUND,
-             "min_error_m": UPPER}
-    m["max_error_m"] = max(float(a.max()) for a in (v.pos, v.mode("pos_err"), v.flip_pos)
-                           if a.size)
-    m["rms_error_m"], kinds["rms_error_m"] = _rms_after_entry(v)
+    return Kinded(float(v.pos[-1]), APPROX if v.diverged else EXACT)
+
+
+@recomputes("max_error_m")
+def _max_error(v: _View) -> float:
+    return _nanmax((v.pos, v.mode("pos_err"), v.flip_pos))
+
+
+@recomputes("rms_error_m")
+def _rms_error(v: _View) -> Kinded:
+    """RMS of |r| over the samples at or after the first entry, summed in time order as the
+    kernel sums its grid points: exact at full rate, an estimate from a decimated one."""
+    if v.t_entry is None:
+        return Kinded(None, EXACT)
+    x, y = v.log["x"], v.log["y"]
+    after = (x * x + y * y)[v.t >= v.t_entry]
+    if not after.size:
+        return Kinded(None, APPROX)
+    return Kinded(math.sqrt(float(np.cumsum(after)[-1]) / after.size), APPROX)
+
+
+@recomputes("min_error_m")
+def _min_error(v: _View) -> float:
     # min |r| over the grid points (all samples at full rate) and the first-entry instant
     closest = [float(v.pos.min())]
     if v.t_entry is not None:
         closest.append(v.eps0)  # r0 for a sampled-control entry
-    m["min_error_m"] = min(closest)
-    return m, kinds
+    return min(closest)
 
 
-def _rms_after_entry(v: _View) -> tuple[float | None, str]:
-    """RMS of |r| over the samples at or after the first entry, summed in time order as the
-    kernel sums its grid points: exact at full rate, an estimate from a decimated log."""
-    if v.t_entry is None:
-        return None, EXACT
-    x, y = v.state("x"), v.state("y")
-    after = (x * x + y * y)[v.t >= v.t_entry]
-    if not after.size:
-        return None, APPROX
-    return math.sqrt(float(np.cumsum(after)[-1]) / after.size), APPROX
+@recomputes("switches")
+def _switches(v: _View) -> int:
+    return len(v.modes)
 
 
-def _switching(v: _View) -> Group:
-    """switches, transitions, min_dwell_s, time_in_mode_s: from the mode events."""
-    t, frm, to = v.mode("t"), v.mode("from"), v.mode("to")
-    trans: dict[str, int] = {}
-    for a in NUMBERS:
-        for b in NUMBERS:
-            n = int(np.sum((frm == a) & (to == b)))
-            if a != b and n > 0:
-                trans[transition(a, b)] = n
-    dwell = None
-    for k in range(1, len(t)):
-        d = float(t[k]) - float(t[k - 1])
-        if dwell is None or d < dwell:
-            dwell = d
+@recomputes("transitions")
+def _transitions(v: _View) -> dict[str, int]:
+    frm, to = v.mode("from"), v.mode("to")
+    counts = {transition(a, b): int(np.sum((frm == a) & (to == b)))
+              for a in NUMBERS for b in NUMBERS if a != b}
+    return {k: n for k, n in counts.items() if n > 0}
+
+
+@recomputes("min_dwell_s")
+def _min_dwell(v: _View) -> float | None:
+    t = v.mode("t")
+    return float(np.diff(t).min()) if len(t) > 1 else None
+
+
+@recomputes("time_in_mode_s")
+def _time_in_mode(v: _View) -> Kinded:
     tim = dict.fromkeys(NUMBERS, 0.0)
     prev, sig = 0.0, v.sigma0
-    for tk, new in zip(t, to, strict=True):
+    for tk, new in zip(v.mode("t"), v.mode("to"), strict=True):
         tim[sig] += float(tk) - prev
         prev, sig = float(tk), int(new)
     tim[sig] += max(v.t_last - prev, 0.0)  # a stopped run may switch after its last sample
-    m = {"switches": len(t), "transitions": trans, "min_dwell_s": dwell,
-         "time_in_mode_s": {str(k): x for k, x in tim.items()}}
-    kinds = dict.fromkeys(m, EXACT)
-    if v.diverged:  # the time after the last logged instant up to the stop is not in the log
-        kinds["time_in_mode_s"] = BOUND
-    return m, kinds
+    # the time after the last logged instant up to the stop is not in the log
+    return Kinded({str(k): x for k, x in tim.items()}, BOUND if v.diverged else EXACT)
 
 
-def _heading(v: _View) -> Group:
-    """Heading at the end of sigma=3 intervals, their counts, sgn flips, heading wraps."""
-    # |wrap(psi)| at every switch leaving sigma=3, and at the end if the run ends in sigma=3
-    head = [abs(wrap(float(p))) for p in v.mode("psi")[v.mode("from") == HOLD_HEADING]]
-    ends_in_3 = int(v.state("sigma")[-1]) == HOLD_HEADING and not v.diverged
-    if ends_in_3:
-        head.append(abs(wrap(float(v.state("psi")[-1]))))
-    total = len(head)
-    head = head[:HEADING_BUFFER]
-    m: dict[str, Any] = {
-        "heading_end_sigma3_median_rad": float(np.median(head)) if head else None,
-        "heading_end_sigma3_max_rad": float(np.max(head)) if head else None,
-        "sigma3_intervals": len(head), "sigma3_intervals_total": total,
-        "sgn_flips": len(v.log.flips),
-    }
-    kinds = dict.fromkeys(m, EXACT)
+@recomputes("heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad", "sigma3_intervals",
+            "sigma3_intervals_total")
+def _heading(v: _View, name: str) -> Any:
+    head = v.heading_ends[:HEADING_BUFFER]
+    if name == "sigma3_intervals_total":
+        return len(v.heading_ends)
+    if name == "sigma3_intervals":
+        return len(head)
+    stat = np.median if name.endswith("median_rad") else np.max
+    return float(stat(head)) if head else None
+
+
+@recomputes("sgn_flips")
+def _sgn_flips(v: _View) -> int:
+    return len(v.flips)
+
+
+@recomputes("heading_wraps")
+def _heading_wraps(v: _View) -> Kinded:
     # heading-error wraps are jumps the log does not record (none in sampled control)
-    m["heading_wraps"] = 0 if v.sampled else None
-    kinds["heading_wraps"] = EXACT if v.sampled else UNAVAILABLE
-    return m, kinds
+    return Kinded(0, EXACT) if v.sampled else Kinded(None, UNAVAILABLE)
 
 
-def _actuation(v: _View) -> Group:
-    """Peak torques, current speed, saturation and control samples."""
-    m: dict[str, Any] = {}
-    kinds: dict[str, str] = {}
-    # peaks: the kernel takes them at every step and just after each jump; the samples hold
-    # the former (all of them at full rate), the mode and flip records the latter
-    for col in ("tau_u", "tau_r", "tau_u_cmd", "tau_r_cmd"):
-        m[f"peak_{col}"] = max(float(np.abs(a).max())
-                               for a in (v.state(col), v.mode(col), v.flip(col)) if a.size)
-        kinds[f"peak_{col}"] = BOUND
-    m["max_current_speed_mps"] = float(np.abs(v.state("current_speed")).max())
-    kinds["max_current_speed_mps"] = BOUND
+@recomputes("peak_tau_u", "peak_tau_r", "peak_tau_u_cmd", "peak_tau_r_cmd")
+def _peak_torque(v: _View, name: str) -> float:
+    # the kernel takes them at every step and just after each jump; the samples hold the
+    # former (all of them at full rate), the mode and flip records the latter
+    col = name.removeprefix("peak_")
+    return _peak(v.log[col], v.mode(col), v.flip(col))
+
+
+@recomputes("max_current_speed_mps")
+def _max_current(v: _View) -> float:
+    return _peak(v.log["current_speed"])
+
+
+@recomputes("current_exceeds_vmax")
+def _current_exceeds(v: _View) -> bool:
     ctrl = v.scenario.controller
-    m["current_exceeds_vmax"] = bool(not ctrl.knows_current and ctrl.vmax_mps is not None
-                                     and m["max_current_speed_mps"] > ctrl.vmax_mps * (1 + 1e-12))
-    kinds["current_exceeds_vmax"] = APPROX
-    # time with the applied torque differing from the commanded one, from the samples
-    if v.n_samples > 1 and v.t_last > 0:
-        for key, a, b in (("saturated_fraction_u", "tau_u", "tau_u_cmd"),
-                          ("saturated_fraction_r", "tau_r", "tau_r_cmd")):
-            differs = v.state(a)[:-1] != v.state(b)[:-1]
-            m[key] = float(np.sum(np.diff(v.t)[differs])) / v.t_last
-            kinds[key] = APPROX
+    return bool(not ctrl.knows_current and ctrl.vmax_mps is not None
+                and _max_current(v) > ctrl.vmax_mps * (1 + 1e-12))
+
+
+@recomputes("saturated_fraction_u", "saturated_fraction_r")
+def _saturated(v: _View, name: str) -> Any:
+    """Time with the applied torque differing from the commanded one, from the samples."""
+    if not (len(v.t) > 1 and v.t_last > 0):
+        return Kinded(None, UNAVAILABLE)
+    applied = "tau_u" if name.endswith("_u") else "tau_r"
+    differs = v.log[applied][:-1] != v.log[applied + "_cmd"][:-1]
+    return float(np.sum(np.diff(v.t)[differs])) / v.t_last
+
+
+@recomputes("control_samples")
+def _control_samples(v: _View) -> Any:
     rate = v.scenario.controller.sample_rate_hz
-    if rate is not None:
-        ts = 1.0 / rate
-        m["control_samples"] = int(math.ceil(v.t_last / ts - 1e-9))
-        kinds["control_samples"] = APPROX
-    else:
-        m["control_samples"] = 0
-        kinds["control_samples"] = EXACT
-    return m, kinds
+    if rate is None:
+        return 0
+    return Kinded(int(math.ceil(v.t_last / (1.0 / rate) - 1e-9)), APPROX)
 
 
-def _events(v: _View) -> Group:
-    """events_located, events_capped (and steps, which the log does not hold)."""
+@recomputes("events_located", "events_capped")
+def _jumps(v: _View, name: str) -> Kinded:
     if v.sampled:  # sampled control jumps only at sample instants: nothing to locate or cap
-        return ({"events_located": 0, "events_capped": 0, "steps": None},
-                {"events_located": EXACT, "events_capped": EXACT, "steps": UNAVAILABLE})
-    # each logged jump instant counts once; unlocated ones away from a current breakpoint
-    # were applied by the Zeno guard
-    from dpctl.pack import current_schedule
-
-    breaks = set(float(t) for t in current_schedule(v.scenario)[0][1:])
-    times_loc: set[float] = set()
-    times_cap: set[float] = set()
-    for t, located in ((v.mode("t"), v.mode("located")), (v.flip("t"), v.flip("located"))):
-        for tk, loc in zip(t, located, strict=True):
-            if loc > 0.5:
-                times_loc.add(float(tk))
-            elif float(tk) not in breaks:
-                times_cap.add(float(tk))
-    return ({"events_located": len(times_loc), "events_capped": len(times_cap), "steps": None},
-            {"events_located": BOUND, "events_capped": BOUND, "steps": UNAVAILABLE})
-
-
-#: the metric groups, in the order of `dpctl.simulate.metrics_from_vector`'s keys they fill
-#: (_entry before those that need the entry time)
-GROUPS = (_status, _entry, _errors, _switching, _heading, _actuation, _events)
+        return Kinded(0, EXACT)
+    located, capped = v.jump_times
+    return Kinded(len(located if name == "events_located" else capped), BOUND)
 
 
 def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
-    """Metrics (the keys of `dpctl.simulate.metrics_from_vector`) from a log; and their kinds."""
+    """Every metric of the registry (`dpctl.metrics.METRICS`, in its order) from a log; and
+    how exact each is."""
     v = _View(log)
     m: dict[str, Any] = {}
     kinds: dict[str, str] = {}
-    for group in GROUPS:
-        gm, gk = group(v)
-        m.update(gm)
-        kinds.update(gk)
+    for metric in MX.METRICS:
+        fn = RECOMPUTE.get(metric.name)
+        got = fn(v) if fn is not None else Kinded(None, UNAVAILABLE)
+        m[metric.name], kinds[metric.name] = got if isinstance(got, Kinded) else (got,
+                                                                                   metric.log)
     return m, kinds
 
 
@@ -384,7 +439,7 @@ def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
         return MetricCheck(name, stored, rec, kind, "equal")
     if kind == EXACT and _same(stored, rec, REL_TOL):
         return MetricCheck(name, stored, rec, kind, "close", "equal to float rounding")
-    if switches_short and name in EVENT_METRICS:
+    if switches_short and name in _from_events():
         return MetricCheck(name, stored, rec, kind, "lower",
                            "the log holds only part of the events (event buffer full)")
     if kind == APPROX and stored is not None and rec is not None:
@@ -414,10 +469,9 @@ def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
                        "the log contradicts the stored value")
 
 
-EVENT_METRICS = ("switches", "transitions", "min_dwell_s", "time_in_mode_s",
-                 "heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad",
-                 "sigma3_intervals", "sigma3_intervals_total", "sgn_flips", "events_located",
-                 "events_capped")
+def _from_events() -> tuple[str, ...]:
+    """The metrics recomputed from the events (partial when the event buffer was full)."""
+    return tuple(m.name for m in MX.METRICS if m.from_events)
 
 
 def _stored_criteria(log: LogData) -> dict[str, dict[str, Any]]:

@@ -16,8 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from dpctl import __version__, criteria
+from dpctl import metrics as MX
 from dpctl.report.recompute import Recheck
 from dpctl.summary import metric_lines
+from dpctl.units import unit_from_name
 
 STATUS_WORDS = {
     "agree": "agrees", "limited": "agrees (the log's value is a lower bound or estimate)",
@@ -29,17 +31,15 @@ METRIC_WORDS = {
     "upper": "upper bound", "approx": "estimate",
     "mismatch": "MISMATCH", "n/a": "not in the log",
 }
-#: a metric's unit from its name's suffix (the naming rule of dpctl.simulate.metrics_from_vector)
-SUFFIX_UNITS = (("_mps", "m/s"), ("_rad", "rad"), ("_m", "m"), ("_s", "s"))
-#: metrics whose names carry no unit suffix
-UNITS = {"peak_tau_u": "N", "peak_tau_r": "N m", "peak_tau_u_cmd": "N", "peak_tau_r_cmd": "N m"}
-
-
 def metric_unit(name: str) -> str:
-    """'m' for 'rms_error_m', '' for a count."""
-    if name in UNITS:
-        return UNITS[name]
-    return next((u for suffix, u in SUFFIX_UNITS if name.endswith(suffix)), "")
+    """'m' for 'rms_error_m', '' for a count or a fraction: the registry's unit
+    (`dpctl.metrics`), else the name's suffix (a metric of a newer dpctl)."""
+    if name in MX.BY_NAME:
+        unit = MX.BY_NAME[name].unit
+    else:
+        unit = unit_from_name(name) or ""
+    return "" if unit == "1" else unit
+
 
 FIGURE_CAPTIONS = {
     "path": "Path in the x-y plane, coloured by mode, with the goal ball B(0, r0), the ε ring, "

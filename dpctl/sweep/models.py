@@ -19,6 +19,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from dpctl.metrics import METRICS
 from dpctl.scenario.loader import (
     InputError,
     Problem,
@@ -30,11 +31,10 @@ from dpctl.scenario.loader import (
 from dpctl.scenario.models import Criteria, Scenario, first_model
 from dpctl.scenario.types import Finite
 
-#: metrics the robustness maps can show ("pass": the pass rate)
-MAP_METRICS = ("eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m", "switches",
-               "pass")
-MapMetric = Literal["eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m", "switches",
-                    "pass"]
+#: metrics the robustness maps can show: the registry's mappable ones (`dpctl.metrics`), and
+#: "pass" (the pass rate)
+MAP_METRICS: tuple[str, ...] = (*(m.name for m in METRICS if m.mappable), "pass")
+MapMetric = Literal[MAP_METRICS]  # type: ignore[valid-type]
 #: paths a sweep may not vary (dpctl names each row itself)
 RESERVED_PATHS = ("name",)
 #: refuse to expand more rows than this
