@@ -157,6 +157,17 @@ def test_simulate_many_gives_a_named_frame_equal_to_single_runs(traj) -> None:
     assert isinstance(rows[0], dpctl.Metrics) and rows[0] == dpctl.simulate(short).metrics
 
 
+def test_without_pandas_the_error_names_the_extra(traj, monkeypatch) -> None:
+    """Issue 26: an optional dependency's error says how to install it with dpctl."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas -> ImportError
+    for call in (traj.to_pandas, lambda: traj.to_pandas("events"),
+                 lambda: dpctl.simulate_many([traj.scenario], as_frame=True)):
+        with pytest.raises(ImportError, match=r"pip install 'dpctl\[pandas\]'"):
+            call()
+
+
 def test_public_api_has_numpydoc_docstrings() -> None:
     import inspect
 

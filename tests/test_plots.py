@@ -313,3 +313,30 @@ def test_sweep_line_plot_legend_covers_no_data(sweep_dir: Path) -> None:
         assert "limit 0.25 m" in labels and "pass rate" in labels
     finally:
         plt.close(fig)
+
+
+def test_figures_take_a_simulated_trajectory_as_a_log(tmp_path: Path, fig8_log) -> None:
+    """One result type: the figures of a simulated run and of its log read back are the same
+    drawing (the log's Trajectory carries the same samples, switches and peaks)."""
+    traj = simulate(fig8_log.scenario)
+    for kind, make in plots.FIGURES.items():
+        a, b = make(traj), make(fig8_log)
+        lines_a = [ln.get_xydata().tolist() for ax in a.axes for ln in ax.get_lines()]
+        lines_b = [ln.get_xydata().tolist() for ax in b.axes for ln in ax.get_lines()]
+        assert lines_a == lines_b and lines_a, kind
+        plt.close(a)
+        plt.close(b)
+    paths = plots.write_figures(traj, tmp_path, "run")
+    assert set(paths) == set(plots.FIGURES) and all(p["png"].stat().st_size for p in paths.values())
+
+
+def test_figures_of_an_extreme_run_are_drawn(tmp_path: Path) -> None:
+    """A start at x = -1e308 (issue 25): matplotlib's ticks overflow near the float maximum;
+    the time plots clip to +-PLOT_LIMIT and every figure is written."""
+    text = (PAPER / "fig7.yaml").read_text().replace("  x: -1.0\n", "  x: -1.0e308\n")
+    from dpctl.scenario.loader import scenario_from_text
+
+    traj = simulate(scenario_from_text(text, "extreme.yaml"))
+    assert traj.diverged and traj["x"][0] == -1e308
+    paths = plots.write_figures(traj, tmp_path, "extreme")
+    assert set(paths) == set(plots.FIGURES)

@@ -263,7 +263,13 @@ def test_the_kernel_modes_are_the_registry_modes() -> None:
     from dpctl.pack import pack
 
     n = len(modes.MODES)
-    assert tuple(range(1, n + 1)) == modes.NUMBERS  # the kernel indexes its tables by sigma - 1
+    # the kernel's named integers (layout.SIGMA_GAMMA1 ...) are the registry's numbers, laws
+    # and roles; the per-mode tables are indexed by sigma - SIGMA_GAMMA1
+    assert L.MODE_NUMBERS == modes.NUMBERS and n == L.N_MODES
+    assert tuple(range(L.SIGMA_GAMMA1, L.SIGMA_GAMMA1 + n)) == modes.NUMBERS
+    for m in modes.MODES:
+        assert getattr(L, f"SIGMA_{m.law.upper()}") == m.number, m.law
+    assert (modes.APPROACH, modes.HOLD_HEADING) == (L.SIGMA_GAMMA1, L.SIGMA_GAMMA3)
     assert len(set(m.colour for m in modes.MODES)) == n
     assert modes.APPROACH in modes.NUMBERS and modes.HOLD_HEADING in modes.NUMBERS
     slots = getattr(L, "METRIC_SLOTS", None)
@@ -324,3 +330,211 @@ def test_log_event_columns_are_the_kernel_event_row_by_name(tmp_path) -> None:
         if f not in ("which", "located"):
             assert np.array_equal(log.flips[:, FLIP_FIELDS.index(f)],
                                   flips_k[:, EVENT_FIELDS.index(f)]), f
+
+
+def test_no_literal_mode_numbers_in_the_kernel_or_the_named_results() -> None:
+    """Modes go by name: the kernel compares sigma with layout.SIGMA_* (numba folds them), and
+    the Python side reads dpctl.modes; no `sigma == 1`, `new = 3`, `time1` or ("1", "2", "3")."""
+    import re
+
+    root = Path(__file__).resolve().parents[1] / "dpctl"
+    kernel = (root / "core" / "kernel.py").read_text(encoding="utf-8")
+    code = "\n".join(ln.split("#")[0] for ln in kernel.splitlines()
+                     if not ln.lstrip().startswith(('"', "'")))
+    assert not re.findall(r"sigma\w* [=!]= \d|new = \d|\b(?:if|else) [123](?![.\d])|time[123]\b"
+                          r"|M_TIME_IN_MODE \+ \d|M_TRANSITIONS \+ \d", code)
+    for name in ("pack.py", "simulate.py", "trajectory.py", "units.py", "metrics.py"):
+        text = (root / name).read_text(encoding="utf-8")
+        assert not re.findall(r'"1", "2", "3"|sigma == \d|\(a - 1\)|s - 1\]', text), name
+
+
+# -- the metric registry -----------------------------------------------------------------------
+
+FLIPPING: dict[str, Any] = {"initial": {"x": -1.0, "y": -0.5, "psi_deg": 180.0},
+                            "simulation": {"duration_s": 10.0, "log_rate_hz": 1000.0}}
+
+
+def test_metric_registry_is_the_kernel_vector_by_name() -> None:
+    """Every metric reads a slot of the kernel's metrics vector (or derives from one), in the
+    registry's order, with the type its kind says."""
+    from dpctl import metrics as MX
+    from dpctl.simulate import simulate
+
+    assert len(set(MX.NAMES)) == len(MX.METRICS)
+    slots = [m.slot for m in MX.METRICS if m.slot is not None]
+    assert len(set(slots)) == len(slots) and all(0 <= i < L.N_METRICS for i in slots)
+    for m in MX.METRICS:
+        assert m.unit is not None and m.description and m.log in MX.EXACTNESS and m.log_how
+        assert (m.slot is None) == (m.from_vector is not None), m.name
+        if m.slot is not None and m.kind not in ("per_mode", "per_transition"):
+            vec = np.zeros(L.N_METRICS)
+            vec[m.slot] = 7.0  # this metric, and only this one, reads its slot
+            named = metrics_from_vector(vec)
+            assert named[m.name] == (True if m.kind == "flag" else 7), m.name
+            zero = metrics_from_vector(np.zeros(L.N_METRICS))
+            assert [k for k in named if named[k] != zero[k]] == [m.name]
+    traj = simulate(scenario(**FLIPPING))
+    got = traj.metrics
+    assert list(got) == list(MX.NAMES)
+    types = {"float_or_none": (float, type(None)), "float": (float,), "count": (int,),
+             "flag": (bool,), "label": (str,), "per_mode": (dict,), "per_transition": (dict,)}
+    for m in MX.METRICS:
+        assert isinstance(got[m.name], types[m.kind]), (m.name, got[m.name])
+        if m.kind == "count":
+            assert not isinstance(got[m.name], bool)
+    assert list(got["time_in_mode_s"]) == [str(k) for k in L.MODE_NUMBERS]
+    assert got["sgn_flips"] >= 1 and got["switches"] >= 2
+
+
+def _fake_metric() -> Any:
+    """A metric only the registry knows: the kernel's sum of |r|^2 (a slot no metric reads)."""
+    from dpctl import metrics as MX
+
+    return MX.Metric("err2_sum_m2", "m^2", "sum of |r|^2 over the grid points after entry",
+                     "float", L.M_ERR2_SUM, MX.UNAVAILABLE, "not in the log", mappable=True)
+
+
+def test_a_metric_added_to_the_registry_reaches_every_reader(tmp_path, monkeypatch) -> None:
+    """One entry in dpctl.metrics.METRICS and nothing else: it appears in the named metrics,
+    their units, the flat columns (sweep rows, simulate_many frames), the log's stored metrics
+    and the recompute (as not in the log)."""
+    from dpctl import metrics as MX
+    from dpctl import units
+    from dpctl.log.reader import read_log
+    from dpctl.report.recompute import recheck
+    from dpctl.run import run_loaded
+    from dpctl.trajectory import Metrics, flat_metrics, metrics_frame
+
+    fake = _fake_metric()
+    monkeypatch.setattr(MX, "METRICS", (*MX.METRICS, fake))
+    monkeypatch.setattr(MX, "BY_NAME", {**MX.BY_NAME, fake.name: fake})
+    s = scenario(**FLIPPING)
+    res = run_loaded(s, tmp_path)
+    m = res.trajectory.metrics
+    assert m[fake.name] == res.trajectory.metrics_vector[L.M_ERR2_SUM] > 0
+    assert m.units[fake.name] == "m^2" and fake.name in m.descriptions
+    assert units.flat_metric_units()[fake.name] == "m^2"
+    assert flat_metrics(m)[fake.name] == m[fake.name]
+    frame = metrics_frame([Metrics(m)], ["a"])
+    assert frame[fake.name].iloc[0] == m[fake.name] and frame.attrs["units"][fake.name] == "m^2"
+    assert list(simulate_many([s])[0]) == list(MX.NAMES) + [fake.name]
+    log = read_log(res.log)
+    assert log.stored_metrics[fake.name] == m[fake.name]
+    rc = recheck(log)
+    (mc,) = [c for c in rc.metric_checks if c.name == fake.name]
+    assert (mc.kind, mc.status, mc.stored) == ("unavailable", "n/a", m[fake.name])
+    assert rc.agrees
+
+
+def test_the_log_checks_and_the_sweep_maps_are_typed_by_the_registry() -> None:
+    """dpctl.log.checks types every stored metric by its registry kind (counts, numbers, flags;
+    the mappings and the label by name), and the sweep's map choices are the mappable ones."""
+    from dpctl import metrics as MX
+    from dpctl.log import checks
+    from dpctl.sweep.models import MAP_METRICS, HeatmapSpec
+
+    by_kind = {k: MX.of_kind(k) for k in ("count", "float_or_none", "float", "flag", "label",
+                                          "per_mode", "per_transition")}
+    assert by_kind["count"] == checks.COUNT_METRICS
+    assert set(checks.NUMBER_METRICS) == set(by_kind["float_or_none"] + by_kind["float"])
+    assert by_kind["flag"] == checks.FLAG_METRICS
+    # checks.py types these three by name: they must be the registry's mappings and label
+    assert set(by_kind["per_mode"] + by_kind["per_transition"]) == {"transitions",
+                                                                    "time_in_mode_s"}
+    assert by_kind["label"] == ("status",)
+    typed = (checks.COUNT_METRICS + checks.NUMBER_METRICS + checks.FLAG_METRICS
+             + by_kind["per_mode"] + by_kind["per_transition"] + by_kind["label"])
+    assert sorted(typed) == sorted(MX.NAMES)
+    assert (*(m.name for m in MX.METRICS if m.mappable), "pass") == MAP_METRICS
+    enum = HeatmapSpec.model_json_schema()["properties"]["metric"]["enum"]
+    assert tuple(enum) == MAP_METRICS
+    assert all(MX.get(n).kind in ("float_or_none", "float", "count") for n in MAP_METRICS[:-1])
+
+
+def test_every_metric_a_log_gives_back_has_its_recompute(tmp_path) -> None:
+    """The recompute iterates the registry: each metric the registry says a log gives back has
+    a recompute, none is recomputed that the registry does not know, and a full-rate log of a
+    continuous-control run that reached the horizon gets exactly the registry's kinds."""
+    from dpctl import metrics as MX
+    from dpctl.log.reader import read_log
+    from dpctl.report.recompute import RECOMPUTE, recheck
+    from dpctl.run import run_loaded
+
+    assert set(RECOMPUTE) <= set(MX.NAMES)
+    assert {m.name for m in MX.METRICS if m.log != MX.UNAVAILABLE} <= set(RECOMPUTE)
+    with pytest.raises(KeyError, match=r"dpctl\.metrics\.METRICS"):
+        MX.get("no_such_metric_m")
+    rc = recheck(read_log(run_loaded(scenario(**FLIPPING), tmp_path).log))
+    assert list(rc.metrics) == list(MX.NAMES)
+    assert rc.kinds == {m.name: m.log for m in MX.METRICS}
+    assert rc.agrees and not rc.mismatches
+    events = {m.name for m in MX.METRICS if m.from_events}
+    assert {"switches", "transitions", "sgn_flips"} <= events and "peak_tau_u" not in events
+
+
+#: dict literals keyed by metric names outside the registry (a second table of a metric's facts),
+#: each with why it is left; the test fails on any other, and on these once they are gone
+KNOWN_METRIC_TABLES = {
+    "dpctl/sweep/report.py": "the sweep report's labels, units and column types of the map "
+                             "metrics (its owner's file): they should read dpctl.metrics",
+}
+
+
+def test_no_other_module_holds_a_table_of_metric_facts() -> None:
+    """A dict keyed by three or more registry metric names (units, labels, types) anywhere but
+    dpctl/metrics.py is a second table that can drift from the registry."""
+    import ast
+
+    from dpctl import metrics as MX
+
+    root = Path(__file__).resolve().parents[1]
+    found = set()
+    for path in sorted((root / "dpctl").rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if rel == "dpctl/metrics.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Dict):
+                keys = [k.value for k in node.keys
+                        if isinstance(k, ast.Constant) and k.value in MX.BY_NAME]
+                if len(keys) >= 3:
+                    found.add(rel)
+    assert found == set(KNOWN_METRIC_TABLES)
+
+
+# -- one result type -----------------------------------------------------------------------------
+
+def test_a_log_reads_back_as_a_trajectory(tmp_path) -> None:
+    """read_log gives a Trajectory: the same names, units, samples and tables as the run; its
+    events are the mode and flip records as kernel event rows, in time order (NaN for what a
+    flip record does not carry), its metrics the stored ones."""
+    from dpctl.log.reader import LogData, read_log
+    from dpctl.run import run_loaded
+    from dpctl.trajectory import Trajectory
+
+    res = run_loaded(scenario(**FLIPPING), tmp_path)
+    traj, log = res.trajectory, read_log(res.log)
+    assert isinstance(log, Trajectory) and isinstance(log, LogData)
+    assert log.names == traj.names and log.keys() == traj.keys() and log.units == traj.units
+    assert np.array_equal(log.samples, traj.samples) and np.array_equal(log["x"], traj["x"])
+    assert log.metrics == traj.metrics == log.stored_metrics
+    assert log.metrics.units == traj.metrics.units and log.metrics_vector is None
+    assert log.events.shape == traj.events.shape and len(log.sign_flips) >= 1
+    flip = log.events[:, L.E_KIND] != L.KIND_MODE
+    missing = [L.E_REGION, L.E_PSI, L.E_POS_ERR]  # not in a /dpctl/flip record
+    assert np.isnan(log.events[np.ix_(flip, missing)]).all()
+    keep = np.ones(L.N_EVENT, bool)
+    assert np.array_equal(log.events[~flip], traj.events[~flip])
+    keep[missing] = False
+    assert np.array_equal(log.events[np.ix_(flip, keep)], traj.events[np.ix_(flip, keep)])
+    samples, ev_log, ev_run = log.to_pandas(), log.to_pandas("events"), traj.to_pandas("events")
+    assert samples.equals(traj.to_pandas()) and samples.attrs == traj.to_pandas().attrs
+    assert list(ev_log.columns) == list(ev_run.columns) and ev_log.attrs == ev_run.attrs
+    same = [c for c in ev_run.columns if c not in ("psi", "pos_err", "region", "region_name")]
+    assert ev_log[same].equals(ev_run[same])
+    mode = ev_run["kind_name"] == "mode"
+    assert ev_log.loc[mode, ["region", "psi", "pos_err"]].equals(
+        ev_run.loc[mode, ["region", "psi", "pos_err"]])
+    assert ev_log.loc[~mode, "region"].isna().all()
+    assert "switches" in repr(log) and "Trajectory" in repr(log)
+    assert log.full_rate and log.dt_s == 0.001 and log.column("t")[-1] == 10.0

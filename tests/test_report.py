@@ -10,6 +10,7 @@ import sys
 import types
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dpctl.cli import main
@@ -271,3 +272,22 @@ def test_heading_buffer_matches_the_kernel_front_end() -> None:
     from dpctl.simulate import HEADING_BUFFER
 
     assert recompute.HEADING_BUFFER == HEADING_BUFFER
+
+
+def test_a_genuine_log_of_an_extreme_run_agrees_with_itself(tmp_path: Path, capsys) -> None:
+    """Issue 25: a start at x = -1e308 makes the first torques NaN; the kernel's running peak
+    skips them (stored 0.0), and so must the recompute: no 'log contradicts the stored value'."""
+    text = (PAPER / "fig7.yaml").read_text().replace("  x: -1.0\n", "  x: -1.0e308\n")
+    s = scenario_from_text(text, "extreme.yaml")
+    traj = simulate(s)
+    assert traj.diverged and np.isnan(traj["tau_u"]).any()
+    path = write_log(tmp_path / "extreme.mcap", traj, evaluate(s, traj.metrics))
+    rc = check_log(path)
+    assert not rc.mismatches and rc.agrees, [(m.name, m.stored, m.recomputed)
+                                             for m in rc.metric_checks if m.status == "mismatch"]
+    by = {m.name: m for m in rc.metric_checks}
+    for key in ("peak_tau_u", "peak_tau_u_cmd"):
+        assert by[key].recomputed == by[key].stored == traj.metrics[key] == 0.0
+    assert main(["report", str(path), "--out", str(tmp_path / "r")]) == 1  # it failed, honestly
+    out = capsys.readouterr()
+    assert "MISMATCH" not in out.out and "internal error" not in out.err
