@@ -39,12 +39,13 @@ SAMPLES: dict[str, tuple[str, str]] = {
     "psi_meas": ("rad", "heading as the controller measured it"),
 }
 
+_MODE_VALUES = "(" + ", ".join(str(m.number) for m in MODES) + ")"
 #: event column -> (unit, meaning); the columns of `Trajectory.events`, in order
 EVENTS: dict[str, tuple[str, str]] = {
     "t": ("s", "time of the jump"),
     "kind": ("", "0: mode switch, 1: heading sgn flip, 2: dipole sgn flip"),
-    "from": ("", "mode (1, 2, 3) or sgn value (-1, 1) before the jump"),
-    "to": ("", "mode (1, 2, 3) or sgn value (-1, 1) after the jump"),
+    "from": ("", f"mode {_MODE_VALUES} or sgn value (-1, 1) before the jump"),
+    "to": ("", f"mode {_MODE_VALUES} or sgn value (-1, 1) after the jump"),
     "region": ("", "region of the state at a mode switch: 0 A, 1 B, 2 G1, 3 G2"),
     "x": ("m", "position x at the jump"),
     "y": ("m", "position y at the jump"),

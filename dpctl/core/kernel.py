@@ -798,9 +798,9 @@ def finish_metrics(C, D, metrics, hbuf, run: Running, s: State, sigma: int, t: f
     if entered:
         metrics[L.M_EPS_AFTER_ENTRY] = run.eps
     metrics[L.M_STEPS] = run.steps
-    metrics[L.M_TIME_IN_GAMMA1] = run.time_gamma1
-    metrics[L.M_TIME_IN_GAMMA2] = run.time_gamma2
-    metrics[L.M_TIME_IN_GAMMA3] = run.time_gamma3
+    metrics[L.M_TIME_IN_MODE + L.SIGMA_GAMMA1 - L.SIGMA_GAMMA1] = run.time_gamma1
+    metrics[L.M_TIME_IN_MODE + L.SIGMA_GAMMA2 - L.SIGMA_GAMMA1] = run.time_gamma2
+    metrics[L.M_TIME_IN_MODE + L.SIGMA_GAMMA3 - L.SIGMA_GAMMA1] = run.time_gamma3
     metrics[L.M_ERR2_SUM] = run.err2_sum
     metrics[L.M_ERR2_COUNT] = run.err2_count
     if run.err2_count > 0:

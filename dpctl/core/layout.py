@@ -185,9 +185,7 @@ M_FINAL_ERROR = _m("final_error")
 M_SWITCHES = _m("switches")
 M_TRANSITIONS = _m("transitions", N_MODES * N_MODES)  # row-major: from, to in mode order
 M_MIN_DWELL = _m("min_dwell")  # shortest interval between two switches, s (NaN if < two)
-M_TIME_IN_MODE = _m("time_in_mode", N_MODES)  # in mode order
-M_TIME_IN_GAMMA1, M_TIME_IN_GAMMA2, M_TIME_IN_GAMMA3 = (
-    M_TIME_IN_MODE + sigma - SIGMA_GAMMA1 for sigma in MODE_NUMBERS)
+M_TIME_IN_MODE = _m("time_in_mode", N_MODES)  # in mode order: sigma at + sigma - SIGMA_GAMMA1
 M_HEADING_END3_MEDIAN = _m("heading_end3_median")  # median |wrap(psi)| at sigma=3 ends, rad
 M_HEADING_END3_MAX = _m("heading_end3_max")
 M_HEADING_END3_COUNT = _m("heading_end3_count")  # capped by the heading buffer's length

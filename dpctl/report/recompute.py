@@ -33,9 +33,6 @@ from dpctl.modes import APPROACH, HOLD_HEADING, NUMBERS, transition
 from dpctl.trajectory import TIMINGS
 from dpctl.verdict import CriterionResult, Verdict, evaluate
 
-__all__ = ["APPROX", "BOUND", "EXACT", "UNAVAILABLE", "UPPER", "CriterionCheck", "MetricCheck",
-           "Recheck", "check_log", "recheck", "recompute_metrics"]
-
 TWO_PI = 2.0 * math.pi
 #: how many |psi| values the kernel keeps for the sigma=3 median: dpctl.simulate.HEADING_BUFFER
 #: (repeated so that reading a log does not import numba; a test checks they agree)
@@ -116,27 +113,41 @@ class Recheck:
         return bool(self.log.stored_verdict.get("passed"))
 
 
-def _nanmax(arrays: tuple[np.ndarray, ...], start: float = -math.inf) -> float:
-    """The largest value of `arrays` and `start`, NaN skipped as the kernel's running max()
-    skips it (NaN when there is nothing else)."""
-    vals = [float(np.max(a, initial=-math.inf, where=~np.isnan(a))) for a in arrays]
-    best = max([start, *vals])
-    return math.nan if best == -math.inf else best
+class Kinded(NamedTuple):
+    """A recomputed value with the exactness this run gives it (instead of the registry's)."""
+
+    value: Any
+    kind: str
 
 
-def _peak(*arrays: np.ndarray) -> float:
-    """The kernel's peak |value|: a running max() from 0 over the values, NaN skipped."""
-    return _nanmax(tuple(np.abs(a) for a in arrays), 0.0)
+#: metric name -> how a log gives it back (a function of the `_View`); a metric of
+#: `dpctl.metrics.METRICS` missing here is not recomputed (``unavailable``)
+RECOMPUTE: dict[str, Callable[[_View], Any]] = {}
+
+
+def recomputes(*names: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Register the decorated function as the recompute of these registry metrics (one
+    function for several gets the metric's name as its second argument)."""
+    def register(fn: Callable[..., Any]) -> Callable[..., Any]:
+        for name in names:
+            MX.get(name)  # a name the registry does not know fails at import
+            RECOMPUTE[name] = fn if len(names) == 1 else partial(_named, fn, name)
+        return fn
+    return register
+
+
+def _named(fn: Callable[[_View, str], Any], name: str, v: _View) -> Any:
+    return fn(v, name)
 
 
 class _View:
-    """A log (a `Trajectory`) by column name, and what several metrics share."""
+    """A log (a `Trajectory`) by column name, what several metrics share, and the recompute of
+    each metric (the methods registered with `recomputes`)."""
 
     def __init__(self, log: LogData):
         self.log = log
         self.scenario = log.scenario
-        self.t = log["t"]
-        self.pos = log["pos_err"]
+        self.t, self.pos = log["t"], log["pos_err"]
         self.t_last = float(self.t[-1])
         t_end = self.scenario.simulation.duration_s
         # a run that reached the horizon logs its final instant; a diverged one stops short
@@ -178,224 +189,178 @@ class _View:
         frac = (p_old - r0 * r0) / (p_old - p_new) if p_old > p_new else 1.0
         return t_old + frac * (float(self.t[i]) - t_old), r0, APPROX
 
+    def largest(self, name: str, arrays: tuple[np.ndarray, ...],
+                start: float = -math.inf) -> float | None:
+        """The kernel's running max() of the values and `start`: NaN skipped (NaN when there
+        is nothing else). A null in the log was NaN or +-inf at run time (the writer stores
+        both as null): skipped, or an infinite maximum, which the run stores as null; the log
+        supports either, so a null stored value is consistent with it."""
+        if self.log.stored_metrics.get(name) is None and any(np.isnan(a).any() for a in arrays):
+            return None
+        vals = [float(np.max(a, initial=-math.inf, where=~np.isnan(a))) for a in arrays]
+        best = max([start, *vals])
+        return math.nan if best == -math.inf else best
+
+    def peak(self, name: str, *arrays: np.ndarray) -> float | None:
+        """The kernel's peak |value|: a running max() from 0 (see `largest`)."""
+        return self.largest(name, tuple(np.abs(a) for a in arrays), 0.0)
+
+    @recomputes("t_stop_s")
+    def t_stop(self) -> Kinded:
+        return Kinded(self.t_last, BOUND if self.diverged else EXACT)
+
+    @recomputes("diverged")
+    def stopped_early(self) -> bool:
+        return self.diverged
+
+    @recomputes("status")
+    def status(self) -> Any:
+        st = self.log.stored_metrics.get("status")
+        return Kinded(st if st not in (None, "ok") else "stopped before the horizon",
+                      UNAVAILABLE) if self.diverged else "ok"
+
+    @recomputes("t_entry_s")
+    def entry(self) -> Kinded:
+        return Kinded(self.t_entry, self.entry_kind)
+
+    @recomputes("eps_after_entry_m")
+    def eps(self) -> float | None:
+        if self.t_entry is None:
+            return None
+        return self.largest("eps_after_entry_m", tuple(p[t >= self.t_entry] for p, t in (
+            (self.pos, self.t), (self.mode("pos_err"), self.mode("t")),
+            (self.flip_pos, self.flip("t")))), self.eps0)
+
+    @recomputes("final_error_m")
+    def final_error(self) -> Kinded:
+        # a stopped run's final state (at the stop) is not among the logged samples: the last
+        # logged one stands in for it
+        return Kinded(float(self.pos[-1]), APPROX if self.diverged else EXACT)
+
+    @recomputes("max_error_m")
+    def max_error(self) -> float | None:
+        return self.largest("max_error_m", (self.pos, self.mode("pos_err"), self.flip_pos))
+
+    @recomputes("rms_error_m")
+    def rms_error(self) -> Kinded:
+        """RMS of |r| over the samples at or after the first entry, summed in time order as
+        the kernel sums its grid points: exact at full rate, an estimate from a decimated log."""
+        if self.t_entry is None:
+            return Kinded(None, EXACT)
+        x, y = self.log["x"], self.log["y"]
+        after = (x * x + y * y)[self.t >= self.t_entry]
+        if not after.size:
+            return Kinded(None, APPROX)
+        return Kinded(math.sqrt(float(np.cumsum(after)[-1]) / after.size), APPROX)
+
+    @recomputes("min_error_m")
+    def min_error(self) -> float:
+        # the grid points (all samples at full rate) and the entry instant (r0 when sampled)
+        return min([float(self.pos.min()), *([] if self.t_entry is None else [self.eps0])])
+
+    @recomputes("switches")
+    def switches(self) -> int:
+        return len(self.modes)
+
+    @recomputes("transitions")
+    def transitions(self) -> dict[str, int]:
+        frm, to = self.mode("from"), self.mode("to")
+        counts = ((transition(a, b), int(np.sum((frm == a) & (to == b))))
+                  for a in NUMBERS for b in NUMBERS if a != b)
+        return {k: n for k, n in counts if n > 0}
+
+    @recomputes("min_dwell_s")
+    def min_dwell(self) -> float | None:
+        t = self.mode("t")
+        return float(np.diff(t).min()) if len(t) > 1 else None
+
+    @recomputes("time_in_mode_s")
+    def time_in_mode(self) -> Kinded:
+        tim = dict.fromkeys(NUMBERS, 0.0)
+        prev, sig = 0.0, self.sigma0
+        for tk, new in zip(self.mode("t"), self.mode("to"), strict=True):
+            tim[sig] += float(tk) - prev
+            prev, sig = float(tk), int(new)
+        tim[sig] += max(self.t_last - prev, 0.0)  # a stopped run may switch after its last sample
+        # the time after the last logged instant up to the stop is not in the log
+        return Kinded({str(k): x for k, x in tim.items()}, BOUND if self.diverged else EXACT)
+
     @cached_property
     def heading_ends(self) -> list[float]:
         """|wrap(psi)| at every switch leaving sigma=3, and at the end if the run ends in it."""
-        head = [abs(wrap(float(p))) for p in self.mode("psi")[self.mode("from") == HOLD_HEADING]]
+        leaving = self.mode("psi")[self.mode("from") == HOLD_HEADING]
+        head = [abs(wrap(float(p))) for p in leaving]
         if int(self.log["sigma"][-1]) == HOLD_HEADING and not self.diverged:
             head.append(abs(wrap(float(self.log["psi"][-1]))))
         return head
 
-    @cached_property
-    def jump_times(self) -> tuple[set[float], set[float]]:
+    @recomputes("heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad",
+                "sigma3_intervals", "sigma3_intervals_total")
+    def heading(self, name: str) -> Any:
+        head = self.heading_ends[:HEADING_BUFFER]  # the kernel's buffer
+        if name.startswith("sigma3_intervals"):
+            return len(self.heading_ends if name.endswith("_total") else head)
+        stat = np.median if name.endswith("median_rad") else np.max
+        return float(stat(head)) if head else None
+
+    @recomputes("sgn_flips")
+    def sgn_flips(self) -> int:
+        return len(self.flips)
+
+    @recomputes("heading_wraps")
+    def heading_wraps(self) -> Kinded:
+        # heading-error wraps are jumps the log does not record (none in sampled control)
+        return Kinded(0, EXACT) if self.sampled else Kinded(None, UNAVAILABLE)
+
+    @recomputes("peak_tau_u", "peak_tau_r", "peak_tau_u_cmd", "peak_tau_r_cmd")
+    def peak_torque(self, name: str) -> float | None:
+        # the kernel takes them at every step and just after each jump; the samples hold the
+        # former (all of them at full rate), the mode and flip records the latter
+        col = name.removeprefix("peak_")
+        return self.peak(name, self.log[col], self.mode(col), self.flip(col))
+
+    @recomputes("max_current_speed_mps")
+    def max_current(self) -> float | None:
+        return self.peak("max_current_speed_mps", self.log["current_speed"])
+
+    @recomputes("current_exceeds_vmax")
+    def current_exceeds(self) -> bool:
+        ctrl = self.scenario.controller
+        speed = self.max_current()
+        return bool(not ctrl.knows_current and ctrl.vmax_mps is not None and speed is not None
+                    and speed > ctrl.vmax_mps * (1 + 1e-12))
+
+    @recomputes("saturated_fraction_u", "saturated_fraction_r")
+    def saturated(self, name: str) -> Any:
+        """Time with the applied torque differing from the commanded one, from the samples."""
+        if not (len(self.t) > 1 and self.t_last > 0):
+            return Kinded(None, UNAVAILABLE)
+        applied = "tau_u" if name.endswith("_u") else "tau_r"
+        differs = self.log[applied][:-1] != self.log[applied + "_cmd"][:-1]
+        return float(np.sum(np.diff(self.t)[differs])) / self.t_last
+
+    @recomputes("control_samples")
+    def control_samples(self) -> Any:
+        rate = self.scenario.controller.sample_rate_hz
+        return 0 if rate is None else Kinded(int(math.ceil(self.t_last / (1.0 / rate) - 1e-9)),
+                                             APPROX)
+
+    @recomputes("events_located", "events_capped")
+    def jumps(self, name: str) -> Kinded:
         """Instants of located jumps, and of unlocated ones away from a current breakpoint
         (applied by the Zeno guard); each instant counts once."""
+        if self.sampled:  # sampled control jumps only at sample instants: nothing to locate
+            return Kinded(0, EXACT)
         from dpctl.pack import current_schedule
 
         breaks = {float(t) for t in current_schedule(self.scenario)[0][1:]}
-        located: set[float] = set()
-        capped: set[float] = set()
+        times = set()
         for tk, how in zip(self.log.event_column("t"), self.log.event_column("located"),
                            strict=True):
-            if TIMINGS[int(how)] == "located":
-                located.add(float(tk))
-            elif float(tk) not in breaks:
-                capped.add(float(tk))
-        return located, capped
-
-
-class Kinded(NamedTuple):
-    """A recomputed value with the exactness this run gives it (instead of the registry's)."""
-
-    value: Any
-    kind: str
-
-
-#: metric name -> how a log gives it back (a function of the `_View`); a metric of
-#: `dpctl.metrics.METRICS` missing here is not recomputed (``unavailable``)
-RECOMPUTE: dict[str, Callable[[_View], Any]] = {}
-
-
-def recomputes(*names: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """Register the decorated function as the recompute of these registry metrics (one
-    function for several: it gets the metric's name as its second argument)."""
-    def register(fn: Callable[..., Any]) -> Callable[..., Any]:
-        for name in names:
-            MX.get(name)  # a name the registry does not know fails at import
-            RECOMPUTE[name] = fn if len(names) == 1 else partial(_named, fn, name)
-        return fn
-    return register
-
-
-def _named(fn: Callable[[_View, str], Any], name: str, v: _View) -> Any:
-    return fn(v, name)
-
-
-@recomputes("t_stop_s")
-def _t_stop(v: _View) -> Kinded:
-    return Kinded(v.t_last, BOUND if v.diverged else EXACT)
-
-
-@recomputes("diverged")
-def _diverged(v: _View) -> bool:
-    return v.diverged
-
-
-@recomputes("status")
-def _status(v: _View) -> Any:
-    if not v.diverged:
-        return "ok"
-    st = v.log.stored_metrics.get("status")
-    return Kinded(st if st not in (None, "ok") else "stopped before the horizon", UNAVAILABLE)
-
-
-@recomputes("t_entry_s")
-def _t_entry(v: _View) -> Kinded:
-    return Kinded(v.t_entry, v.entry_kind)
-
-
-@recomputes("eps_after_entry_m")
-def _eps(v: _View) -> float | None:
-    if v.t_entry is None:
-        return None
-    t0 = v.t_entry
-    after = tuple(p[t >= t0] for p, t in ((v.pos, v.t), (v.mode("pos_err"), v.mode("t")),
-                                          (v.flip_pos, v.flip("t"))))
-    return _nanmax(after, v.eps0)
-
-
-@recomputes("final_error_m")
-def _final_error(v: _View) -> Kinded:
-    # a stopped run's final state (at the stop) is not among the logged samples: the last
-    # logged one stands in for it
-    return Kinded(float(v.pos[-1]), APPROX if v.diverged else EXACT)
-
-
-@recomputes("max_error_m")
-def _max_error(v: _View) -> float:
-    return _nanmax((v.pos, v.mode("pos_err"), v.flip_pos))
-
-
-@recomputes("rms_error_m")
-def _rms_error(v: _View) -> Kinded:
-    """RMS of |r| over the samples at or after the first entry, summed in time order as the
-    kernel sums its grid points: exact at full rate, an estimate from a decimated one."""
-    if v.t_entry is None:
-        return Kinded(None, EXACT)
-    x, y = v.log["x"], v.log["y"]
-    after = (x * x + y * y)[v.t >= v.t_entry]
-    if not after.size:
-        return Kinded(None, APPROX)
-    return Kinded(math.sqrt(float(np.cumsum(after)[-1]) / after.size), APPROX)
-
-
-@recomputes("min_error_m")
-def _min_error(v: _View) -> float:
-    # min |r| over the grid points (all samples at full rate) and the first-entry instant
-    closest = [float(v.pos.min())]
-    if v.t_entry is not None:
-        closest.append(v.eps0)  # r0 for a sampled-control entry
-    return min(closest)
-
-
-@recomputes("switches")
-def _switches(v: _View) -> int:
-    return len(v.modes)
-
-
-@recomputes("transitions")
-def _transitions(v: _View) -> dict[str, int]:
-    frm, to = v.mode("from"), v.mode("to")
-    counts = {transition(a, b): int(np.sum((frm == a) & (to == b)))
-              for a in NUMBERS for b in NUMBERS if a != b}
-    return {k: n for k, n in counts.items() if n > 0}
-
-
-@recomputes("min_dwell_s")
-def _min_dwell(v: _View) -> float | None:
-    t = v.mode("t")
-    return float(np.diff(t).min()) if len(t) > 1 else None
-
-
-@recomputes("time_in_mode_s")
-def _time_in_mode(v: _View) -> Kinded:
-    tim = dict.fromkeys(NUMBERS, 0.0)
-    prev, sig = 0.0, v.sigma0
-    for tk, new in zip(v.mode("t"), v.mode("to"), strict=True):
-        tim[sig] += float(tk) - prev
-        prev, sig = float(tk), int(new)
-    tim[sig] += max(v.t_last - prev, 0.0)  # a stopped run may switch after its last sample
-    # the time after the last logged instant up to the stop is not in the log
-    return Kinded({str(k): x for k, x in tim.items()}, BOUND if v.diverged else EXACT)
-
-
-@recomputes("heading_end_sigma3_median_rad", "heading_end_sigma3_max_rad", "sigma3_intervals",
-            "sigma3_intervals_total")
-def _heading(v: _View, name: str) -> Any:
-    head = v.heading_ends[:HEADING_BUFFER]
-    if name == "sigma3_intervals_total":
-        return len(v.heading_ends)
-    if name == "sigma3_intervals":
-        return len(head)
-    stat = np.median if name.endswith("median_rad") else np.max
-    return float(stat(head)) if head else None
-
-
-@recomputes("sgn_flips")
-def _sgn_flips(v: _View) -> int:
-    return len(v.flips)
-
-
-@recomputes("heading_wraps")
-def _heading_wraps(v: _View) -> Kinded:
-    # heading-error wraps are jumps the log does not record (none in sampled control)
-    return Kinded(0, EXACT) if v.sampled else Kinded(None, UNAVAILABLE)
-
-
-@recomputes("peak_tau_u", "peak_tau_r", "peak_tau_u_cmd", "peak_tau_r_cmd")
-def _peak_torque(v: _View, name: str) -> float:
-    # the kernel takes them at every step and just after each jump; the samples hold the
-    # former (all of them at full rate), the mode and flip records the latter
-    col = name.removeprefix("peak_")
-    return _peak(v.log[col], v.mode(col), v.flip(col))
-
-
-@recomputes("max_current_speed_mps")
-def _max_current(v: _View) -> float:
-    return _peak(v.log["current_speed"])
-
-
-@recomputes("current_exceeds_vmax")
-def _current_exceeds(v: _View) -> bool:
-    ctrl = v.scenario.controller
-    return bool(not ctrl.knows_current and ctrl.vmax_mps is not None
-                and _max_current(v) > ctrl.vmax_mps * (1 + 1e-12))
-
-
-@recomputes("saturated_fraction_u", "saturated_fraction_r")
-def _saturated(v: _View, name: str) -> Any:
-    """Time with the applied torque differing from the commanded one, from the samples."""
-    if not (len(v.t) > 1 and v.t_last > 0):
-        return Kinded(None, UNAVAILABLE)
-    applied = "tau_u" if name.endswith("_u") else "tau_r"
-    differs = v.log[applied][:-1] != v.log[applied + "_cmd"][:-1]
-    return float(np.sum(np.diff(v.t)[differs])) / v.t_last
-
-
-@recomputes("control_samples")
-def _control_samples(v: _View) -> Any:
-    rate = v.scenario.controller.sample_rate_hz
-    if rate is None:
-        return 0
-    return Kinded(int(math.ceil(v.t_last / (1.0 / rate) - 1e-9)), APPROX)
-
-
-@recomputes("events_located", "events_capped")
-def _jumps(v: _View, name: str) -> Kinded:
-    if v.sampled:  # sampled control jumps only at sample instants: nothing to locate or cap
-        return Kinded(0, EXACT)
-    located, capped = v.jump_times
-    return Kinded(len(located if name == "events_located" else capped), BOUND)
+            located = TIMINGS[int(how)] == "located"
+            if located == (name == "events_located") and (located or float(tk) not in breaks):
+                times.add(float(tk))
+        return Kinded(len(times), BOUND)
 
 
 def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
@@ -450,23 +415,23 @@ def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
         return MetricCheck(name, stored, rec, kind, "upper",
                            "the minimum falls on an instant the log does not hold" if full
                            else "an upper bound from the logged samples and events")
-    if kind == BOUND and stored is not None and rec is not None:
-        try:
-            if isinstance(rec, dict) and isinstance(stored, dict):
-                lower = rec.keys() == stored.keys() and all(
-                    float(rec[k]) <= float(stored[k]) * (1 + REL_TOL) + 1e-12 for k in rec)
-            else:
-                lower = float(rec) <= float(stored) * (1 + REL_TOL) + 1e-300
-        except (TypeError, ValueError):
-            lower = False
-        if lower:
-            if full:
-                why = "the maximum falls on an instant the log does not hold"
-            else:
-                why = "a lower bound from the logged samples and events"
-            return MetricCheck(name, stored, rec, kind, "lower", why)
+    if kind == BOUND and stored is not None and rec is not None and _at_most(rec, stored):
+        return MetricCheck(name, stored, rec, kind, "lower",
+                           "the maximum falls on an instant the log does not hold" if full
+                           else "a lower bound from the logged samples and events")
     return MetricCheck(name, stored, rec, kind, "mismatch",
                        "the log contradicts the stored value")
+
+
+def _at_most(rec: Any, stored: Any) -> bool:
+    """rec <= stored to float precision (key by key for mappings)."""
+    try:
+        if isinstance(rec, dict) and isinstance(stored, dict):
+            return rec.keys() == stored.keys() and all(
+                float(rec[k]) <= float(stored[k]) * (1 + REL_TOL) + 1e-12 for k in rec)
+        return float(rec) <= float(stored) * (1 + REL_TOL) + 1e-300
+    except (TypeError, ValueError):
+        return False
 
 
 def _from_events() -> tuple[str, ...]:
