@@ -16,11 +16,14 @@ Files are written atomically (`dpctl.atomic`): a reader never sees a half-writte
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
+import json
 import math
 import os
 import re
 import socket
+import sys
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -57,6 +60,18 @@ class Outcome:
         return "pass" if self.result.passed else "fail"
 
 
+@dataclass
+class BaselineOutputs:
+    """A run's comparison against its baseline, as each output carries it: `document` (the
+    ``baseline`` key of --json), `markdown` (appended to the step summary) and, per scenario
+    file, the JUnit properties of its suite and the regressions that fail its ``baseline``
+    test case."""
+
+    document: dict[str, Any]
+    markdown: str
+    junit: dict[str, tuple[dict[str, str], list[str]]]
+
+
 # -- positions -------------------------------------------------------------------------------
 
 def criterion_position(scenario: Any, name: str) -> tuple[int, int]:
@@ -71,7 +86,7 @@ def criterion_position(scenario: Any, name: str) -> tuple[int, int]:
     return smap.keys.get(("criteria",), (1, 1))
 
 
-def _relpath(file: str) -> str:
+def relpath(file: str) -> str:
     """A path relative to the workspace (what GitHub and GitLab link), when it is inside it."""
     p = Path(file)
     root = Path(os.environ.get("GITHUB_WORKSPACE") or os.environ.get("CI_PROJECT_DIR")
@@ -80,6 +95,7 @@ def _relpath(file: str) -> str:
         return p.resolve().relative_to(root.resolve()).as_posix()
     except (ValueError, RuntimeError, OSError):  # outside the workspace, or a link loop
         return p.as_posix()
+
 
 
 # -- wording ---------------------------------------------------------------------------------
@@ -131,7 +147,7 @@ def _classname(file: str | None) -> str:
     """scenarios/paper/fig4.yaml -> scenarios.paper.fig4 (Jenkins: package and class)."""
     if file is None:
         return "dpctl"
-    rel = _relpath(file)
+    rel = relpath(file)
     stem = rel.rsplit(".", 1)[0] if rel.endswith((".yaml", ".yml")) else rel
     return re.sub(r"[/\\]+", ".", stem).strip(".") or "dpctl"
 
@@ -155,7 +171,7 @@ def _suite(parent: ET.Element, name: str, file: str | None, counts: tuple[int, i
         "package": _x(cls.rsplit(".", 1)[0] if "." in cls else "dpctl"),
     }
     if file is not None:
-        attrs["file"] = _x(_relpath(file))
+        attrs["file"] = _x(relpath(file))
     return ET.SubElement(parent, "testsuite", attrs)
 
 
@@ -196,18 +212,30 @@ def _now() -> str:
     return _dt.datetime.now().replace(microsecond=0).isoformat()
 
 
-def _result_suite(root: ET.Element, o: Outcome, ts: str) -> ET.Element:
+def _result_suite(root: ET.Element, o: Outcome, ts: str,
+                  baseline: tuple[dict[str, str], list[str]] | None = None) -> ET.Element:
     """The suite of a scenario that ran: a test case per criterion, each taking an equal share
-    of the scenario's wall time (simulation and log), so that the cases add up to the suite."""
+    of the scenario's wall time (simulation and log), so that the cases add up to the suite;
+    with a baseline, its properties and a ``baseline`` test case (failed on a regression)."""
     cls = _classname(o.file)
     crit = o.result.verdict.criteria
     fails = sum(not c.passed for c in crit)
-    suite = _suite(root, o.name, o.file, (len(crit), fails, 0, 0), o.time_s, ts)
+    regressions = baseline[1] if baseline is not None else []
+    n_tests = len(crit) + (baseline is not None)
+    suite = _suite(root, o.name, o.file, (n_tests, fails + bool(regressions), 0, 0), o.time_s,
+                   ts)
     _props(suite, {"dpctl_version": __version__, "log": o.result.log,
                    "passed": str(o.result.passed).lower(),
                    "margin": _fmt(o.result.verdict.margin),
                    **{f"margin_{c.name}": _fmt(c.margin) for c in crit},
-                   **{f"margin_normalised_{c.name}": _fmt(c.margin_normalised) for c in crit}})
+                   **{f"margin_normalised_{c.name}": _fmt(c.margin_normalised) for c in crit},
+                   **(baseline[0] if baseline is not None else {})})
+    if baseline is not None:
+        case = _case(suite, "baseline", cls, 0.0)
+        if regressions:
+            f = ET.SubElement(case, "failure", {"message": _x("; ".join(regressions)),
+                                                "type": "BaselineRegression"})
+            f.text = _x("\n".join(regressions) + "\n")
     share = o.time_s / len(crit) if crit else 0.0
     for c in crit:
         case = _case(suite, c.name, cls, share)
@@ -218,7 +246,7 @@ def _result_suite(root: ET.Element, o: Outcome, ts: str) -> ET.Element:
             f.text = _x(
                 f"{c.message}\nmeasured: {_fmt(c.value)}\nlimit: {_fmt(c.limit)}\n"
                 f"margin: {_fmt(c.margin)}\nmargin_normalised: {_fmt(c.margin_normalised)}\n"
-                f"unit: {criteria.get(c.name).unit}\nat: {_relpath(o.file)}:{line}\n")
+                f"unit: {criteria.get(c.name).unit}\nat: {relpath(o.file)}:{line}\n")
     return suite
 
 
@@ -238,14 +266,18 @@ def _unrun_suite(root: ET.Element, o: Outcome, ts: str) -> ET.Element:
 
 
 def junit_xml(outcomes: Iterable[Outcome], summary: Mapping[str, list[str]] | None = None,
-              timestamp: str | None = None) -> str:
+              timestamp: str | None = None, baseline: BaselineOutputs | None = None) -> str:
     """The JUnit document of a run: valid against Jenkins' xunit ``junit-10.xsd``, read by
     GitLab (``artifacts:reports:junit``). `summary` maps a file to the lines printed for it
     (kept as the suite's system-out)."""
     ts = timestamp or _now()
     root = ET.Element("testsuites", {"name": "dpctl"})
     for o in outcomes:
-        suite = _result_suite(root, o, ts) if o.result is not None else _unrun_suite(root, o, ts)
+        if o.result is not None:
+            b = baseline.junit.get(o.file) if baseline is not None else None
+            suite = _result_suite(root, o, ts, b)
+        else:
+            suite = _unrun_suite(root, o, ts)
         notes = list(o.result.verdict.notes) if o.result is not None else []
         out_lines = list((summary or {}).get(o.file, [])) or [f"note: {n}" for n in notes]
         _close_suite(suite, "\n".join(out_lines) + "\n" if out_lines else "")
@@ -263,7 +295,7 @@ def junit_input_errors(problems: Iterable[Problem], timestamp: str | None = None
         by_file.setdefault(p.file, []).append(p)
     for file, probs in by_file.items():
         what = "command line (invalid usage)" if file is None else \
-            f"{_relpath(file)} (invalid input)"
+            f"{relpath(file)} (invalid input)"
         suite = _suite(root, what, file, (len(probs), 0, len(probs), 0), 0.0, ts)
         _props(suite, {"dpctl_version": __version__})
         for p in probs:
@@ -291,7 +323,7 @@ def workflow_command(kind: str, message: str, file: str | None = None, line: int
     """`::error file=...,line=...,col=...,title=...::message` (values escaped)."""
     props = []
     if file is not None:
-        props.append(f"file={_esc_prop(_relpath(file))}")
+        props.append(f"file={_esc_prop(relpath(file))}")
     if line is not None:
         props.append(f"line={line}")
     if col is not None:
@@ -325,15 +357,17 @@ def run_annotations(outcomes: Iterable[Outcome]) -> list[str]:
 
 def problem_annotations(problems: Iterable[Problem]) -> list[str]:
     """::error lines for input problems; only a problem in a file names it (and its line only
-    when it has one): a command-line problem is an annotation of the run, not of a file."""
+    when it has one): a command-line problem is an annotation of the run, not of a file. The
+    message is the whole ``error:`` line (``file:line:col: field: message``): under GitHub
+    Actions it is printed instead of that line, and the job's log shows its message."""
     out = []
     for p in problems:
         if p.file is None:
             out.append(workflow_command("error", str(p), title="dpctl: invalid usage"))
             continue
-        msg = f"{p.field}: {p.message}" if p.field else p.message
         line, col = (p.line, p.col) if p.positioned else (None, None)
-        out.append(workflow_command("error", msg, p.file, line, col, title="dpctl: invalid input"))
+        out.append(workflow_command("error", str(p), p.file, line, col,
+                                    title="dpctl: invalid input"))
     return out
 
 
@@ -357,7 +391,7 @@ def step_summary(outcomes: list[Outcome]) -> str:
         else:
             ok = "-"
             bad = o.error or o.skipped or ""
-        line = f"| {icon[o.status]} | {_md(o.name)} | `{_md(_relpath(o.file))}` | {ok} | "
+        line = f"| {icon[o.status]} | {_md(o.name)} | `{_md(relpath(o.file))}` | {ok} | "
         lines.append(line + f"{_md(bad) if o.result is None else bad} |")
     return "\n".join(lines) + "\n\n"
 
@@ -365,7 +399,7 @@ def step_summary(outcomes: list[Outcome]) -> str:
 def _where_md(p: Problem) -> str:
     if p.file is None:
         return "command line"
-    rel = _md(_relpath(p.file))
+    rel = _md(relpath(p.file))
     return f"`{rel}:{p.line}:{p.col}`" if p.positioned else f"`{rel}`"
 
 
@@ -395,17 +429,23 @@ def on_github(env: Mapping[str, str] | None = None) -> bool:
 # -- the end of a run ------------------------------------------------------------------------
 
 def write_outputs(outcomes: list[Outcome], json_file: Path | None, junit_file: Path | None,
-                  summary: Mapping[str, list[str]] | None = None
-                  ) -> tuple[list[str], list[Problem]]:
+                  summary: Mapping[str, list[str]] | None = None,
+                  baseline: BaselineOutputs | None = None) -> tuple[list[str], list[Problem]]:
     """Write --json and --junit (atomically, each on its own: one that fails does not stop the
-    other), append the step summary; return the workflow commands to print (none unless on
-    GitHub Actions) and a problem per output that could not be written."""
-    import json
-
+    other), append the step summary (each with the comparison against `baseline`); return
+    the workflow commands to print (none unless on GitHub Actions) and a problem per output
+    that could not be written."""
     failed: list[Problem] = []
+
+    def doc() -> str:
+        d = results_document(outcomes)
+        if baseline is not None:
+            d["baseline"] = baseline.document
+        return json.dumps(d, indent=2) + "\n"
+
     for opt, target, text in (
-            ("--json", json_file, lambda: json.dumps(results_document(outcomes), indent=2) + "\n"),
-            ("--junit", junit_file, lambda: junit_xml(outcomes, summary))):
+            ("--json", json_file, doc),
+            ("--junit", junit_file, lambda: junit_xml(outcomes, summary, baseline=baseline))):
         if target is None:
             continue
         try:
@@ -414,10 +454,9 @@ def write_outputs(outcomes: list[Outcome], json_file: Path | None, junit_file: P
             failed.append(Problem(str(target), 1, 1, opt,
                                   f"cannot write: {exc.strerror or exc}"))
     try:
-        append_step_summary(step_summary(outcomes))
+        append_step_summary(step_summary(outcomes)
+                            + (baseline.markdown if baseline is not None else ""))
     except OSError as exc:  # the runner's file; a run's verdict must not depend on it
-        import sys
-
         print(f"warning: cannot append to GITHUB_STEP_SUMMARY: {exc}", file=sys.stderr)
     return (run_annotations(outcomes) if on_github() else []), failed
 
@@ -425,7 +464,8 @@ def write_outputs(outcomes: list[Outcome], json_file: Path | None, junit_file: P
 def results_document(outcomes: list[Outcome]) -> dict[str, Any]:
     """`dpctl run --json`: `dpctl.run.results_json`, plus scenarios that errored or were
     skipped (keys `errors`, `skipped`, present only when non-empty)."""
-    from dpctl.run import results_json
+    from dpctl.run import results_json  # here: the CLI's error path imports this module, and
+    # dpctl.run imports the simulation
 
     doc = results_json([o.result for o in outcomes if o.result is not None])
     errors = [{"scenario": o.name, "file": o.file, "error": o.error}
@@ -444,8 +484,6 @@ def results_document(outcomes: list[Outcome]) -> dict[str, Any]:
 def report_input_errors(problems: list[Problem], junit_file: Path | None) -> None:
     """A run stopped by invalid input: JUnit with the problems, and the step summary (best
     effort: the problems themselves are what the caller reports)."""
-    import contextlib
-
     with contextlib.suppress(OSError):
         if junit_file is not None and not junit_file.is_dir():
             write_text_atomic(junit_file, junit_input_errors(problems))

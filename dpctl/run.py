@@ -11,6 +11,7 @@ from typing import Any, TypeVar
 from dpctl import __version__
 from dpctl.errors import OutputError, Problem
 from dpctl.log.writer import write_log
+from dpctl.paths import output_under
 from dpctl.scenario.loader import load_scenario
 from dpctl.scenario.models import Scenario
 from dpctl.simulate import Trajectory, simulate
@@ -87,15 +88,16 @@ def interruptible(fn: Callable[..., T], *args: Any) -> T:
     return box["value"]
 
 
-def log_path(scenario: Scenario, out_dir: str | Path) -> Path:
-    """Where `run_loaded` writes the log of `scenario` (a sanitised name under out_dir)."""
-    from dpctl.paths import output_under
-
-    return output_under(Path(out_dir), scenario.name, ".mcap")
+def log_path(scenario: Scenario, out_dir: str | Path, log_name: str | None = None) -> Path:
+    """Where `run_loaded` writes the log of `scenario`: ``<log_name or the scenario's
+    name>.mcap`` (sanitised) under out_dir."""
+    return output_under(Path(out_dir), scenario.name if log_name is None else log_name,
+                        ".mcap")
 
 
 def run_loaded(
-    scenario: Scenario, out_dir: str | Path | None = "runs", file: str | None = None
+    scenario: Scenario, out_dir: str | Path | None = "runs", file: str | None = None,
+    log_name: str | None = None,
 ) -> RunResult:
     """Simulate and judge a validated scenario; write its log into `out_dir`.
 
@@ -108,6 +110,8 @@ def run_loaded(
         Folder for ``<scenario name>.mcap``; None writes no log.
     file : str, optional
         The file the scenario came from (reported in the results).
+    log_name : str, optional
+        The log's file name without ``.mcap`` (default: the scenario's name).
 
     Returns
     -------
@@ -122,7 +126,7 @@ def run_loaded(
     verdict = evaluate(scenario, traj.metrics)
     result = RunResult(scenario, file, traj, verdict, None)
     if out_dir is not None:
-        path = log_path(scenario, out_dir)
+        path = log_path(scenario, out_dir, log_name)
         try:
             result.log = write_log(path, traj, verdict)
         except OSError as exc:

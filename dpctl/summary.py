@@ -1,5 +1,5 @@
 """Human summaries shared by `dpctl run` and `dpctl report`: a scenario's set-up in a line,
-a run's metrics in three."""
+a run's metrics in three, and the whole summary of one run (`summary_lines`)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from dpctl import ci
 from dpctl.modes import HOLD_HEADING
 from dpctl.scenario.models import Scenario
 
@@ -93,3 +94,20 @@ def metric_lines(m: dict[str, Any], mark: Callable[[str], str] = lambda key: "")
         f", tau_r {_num(m['peak_tau_r'], '.3g', 'N m')}{mark('peak_tau_r')}"
         + ("" if capped is None else f" | events capped {capped}"),
     ]
+
+
+def summary_lines(result: Any) -> list[str]:
+    """What `dpctl run` prints for one finished run (a `dpctl.run.RunResult`): the set-up,
+    the metrics, a line per criterion, notes, the log, and the verdict."""
+    s = result.scenario
+    v = result.verdict
+    lines = [f"{s.name}  ({result.file or '<inline>'}; {describe(s)})",
+             *metric_lines(result.trajectory.metrics)]
+    for c in v.criteria:
+        lines.append(f"  {'PASS' if c.passed else 'FAIL'} {c.name:<16} {c.message} | "
+                     f"{ci.margin_text(c)}")
+    lines += [f"  note: {n}" for n in v.notes]
+    if result.log is not None:
+        lines.append(f"  log: {result.log}")
+    lines.append(f"{'PASS' if v.passed else 'FAIL'} {s.name} {ci.verdict_margin_text(v)}")
+    return lines

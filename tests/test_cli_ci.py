@@ -4,6 +4,9 @@ and the project's own workflow."""
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -85,16 +88,16 @@ def test_fail_fast_stops_after_the_first_failure(tmp_path: Path, files, capsys) 
 
 def test_internal_error_exits_3_and_is_reported(tmp_path: Path, files, capsys,
                                                 monkeypatch) -> None:
-    import dpctl.run
+    import dpctl.commands.run
 
-    real = dpctl.run.run_loaded
+    real = dpctl.commands.run.run_loaded
 
-    def flaky(scenario, out_dir=None, file=None):
+    def flaky(scenario, out_dir=None, file=None, log_name=None):
         if scenario.name == "fig4":
             raise RuntimeError("kernel exploded")
-        return real(scenario, out_dir, file)
+        return real(scenario, out_dir, file, log_name)
 
-    monkeypatch.setattr(dpctl.run, "run_loaded", flaky)
+    monkeypatch.setattr(dpctl.commands.run, "run_loaded", flaky)
     js, xml = tmp_path / "r.json", tmp_path / "r.xml"
     code = main(["run", str(files["b_ok"]), str(files["c_ok"]), "--no-log", "--quiet",
                  "--json", str(js), "--junit", str(xml)])
@@ -156,12 +159,33 @@ def test_input_problems_are_annotated_on_github(tmp_path: Path, capsys, monkeypa
     col = bad.read_text().splitlines()[line - 1].index("0.5") + 1
     assert main(["validate", str(bad)]) == 2
     cap = capsys.readouterr()
-    assert f"error: {bad}:{line}:{col}: controller.gains.k3: must be > 1" in cap.err
+    # once in the job's log: the annotation, whose message is the whole error line
+    assert "k3" not in cap.err
     assert cap.out.startswith(f"::error file=bad.yaml,line={line},col={col},title=dpctl%3A "
-                              "invalid input::controller.gains.k3: must be > 1")
+                              f"invalid input::{bad}:{line}:{col}: controller.gains.k3: must "
+                              "be > 1")
+    assert cap.out.count("controller.gains.k3") == 1
     assert main(["run", str(bad), "--no-log"]) == 2
     assert "### dpctl: invalid input (1 problem(s))" in summary.read_text()
     assert f"| `bad.yaml:{line}:{col}` | controller.gains.k3 |" in summary.read_text()
+
+
+def test_each_problem_is_printed_once_per_channel(tmp_path: Path, monkeypatch) -> None:
+    """The console script, as a CI job runs it: outside GitHub Actions a problem is an
+    `error:` line on stderr only; under it, an ::error annotation on stdout only (the job's log
+    merges both streams, so either way it shows once)."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(FIG4.replace("k3: 2", "k3: 0.5"))
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GITHUB_")}
+    for github in (False, True):
+        e = {**env, "GITHUB_ACTIONS": "true"} if github else env
+        p = subprocess.run([sys.executable, "-m", "dpctl", "validate", str(bad)], env=e,
+                           capture_output=True, text=True, cwd=tmp_path, timeout=120)
+        assert p.returncode == 2
+        both = p.stdout + p.stderr
+        assert both.count("controller.gains.k3: must be > 1") == 1, (github, both)
+        assert ("::error file=bad.yaml" in p.stdout) is github
+        assert ("error: " in p.stderr) is not github
 
 
 def test_invalid_input_stops_before_anything_runs(tmp_path: Path, files, capsys) -> None:
@@ -175,12 +199,39 @@ def test_invalid_input_stops_before_anything_runs(tmp_path: Path, files, capsys)
     assert "PASS" not in cap.out and "FAIL" not in cap.out
 
 
-def test_duplicate_scenario_names_are_input_errors_at_the_name(tmp_path: Path, capsys) -> None:
-    (tmp_path / "one.yaml").write_text(FIG4)
-    (tmp_path / "two.yaml").write_text(FIG4)
-    assert main(["run", str(tmp_path), "--out", str(tmp_path / "logs")]) == 2
-    assert f"{tmp_path / 'two.yaml'}:{_line_of(FIG4, 'name:')}:7: name: scenario name 'fig4'" \
-        in capsys.readouterr().err
+def test_a_copy_beside_the_original_runs_and_logs_after_its_file(tmp_path: Path,
+                                                                 capsys) -> None:
+    """Two scenarios sharing a name: each log is named after its file, and the JSON and the
+    JUnit tell them apart by file (and log)."""
+    (tmp_path / "fig4.yaml").write_text(FIG4)
+    (tmp_path / "fig4-copy.yaml").write_text(FIG4.replace("k3: 2", "k3: 2.5"))
+    logs, js, xml = tmp_path / "logs", tmp_path / "r.json", tmp_path / "r.xml"
+    assert main(["run", str(tmp_path), "--out", str(logs), "--json", str(js), "--junit",
+                 str(xml), "-q"]) == 0
+    assert sorted(p.name for p in logs.iterdir()) == ["fig4-copy.mcap", "fig4.mcap"]
+    res = json.loads(js.read_text())["results"]
+    assert [r["scenario"] for r in res] == ["fig4", "fig4"]
+    assert {(Path(r["file"]).name, Path(r["log"]).name) for r in res} == {
+        ("fig4.yaml", "fig4.mcap"), ("fig4-copy.yaml", "fig4-copy.mcap")}
+    suites = ET.parse(xml).getroot().findall("testsuite")
+    assert sorted(Path(s.get("file")).name for s in suites) == ["fig4-copy.yaml", "fig4.yaml"]
+    classes = {c.get("classname") for s in suites for c in s.iter("testcase")}
+    assert len(classes) == 2
+    assert main(["report", str(logs), "--out", str(tmp_path / "report"), "--format", "json",
+                 "-q"]) == 0  # the report reads both logs of the same name
+
+
+def test_logs_that_still_collide_are_refused_before_running(tmp_path: Path, capsys) -> None:
+    """Same name and same file stem in two folders: both logs would be logs/fig4.mcap."""
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        (tmp_path / sub / "fig4.yaml").write_text(FIG4)
+    logs = tmp_path / "logs"
+    assert main(["run", str(tmp_path), "--out", str(logs)]) == 2
+    err = capsys.readouterr().err
+    assert f"log of {tmp_path / 'b' / 'fig4.yaml'}: is also the log of " in err
+    assert not logs.exists()
+    assert main(["run", str(tmp_path), "--no-log", "-q"]) == 0  # no logs, no collision
 
 
 def test_workflow_command_escapes_its_values() -> None:

@@ -47,7 +47,14 @@ def _help(capsys, *args: str) -> str:
     (["sweep", str(SWEEP), "--out", "o", "--workers", "0"], "error: --workers must be at least 1"),
     (["sweep", str(SWEEP), "--out", "o", "--backend", "spark"], "'local', 'dask'"),
     (["sweep"], "error: FILE is required"),
-    (["schema", "--which", "nope"], "error: --which got an unknown schema 'nope'"),
+    (["schema", "--which", "nope"], "'nope' is not one of 'scenario', 'dpctl.State', "
+     "'dpctl.ModeSwitch', 'dpctl.SignFlip', 'sweep', 'falsify', 'envelope'"),
+    (["falsify", "f.yaml"], "error: --out is required"),
+    (["falsify", "f.yaml", "--out", "o", "--method", "bogus"], "'bogus' is not one of "
+     "'cmaes', 'random', 'de'"),
+    (["falsify", "f.yaml", "--out", "o", "--minimise"], "no such option: --minimise"),
+    (["envelope", "f.yaml"], "error: --out is required"),
+    (["compare", "a.json"], "error: RESULTS is required"),
 ])
 def test_usage_errors_name_no_file_position(args, expected, capsys, tmp_path,
                                             monkeypatch) -> None:
@@ -82,9 +89,9 @@ def test_file_without_position_is_annotated_without_a_line(capsys, monkeypatch,
     monkeypatch.chdir(tmp_path)
     assert main(["validate", "missing.yaml"]) == 2
     captured = capsys.readouterr()
-    assert "error: missing.yaml: no such file or folder" in captured.err
+    assert "missing.yaml" not in captured.err  # printed once: as the annotation
     assert captured.out.strip() == ("::error file=missing.yaml,title=dpctl%3A invalid input::"
-                                    "no such file or folder")
+                                    "missing.yaml: no such file or folder")
 
 
 def test_help_lists_choices_flags_and_required(capsys) -> None:

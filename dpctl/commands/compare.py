@@ -1,0 +1,56 @@
+"""`dpctl compare`: two `dpctl run --json` results compared, without running anything."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from dpctl import ci
+from dpctl import compare as cmp
+from dpctl.commands.output import echo
+from dpctl.errors import EXIT_FAIL, EXIT_PASS, InputError, Problem
+
+
+def compare(
+    baseline: Annotated[Path, typer.Argument(
+        help="the earlier results (a `dpctl run --json` file)", metavar="BASELINE")],
+    results: Annotated[Path, typer.Argument(
+        help="the new results (a `dpctl run --json` file)", metavar="RESULTS")],
+    tolerance: Annotated[str, typer.Option(
+        "--tolerance", help="how far a normalised margin may fall: 0.05 (or 5%) is 5 % of "
+        "the criterion's limit", metavar="RATE")] = str(cmp.DEFAULT_TOLERANCE),
+) -> None:
+    """Compare two `dpctl run --json` results; exit 1 if a margin regressed.
+
+    Prints, per scenario (matched by name and file), the criteria whose
+    normalised margin changed and the key metrics; scenarios in one file
+    only are listed as new or missing. A regression is a margin that fell
+    by more than --tolerance, or a scenario that passed and now fails.
+    With GITHUB_STEP_SUMMARY set, the table is appended to that file.
+
+    Exit codes: 0 no regression, 1 a regression, 2 invalid input or usage.
+    """
+    problems: list[Problem] = []
+    docs = []
+    tol = None
+    try:
+        tol = cmp.parse_tolerance(tolerance)
+    except InputError as exc:
+        problems += exc.problems
+    for path in (baseline, results):
+        try:
+            docs.append(cmp.load_results(path))
+        except InputError as exc:
+            problems += exc.problems
+    if problems or tol is None:
+        raise InputError(problems)
+    c = cmp.compare(docs[0], docs[1], tol, str(baseline))
+    for line in cmp.lines(c):
+        echo(line)
+    try:
+        ci.append_step_summary(cmp.markdown(c))
+    except OSError as exc:  # the runner's file; the verdict must not depend on it
+        echo(f"warning: cannot append to GITHUB_STEP_SUMMARY: {exc}")
+    raise typer.Exit(EXIT_FAIL if c.regressed else EXIT_PASS)

@@ -1,0 +1,112 @@
+"""What the commands print with: result lines on stdout, problems on stderr (or, under GitHub
+Actions, as workflow commands), colour on a terminal only, a closed pipe ended quietly."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import sys
+from collections.abc import Iterable, Mapping
+from typing import IO, Any
+
+import typer
+
+from dpctl import ci
+from dpctl.errors import EXIT_INTERRUPTED, Problem
+
+#: the process-wide options of `dpctl` (set by its group callback, read by the commands)
+STATE: dict[str, Any] = {"debug": False}
+
+#: signals that end a command like SIGTERM does: temporaries removed, exit 128 + signal number
+TERMINATING = ("SIGTERM", "SIGHUP", "SIGQUIT")
+
+
+def debugging() -> bool:
+    """Whether --debug was given (the commands print tracebacks then)."""
+    return bool(STATE["debug"])
+
+
+def signal_exit_codes() -> set[int]:
+    """The exit codes a terminating signal gives (128 + its number), and Ctrl-C's (130)."""
+    sigs = [getattr(signal, name) for name in TERMINATING if hasattr(signal, name)]
+    return {EXIT_INTERRUPTED, *(128 + sig for sig in sigs)}
+
+
+#: the metavar of a boolean flag: it takes no value, so the help shows none
+FLAG = ""
+
+_VERDICT = re.compile(r"^(\s*)(PASS|FAIL|ERROR)\b")
+_COLOURS = {"PASS": "green", "FAIL": "red", "ERROR": "red"}
+
+
+def use_colour(stream: IO[str], env: Mapping[str, str] | None = None) -> bool:
+    """Colour on a terminal, off when `stream` is not a TTY or NO_COLOR is set (no-color.org)."""
+    env = os.environ if env is None else env
+    if env.get("NO_COLOR"):
+        return False
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
+
+
+def paint(line: str, stream: IO[str]) -> str:
+    """`line` with a leading PASS / FAIL / ERROR in colour when `stream` takes colour."""
+    if not use_colour(stream):
+        return line
+    return _VERDICT.sub(lambda m: m[1] + typer.style(m[2], fg=_COLOURS[m[2]], bold=True), line)
+
+
+def quiet_stream(stream: Any) -> None:
+    """After EPIPE: point the stream's descriptor at /dev/null, so that later writes and the
+    final flush are silent (what Unix tools do: stop printing, finish the job)."""
+    try:
+        fd = stream.fileno()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+
+
+def echo(line: str) -> None:
+    """Print one line of results to stdout (verdict words coloured on a terminal); a closed
+    pipe (`dpctl run ... | head -1`) ends the printing quietly, the command goes on and still
+    writes its files."""
+    try:
+        typer.echo(paint(line, sys.stdout))
+    except BrokenPipeError:
+        quiet_stream(sys.stdout)
+
+
+def err(msg: str) -> None:
+    """Print a line to stderr (a closed pipe is ignored)."""
+    try:
+        typer.echo(msg, err=True)
+    except BrokenPipeError:
+        quiet_stream(sys.stderr)
+
+
+def err_problem(text: str) -> None:
+    """Print `error: text` to stderr (`error:` in red on a terminal)."""
+    label = "error:"
+    if use_colour(sys.stderr):
+        label = typer.style(label, fg="red", bold=True)
+    err(f"{label} {text}")
+
+
+def report_problems(problems: Iterable[Problem], hint: str | None = None) -> None:
+    """Each problem once: an ``error: ...`` line on stderr, or under GitHub Actions
+    (GITHUB_ACTIONS=true) its ``::error`` workflow command on stdout instead, which the job's
+    log shows as the same line (in red, with the same text) and the run's annotations list at
+    the file's line. `hint` (e.g. ``try 'dpctl run --help'``) goes to stderr."""
+    problems = list(problems)
+    if ci.on_github():
+        for line in ci.problem_annotations(problems):
+            echo(line)
+    else:
+        for p in problems:
+            err_problem(str(p))
+    if hint:
+        err(hint)
