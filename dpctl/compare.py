@@ -226,7 +226,8 @@ class ScenarioChange:
         out = []
         if self.old_passed is True and self.new_passed is False:
             out.append("passed in the baseline, fails now")
-        out += [f"{c.name} margin {_pp(c.change)} (tolerance -{_pct(c.tolerance)})"
+        out += [f"{c.name} margin fell {_pp(c.change)[1:]} (more than the tolerance, "
+                f"{_tol(c.tolerance)})"
                 for c in self.criteria if c.change is not None and -c.change > c.tolerance]
         return out
 
@@ -274,7 +275,7 @@ class Comparison:
         what = (f"{len(bad)} of {n} scenario(s) regressed" if bad
                 else f"no regression in {n} scenario(s)")
         return (f"{word} against the baseline {self.baseline}: {what} (tolerance "
-                f"{_pct(self.tolerance)} of each limit; {self.count('new')} new, "
+                f"{_tol(self.tolerance)}; {self.count('new')} new, "
                 f"{self.count('missing')} missing)")
 
     def to_dict(self) -> dict[str, Any]:
@@ -393,11 +394,16 @@ def _pp(v: float | None) -> str:
     return f"{100 * v:+.3g} pp"
 
 
+def _tol(v: float) -> str:
+    """A tolerance in percentage points of the limit: '5 pp'."""
+    return f"{100 * v:.3g} pp"
+
+
 def _num(v: Any) -> str:
     if v is None:
         return "n/a"
     if isinstance(v, float):
-        return f"{v:.4g}"
+        return f"{v:.6g}"
     return str(v)
 
 
@@ -409,8 +415,8 @@ def _metric_text(changes: Iterable[MetricChange]) -> str:
 def lines(c: Comparison) -> list[str]:
     """The terminal table: per scenario the criteria whose margin changed (then, now, change in
     percentage points of the limit), the key metrics that changed, and a headline."""
-    out = [f"against the baseline {c.baseline} (normalised margins, % of each limit; "
-           f"tolerance {_pct(c.tolerance)[1:]}):"]
+    out = [f"against the baseline {c.baseline} (normalised margins in % of each limit, "
+           f"changes in percentage points; tolerance {_tol(c.tolerance)}):"]
     for s in c.scenarios:
         if s.status == "missing":
             out.append(f"  missing  {s.label}: in the baseline, not in this run")

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+import dpctl
 from dpctl.cli import main, paint, use_colour
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -172,3 +173,96 @@ def test_run_colours_verdicts_and_errors_on_a_tty(tmp_path: Path) -> None:
                            capture_output=True, text=True, env={**os.environ, "PYTHONPATH":
                                                                 str(ROOT)}, timeout=120)
     assert "FAIL short" in piped.stdout and "\x1b[" not in piped.stdout + piped.stderr
+
+
+# -- the lazy command group, completion, the way a process ends ----------------------------
+
+def _python(code: str, env: dict | None = None, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=180, env=env, **kw)
+
+
+_LOADED = ("import sys\nfrom dpctl.cli import main\nmain({args!r})\n"
+           "print('LOADED', sorted(m for m in sys.modules if m.startswith('dpctl.commands.')"
+           " or m in ('dpctl.sweep.command', 'dpctl.report.build', 'dpctl.falsify.command',"
+           " 'numba', 'pydantic')))")
+
+
+def test_help_and_run_load_only_what_they_need() -> None:
+    """`dpctl --help` imports no command's module (the table's help lines are listed);
+    `dpctl run` imports its own module and none of sweep's, report's or falsify's."""
+    def loaded(args: list[str]) -> list[str]:
+        p = _python(_LOADED.format(args=args))
+        line = [ln for ln in p.stdout.splitlines() if ln.startswith("LOADED")][-1]
+        return eval(line.removeprefix("LOADED "))  # a printed list of module names
+
+    assert loaded(["--help"]) == ["dpctl.commands.output"]
+    run = loaded(["run", "--help"])
+    assert "dpctl.commands.run" in run and "numba" not in run
+    assert not {"dpctl.sweep.command", "dpctl.report.build", "dpctl.falsify.command",
+                "dpctl.commands.sweep", "dpctl.commands.falsify"} & set(run)
+    assert "dpctl.falsify.command" in loaded(["falsify", "--help"])
+
+
+def test_every_command_of_the_table_builds_with_its_table_help() -> None:
+    from dpctl.cli import COMMANDS, LazyGroup, command
+
+    group = command()
+    assert isinstance(group, LazyGroup)
+    ctx = group.make_context("dpctl", ["--help"], resilient_parsing=True)
+    for name, spec in COMMANDS.items():
+        cmd = group.get_command(ctx, name)
+        assert cmd.name == name
+        assert cmd.help.split("\n")[0].strip() == spec.help, name  # one help line, one place
+        usage = " ".join(cmd.collect_usage_pieces(ctx))
+        assert "{" not in usage and "...}..." not in usage, (name, usage)
+
+
+def _complete(words: str, env_extra: dict | None = None) -> list[str]:
+    env = {**os.environ, "COMP_WORDS": words, "COMP_CWORD": str(len(words.split()) - (
+        0 if words.endswith(" ") else 1)), "_DPCTL_COMPLETE": "complete_bash"}
+    p = subprocess.run([sys.executable, "-m", "dpctl"], env=env, capture_output=True,
+                       text=True, timeout=180)
+    assert p.returncode == 0, p.stderr
+    return p.stdout.split()
+
+
+def test_shell_completion_of_commands_options_and_choices() -> None:
+    """Completion as the script of `dpctl --show-completion bash` asks for it (typer's
+    ``complete_bash`` instruction of click's ``_DPCTL_COMPLETE`` protocol)."""
+    from dpctl.falsify.models import METHODS
+
+    p = subprocess.run([sys.executable, "-m", "dpctl", "--show-completion", "bash"],
+                       capture_output=True, text=True, timeout=180,
+                       env={**os.environ, "_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION": "1"})
+    assert "_DPCTL_COMPLETE=complete_bash" in p.stdout
+    assert _complete("dpctl ru") == ["run"]
+    assert _complete("dpctl co") == ["compare"]
+    assert _complete("dpctl run --basel") == ["--baseline"]
+    assert _complete("dpctl falsify f.yaml --method ") == list(METHODS)
+    assert _complete("dpctl envelope f.yaml --backend ") == ["local", "dask"]
+    assert "falsify" in _complete("dpctl schema --which ")
+    for name in ("validate", "sweep", "report", "cache"):
+        assert _complete(f"dpctl {name} --") , name
+
+
+def test_the_console_script_exits_normally_running_atexit(tmp_path: Path) -> None:
+    """No os._exit: atexit handlers run (dpctl.cache.remove_temporary is one), output is
+    flushed, and the exit code is the command's."""
+    code = ("import atexit, sys\natexit.register(lambda: print('atexit ran', flush=True))\n"
+            "sys.argv = ['dpctl'] + sys.argv[1:]\nfrom dpctl.console import entry\nentry()\n")
+    script = tmp_path / "entry.py"
+    script.write_text(code)
+    ok = subprocess.run([sys.executable, str(script), "--version"], capture_output=True,
+                        text=True, timeout=180)
+    assert ok.returncode == 0 and ok.stdout.splitlines() == [f"dpctl {dpctl.__version__}",
+                                                             "atexit ran"]
+    bad = subprocess.run([sys.executable, str(script), "validate", str(tmp_path / "no.yaml")],
+                         capture_output=True, text=True, timeout=180,
+                         env={k: v for k, v in os.environ.items()
+                              if not k.startswith("GITHUB_")})
+    assert bad.returncode == 2 and "atexit ran" in bad.stdout
+    assert "no such file or folder" in bad.stderr
+    m = subprocess.run([sys.executable, "-m", "dpctl", "--version"], capture_output=True,
+                       text=True, timeout=180)
+    assert m.returncode == 0 and m.stdout.strip() == f"dpctl {dpctl.__version__}"

@@ -13,6 +13,7 @@ from dpctl.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper"
+FIG4 = (PAPER / "fig4.yaml").read_text()
 
 
 def test_paper_scenarios_pass_with_json_and_logs(tmp_path: Path) -> None:
@@ -103,3 +104,28 @@ def test_schema_command_prints_the_scenario_schema(capsys) -> None:
     schema = json.loads(capsys.readouterr().out)
     assert schema["title"] == "Scenario"
     assert "controller" in schema["properties"]
+
+
+@pytest.mark.parametrize("json_of", [lambda out: out, lambda out: out / "."])
+def test_json_at_the_out_folder_is_refused_before_anything_runs(tmp_path: Path, capsys,
+                                                                 json_of) -> None:
+    """`--out X --json X`: the JSON would be the folder of the logs. Refused (exit 2, at
+    --json) before anything is simulated or written."""
+    f = tmp_path / "fig4.yaml"
+    f.write_text(FIG4)
+    out = tmp_path / "X"
+    assert main(["run", str(f), "--out", str(out), "--json", str(json_of(out))]) == 2
+    cap = capsys.readouterr()
+    assert "--json: is the --out folder" in cap.err
+    assert not out.exists() and "PASS" not in cap.out
+
+
+def test_outputs_inside_another_output_file_are_refused(tmp_path: Path, capsys) -> None:
+    f = tmp_path / "fig4.yaml"
+    f.write_text(FIG4)
+    r = tmp_path / "r.json"
+    assert main(["run", str(f), "--out", str(r / "logs"), "--json", str(r)]) == 2
+    assert "--out: lies inside the --json file" in capsys.readouterr().err
+    assert main(["run", str(f), "--no-log", "--json", str(r), "--junit", str(r / "x.xml")]) == 2
+    assert "--junit: lies inside the --json file" in capsys.readouterr().err
+    assert not r.exists()

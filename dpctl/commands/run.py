@@ -95,8 +95,8 @@ def _nested_outputs(files: dict[str, Path], folders: dict[str, Path]) -> list[Pr
         r = res_files[opt]
         for fopt, folder in folders.items():
             if r == folder.resolve():
-                problems.append(Problem(str(p), 1, 1, opt, f"is the {fopt} folder; give a file "
-                                        "outside it or inside it"))
+                problems.append(Problem(str(p), 1, 1, opt, f"is the {fopt} folder; name a file "
+                                        f"of its own, e.g. {folder / 'results.json'}"))
         for other, ro in res_files.items():
             if other != opt and r.is_relative_to(ro) and r != ro:
                 problems.append(Problem(str(p), 1, 1, opt, f"lies inside the {other} file "
