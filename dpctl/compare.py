@@ -237,7 +237,13 @@ class ScenarioChange:
 
     @property
     def label(self) -> str:
-        return f"{self.scenario} ({ci.relpath(self.file or self.baseline_file or '?')})"
+        """'fig7 (scenarios/fig7.yaml)', with the baseline's file when it differs."""
+        now, then = (None if f is None else ci.relpath(f)
+                     for f in (self.file, self.baseline_file))
+        where = now or then or "?"
+        if now is not None and then is not None and now != then:
+            where += f"; baseline {then}"
+        return f"{self.scenario} ({where})"
 
     def to_dict(self) -> dict[str, Any]:
         return {"scenario": self.scenario, "file": self.file,
@@ -407,9 +413,22 @@ def _num(v: Any) -> str:
     return str(v)
 
 
-def _metric_text(changes: Iterable[MetricChange]) -> str:
-    return ", ".join(f"{m.name} {_num(m.old)} -> {_num(m.new)}" for m in changes
-                     if m.old != m.new)
+def _short(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else _num(v)
+
+
+def _metric_lines(changes: Iterable[MetricChange]) -> list[str]:
+    """The key metrics that changed, 'name then -> now', wrapped."""
+    items = [f"{m.name} {_short(m.old)} -> {_short(m.new)}" for m in changes
+             if m.old != m.new]
+    out: list[str] = []
+    line = "    metrics:"
+    for item in items:
+        if len(line) + len(item) > 96 and line.strip() != "metrics:":
+            out.append(line + ",")
+            line = "     "
+        line += f" {item}" if line.endswith(":") or not line.strip() else f", {item}"
+    return [*out, line] if items else []
 
 
 def lines(c: Comparison) -> list[str]:
@@ -434,9 +453,7 @@ def lines(c: Comparison) -> list[str]:
         for k in changed:
             out.append(f"    {k.name:<{w}}  {_pct(k.old):>9} -> {_pct(k.new):>9}  "
                        f"{_pp(k.change):>10}  {k.status}")
-        metrics = _metric_text(s.metrics)
-        if metrics:
-            out.append(f"    metrics: {metrics}")
+        out += _metric_lines(s.metrics)
     for s in c.scenarios:
         for why in s.regressions:
             out.append(f"  REGRESSED {s.label}: {why}")
