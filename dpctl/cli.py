@@ -13,6 +13,7 @@ baseline); 2 invalid input or usage; 3 internal error (rerun with --debug for th
 
 from __future__ import annotations
 
+import gc
 import importlib
 import os
 import signal
@@ -275,7 +276,10 @@ def entry() -> None:
     """The `dpctl` console script: `main`, then a normal interpreter exit with its code.
 
     The exit runs the `atexit` handlers (the removal of a temporary kernel cache among them)
-    and flushes stdout and stderr; a closed pipe ends the output quietly.
+    and flushes stdout and stderr; a closed pipe ends the output quietly. Every output is
+    closed before `main` returns, so the objects alive then are frozen (`gc.freeze`): the
+    interpreter's last garbage collections skip numba's, LLVM's and pydantic's object graphs,
+    which otherwise cost 0.2 to 0.4 s per command (`benchmarks/bench_cli_exit.py`).
     """
     process_defaults()
     code = main()
@@ -286,6 +290,7 @@ def entry() -> None:
             stream.flush()
         except (BrokenPipeError, ValueError):
             quiet_stream(stream)
+    gc.freeze()
     sys.exit(code)
 
 

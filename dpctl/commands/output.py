@@ -12,7 +12,7 @@ from typing import IO, Any
 
 import typer
 
-from dpctl import ci
+from dpctl import github
 from dpctl.errors import EXIT_INTERRUPTED, Problem
 
 #: the process-wide options of `dpctl` (set by its group callback, read by the commands)
@@ -102,8 +102,8 @@ def report_problems(problems: Iterable[Problem], hint: str | None = None) -> Non
     log shows as the same line (in red, with the same text) and the run's annotations list at
     the file's line. `hint` (e.g. ``try 'dpctl run --help'``) goes to stderr."""
     problems = list(problems)
-    if ci.on_github():
-        for line in ci.problem_annotations(problems):
+    if github.on_github():
+        for line in github.problem_annotations(problems):
             echo(line)
     else:
         for p in problems:

@@ -7,18 +7,18 @@ import sys
 import time
 import traceback
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
 from dpctl import ci, compare
+from dpctl.commands.inputs import data_kind, scenario_files
 from dpctl.commands.output import debugging, echo, err, paint
 from dpctl.errors import EXIT_FAIL, EXIT_INTERNAL, EXIT_PASS, InputError, OutputError, Problem
 from dpctl.paths import (
     check_distinct,
     check_output_dir,
     check_output_file,
-    expand_paths,
     resolved,
 )
 from dpctl.prepare import prepare_kernel
@@ -26,20 +26,6 @@ from dpctl.run import log_path, run_loaded
 from dpctl.scenario.loader import parse_yaml_lenient, read_text, scenario_from_parsed
 from dpctl.scenario.models import Scenario
 from dpctl.summary import summary_lines
-
-#: files that are not scenarios, by their top-level key (each run by `dpctl <key>`)
-FILE_KINDS = ("sweep", "falsify", "envelope")
-
-
-def data_kind(data: Any) -> str | None:
-    """'sweep', 'falsify' or 'envelope' for a file's parsed YAML mapping with that top-level
-    key, else None (a scenario)."""
-    return next((k for k in FILE_KINDS if k in data), None) if isinstance(data, dict) else None
-
-
-def scenario_files(paths: list[str]) -> list[Path]:
-    """Scenario and sweep files: as given, folders searched for *.yaml / *.yml, globs."""
-    return expand_paths(paths, ("*.yaml", "*.yml"), "*.yaml or *.yml file")
 
 
 def load_for_run(paths: list[str], quiet: bool) -> list[tuple[Path, Scenario]]:

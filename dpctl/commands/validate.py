@@ -2,31 +2,30 @@
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, cast
 
 import typer
 
+from dpctl.commands.inputs import file_kind, scenario_files
 from dpctl.commands.output import echo
-from dpctl.commands.run import data_kind, scenario_files
 from dpctl.errors import InputError, Problem
-from dpctl.falsify.load import load_envelope, load_falsify
-from dpctl.scenario.loader import load_scenario, parse_yaml_lenient, read_text
-from dpctl.sweep.load import load_sweep
+
+#: how each kind of file is loaded (and so checked): module and function, imported when a
+#: file of that kind is met (falsify's and sweep's models load numpy and more: a folder of
+#: scenarios is checked without them)
+LOADERS = {"sweep": ("dpctl.sweep.load", "load_sweep"),
+           "falsify": ("dpctl.falsify.load", "load_falsify"),
+           "envelope": ("dpctl.falsify.load", "load_envelope"),
+           None: ("dpctl.scenario.loader", "load_scenario")}
 
 
-def file_kind(path: Path) -> str | None:
-    """'sweep', 'falsify' or 'envelope' for a YAML mapping with that top-level key, else None."""
-    try:  # lenient: a sweep file with a duplicate key is still a sweep file
-        data, _, _ = parse_yaml_lenient(read_text(path), str(path))
-    except InputError:
-        return None
-    return data_kind(data)
-
-
-#: how each kind of file is loaded (and so checked)
-LOADERS = {"sweep": load_sweep, "falsify": load_falsify, "envelope": load_envelope,
-           None: load_scenario}
+def loader(kind: str | None) -> Callable[[Path], object]:
+    """The function that loads (and so checks) a file of `kind` (`LOADERS`)."""
+    module, function = LOADERS[kind]
+    return cast(Callable[[Path], object], getattr(importlib.import_module(module), function))
 
 
 def validate(
@@ -43,7 +42,7 @@ def validate(
     n_ok = 0
     for f in files:
         try:
-            LOADERS[file_kind(f)](f)
+            loader(file_kind(f))(f)
             n_ok += 1
         except InputError as exc:
             problems.extend(exc.problems)

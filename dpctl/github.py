@@ -1,0 +1,66 @@
+"""GitHub Actions' workflow commands (``::error file=...,line=...::message``) and the paths
+they name; light enough for the command line's error path, which imports it first."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+from dpctl.errors import Problem
+
+
+def relpath(file: str) -> str:
+    """A path relative to the workspace (what GitHub and GitLab link), when it is inside it."""
+    p = Path(file)
+    root = Path(os.environ.get("GITHUB_WORKSPACE") or os.environ.get("CI_PROJECT_DIR")
+                or os.getcwd())
+    try:
+        return p.resolve().relative_to(root.resolve()).as_posix()
+    except (ValueError, RuntimeError, OSError):  # outside the workspace, or a link loop
+        return p.as_posix()
+
+
+def _esc_data(s: str) -> str:
+    return s.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
+
+
+def _esc_prop(s: str) -> str:
+    return _esc_data(s).replace(":", "%3A").replace(",", "%2C")
+
+
+def workflow_command(kind: str, message: str, file: str | None = None, line: int | None = None,
+                     col: int | None = None, title: str | None = None) -> str:
+    """`::error file=...,line=...,col=...,title=...::message` (values escaped)."""
+    props = []
+    if file is not None:
+        props.append(f"file={_esc_prop(relpath(file))}")
+    if line is not None:
+        props.append(f"line={line}")
+    if col is not None:
+        props.append(f"col={col}")
+    if title is not None:
+        props.append(f"title={_esc_prop(title)}")
+    return f"::{kind} {','.join(props)}::{_esc_data(message)}" if props else \
+        f"::{kind}::{_esc_data(message)}"
+
+
+def problem_annotations(problems: Iterable[Problem]) -> list[str]:
+    """::error lines for input problems; only a problem in a file names it (and its line only
+    when it has one): a command-line problem is an annotation of the run, not of a file. The
+    message is the whole ``error:`` line (``file:line:col: field: message``): under GitHub
+    Actions it is printed instead of that line, and the job's log shows its message."""
+    out = []
+    for p in problems:
+        if p.file is None:
+            out.append(workflow_command("error", str(p), title="dpctl: invalid usage"))
+            continue
+        line, col = (p.line, p.col) if p.positioned else (None, None)
+        out.append(workflow_command("error", str(p), p.file, line, col,
+                                    title="dpctl: invalid input"))
+    return out
+
+
+def on_github(env: Mapping[str, str] | None = None) -> bool:
+    env = os.environ if env is None else env
+    return env.get("GITHUB_ACTIONS", "").lower() == "true"
