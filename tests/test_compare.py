@@ -170,3 +170,21 @@ def test_a_bad_baseline_stops_the_run_before_it_simulates(tmp_path: Path, capsys
                  "--json", str(bad)]) == 2
     assert "is the input file" in capsys.readouterr().err
     assert bad.read_text() == "[]"
+
+
+def test_non_finite_margins_compare_without_error(tmp_path: Path) -> None:
+    """`dpctl run --json` writes Infinity/NaN for margins without a finite value; a fall to
+    -inf is a regression, equal infinities are no change, NaN is not comparable."""
+    inf = float("inf")
+    old = _doc(("a", "a.yaml", True, {"x": inf, "y": 0.5, "z": float("nan"), "w": inf}))
+    new = _doc(("a", "a.yaml", True, {"x": inf, "y": -inf, "z": 0.2, "w": 0.3}))
+    for doc, name in ((old, "old.json"), (new, "new.json")):
+        (tmp_path / name).write_text(json.dumps(doc))  # Infinity, NaN as Python writes them
+    c = compare.compare(compare.load_results(tmp_path / "old.json"),
+                        compare.load_results(tmp_path / "new.json"), 0.05)
+    by = {k.name: k for k in c.scenarios[0].criteria}
+    assert by["x"].status == "same" and by["x"].change == 0.0
+    assert by["y"].status == "REGRESSED" and by["y"].change == -inf
+    assert by["z"].change is None and by["z"].status == "changed"
+    assert by["w"].status == "REGRESSED"  # from unlimited headroom to 30 %
+    assert "-inf pp" in "\n".join(compare.lines(c))

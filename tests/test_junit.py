@@ -219,3 +219,28 @@ def test_the_schema_rejects_what_jenkins_rejects(tmp_path: Path) -> None:
                    '</testsuites>')
     with pytest.raises(xmlschema.XMLSchemaValidationError):
         xmlschema.XMLSchema(ROOT / "tests" / "junit" / "junit-10.xsd").validate(str(old))
+
+
+def test_a_baseline_regression_is_a_failed_baseline_case_and_valid(tmp_path: Path) -> None:
+    """--baseline adds a `baseline` test case per suite (failed on a regression) and the
+    comparison's properties; the document stays valid against junit-10.xsd."""
+    f = tmp_path / "fig4.yaml"
+    f.write_text(FIG4)
+    base, xml = tmp_path / "base.json", tmp_path / "r.xml"
+    assert main(["run", str(f), "--no-log", "--json", str(base), "-q"]) == 0
+    assert "k1: 0.2," in FIG4
+    f.write_text(FIG4.replace("k1: 0.2,", "k1: 0.1,"))
+    code = main(["run", str(f), "--no-log", "--junit", str(xml), "--baseline", str(base),
+                 "--tolerance", "0", "-q"])
+    assert_valid_junit(xml)
+    (suite,) = ET.parse(xml).getroot().findall("testsuite")
+    props = {p.get("name"): p.get("value") for p in suite.iter("property")}
+    case = next(c for c in suite.iter("testcase") if c.get("name") == "baseline")
+    regressed = props["baseline_regressed"] == "true"
+    assert code == (1 if regressed else 0)
+    assert (case.find("failure") is not None) is regressed
+    assert int(suite.get("failures")) == int(regressed)
+    changes = {k.removeprefix("margin_change_"): float(v) for k, v in props.items()
+               if k.startswith("margin_change_")}
+    assert regressed == any(v < 0 for v in changes.values())  # tolerance 0: any drop
+    assert regressed and changes  # halving k1 slows fig4's entry: a drop
