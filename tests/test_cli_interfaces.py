@@ -100,9 +100,24 @@ def test_help_lists_choices_flags_and_required(capsys) -> None:
     assert "<local|dask>" in sweep
     assert "required, except with --emit-scenario" in sweep
     assert "* " in sweep and "FILE" in sweep  # the required argument is starred
-    for cmd in ("run", "sweep", "validate", "report", "schema"):
+    from dpctl.cli import COMMANDS
+    from dpctl.falsify.models import METHODS
+    from dpctl.schemas import all_schemas
+
+    for cmd in COMMANDS:  # one style: metavars (DIR, N, FILE, PATH..., URL, SEED), no types
         text = _help(capsys, cmd)
-        assert "<bool>" not in text and "list[str]" not in text, cmd
+        for typed in ("<bool>", "list[str]", "<path>", "<int>", "<str>", "{PATH", "{FILE"):
+            assert typed not in text, (cmd, typed)
+    for cmd in ("falsify", "envelope"):
+        text = _help(capsys, cmd)
+        out = next(ln for ln in text.splitlines() if "--out " in ln and "DIR" in ln)
+        assert "*" in out and "DIR" in out and "[required]" in out, out
+        assert "<local|dask>" in text and "URL" in text and "--minimise" not in text
+    falsify = _help(capsys, "falsify")
+    assert f"<{'|'.join(METHODS)}>" in falsify and "SEED" in falsify
+    which = " ".join(_help(capsys, "schema").split())
+    for name in all_schemas():
+        assert name.removesuffix(".schema.json") in which, name
     run = _help(capsys, "run")
     assert "--fail-fast" in run and "--no-fail-fast" not in run
     assert "--install-completion" in _help(capsys)
