@@ -283,8 +283,6 @@ def entry() -> None:
     """
     process_defaults()
     code = main()
-    if "dpctl.native" in sys.modules:  # a kernel build this process started and left running
-        sys.modules["dpctl.native"].stop_builds()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -6,8 +6,7 @@ from typing import Annotated
 
 import typer
 
-from dpctl import native
-from dpctl.cache import KERNEL_SUBDIR, cache_size, clear, format_bytes, location
+from dpctl.cache import clear_cache, describe, format_bytes
 
 
 def cache(
@@ -19,19 +18,10 @@ def cache(
 
     The folder is the user's cache folder (e.g. ~/.cache/dpctl/kernel on Linux) or
     $DPCTL_CACHE_DIR/kernel. --clear deletes only the kernel's files there: numba's cache
-    (*.nbi, *.nbc) and the native modules (native/dpctl_kernel_*).
+    (*.nbi, *.nbc) and what earlier versions of dpctl left (native modules, build folders).
     """
-    loc = location()
-    folder = loc.root / KERNEL_SUBDIR
-    origin = "from $DPCTL_CACHE_DIR" if loc.source != "default" else (
-        "the default; set DPCTL_CACHE_DIR to move it")
-    typer.echo(f"kernel cache: {folder}  ({origin})")
-    if loc.problem is not None:
-        typer.echo(f"  not usable: {loc.problem}; runs compile into a temporary folder")
+    for line in describe(sizes=not clear_):
+        typer.echo(line)
     if clear_:
-        n, size = clear(folder)
+        n, size = clear_cache()
         typer.echo(f"cleared: {n} file(s), {format_bytes(size)}")
-    else:
-        n, size = cache_size(folder)
-        typer.echo(f"size: {format_bytes(size)} in {n} file(s)" if n else "empty")
-        typer.echo(f"kernel: {native.status()}")
