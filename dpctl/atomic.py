@@ -1,8 +1,10 @@
-"""Write-then-rename, so that no reader ever sees a half-written file under its final name."""
+"""Write-then-rename, so that no reader ever sees a half-written file under its final name; the
+OS file lock that keeps a second writer out of a folder; what a full disk looks like."""
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import secrets
 from collections.abc import Iterator
@@ -30,3 +32,42 @@ def write_text_atomic(final: str | Path, text: str) -> Path:
         tmp.write_text(text, encoding="utf-8")
     return Path(final)
 
+
+
+#: errno values meaning "the disk (or this process's share of it) is full"
+NO_SPACE_ERRNOS = frozenset(getattr(errno, n) for n in ("ENOSPC", "EDQUOT", "EFBIG")
+                             if hasattr(errno, n))
+
+
+def is_no_space(exc: BaseException) -> bool:
+    """True for an OSError saying the disk, a quota or the file-size limit is full."""
+    return isinstance(exc, OSError) and exc.errno in NO_SPACE_ERRNOS
+
+
+class LockedError(Exception):
+    """Another process holds the lock (`exclusive_lock`)."""
+
+
+@contextlib.contextmanager
+def exclusive_lock(path: str | Path) -> Iterator[None]:
+    """Hold an OS file lock (``fcntl.flock``, exclusive, not waiting) on `path` for the block.
+
+    The lock file is created if need be and never removed (removing it would let a process
+    that opened the old file and one that created a new one both hold "the" lock). The lock
+    goes with the process: a killed holder releases it. Raises `LockedError` at once when another
+    process holds it. Where ``fcntl`` does not exist (Windows) the block runs unlocked.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise LockedError(str(path)) from None
+        yield
+    finally:
+        os.close(fd)  # releases the lock

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import distributed  # in the test extra: a missing Dask fails, it does not skip
+import pytest
 
 from dpctl.cli import main
 from dpctl.sweep.engine import run_sweep
@@ -98,3 +99,98 @@ def test_dask_errors_are_input_errors(tmp_path: Path, capsys, monkeypatch) -> No
                  "--address", "tcp://127.0.0.1:1", "--quiet"])
     assert code == 2
     assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+
+
+class _NotDask:
+    """A TCP server on 127.0.0.1 that is not a Dask scheduler: it answers every connection
+    with `reply` (None: echoes what it gets), then keeps the connection open and silent."""
+
+    def __init__(self, reply: bytes | None):
+        import socketserver
+        import threading
+
+        class Handler(socketserver.BaseRequestHandler):
+            def handle(self) -> None:
+                try:
+                    if reply is None:
+                        while data := self.request.recv(4096):
+                            self.request.sendall(data)
+                        return
+                    self.request.sendall(reply)
+                    self.request.recv(1 << 20)  # until the client gives up
+                except OSError:
+                    pass
+
+        self.server = socketserver.ThreadingTCPServer(("127.0.0.1", 0), Handler)
+        self.server.daemon_threads = True
+        self.address = f"tcp://127.0.0.1:{self.server.server_address[1]}"
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+@pytest.mark.parametrize("reply", [
+    b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n",  # Dask read 3.07 EiB from this
+    b"\xff" * 64, None, b""], ids=["http", "ff", "echo", "silent"])
+def test_address_of_a_server_that_is_not_dask_is_exit_2_quickly(tmp_path: Path, capsys,
+                                                                monkeypatch, reply) -> None:
+    import time
+
+    monkeypatch.setenv("DPCTL_DASK_TIMEOUT", "2s")
+    f = tmp_path / "dask.yaml"
+    f.write_text(SWEEP)
+    server = _NotDask(reply)
+    try:
+        t0 = time.monotonic()
+        code = main(["sweep", str(f), "--out", str(tmp_path / "o"), "--backend", "dask",
+                     "--address", server.address, "--quiet"])
+        seconds = time.monotonic() - t0
+    finally:
+        server.close()
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert f"--address {server.address} " in err and "Traceback" not in err
+    assert ("did not answer as a Dask scheduler" in err
+            or "cannot reach the Dask scheduler" in err), err
+    assert seconds < 15 and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(("content", "says"), [
+    (None, "does not exist"), ("{}", "holds no scheduler address"),
+    ('{"address": 5}', "holds no scheduler address"), ("[1, 2]", "holds no scheduler address"),
+    ("secret-token-123\n", "is not readable JSON"), (b"\x89PNG\x00\xff", "is not readable JSON"),
+])
+def test_a_bad_scheduler_file_is_exit_2_at_once(tmp_path: Path, capsys, content, says) -> None:
+    import time
+
+    f = tmp_path / "dask.yaml"
+    f.write_text(SWEEP)
+    sched = tmp_path / "scheduler.json"
+    if isinstance(content, bytes):
+        sched.write_bytes(content)
+    elif content is not None:
+        sched.write_text(content)
+    t0 = time.monotonic()
+    code = main(["sweep", str(f), "--out", str(tmp_path / "o"), "--backend", "dask",
+                 "--scheduler-file", str(sched), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"{sched}: --scheduler-file: {says}" in err, err
+    assert "secret-token" not in err and "PNG" not in err and "Traceback" not in err
+    assert time.monotonic() - t0 < 10 and not (tmp_path / "o").exists()
+
+
+def test_a_scheduler_file_of_a_dead_scheduler_is_exit_2(tmp_path: Path, capsys,
+                                                        monkeypatch) -> None:
+    import json
+
+    monkeypatch.setenv("DPCTL_DASK_TIMEOUT", "1s")
+    f = tmp_path / "dask.yaml"
+    f.write_text(SWEEP)
+    sched = tmp_path / "scheduler.json"
+    sched.write_text(json.dumps({"address": f"tcp://127.0.0.1:{_free_port()}"}))
+    code = main(["sweep", str(f), "--out", str(tmp_path / "o"), "--backend", "dask",
+                 "--scheduler-file", str(sched), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "cannot reach the Dask scheduler" in err, err

@@ -96,11 +96,55 @@ def _worker_init(main_pid: int) -> None:
     threading.Thread(target=_watch_parent, args=(main_pid, os.getppid()), daemon=True).start()
 
 
+#: environment variables of the sweep backends: the worker start method, the Dask timeout
+START_METHOD_ENV = "DPCTL_SWEEP_START_METHOD"
+DASK_TIMEOUT_ENV = "DPCTL_DASK_TIMEOUT"
+DASK_TIMEOUT_DEFAULT_S = 20.0
+
+
+def check_environment() -> None:
+    """The sweep's environment variables, checked before anything is written (exit 2)."""
+    import multiprocessing as mp
+
+    problems = []
+    method = os.environ.get(START_METHOD_ENV)
+    choices = mp.get_all_start_methods()
+    if method is not None and method not in choices:
+        problems.append(Problem.usage(START_METHOD_ENV, (
+            f"(environment variable) = {method[:40]!r} is not a process start method here; "
+            f"choose {', '.join(choices)}, or unset it")))
+    try:
+        dask_timeout_s()
+    except ValueError as exc:
+        problems.append(Problem.usage(DASK_TIMEOUT_ENV, f"(environment variable) {exc}"))
+    if problems:
+        raise InputError(problems)
+
+
+def dask_timeout_s() -> float:
+    """DPCTL_DASK_TIMEOUT in seconds ("20", "20s", "1.5min"; default 20 s); ValueError."""
+    raw = os.environ.get(DASK_TIMEOUT_ENV)
+    if raw is None:
+        return DASK_TIMEOUT_DEFAULT_S
+    text = raw.strip().lower()
+    scale = {"ms": 1e-3, "s": 1.0, "min": 60.0, "m": 60.0}
+    unit = next((u for u in ("ms", "min", "s", "m") if text.endswith(u)), "")
+    try:
+        value = float(text[:len(text) - len(unit)]) * scale.get(unit, 1.0)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value <= 3600:
+        raise ValueError(f"= {raw[:40]!r} is not a timeout; give seconds in (0, 3600], e.g. "
+                         "20 or 20s, or unset it")
+    return value
+
+
 def mp_context() -> Any:
     """forkserver with the kernel preloaded (workers start warm, fork-safe); spawn elsewhere."""
     import multiprocessing as mp
 
-    method = os.environ.get("DPCTL_SWEEP_START_METHOD")
+    check_environment()
+    method = os.environ.get(START_METHOD_ENV)
     if method is None:
         method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
     ctx = mp.get_context(method)
@@ -194,8 +238,68 @@ def _sigint_deferred() -> Iterator[None]:
         raise KeyboardInterrupt
 
 
+#: the largest scheduler file read (Dask's own are a few hundred bytes)
+MAX_SCHEDULER_FILE_BYTES = 1 << 20
+
+
+def scheduler_file_address(path: str) -> str:
+    """The scheduler address a Dask scheduler file holds, checked before any connection: the
+    file exists, is JSON and holds ``{"address": "tcp://..."}`` (InputError otherwise; the
+    file's content is not echoed)."""
+    import json
+    from pathlib import Path
+
+    p = Path(path)
+    opt = "--scheduler-file"
+    if not p.is_file():
+        why = ("is a folder; give the scheduler file" if p.is_dir() else
+               "does not exist (start the scheduler with --scheduler-file first, or give "
+               "--address)")
+        raise InputError([Problem.in_file(path, why, opt)])
+    try:
+        if p.stat().st_size > MAX_SCHEDULER_FILE_BYTES:
+            raise ValueError(f"is {p.stat().st_size:,} bytes, not a Dask scheduler file")
+        data = json.loads(p.read_bytes())
+    except (OSError, ValueError) as exc:
+        why = str(exc) if str(exc).startswith("is ") else (
+            "is not readable JSON, so not a Dask scheduler file")
+        raise InputError([Problem.in_file(path, why, opt)]) from None
+    address = data.get("address") if isinstance(data, dict) else None
+    if not isinstance(address, str) or "://" not in address:
+        raise InputError([Problem.in_file(path, (
+            'holds no scheduler address (a Dask scheduler file is a JSON object with '
+            '"address": "tcp://host:port"); give the file the scheduler wrote'), opt)])
+    return address
+
+
+def _connect(make: Callable[[], Any], deadline_s: float) -> Any:
+    """`make()` (a Client) in a thread, given up after `deadline_s`: a server that accepts the
+    connection and then says nothing would otherwise hold Dask's handshake without end."""
+    box: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            box["client"] = make()
+        except BaseException as exc:  # handed to the caller's thread
+            box["error"] = exc
+
+    th = threading.Thread(target=target, name="dpctl-dask-connect", daemon=True)
+    th.start()
+    th.join(deadline_s)
+    if th.is_alive():
+        raise TimeoutError(f"no answer within {deadline_s:g} s")
+    if "error" in box:
+        raise box["error"]
+    return box["client"]
+
+
 def dask_client(address: str | None, scheduler_file: str | None, workers: int) -> tuple[Any, Any]:
-    """A distributed Client (and the LocalCluster it started, if no address was given)."""
+    """A distributed Client (and the LocalCluster it started, if no address was given).
+
+    The scheduler must answer within DPCTL_DASK_TIMEOUT (20 s): anything else at the address
+    (nothing listening, a server that is not a Dask scheduler, one that says nothing) is an
+    InputError naming the address, before anything is written.
+    """
     try:
         import distributed
     except ImportError:
@@ -204,19 +308,32 @@ def dask_client(address: str | None, scheduler_file: str | None, workers: int) -
     if address and scheduler_file:
         raise InputError([Problem.usage("--address", "and --scheduler-file exclude each "
                                         "other; give one")])
-    timeout = os.environ.get("DPCTL_DASK_TIMEOUT", "20s")
     try:
-        if address:
-            return distributed.Client(address, timeout=timeout), None
-        if scheduler_file:
-            return distributed.Client(scheduler_file=scheduler_file, timeout=timeout), None
-    except (OSError, TimeoutError, ValueError) as exc:
-        opt, what = ("--address", address) if address else ("--scheduler-file", scheduler_file)
+        timeout_s = dask_timeout_s()
+    except ValueError as exc:
+        raise InputError([Problem.usage(DASK_TIMEOUT_ENV, f"(environment variable) {exc}")]
+                         ) from None
+    if scheduler_file:
+        target, opt = scheduler_file_address(scheduler_file), "--scheduler-file"
+        what = f"{scheduler_file} (scheduler {target[:200]})"
+    elif address:
+        target, opt, what = address, "--address", address[:200]
+    else:
+        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                           processes=True, dashboard_address=None)
+        return distributed.Client(cluster), cluster
+    try:
+        client = _connect(lambda: distributed.Client(target, timeout=f"{timeout_s}s"),
+                          timeout_s + 5)
+    except (OSError, TimeoutError) as exc:
         raise InputError([Problem.usage(opt, f"{what} is unreachable: cannot reach the Dask "
-                                        f"scheduler ({exc})")]) from None
-    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
-    return distributed.Client(cluster), cluster
+                                        f"scheduler ({str(exc)[:200]})")]) from None
+    except Exception as exc:  # the server answered, not as a Dask scheduler does
+        raise InputError([Problem.usage(opt, (
+            f"{what} did not answer as a Dask scheduler ({type(exc).__name__} in Dask's "
+            "handshake); check the address and port (the scheduler's, e.g. tcp://host:8786)"))]
+                         ) from None
+    return client, None
 
 
 def _warm_dask_worker() -> None:

@@ -73,7 +73,10 @@ def sweep_command(
         return EXIT_PASS
     out = required_out(out)
 
+    from dpctl.sweep.backends import check_environment
     from dpctl.sweep.engine import run_sweep
+
+    check_environment()  # before the kernel is prepared or anything is written
 
     if backend == "local" or (address is None and scheduler_file is None):
         # after validation, before workers on this machine start (they load what it built)

@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from dpctl import __version__
-from dpctl.errors import InputError, Problem
+from dpctl.atomic import is_no_space
+from dpctl.errors import InputError, OutputError, Problem
 from dpctl.paths import output_under
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.backends import (
@@ -36,6 +37,7 @@ from dpctl.sweep.backends import (
     Result,
     RowsTask,
     Task,
+    check_environment,
     dask_client,
     default_workers,
     run_dask,
@@ -59,6 +61,8 @@ from dpctl.sweep.store import (
 
 META = "sweep.json"
 DEFINITION = "sweep.yaml"
+#: the lock file a running sweep holds (``fcntl.flock``) for as long as it writes into OUT
+LOCK = ".dpctl-sweep.lock"
 MAX_CHUNK = 200
 
 
@@ -147,9 +151,7 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
     unusable = check_output_dir(out, "--out")
     if unusable:
         raise InputError(unusable)
-    if out.exists() and any(out.iterdir()):
-        raise InputError([Problem.usage("--out", f"{out} is not empty and holds no sweep;"
-                                  " choose a new or empty folder")])
+    _refuse_foreign_folder(out)
     cs = chunk_size or chunk_size_for(len(sweep.rows), workers)
     import yaml
 
@@ -166,6 +168,46 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
     }
     write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n")
     return cs
+
+
+def _refuse_foreign_folder(out: Path) -> None:
+    """A folder holding anything but a sweep (or the lock file of one) is not ours to fill."""
+    if out.is_dir() and not (out / META).exists() and any(
+            p.name != LOCK for p in out.iterdir()):
+        raise InputError([Problem.usage("--out", f"{out} is not empty and holds no sweep;"
+                                  " choose a new or empty folder")])
+
+
+@contextlib.contextmanager
+def _locked_out(out: Path) -> Iterator[None]:
+    """Hold OUT's lock file for the whole sweep: a second sweep into OUT (resumed or not)
+    stops at once instead of mixing its rows into this one's table."""
+    from dpctl.atomic import LockedError, exclusive_lock
+    from dpctl.paths import check_output_dir
+
+    unusable = check_output_dir(out, "--out")
+    if unusable:
+        raise InputError(unusable)
+    _refuse_foreign_folder(out)  # before anything is created in a folder that is not ours
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        with exclusive_lock(out / LOCK):
+            yield
+    except LockedError:  # raised only by taking the lock, before the block runs
+        raise InputError([Problem.usage("--out", (
+            f"{out}: another dpctl sweep is writing there (it holds {out / LOCK}); wait for "
+            "it to finish, or choose another --out"))]) from None
+
+
+def _no_space(out: Path, exc: OSError) -> OutputError:
+    """The error of a sweep that ran out of disk space: what was kept, how to go on."""
+    chunks = out / "chunks"
+    n = len(list(chunks.glob("chunk-*.parquet"))) if chunks.is_dir() else 0
+    where = exc.filename or out
+    return OutputError([Problem.in_file(str(out), (
+        f"cannot write {where}: {exc.strerror or exc} (the disk, a quota or the file-size "
+        f"limit is full); the {n} finished chunk{'s' if n != 1 else ''} {'are' if n != 1 else 'is'}"
+        f" kept: free some space, then rerun the same command with --resume"), "--out")])
 
 
 def chunk_passes(path: Path, schema: Any, sweep: Sweep, lo: int, n_rows: int) -> int | None:
@@ -248,15 +290,22 @@ def run_sweep(
     if backend not in ("local", "dask"):
         raise InputError([Problem.usage("--backend", f"got an unknown backend '{backend}'; "
                                   "choose local or dask")])
+    check_environment()
     t0 = time.perf_counter()
     own_client = cluster = None
     if backend == "dask" and client is None:
         own_client, cluster = dask_client(address, scheduler_file, n_workers)
         client = own_client
     try:
-        cs = _prepare_out(sweep, out, resume, chunk_size, n_workers)
-        return _run_prepared(sweep, out, cs, n_workers, backend, client, log_failures,
-                             progress, worst, stream, t0)
+        with _locked_out(out):
+            try:
+                cs = _prepare_out(sweep, out, resume, chunk_size, n_workers)
+                return _run_prepared(sweep, out, cs, n_workers, backend, client, log_failures,
+                                     progress, worst, stream, t0)
+            except OSError as exc:
+                if is_no_space(exc):
+                    raise _no_space(out, exc) from None
+                raise
     finally:
         if own_client is not None:
             with contextlib.suppress(Exception):
