@@ -9,7 +9,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from hostile.tools import files_under
+from hostile.tools import dpctl, files_under
 
 from dpctl.cli import main
 from dpctl.sweep.store import tables_equal
@@ -136,3 +136,50 @@ def test_summary_names_the_workers_used(tmp_path: Path, capsys) -> None:
                  "--workers", "64", "--chunk-size", "4"])
     out = capsys.readouterr().out
     assert code in (0, 1) and "1 worker;" in out and "64 worker" not in out
+
+
+def _many_rows(done: Path, n: int) -> None:
+    """Replace results.parquet by a small file of `n` rows (the first row repeated, its
+    scenario JSON shortened: it compresses to almost nothing), schema and metadata kept."""
+    table = pq.read_table(done / "results.parquet")
+    block = table.take(pa.array([0] * min(n, 100_000), pa.int64()))
+    i = block.column_names.index("scenario_json")
+    block = block.set_column(i, block.schema.field(i), pa.array(["{}"] * block.num_rows))
+    with pq.ParquetWriter(done / "results.parquet", table.schema, compression="zstd") as w:
+        for lo in range(0, n, block.num_rows):
+            w.write_table(block.slice(0, min(block.num_rows, n - lo)))
+
+
+@pytest.mark.parametrize("n", [6_000_000, 5_000])
+def test_report_refuses_a_table_of_more_rows_than_its_sweep_before_reading_it(
+        done: Path, tmp_path: Path, n: int) -> None:
+    """A few MB of Parquet holding millions of rows (2.6 GB of memory, then 'realloc failed'):
+    refused from the footer, in bounded memory."""
+    _many_rows(done, n)
+    assert (done / "results.parquet").stat().st_size < 8e6
+    four_gib = 4 << 30
+
+    def cap() -> None:
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_AS, (four_gib, four_gib))
+    r = dpctl("report", str(done), "--out", str(tmp_path / "r"), "--format", "json",
+              cwd=tmp_path, timeout=120, preexec=cap)
+    assert r.code == 2, r.err
+    rows = f"{n:,} rows"
+    assert f"results.parquet: holds {rows}" in r.err and "Traceback" not in r.err, r.err
+    assert "realloc" not in r.err and not (tmp_path / "r").exists()
+
+
+def test_resume_recomputes_a_chunk_whose_footer_claims_too_much(done: Path, capsys) -> None:
+    before = pq.read_table(done / "results.parquet")
+    chunk = done / "chunks" / "chunk-000000.parquet"
+    t = pq.read_table(chunk)
+    huge = pa.array(["x" * (3 << 20)] * t.num_rows, pa.string())  # 3 MiB names
+    t = t.set_column(t.column_names.index("name"), "name", huge)
+    pq.write_table(t.replace_schema_metadata(pq.read_schema(chunk).metadata), chunk)
+    (done / "results.parquet").unlink()
+    code = main(["sweep", str(done / "sweep.yaml"), "--out", str(done), "--resume", "-q"])
+    capsys.readouterr()
+    assert code in (0, 1)
+    assert tables_equal(pq.read_table(done / "results.parquet"), before)

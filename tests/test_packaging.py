@@ -45,7 +45,7 @@ def test_runtime_dependencies_are_what_the_package_imports() -> None:
     # the optional Dask backend and pandas (the API's DataFrames) are imported lazily;
     # everything else a run needs is a dependency
     assert imported - runtime <= {"dask", "distributed", "pandas"}
-    assert "scipy" not in runtime and "scipy" not in imported
+    assert "scipy" in runtime and "scipy" in imported  # the sweep's confidence intervals
     assert "cma" in runtime
 
 

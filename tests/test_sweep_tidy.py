@@ -93,7 +93,12 @@ def test_units_and_base_parameters(out: Path) -> None:
     assert unit["eps_after_entry_m"] == "m" and unit["t_entry_s"] == "s"
     assert unit["peak_tau_r"] == "N m" and unit["peak_tau_u_cmd"] == "N"
     assert unit["max_current_speed_mps"] == "m/s" and unit["current__direction_deg"] == "deg"
-    assert unit["initial__psi_deg"] == "deg" and unit["initial__x"] == ""
+    assert unit["initial__psi_deg"] == "deg" and unit["initial__x"] == "m"
+    assert unit["initial__y"] == "m" and unit["controller__knows_current"] == ""
+    for f in schema:  # every column says its unit ('' for none) and what it holds
+        assert set(f.metadata or {}) >= {b"unit", b"description"}, f.name
+        assert f.metadata[b"description"].strip(), f.name
+    assert b"initial x position" in schema.field("initial__x").metadata[b"description"]
     assert unit["time_in_mode_s_1"] == "s" and unit["switches"] == ""
     assert b"description" in schema.field("eps_after_entry_m").metadata
     base = base_parameters(out)

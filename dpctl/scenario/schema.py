@@ -88,6 +88,31 @@ def _tail_unit(description: str) -> str | None:
     return None
 
 
+def field_doc(path: str) -> tuple[str | None, str | None]:
+    """The unit and description of a scenario field by its dotted path
+    (``initial.x`` -> ``('m', 'initial x position, m')``); (None, None) for a path that names
+    no field of `Scenario` (an element of a list, a key of a free mapping)."""
+    import typing
+
+    from pydantic import BaseModel
+
+    model: Any = Scenario
+    info = None
+    for part in path.split("."):
+        fields = getattr(model, "model_fields", None)
+        if fields is None or part not in fields:
+            return None, None
+        info = fields[part]
+        nested = [t for t in (info.annotation, *typing.get_args(info.annotation))
+                  if isinstance(t, type) and issubclass(t, BaseModel)]
+        model = nested[0] if nested else None
+    if info is None:
+        return None, None
+    desc = info.description
+    name = path.rsplit(".", 1)[-1]
+    return _unit(name) or (_tail_unit(desc) if desc else None), desc
+
+
 def _head(description: str) -> str:
     """The description's first clause without its unit and trailing remarks."""
     d = description.strip()

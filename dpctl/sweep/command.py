@@ -26,8 +26,9 @@ def parse_rate(text: str | None) -> float | None:
     return v
 
 
-def _num(v: Any, fmt: str = ".4g") -> str:
-    return "n/a" if v is None else f"{v:{fmt}}"
+def _qty(v: Any, unit: str, fmt: str = ".4g", missing: str = "n/a") -> str:
+    """``0.1234 m``; `missing` (no unit after it) for a value the row does not have."""
+    return missing if v is None else f"{v:{fmt}} {unit}"
 
 
 def worst_lines(recs: list[dict[str, Any]], axes: list[str], replay_dir: Path,
@@ -35,15 +36,18 @@ def worst_lines(recs: list[dict[str, Any]], axes: list[str], replay_dir: Path,
     """The summary lines of the worst rows (`recs`: table rows; `meta`: the table's
     ``dpctl.sweep`` metadata)."""
     from dpctl.sweep.columns import axis_label, record_axis_value
+    from dpctl.sweep.report import eps_text
 
     lines = []
     for r in recs:
         vals = " ".join(f"{a}={axis_label(record_axis_value(r, a, meta))}" for a in axes)
         what = ("failed: " + ", ".join(r["failed"])) if r["failed"] else "passed"
         lines.append(f"  {'PASS' if r['passed'] else 'FAIL'} {r['name']}  {vals}")
-        lines.append(f"       {what} | eps {_num(r['eps_after_entry_m'])} m (limit "
-                     f"{r['eps_limit_m']:g}) | entry {_num(r['t_entry_s'], '.3f')} s | final "
-                     f"error {_num(r['final_error_m'])} m")
+        eps = eps_text(r)
+        limit = f"({'' if eps.startswith('eps') else 'eps '}limit {r['eps_limit_m']:g} m)"
+        lines.append(f"       {what} | {eps} {limit} | entry "
+                     f"{_qty(r['t_entry_s'], 's', '.3f', 'never')} | final error "
+                     f"{_qty(r['final_error_m'], 'm')}")
         lines.append(f"       replay: dpctl run {replay_dir / (r['name'] + '.yaml')}")
     return lines
 
@@ -90,8 +94,10 @@ def sweep_command(
     speed = (f"; {res.rows_run / sec:.1f} scenarios/s, {res.steps_run / sec / 1e6:.2f} M "
              f"steps/s" if res.rows_run and sec > 0 else "")
     resumed = res.n_rows - res.rows_run
-    echo(f"{sweep.name}: {res.n_passed}/{res.n_rows} scenarios passed "
-         f"({100 * res.pass_rate:.1f}%) in {sec:.1f} s ({res.backend}, {res.workers} worker"
+    from dpctl.sweep.stats import passed_text, rate_text
+
+    echo(f"{sweep.name}: {passed_text(res.n_passed, res.n_rows)} "
+         f"in {sec:.1f} s ({res.backend}, {res.workers} worker"
          f"{'s' if res.workers != 1 else ''}"
          f"{speed}{f'; {resumed} rows resumed' if resumed else ''})")
     if res.worst and not quiet:
@@ -109,7 +115,7 @@ def sweep_command(
     if log_failures and res.n_passed < res.n_rows:
         echo(f"failure logs: {out / 'failures'}")
     if rate_required is not None and res.pass_rate < rate_required:
-        echo(f"FAIL pass rate {100 * res.pass_rate:.1f}% is below the required "
+        echo(f"FAIL pass rate {rate_text(res.n_passed, res.n_rows)} is below the required "
              f"{100 * rate_required:.1f}%")
         return EXIT_FAIL
     return EXIT_PASS

@@ -85,6 +85,13 @@ class SweepOutcome:
     def pass_rate(self) -> float:
         return self.n_passed / self.n_rows if self.n_rows else 1.0
 
+    @property
+    def pass_rate_ci95(self) -> tuple[float, float]:
+        """The exact (Clopper-Pearson) 95 % confidence interval of the pass rate."""
+        from dpctl.sweep.stats import clopper_pearson
+
+        return clopper_pearson(self.n_passed, self.n_rows)
+
     @cached_property
     def table(self) -> Any:
         """Every row, in index order, as a pyarrow Table (read from results.parquet)."""

@@ -18,6 +18,7 @@ from typing import Any
 
 from dpctl.errors import InputError, Problem
 from dpctl.sweep.columns import axis_columns, axis_label, column_name, record_axis_value
+from dpctl.sweep.stats import clopper_pearson, passed_text, rate_text
 
 METRIC_LABELS = {
     "eps_after_entry_m": "ε after entry (max |r|) [m]",
@@ -38,6 +39,9 @@ OVER_LIMIT = 3.0
 #: colours of the heatmaps: below the limit (good) to above it (bad), white at the limit
 HEATMAP_COLORS = {"limit": "RdBu_r", "plain": "viridis", "pass": "RdYlGn",
                   "never": "#bbbbbb", "over": "#3d0016"}
+#: what the interval after every pass rate is
+CI_NOTE = ("Pass rates come with their exact (Clopper-Pearson) 95 % confidence interval: the "
+           "rates of the sampled space that these rows cannot rule out.")
 MAX_CATEGORIES = 40  # numeric axes with more distinct values are binned
 N_BINS = 12
 
@@ -55,6 +59,7 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
         raise InputError([Problem.in_file(str(sweep_dir), (
             "holds no results.parquet (not a finished sweep; finish it with dpctl sweep FILE "
             "--out DIR --resume)"))])
+    _check_size(path)
     try:
         table = pq.read_table(path)
     except Exception as exc:
@@ -82,6 +87,44 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
         except Exception:  # an edited definition: fall back to automatic choices
             spec = ReportSpec()
     return table, meta, spec
+
+
+#: the most a results table may hold, uncompressed, for the report to read it [bytes]
+MAX_TABLE_BYTES = 2 << 30
+
+
+def _check_size(path: Path) -> None:
+    """Rows and bytes from the Parquet footer, before a row is read: a small file may claim
+    millions of rows (a table dpctl never wrote, or one edited); refuse it with the counts."""
+    import pyarrow.parquet as pq
+
+    from dpctl.sweep.models import MAX_ROWS
+
+    try:
+        with pq.ParquetFile(path) as f:
+            md = f.metadata
+            n_rows = md.num_rows
+            n_bytes = sum(md.row_group(g).total_byte_size for g in range(md.num_row_groups))
+            raw = (f.schema_arrow.metadata or {}).get(b"dpctl.sweep")
+    except Exception as exc:
+        raise InputError([Problem.in_file(str(path), f"unreadable Parquet file: {exc}")]
+                         ) from None
+    try:
+        claimed = json.loads(raw)["rows"] if raw is not None else None
+    except (ValueError, KeyError, TypeError):
+        claimed = None
+    why = None
+    if n_rows > MAX_ROWS:
+        why = f"holds {n_rows:,} rows, more than a sweep can have ({MAX_ROWS:,})"
+    elif isinstance(claimed, int) and claimed != n_rows:
+        why = f"holds {n_rows:,} rows where its sweep has {claimed:,}"
+    elif n_bytes > MAX_TABLE_BYTES:
+        why = (f"holds {n_bytes / 2**30:.1f} GiB of data uncompressed, more than the report "
+               f"reads ({MAX_TABLE_BYTES / 2**30:.0f} GiB)")
+    if why is not None:
+        raise InputError([Problem.in_file(str(path), (
+            f"{why}: not a table this sweep wrote; rerun the sweep (dpctl sweep FILE --out DIR"
+            " --resume rewrites it from the chunk files)"))])
 
 
 #: columns the report reads, and the Arrow type test each must pass
@@ -473,6 +516,7 @@ def per_axis_table(cols: dict[str, list[Any]], views: dict[str, AxisView]) -> li
             out.append({
                 "axis": name, "value": v.labels[k], "rows": len(idx), "passed": n_pass,
                 "pass_rate": n_pass / len(idx),
+                "pass_rate_ci95": list(clopper_pearson(n_pass, len(idx))),
                 "median_eps_m": _agg([eps[i] for i in idx], "median"),
                 "max_eps_m": _agg([eps[i] for i in idx], "max"),
                 "median_entry_s": _agg([ent[i] for i in idx], "median"),
@@ -586,7 +630,8 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     } for r in worst]
     summary = {
         "sweep": name, "dir": str(sweep_dir), "rows": n, "passed": n_pass,
-        "pass_rate": n_pass / n if n else 1.0, "axes": axes, "per_axis": per_axis,
+        "pass_rate": n_pass / n if n else 1.0,
+        "pass_rate_ci95": list(clopper_pearson(n_pass, n)), "axes": axes, "per_axis": per_axis,
         "worst": worst_out, "figures": [f"figures/{s}.png" for s, _, _ in figures],
     }
 
@@ -596,13 +641,14 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
                 _markdown(summary, figures) if f == "md" else _html(summary, figures, fig_dir))
         written.append(write_text_atomic(out_dir / f"report.{f}", text))
 
-    lines = [f"{name}: {n_pass}/{n} scenarios passed ({100 * summary['pass_rate']:.1f}%)"]
+    lines = [f"{name}: {passed_text(n_pass, n)}"]
     for a in axes:
         rates = [r for r in per_axis if r["axis"] == a]
         lo = min(rates, key=lambda r: r["pass_rate"]) if rates else None
         if lo is not None:
             lines.append(f"  {a}: {len(rates)} values, lowest pass rate "
-                         f"{100 * lo['pass_rate']:.0f}% at {lo['value']}")
+                         f"{lo['passed']}/{lo['rows']} ({rate_text(lo['passed'], lo['rows'])})"
+                         f" at {lo['value']}")
     if worst_out:
         lines.append(f"worst cases ({len(worst_out)}):")
         for w in worst_out:
@@ -689,17 +735,17 @@ def _entry_cell(w: dict[str, Any]) -> str:
 
 def _markdown(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
     out = [f"# Sweep {s['sweep']}", "",
-           f"{s['passed']}/{s['rows']} scenarios passed ({100 * s['pass_rate']:.1f}%). "
-           f"Axes: {', '.join(s['axes'])}.", ""]
+           f"{passed_text(s['passed'], s['rows'])}. Axes: {', '.join(s['axes'])}.", "",
+           CI_NOTE, ""]
     for stem, title, caption in figures:
         out += [f"![{title}](figures/{stem}.png)", "",
                 f"{caption} ([SVG](figures/{stem}.svg))", ""]
     out += ["## Pass rate per axis value", "",
-            "| axis | value | rows | passed | pass rate | median eps (m) | max eps (m) | "
+            "| axis | value | rows | passed | pass rate (95 % CI) | median eps (m) | max eps (m) | "
             "median entry (s) | never entered |", "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in s["per_axis"]:
         out.append(f"| {r['axis']} | {r['value']} | {r['rows']} | {r['passed']} | "
-                   f"{100 * r['pass_rate']:.1f}% | {_f(r['median_eps_m'])} | "
+                   f"{rate_text(r['passed'], r['rows'])} | {_f(r['median_eps_m'])} | "
                    f"{_f(r['max_eps_m'])} | {_f(r['median_entry_s'], '.3f')} | "
                    f"{r['never_entered']} |")
     out += ["", "## Worst cases", ""]
@@ -726,19 +772,20 @@ def _html(s: dict[str, Any], figures: list[tuple[str, str, str]], fig_dir: Path)
            '<meta name="viewport" content="width=device-width, initial-scale=1">',
            f"<title>Sweep {e(s['sweep'])}</title><style>{CSS}</style></head><body>",
            f"<h1>Sweep {e(s['sweep'])}</h1>",
-           f"<p>{s['passed']}/{s['rows']} scenarios passed ({100 * s['pass_rate']:.1f}%). "
-           f"Axes: {e(', '.join(s['axes']))}.</p>"]
+           f"<p>{e(passed_text(s['passed'], s['rows']))}. "
+           f"Axes: {e(', '.join(s['axes']))}.</p>", f"<p>{e(CI_NOTE)}</p>"]
     for stem, title, caption in figures:
         out.append(figure_html({"svg": fig_dir / f"{stem}.svg"}, title, caption))
     out.append("<h2>Pass rate per axis value</h2><table><thead><tr><th>axis</th><th>value</th>"
-               "<th>rows</th><th>passed</th><th>pass rate</th><th>median eps (m)</th>"
+               "<th>rows</th><th>passed</th><th>pass rate (95 % CI)</th><th>median eps (m)</th>"
                "<th>max eps (m)</th><th>median entry (s)</th><th>never entered</th></tr>"
                "</thead><tbody>")
     for r in s["per_axis"]:
         cls = ' class="bad"' if r["pass_rate"] < 1 else ""
         out.append(f"<tr{cls}><td>{e(r['axis'])}</td><td>{e(str(r['value']))}</td>"
                    f"<td>{r['rows']}</td><td>{r['passed']}</td>"
-                   f"<td>{100 * r['pass_rate']:.1f}%</td><td>{_f(r['median_eps_m'])}</td>"
+                   f"<td>{e(rate_text(r['passed'], r['rows']))}</td>"
+                   f"<td>{_f(r['median_eps_m'])}</td>"
                    f"<td>{_f(r['max_eps_m'])}</td><td>{_f(r['median_entry_s'], '.3f')}</td>"
                    f"<td>{r['never_entered']}</td></tr>")
     out.append("</tbody></table><h2>Worst cases</h2>")

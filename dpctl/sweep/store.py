@@ -29,6 +29,18 @@ def read_parquet(path: Path, columns: list[str] | None = None) -> Any:
         return f.read(columns=columns)
 
 
+#: the most one row of a table dpctl wrote can hold, uncompressed (a row's scenario JSON is a
+#: few kB): a chunk file or table whose footer says more is not read, it is computed again
+MAX_ROW_BYTES = 1 << 20
+
+
+def footer_fits(md: Any, n_rows: int) -> bool:
+    """True when Parquet metadata `md` has `n_rows` rows of at most MAX_ROW_BYTES each (read
+    from the footer, before any row is)."""
+    n_bytes = sum(md.row_group(g).total_byte_size for g in range(md.num_row_groups))
+    return bool(md.num_rows == n_rows and n_bytes <= max(1, n_rows) * MAX_ROW_BYTES)
+
+
 def _write_bytes_atomic(path: Path, blob: bytes) -> None:
     from dpctl.atomic import atomic_path
 
@@ -54,20 +66,29 @@ def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
     return pa.string(), True
 
 
-def _field(name: str, typ: Any, unit: str | None = None, description: str | None = None,
+def _field(name: str, typ: Any, unit: str | None, description: str,
            nullable: bool = True) -> Any:
-    """A Parquet field with its unit and meaning as field metadata (``unit``,
-    ``description``)."""
+    """A Parquet field with its unit and meaning as field metadata: ``unit`` (empty for a
+    dimensionless value or text) and ``description``, on every column."""
     import pyarrow as pa
 
-    meta = {k: v for k, v in (("unit", unit), ("description", description)) if v}
-    return pa.field(name, typ, nullable=nullable, metadata=meta or None)
+    return pa.field(name, typ, nullable=nullable,
+                    metadata={"unit": unit or "", "description": description})
+
+
+def _axis_doc(path: str, as_json: bool = False) -> tuple[str | None, str]:
+    """Unit and description of an axis column: the scenario field's own."""
+    from dpctl.scenario.schema import field_doc
+    from dpctl.units import unit_from_name
+
+    unit, desc = field_doc(path)
+    what = f"varied: {path}" + (" (JSON text)" if as_json else "")
+    return (None if as_json else unit or unit_from_name(path)), (
+        f"{what}: {desc}" if desc else what)
 
 
 def _axis_fields(sweep: Sweep) -> tuple[list[Any], AxisLayout, dict[str, list[str]]]:
     """Fields of the varied leaves, the layout workers need, and axis -> columns."""
-    from dpctl.units import unit_from_name
-
     fields, leaves, json_axes, axis_columns = [], {}, [], {}
     for p in sweep.axes:
         values = sweep.space.candidates(p)  # every value the axis can take
@@ -81,15 +102,13 @@ def _axis_fields(sweep: Sweep) -> tuple[list[Any], AxisLayout, dict[str, list[st
                 vals = [lookup(v, leaf) for v in values] + [lookup(d, full) for d in data]
                 typ, _ = _arrow_type(vals)
                 cols.append(column_name(full))
-                fields.append(_field(column_name(full), typ, unit_from_name(leaf),
-                                     f"varied: {full}"))
+                fields.append(_field(column_name(full), typ, *_axis_doc(full)))
             axis_columns[p] = cols
             continue
         typ, as_json = _arrow_type(values)
         if as_json:
             json_axes.append(p)
-        fields.append(_field(column_name(p), typ, unit_from_name(p),
-                             f"varied: {p}" + (" (JSON text)" if as_json else "")))
+        fields.append(_field(column_name(p), typ, *_axis_doc(p, as_json)))
         axis_columns[p] = [column_name(p)]
     return fields, AxisLayout(leaves, json_axes), axis_columns
 
@@ -168,7 +187,7 @@ def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
     sample = metrics_from_vector(np.zeros(N_METRICS))
     for k, v in flat_metrics(sample).items():
         base = next((m for m in U.METRICS if k == m or k.startswith(m + "_")), None)
-        desc = U.METRICS[base][1] if base else None
+        desc = U.METRICS[base][1] if base else f"metric {k}"
         fields.append(_field(k, _arrow_of(v), units.get(k) or None, desc))
     fields += [_field("notes", pa.list_(pa.string()), None, "why the paper's guarantees may "
                       "not apply"),
@@ -241,7 +260,7 @@ class Store:
         try:  # the footer only: no row is read
             md = pq.read_metadata(path)
             meta = json.loads(md.metadata[b"dpctl.sweep"])
-            return md.num_rows == n_rows and meta["fingerprint"] == fingerprint
+            return footer_fits(md, n_rows) and meta["fingerprint"] == fingerprint
         except Exception:  # unreadable: compute it again
             return False
 
@@ -268,7 +287,7 @@ class Store:
             meta = json.loads(md.metadata[b"dpctl.sweep"])
             newest = max((self.chunk_path(k).stat().st_mtime for k in range(n_chunks)),
                          default=0.0)
-            return (md.num_rows == n_rows and meta["fingerprint"] == fingerprint
+            return (footer_fits(md, n_rows) and meta["fingerprint"] == fingerprint
                     and path.stat().st_mtime >= newest)
         except Exception:  # missing or unreadable: merge again
             return False
