@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hostile.tools import BASE, CORPUS
+from hostile.tools import BASE, CORPUS, scenario, write_yaml
 
 from dpctl.cli import main
 from dpctl.errors import InputError
@@ -115,3 +115,44 @@ def test_capped_sigma3_count_says_so() -> None:
     assert any("first 100000 of 228870 sigma=3 intervals" in n for n in notes)
     assert not any("capped" in n for n in guarantee_notes(
         s, {"sigma3_intervals": 5, "sigma3_intervals_total": 5}))
+
+
+SECRET = "tok_9f8e7d6c5b4a"
+
+
+@pytest.mark.parametrize(("csv_text", "where"), [
+    (f"t_s,speed_mps,direction_deg\n{SECRET},0.1,10\n",
+     ":2:1: column 1 (t_s) is not a finite number"),
+    (f"0,0.1,10\n1,{SECRET},20\n", ":2:2: column 2 (speed_mps) is not a finite number >= 0"),
+    (f"0,0.1,10\n1,0.1,{SECRET}\n", ":2:3: column 3 (direction_deg)"),
+    (f"t_s,speed_mps,direction_deg\n0,0.1,10\n{SECRET}\n", ":3: expected 3 columns"),
+    (f"0,0.1,10\n{SECRET},x,y,z\n", ":2: expected 3 columns"),
+    ("0,0.1,10\n1,-0.5,20\n", ":2:2: column 2 (speed_mps) is not a finite number >= 0"),
+])
+def test_schedule_csv_errors_say_line_and_column_not_content(tmp_path: Path, capsys,
+                                                             csv_text: str, where: str) -> None:
+    (tmp_path / "s.csv").write_text(csv_text)
+    data = scenario(**{"current.variation": {"kind": "schedule",
+                                             "schedule": {"file": "s.csv"}}})
+    f = write_yaml(tmp_path / "s.yaml", data)
+    code = main(["validate", str(f)])
+    err = capsys.readouterr().err
+    assert code == 2 and f"s.csv{where}" in err, err
+    assert SECRET not in err and "tok_" not in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("content", [
+    f"root:$6${SECRET}$hash:19000:0:99999:7:::\ndaemon:*:19000:0:99999:7:::\n",  # /etc/shadow
+    f'{{"api_token": "{SECRET}", "user": "me"}}\n',  # a JSON configuration
+    f"{SECRET}: 1\nother: 2\n",  # a YAML mapping of another program
+    f"[{SECRET}]\nkey = value\n",  # an INI file
+])
+def test_a_file_that_is_not_a_scenario_is_not_echoed(tmp_path: Path, capsys,
+                                                     content: str) -> None:
+    f = tmp_path / "x.yaml"
+    f.write_text(content)
+    for cmd in (["validate", str(f)], ["run", str(f), "--no-log"]):
+        code = main(cmd)
+        err = capsys.readouterr().err
+        assert code == 2 and "Traceback" not in err, err
+        assert SECRET not in err and SECRET[:8] not in err and "root:" not in err, err

@@ -487,11 +487,12 @@ def excerpt(value: Any, width: int = 32) -> str:
 
 def not_a_scenario(data: dict[Any, Any]) -> str:
     """The one problem of a YAML mapping that holds no scenario key at all (e.g. some other
-    file given by mistake): its content is not echoed beyond a short excerpt of one key."""
-    first = next(iter(data), "")
+    file given by mistake, a configuration or password file): nothing of its content is
+    echoed, only what it is."""
     keys = ", ".join(list(Scenario.model_fields)[:7])
-    return (f"not a dpctl scenario: none of its keys is a scenario key ({keys}, ...); its "
-            f"first key starts {excerpt(first, 16)!r}")
+    n = len(data)
+    return (f"not a dpctl scenario: a mapping of {n:,} top-level key{'s' if n != 1 else ''}, "
+            f"none of them a scenario key ({keys}, ...); give a scenario file")
 
 
 def scenario_from_text(text: str, file: str = "<string>") -> Scenario:

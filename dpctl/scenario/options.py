@@ -178,11 +178,22 @@ def check_schedule_rows(rows: list[tuple[float, float, float]]) -> None:
 MAX_SCHEDULE_BYTES = 256 * 2**20
 
 
-def _excerpt(rec: list[str], width: int = 12) -> str:
-    """A short, truncated excerpt of a CSV row: its first cell, at most `width` characters
-    (the file may be anything but a schedule: an error never echoes its lines)."""
-    text = rec[0] if rec else ""
-    return repr(text if len(text) <= width else text[:width - 3] + "...")
+#: the columns of a schedule CSV, in order
+SCHEDULE_COLUMNS = ("t_s", "speed_mps", "direction_deg")
+
+
+def _bad_cell(rec: list[str]) -> int | None:
+    """1-based column of the first cell of a 3-cell row that is not a finite number (speed
+    >= 0), or None. Errors name line and column, never the cell's text: the file may be
+    anything but a schedule."""
+    for col, cell in enumerate(rec, 1):
+        try:
+            v = float(cell)
+        except ValueError:
+            return col
+        if not math.isfinite(v) or (col == 2 and v < 0):
+            return col
+    return None
 
 
 def read_schedule_csv(path: Path, max_rows: int | None = None
@@ -203,16 +214,14 @@ def read_schedule_csv(path: Path, max_rows: int | None = None
             if lineno == 1 and not _is_number(rec[0]):
                 continue  # header
             if len(rec) != 3:
-                raise ValueError(f"{path}:{lineno}: expected 3 columns t_s,speed_mps,"
-                                 f"direction_deg, got {len(rec)} (first cell {_excerpt(rec)})")
-            try:
-                t, v, d = (float(c) for c in rec)
-            except ValueError:
-                raise ValueError(f"{path}:{lineno}: not a number in the line whose first cell is "
-                                 f"{_excerpt(rec)}") from None
-            if not all(math.isfinite(q) for q in (t, v, d)) or v < 0:
-                raise ValueError(f"{path}:{lineno}: need finite numbers and speed >= 0 (first "
-                                 f"cell {_excerpt(rec)})")
+                raise ValueError(f"{path}:{lineno}: expected 3 columns "
+                                 f"{','.join(SCHEDULE_COLUMNS)}, got {len(rec)}")
+            bad = _bad_cell(rec)
+            if bad is not None:
+                raise ValueError(f"{path}:{lineno}:{bad}: column {bad} "
+                                 f"({SCHEDULE_COLUMNS[bad - 1]}) is not a finite number"
+                                 f"{' >= 0' if bad == 2 else ''}")
+            t, v, d = (float(c) for c in rec)
             rows.append((t, v, d))
             if max_rows is not None and len(rows) > max_rows:
                 raise ValueError(f"{path}:{lineno}: more than simulation.max_current_samples = "
