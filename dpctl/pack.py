@@ -123,13 +123,31 @@ def pack(scenario: Scenario) -> KernelInputs:
     Parameters
     ----------
     scenario : Scenario
-        A validated scenario.
+        A validated scenario. One changed since it was validated is validated again
+        (`dpctl.scenario.loader.checked_scenario`).
 
     Returns
     -------
     KernelInputs
         The flat arrays the compiled kernel takes (slots: `dpctl.core.layout`).
+
+    Raises
+    ------
+    InputError
+        The scenario, as it is now, is not valid (what its file would get).
     """
+    from dpctl.scenario.loader import checked_scenario
+
+    scenario = checked_scenario(scenario)
+    try:
+        return _pack(scenario)
+    except ValueError as exc:  # a schedule whose file: was never read
+        from dpctl.errors import InputError, Problem
+
+        raise InputError([Problem.usage("current.variation.schedule", str(exc))]) from None
+
+
+def _pack(scenario: Scenario) -> KernelInputs:
     v = scenario.vehicle
     plant = np.full(L.N_PLANT, math.inf)
     plant[: len(L.PLANT_FIELDS)] = [getattr(v, f) for f in L.PLANT_FIELDS]

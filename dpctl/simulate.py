@@ -139,8 +139,28 @@ def run_buffers(inputs: KernelInputs, log_every: int | None = None,
     """
     settings = inputs.settings.copy()
     if log_every is not None:
+        if not isinstance(log_every, int | np.integer) or isinstance(log_every, bool):
+            from dpctl.errors import InputError, Problem
+
+            raise InputError([Problem.usage("log_every", (
+                f"must be a whole number of steps >= 1, got {type(log_every).__name__}"))])
         settings[L.S_LOG_EVERY] = max(1, int(log_every))
     n_log = inputs.n_steps // int(settings[L.S_LOG_EVERY]) + 2
+    # refused before anything is allocated: a log_every or event_capacity beyond what the
+    # scenario's own log (bounded by simulation.max_log_mb when it was validated) or 1 GiB
+    # needs; a request for petabytes would otherwise reach numpy
+    row, bound = L.N_LOG * 8, 1 << 30
+    own = (inputs.n_steps // max(1, int(inputs.settings[L.S_LOG_EVERY])) + 2) * row
+    for what, need, limit, fix in (
+            ("log_every", n_log * row, max(bound, own), "log fewer steps (a larger log_every)"),
+            ("event_capacity", event_capacity * L.N_EVENT * 8, bound,
+             "a smaller event_capacity")):
+        if need > limit or need <= 0:
+            from dpctl.errors import InputError, Problem
+
+            raise InputError([Problem.usage(what, (
+                f"would need a {need / 2**20:,.0f} MiB buffer (limit {limit / 2**20:,.0f} MiB);"
+                f" ask for {fix}" if need > 0 else "must be at least 1"))])
     return replace(inputs, settings=settings), OutputBuffers(
         np.empty((n_log, L.N_LOG)), np.empty((event_capacity, L.N_EVENT)),
         np.empty(HEADING_BUFFER), np.zeros(L.N_METRICS))

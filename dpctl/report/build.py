@@ -89,15 +89,23 @@ class Progress:
 
 
 def _section_ids(rechecks: list[Any]) -> list[str]:
+    return section_ids([(rc.scenario.name, rc.log.path) for rc in rechecks])
+
+
+def section_ids(logs: list[tuple[str, Path]]) -> list[str]:
+    """One id per (scenario name, log path): the name, or name-stem where names repeat."""
+    from collections import Counter
+
+    count = Counter(name for name, _ in logs)
     ids: list[str] = []
-    for rc in rechecks:
-        base = rc.scenario.name
-        if base in ids or any(r.scenario.name == base for r in rechecks if r is not rc):
-            base = f"{rc.scenario.name}-{rc.log.path.stem}"
+    taken: set[str] = set()
+    for name, path in logs:
+        base = name if count[name] == 1 and name not in taken else f"{name}-{path.stem}"
         sid, k = base, 2
-        while sid in ids:
+        while sid in taken:
             sid, k = f"{base}-{k}", k + 1
         ids.append(sid)
+        taken.add(sid)
     return ids
 
 
@@ -115,6 +123,102 @@ def read_checked_log(path: Path) -> Any:
                                   f"or range ({type(exc).__name__})")]) from None
     validate_log(log)
     return log
+
+
+def _checked_recheck(path: Path) -> Any:
+    """One log read, validated and recomputed (its samples checked against its scenario)."""
+    from dpctl.log.checks import consistency_checks
+    from dpctl.report.recompute import MetricCheck, recheck
+
+    rc = recheck(read_checked_log(path))
+    rc.metric_checks.extend(MetricCheck(d.name, d.expected, d.found, "exact", "mismatch",
+                                        d.note) for d in consistency_checks(rc.log))
+    return rc
+
+
+@dataclass(frozen=True)
+class LogOutcome:
+    """What a JSON-only report keeps of a log once its entry is written: its id and verdict."""
+
+    id: str
+    name: str
+    path: Path
+    passed: bool
+
+
+def _missing_ancestors(folder: Path) -> list[Path]:
+    """`folder` and the parents of it that do not exist yet, deepest first."""
+    out = []
+    while not folder.exists() and folder != folder.parent:
+        out.append(folder)
+        folder = folder.parent
+    return out
+
+
+def _json_report(logs: list[Path], out_dir: Path, quiet: bool, echo: Callable[[str], None],
+                 progress_stream: TextIO | None, progress: bool | None) -> ReportResult:
+    """`dpctl report --format json` without pages, in memory bounded by one log: each log is
+    read, recomputed, written to report.json as its entry and dropped before the next.
+
+    The file is written under a temporary name and renamed at the end: a bad log anywhere
+    (every one is still read, to report all problems at once) leaves nothing behind, not even
+    the folder. The document is `render.json_document`'s, ``passed`` after ``results``.
+    """
+    import json
+    import textwrap
+
+    from dpctl import __version__
+    from dpctl.atomic import atomic_path
+    from dpctl.report import render
+
+    bar = Progress(len(logs), progress_stream, progress)
+    problems: list[Problem] = []
+    lines: list[str] = []
+    done: list[tuple[str, Path, bool]] = []
+    created = _missing_ancestors(out_dir)
+    target = out_dir / "report.json"
+    try:
+        with atomic_path(target) as tmp, open(tmp, "w", encoding="utf-8") as fh:
+            fh.write('{\n  "dpctl_version": ' + json.dumps(__version__) + ',\n  "results": [')
+            for i, p in enumerate(logs, 1):
+                bar.step(i - 1, f"reading {p.name}")
+                try:
+                    rc = _checked_recheck(p)
+                except InputError as exc:
+                    problems.extend(exc.problems)
+                    continue
+                if problems:  # refused already: the rest is only checked
+                    continue
+                entry = json.dumps(render.result_json(rc), indent=2)
+                fh.write(("," if done else "") + "\n" + textwrap.indent(entry, "    "))
+                lines += render.terminal_lines(rc, quiet=quiet)
+                done.append((rc.scenario.name, p, rc.passed))
+                del rc
+            if problems:
+                bar.clear()
+                raise InputError(problems)
+            everything = all(ok for _, _, ok in done)
+            fh.write(("\n  " if done else "") + '],\n  "passed": '
+                     + json.dumps(everything) + "\n}\n")
+    except BaseException:
+        for d in created:  # the folders this report made, if it made them and they are empty
+            try:
+                d.rmdir()
+            except OSError:
+                break
+        raise
+    bar.done()
+    for line in lines:
+        echo(line)
+    ids = section_ids([(name, p) for name, p, _ in done])
+    outcomes = [LogOutcome(sid, name, p, ok) for sid, (name, p, ok) in zip(ids, done,
+                                                                           strict=True)]
+    n_pass = sum(o.passed for o in outcomes)
+    if len(outcomes) > 1 or quiet:
+        echo(f"{n_pass}/{len(outcomes)} logs pass (recomputed)")
+    if not quiet:
+        echo(f"report: {target}")
+    return ReportResult(outcomes, [target], 0 if n_pass == len(outcomes) else 1)
 
 
 @dataclass
@@ -151,6 +255,8 @@ def run_report(
             echo(line)
     if not inputs.logs:
         return ReportResult([], files, code)
+    if fmts == ["json"]:  # no pages: one log in memory at a time
+        return _json_report(inputs.logs, out_dir, quiet, echo, progress_stream, progress)
 
     bar = Progress(len(inputs.logs), progress_stream, progress)
     logs = []

@@ -562,6 +562,54 @@ def _read_schedule_file(scenario: Scenario, file: str, smap: SourceMap) -> None:
     scenario._schedule_from_file = True
 
 
+def checked_scenario(scenario: Any) -> Scenario:
+    """The scenario to simulate, judged as it is now: `scenario` itself when it is what was
+    validated, else validated again (a field changed after validation, a list edited in place,
+    a `Scenario.model_construct`), as a file with the same content would be.
+
+    Comparing with the validated state costs one `model_dump` (about 25 µs); validating again
+    about 0.25 ms, and only for a scenario that changed.
+
+    Raises
+    ------
+    InputError
+        What the scenario's file would get (positioned in that file when it came from one,
+        else named by the scenario).
+    """
+    if not isinstance(scenario, Scenario):
+        raise InputError([Problem.usage("scenario", (
+            f"must be a dpctl Scenario, got {type(scenario).__name__}; make one with "
+            "dpctl.load_scenario or dpctl.scenario_from_text"))])
+    try:
+        now = scenario.model_dump(warnings=False)
+    except Exception as exc:  # a field set to something pydantic cannot even dump
+        raise InputError([Problem.usage("scenario", (
+            f"cannot be read back ({type(exc).__name__}); a field was set to a value of the "
+            "wrong type after validation"))]) from None
+    if now == scenario._validated:
+        return scenario
+    smap = scenario._source_map
+    file = scenario._source_file if smap is not None else None
+    label = file or f"scenario {excerpt(getattr(scenario, 'name', '?'))!r}"
+    try:
+        fresh = Scenario.model_validate(now)
+    except ValidationError as exc:
+        problems = validation_problems(exc, smap if smap is not None else SourceMap(label),
+                                       Scenario)
+        why = ("changed after validation" if scenario._validated is not None
+               else "never validated: made by Scenario.model_construct")
+        # in the file it came from, where the field is written; else named by the field path
+        problems = [Problem(p.file, p.line if file else 0, p.col if file else 0, p.field,
+                            f"{p.message} ({why})") for p in problems]
+        raise InputError(problems) from None
+    for attr in ("_source_text", "_source_file", "_source_map", "_schedule_from_file"):
+        setattr(fresh, attr, getattr(scenario, attr))
+    if fresh._validated == now:
+        scenario._validated = now  # valid as it is: the next call need not validate it again
+        return scenario
+    return fresh
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Load and validate a scenario file.
 

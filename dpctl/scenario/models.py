@@ -537,6 +537,16 @@ class Scenario(Strict):
     _source_file: str | None = PrivateAttr(None)
     _source_map: Any = PrivateAttr(None)
     _schedule_from_file: bool = PrivateAttr(False)
+    # the scenario as it was validated (`model_dump`): `dpctl.pack` compares, and validates
+    # again a scenario changed since (a field set, a list edited, `model_construct`)
+    _validated: Any = PrivateAttr(None)
+
+    @model_validator(mode="after")
+    def _keep_validated(self) -> Scenario:
+        """Keep what validation judged (`dpctl.scenario.loader.checked_scenario`); not run by
+        `model_construct`, which validates nothing."""
+        self._validated = self.model_dump()
+        return self
 
     @field_validator("name")
     @classmethod
