@@ -132,10 +132,12 @@ def test_sweep_out_unusable_is_bad_input(tmp_path: Path, make: str, capsys) -> N
 
 def test_summary_names_the_workers_used(tmp_path: Path, capsys) -> None:
     (tmp_path / "hs.yaml").write_text(SWEEP)
+    from dpctl.sweep.engine import max_workers
+
     code = main(["sweep", str(tmp_path / "hs.yaml"), "--out", str(tmp_path / "o"),
-                 "--workers", "64", "--chunk-size", "4"])
+                 "--workers", str(max_workers()), "--chunk-size", "4"])
     out = capsys.readouterr().out
-    assert code in (0, 1) and "1 worker;" in out and "64 worker" not in out
+    assert code in (0, 1) and "1 worker;" in out and f"{max_workers()} worker" not in out
 
 
 def _many_rows(done: Path, n: int) -> None:
@@ -183,3 +185,71 @@ def test_resume_recomputes_a_chunk_whose_footer_claims_too_much(done: Path, caps
     capsys.readouterr()
     assert code in (0, 1)
     assert tables_equal(pq.read_table(done / "results.parquet"), before)
+
+
+#: command-line values a user (or a script) may pass: each is exit 2 with a message naming the
+#: option, or a sweep that runs; never a traceback, a hang, a fork bomb or a write outside --out
+OPTION_VALUES = [
+    ("--workers", v) for v in ["0", "-1", "100000", "999999999999", "x", "1.5", ""]
+] + [
+    ("--chunk-size", v) for v in ["0", "-5", "10001", "99999999999999", "nan", "1e3"]
+] + [
+    ("--require-pass-rate", v) for v in ["nan", "inf", "-0.1", "1e308%", "101%", "", "%",
+                                         "0x10", "1_0%"]
+] + [
+    ("--emit-scenario", v) for v in ["../../etc/passwd", "-1", "99999999999999999999", "",
+                                     "a" * 5000, "hs-0001"]
+] + [
+    ("--address", v) for v in ["not a url", "tcp://", "tcp://[::1", "inproc://x",
+                               "tcp://127.0.0.1:99999", "ucx://127.0.0.1:1",
+                               "tcp://127.0.0.1:0", "tcp://" + "a" * 3000 + ":1"]
+] + [
+    ("--scheduler-file", v) for v in ["/dev/zero", "/dev/null", "/", "/proc/self/environ",
+                                      "no-such-file.json"]
+]
+
+
+@pytest.mark.parametrize(("option", "value"), OPTION_VALUES,
+                         ids=[f"{o}={v[:20]!r}" for o, v in OPTION_VALUES])
+def test_hostile_command_line_values(tmp_path: Path, option: str, value: str,
+                                     monkeypatch, capsys) -> None:
+    import time
+
+    monkeypatch.setenv("DPCTL_DASK_TIMEOUT", "2s")
+    (tmp_path / "hs.yaml").write_text(SWEEP)
+    out = tmp_path / "o"
+    args = ["sweep", str(tmp_path / "hs.yaml"), "--out", str(out), "-q", option, value]
+    if option in ("--address", "--scheduler-file"):
+        args += ["--backend", "dask"]
+    elif option != "--workers":
+        args += ["--workers", "1"]
+    before = files_under(tmp_path)
+    t0 = time.monotonic()
+    code = main(args)
+    seconds = time.monotonic() - t0
+    err = capsys.readouterr().err
+    assert code in (0, 1, 2) and "Traceback" not in err and "internal error" not in err, err
+    assert seconds < 60
+    if code == 2:
+        assert err.count("error:") >= 1 and (option in err or "--out" in err), err
+        assert len(err) < 2000  # a 3,000-character address is not echoed whole
+        assert not out.exists() or option == "--require-pass-rate" and not any(
+            out.iterdir())
+    new = set(files_under(tmp_path)) - set(before)
+    assert all(p.startswith("o") for p in new), sorted(new)
+
+
+@pytest.mark.parametrize(("option", "value", "says"), [
+    ("--workers", "100000", "must be between 1 and"),
+    ("--chunk-size", "10001", "must be between 1 and 10,000 rows"),
+])
+def test_options_past_their_bound_are_refused_not_obeyed(tmp_path: Path, option: str,
+                                                         value: str, says: str,
+                                                         capsys) -> None:
+    """A million-row sweep at --chunk-size 10**9 built every row in one worker's memory, and
+    --workers 100000 with 25,000 chunks started 25,000 processes."""
+    (tmp_path / "hs.yaml").write_text(SWEEP)
+    code = main(["sweep", str(tmp_path / "hs.yaml"), "--out", str(tmp_path / "o"), "-q",
+                 option, value])
+    err = capsys.readouterr().err
+    assert code == 2 and f"{option} {says}" in err and not (tmp_path / "o").exists(), err

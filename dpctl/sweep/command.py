@@ -22,8 +22,13 @@ def parse_rate(text: str | None) -> float | None:
         v = math.nan
     if not 0 <= v <= 1:
         raise InputError([Problem.usage("--require-pass-rate", (
-            f"expects a fraction in [0, 1] or a percentage like 95% (got {text!r})"))])
+            f"expects a fraction in [0, 1] or a percentage like 95% (got {_short(text)!r})"))])
     return v
+
+
+def _short(text: str, width: int = 60) -> str:
+    """A command-line value as an error quotes it: at most `width` characters."""
+    return text if len(text) <= width else text[:width - 3] + "..."
 
 
 def _qty(v: Any, unit: str, fmt: str = ".4g", missing: str = "n/a") -> str:
@@ -69,7 +74,8 @@ def sweep_command(
         row = sweep.find(emit_scenario)
         if row is None:
             raise InputError([Problem.usage("--emit-scenario", (
-                f"names no row '{emit_scenario}' in sweep {sweep.name} ({len(sweep.rows)} rows: "
+                f"names no row {_short(emit_scenario)!r} in sweep {sweep.name} "
+                f"({len(sweep.rows)} rows: "
                 "give an index, a row name or a scenario_id)"))])
         rec = {"index": row.index, "scenario_id": row.scenario_id, **row.values}
         echo(scenario_yaml(row.scenario_json, replay_header(sweep.name, rec, sweep.axes))

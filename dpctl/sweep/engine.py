@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -64,6 +65,14 @@ DEFINITION = "sweep.yaml"
 #: the lock file a running sweep holds (``fcntl.flock``) for as long as it writes into OUT
 LOCK = ".dpctl-sweep.lock"
 MAX_CHUNK = 200
+#: the largest --chunk-size: a chunk's rows (validated scenarios) are in memory at once
+MAX_CHUNK_SIZE = 10_000
+
+
+def max_workers() -> int:
+    """The most --workers a sweep starts here: 4 per CPU (each worker is a process that holds
+    the kernel; more would only share the same cores, at ~100 MB each)."""
+    return 4 * max(1, os.cpu_count() or 1)
 
 
 @dataclass
@@ -290,10 +299,14 @@ def run_sweep(
     """
     out = Path(out_dir)
     n_workers = workers if workers is not None else default_workers()
-    if n_workers < 1:
-        raise InputError([Problem.usage("--workers", "must be at least 1")])
-    if chunk_size is not None and chunk_size < 1:
-        raise InputError([Problem.usage("--chunk-size", "must be at least 1")])
+    most = max_workers()
+    if not 1 <= n_workers <= most:
+        raise InputError([Problem.usage("--workers", (
+            f"must be between 1 and {most} (4 per CPU of this machine), got {n_workers}"))])
+    if chunk_size is not None and not 1 <= chunk_size <= MAX_CHUNK_SIZE:
+        raise InputError([Problem.usage("--chunk-size", (
+            f"must be between 1 and {MAX_CHUNK_SIZE:,} rows (a chunk's rows are built in "
+            f"memory at once), got {chunk_size:,}"))])
     if backend not in ("local", "dask"):
         raise InputError([Problem.usage("--backend", f"got an unknown backend '{backend}'; "
                                   "choose local or dask")])
