@@ -14,6 +14,8 @@ import pytest
 import yaml
 from hostile.fuzz import (
     Tally,
+    api_attempt,
+    api_mutation,
     log_attempt,
     log_mutation,
     scenario_attempt,
@@ -95,6 +97,34 @@ def _campaign(tmp: Path, n_scen: int, n_logs: int, logs: list[Path], derandomize
     scenarios()
     mutated_logs()
     return scen, logt
+
+
+def _api_campaign(n: int, derandomize: bool = True) -> Tally:
+    tally = Tally()
+    k = [0]
+
+    @given(case=api_mutation())
+    @settings(max_examples=n, **{**FAST, "derandomize": derandomize})
+    def mutated(case) -> None:
+        k[0] += 1
+        api_attempt(*case, tally, k[0])
+
+    mutated()
+    return tally
+
+
+def test_short_api_campaign() -> None:
+    """Validated scenarios changed afterwards, through dpctl.simulate: InputError or a run."""
+    t = _api_campaign(60)
+    assert t.clean(), t.summary() + "\n" + "\n".join(t.internal[:3] + t.hangs[:3])
+    assert t.by_code.get(2, 0) > 0 and t.by_code.get(0, 0) > 0, t.summary()
+
+
+@pytest.mark.fuzz
+def test_long_api_campaign() -> None:
+    t = _api_campaign(LONG, derandomize=False)
+    print(f"\nPython API, scenarios changed after validation: {t.summary()}")
+    assert t.clean(), t.summary() + "\n" + "\n".join(t.internal[:5] + t.hangs[:5])
 
 
 def test_short_campaign(tmp_path: Path, logs: list[Path]) -> None:

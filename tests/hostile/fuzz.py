@@ -274,3 +274,110 @@ def log_attempt(src: Path, edit: Any, sandbox: Path, tally: Tally, k: int) -> No
     out = sandbox / f"rep{k}"
     attempt(["report", str(f), "--out", str(out), "--format", "json", "-q"], sandbox, out,
             tally, f"log {k} ({src.name}): {edit.__doc__}")
+
+
+# -- the Python API after validation -------------------------------------------------------------
+
+@st.composite
+def api_mutation(draw: st.DrawFn) -> tuple[dict[str, Any], list[tuple[str, Any]]]:
+    """A valid scenario (the fuzz base, maybe with an optional section) and 1-3 assignments
+    made to the validated object afterwards (``s.simulation.dt_s = nan``), any leaf, limits
+    included: the API must judge them as a file would."""
+    d = copy.deepcopy(FUZZ_BASE)
+    for path in draw(st.lists(st.sampled_from(sorted(SECTIONS)), max_size=1)):
+        set_path(d, path, copy.deepcopy(draw(st.sampled_from(SECTIONS[path]))))
+        if path in ("sensors", "actuators"):
+            set_path(d, "controller.sample_rate_hz", 50.0)
+    changes = draw(st.lists(st.tuples(
+        st.sampled_from(_leaves(Scenario)),
+        st.one_of(st.sampled_from(HOSTILE), st.floats(), st.integers(), st.floats(-10, 10),
+                  st.floats(1e-4, 1e3))), min_size=1, max_size=3))
+    return d, changes
+
+
+def _assign(obj: Any, path: str, value: Any) -> bool:
+    """setattr along a dotted path of models; False where a parent is not a model."""
+    *parents, last = path.split(".")
+    for p in parents:
+        obj = getattr(obj, p, None)
+        if not isinstance(obj, BaseModel):
+            return False
+    setattr(obj, last, copy.deepcopy(value))
+    return True
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    return v
+
+
+def _file_accepts(s: Any) -> bool | None:
+    """Whether a scenario file holding `s`'s content now validates (None: not writable as
+    YAML, e.g. a value pydantic cannot even dump)."""
+    import warnings
+
+    from dpctl.errors import InputError
+    from dpctl.scenario.loader import scenario_from_text
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            text = yaml.safe_dump(_plain(s.model_dump()), allow_unicode=True)
+    except Exception:
+        return None
+    try:
+        scenario_from_text(text)
+    except InputError:
+        return False
+    return True
+
+
+def api_attempt(data: dict[str, Any], changes: list[tuple[str, Any]], tally: Tally,
+                k: int, budget_s: int = 20) -> None:
+    """Validate `data`, make the assignments, then `dpctl.simulate` it (and `simulate_many`):
+    an InputError (exit 2 for the CLI) or a run; any other exception counts as exit 3."""
+    import time
+    import traceback
+
+    import dpctl
+    from dpctl.errors import InputError
+    from dpctl.scenario.loader import scenario_from_text
+
+    label = f"api {k}: {json.dumps(changes, default=str)[:300]}"
+    s = scenario_from_text(yaml.safe_dump(data))
+    if not any([_assign(s, p, v) for p, v in changes]):
+        return
+    file_ok = _file_accepts(s)  # the oracle: what `dpctl validate` says of the same content
+    old = signal.signal(signal.SIGALRM, _on_alarm)
+    t0 = time.monotonic()
+    code = None
+    try:
+        signal.alarm(budget_s)
+        try:
+            dpctl.simulate(s)
+            dpctl.simulate_many([s])
+            code = 0
+        except InputError as exc:
+            code = 2
+            if not exc.problems or any(not str(p) for p in exc.problems):
+                tally.internal.append(f"{label}: an InputError without problems")
+        except Hang:
+            tally.hangs.append(label)
+        except Exception:
+            code = 3
+            tally.internal.append(f"{label}: {traceback.format_exc()[-400:]}")
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    tally.slowest_s = max(tally.slowest_s, time.monotonic() - t0)
+    tally.attempts += 1
+    if code is not None:
+        tally.by_code[code] = tally.by_code.get(code, 0) + 1
+        if code == 0:
+            tally.passed.append(label)
+        if file_ok is not None and code in (0, 2) and (code == 0) != file_ok:
+            tally.internal.append(f"{label}: the API {'ran' if code == 0 else 'refused'} what "
+                                  f"a file {'accepts' if file_ok else 'refuses'}")
