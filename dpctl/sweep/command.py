@@ -22,12 +22,18 @@ def parse_rate(text: str | None) -> float | None:
         v = math.nan
     if not 0 <= v <= 1:
         raise InputError([Problem.usage("--require-pass-rate", (
-            f"expects a fraction in [0, 1] or a percentage like 95% (got {text!r})"))])
+            f"expects a fraction in [0, 1] or a percentage like 95% (got {_short(text)!r})"))])
     return v
 
 
-def _num(v: Any, fmt: str = ".4g") -> str:
-    return "n/a" if v is None else f"{v:{fmt}}"
+def _short(text: str, width: int = 60) -> str:
+    """A command-line value as an error quotes it: at most `width` characters."""
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def _qty(v: Any, unit: str, fmt: str = ".4g", missing: str = "n/a") -> str:
+    """``0.1234 m``; `missing` (no unit after it) for a value the row does not have."""
+    return missing if v is None else f"{v:{fmt}} {unit}"
 
 
 def worst_lines(recs: list[dict[str, Any]], axes: list[str], replay_dir: Path,
@@ -35,15 +41,18 @@ def worst_lines(recs: list[dict[str, Any]], axes: list[str], replay_dir: Path,
     """The summary lines of the worst rows (`recs`: table rows; `meta`: the table's
     ``dpctl.sweep`` metadata)."""
     from dpctl.sweep.columns import axis_label, record_axis_value
+    from dpctl.sweep.report import eps_text
 
     lines = []
     for r in recs:
         vals = " ".join(f"{a}={axis_label(record_axis_value(r, a, meta))}" for a in axes)
         what = ("failed: " + ", ".join(r["failed"])) if r["failed"] else "passed"
         lines.append(f"  {'PASS' if r['passed'] else 'FAIL'} {r['name']}  {vals}")
-        lines.append(f"       {what} | eps {_num(r['eps_after_entry_m'])} m (limit "
-                     f"{r['eps_limit_m']:g}) | entry {_num(r['t_entry_s'], '.3f')} s | final "
-                     f"error {_num(r['final_error_m'])} m")
+        eps = eps_text(r)
+        limit = f"({'' if eps.startswith('eps') else 'eps '}limit {r['eps_limit_m']:g} m)"
+        lines.append(f"       {what} | {eps} {limit} | entry "
+                     f"{_qty(r['t_entry_s'], 's', '.3f', 'never')} | final error "
+                     f"{_qty(r['final_error_m'], 'm')}")
         lines.append(f"       replay: dpctl run {replay_dir / (r['name'] + '.yaml')}")
     return lines
 
@@ -65,7 +74,8 @@ def sweep_command(
         row = sweep.find(emit_scenario)
         if row is None:
             raise InputError([Problem.usage("--emit-scenario", (
-                f"names no row '{emit_scenario}' in sweep {sweep.name} ({len(sweep.rows)} rows: "
+                f"names no row {_short(emit_scenario)!r} in sweep {sweep.name} "
+                f"({len(sweep.rows)} rows: "
                 "give an index, a row name or a scenario_id)"))])
         rec = {"index": row.index, "scenario_id": row.scenario_id, **row.values}
         echo(scenario_yaml(row.scenario_json, replay_header(sweep.name, rec, sweep.axes))
@@ -73,7 +83,10 @@ def sweep_command(
         return EXIT_PASS
     out = required_out(out)
 
+    from dpctl.sweep.backends import check_environment
     from dpctl.sweep.engine import run_sweep
+
+    check_environment()  # before the kernel is prepared or anything is written
 
     if backend == "local" or (address is None and scheduler_file is None):
         # after validation, before workers on this machine start (they load what it built)
@@ -87,8 +100,10 @@ def sweep_command(
     speed = (f"; {res.rows_run / sec:.1f} scenarios/s, {res.steps_run / sec / 1e6:.2f} M "
              f"steps/s" if res.rows_run and sec > 0 else "")
     resumed = res.n_rows - res.rows_run
-    echo(f"{sweep.name}: {res.n_passed}/{res.n_rows} scenarios passed "
-         f"({100 * res.pass_rate:.1f}%) in {sec:.1f} s ({res.backend}, {res.workers} worker"
+    from dpctl.sweep.stats import passed_text, rate_text
+
+    echo(f"{sweep.name}: {passed_text(res.n_passed, res.n_rows)} "
+         f"in {sec:.1f} s ({res.backend}, {res.workers} worker"
          f"{'s' if res.workers != 1 else ''}"
          f"{speed}{f'; {resumed} rows resumed' if resumed else ''})")
     if res.worst and not quiet:
@@ -106,7 +121,7 @@ def sweep_command(
     if log_failures and res.n_passed < res.n_rows:
         echo(f"failure logs: {out / 'failures'}")
     if rate_required is not None and res.pass_rate < rate_required:
-        echo(f"FAIL pass rate {100 * res.pass_rate:.1f}% is below the required "
+        echo(f"FAIL pass rate {rate_text(res.n_passed, res.n_rows)} is below the required "
              f"{100 * rate_required:.1f}%")
         return EXIT_FAIL
     return EXIT_PASS

@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -28,7 +29,8 @@ from pathlib import Path
 from typing import Any
 
 from dpctl import __version__
-from dpctl.errors import InputError, Problem
+from dpctl.atomic import is_no_space
+from dpctl.errors import InputError, OutputError, Problem
 from dpctl.paths import output_under
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.backends import (
@@ -36,6 +38,7 @@ from dpctl.sweep.backends import (
     Result,
     RowsTask,
     Task,
+    check_environment,
     dask_client,
     default_workers,
     run_dask,
@@ -59,7 +62,17 @@ from dpctl.sweep.store import (
 
 META = "sweep.json"
 DEFINITION = "sweep.yaml"
+#: the lock file a running sweep holds (``fcntl.flock``) for as long as it writes into OUT
+LOCK = ".dpctl-sweep.lock"
 MAX_CHUNK = 200
+#: the largest --chunk-size: a chunk's rows (validated scenarios) are in memory at once
+MAX_CHUNK_SIZE = 10_000
+
+
+def max_workers() -> int:
+    """The most --workers a sweep starts here: 4 per CPU (each worker is a process that holds
+    the kernel; more would only share the same cores, at ~100 MB each)."""
+    return 4 * max(1, os.cpu_count() or 1)
 
 
 @dataclass
@@ -80,6 +93,13 @@ class SweepOutcome:
     @property
     def pass_rate(self) -> float:
         return self.n_passed / self.n_rows if self.n_rows else 1.0
+
+    @property
+    def pass_rate_ci95(self) -> tuple[float, float]:
+        """The exact (Clopper-Pearson) 95 % confidence interval of the pass rate."""
+        from dpctl.sweep.stats import clopper_pearson
+
+        return clopper_pearson(self.n_passed, self.n_rows)
 
     @cached_property
     def table(self) -> Any:
@@ -147,9 +167,7 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
     unusable = check_output_dir(out, "--out")
     if unusable:
         raise InputError(unusable)
-    if out.exists() and any(out.iterdir()):
-        raise InputError([Problem.usage("--out", f"{out} is not empty and holds no sweep;"
-                                  " choose a new or empty folder")])
+    _refuse_foreign_folder(out)
     cs = chunk_size or chunk_size_for(len(sweep.rows), workers)
     import yaml
 
@@ -166,6 +184,46 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
     }
     write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n")
     return cs
+
+
+def _refuse_foreign_folder(out: Path) -> None:
+    """A folder holding anything but a sweep (or the lock file of one) is not ours to fill."""
+    if out.is_dir() and not (out / META).exists() and any(
+            p.name != LOCK for p in out.iterdir()):
+        raise InputError([Problem.usage("--out", f"{out} is not empty and holds no sweep;"
+                                  " choose a new or empty folder")])
+
+
+@contextlib.contextmanager
+def _locked_out(out: Path) -> Iterator[None]:
+    """Hold OUT's lock file for the whole sweep: a second sweep into OUT (resumed or not)
+    stops at once instead of mixing its rows into this one's table."""
+    from dpctl.atomic import LockedError, exclusive_lock
+    from dpctl.paths import check_output_dir
+
+    unusable = check_output_dir(out, "--out")
+    if unusable:
+        raise InputError(unusable)
+    _refuse_foreign_folder(out)  # before anything is created in a folder that is not ours
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        with exclusive_lock(out / LOCK):
+            yield
+    except LockedError:  # raised only by taking the lock, before the block runs
+        raise InputError([Problem.usage("--out", (
+            f"{out}: another dpctl sweep is writing there (it holds {out / LOCK}); wait for "
+            "it to finish, or choose another --out"))]) from None
+
+
+def _no_space(out: Path, exc: OSError) -> OutputError:
+    """The error of a sweep that ran out of disk space: what was kept, how to go on."""
+    chunks = out / "chunks"
+    n = len(list(chunks.glob("chunk-*.parquet"))) if chunks.is_dir() else 0
+    where = exc.filename or out
+    return OutputError([Problem.in_file(str(out), (
+        f"cannot write {where}: {exc.strerror or exc} (the disk, a quota or the file-size "
+        f"limit is full); the {n} finished chunk{'s' if n != 1 else ''} {'are' if n != 1 else 'is'}"
+        f" kept: free some space, then rerun the same command with --resume"), "--out")])
 
 
 def chunk_passes(path: Path, schema: Any, sweep: Sweep, lo: int, n_rows: int) -> int | None:
@@ -241,22 +299,33 @@ def run_sweep(
     """
     out = Path(out_dir)
     n_workers = workers if workers is not None else default_workers()
-    if n_workers < 1:
-        raise InputError([Problem.usage("--workers", "must be at least 1")])
-    if chunk_size is not None and chunk_size < 1:
-        raise InputError([Problem.usage("--chunk-size", "must be at least 1")])
+    most = max_workers()
+    if not 1 <= n_workers <= most:
+        raise InputError([Problem.usage("--workers", (
+            f"must be between 1 and {most} (4 per CPU of this machine), got {n_workers}"))])
+    if chunk_size is not None and not 1 <= chunk_size <= MAX_CHUNK_SIZE:
+        raise InputError([Problem.usage("--chunk-size", (
+            f"must be between 1 and {MAX_CHUNK_SIZE:,} rows (a chunk's rows are built in "
+            f"memory at once), got {chunk_size:,}"))])
     if backend not in ("local", "dask"):
         raise InputError([Problem.usage("--backend", f"got an unknown backend '{backend}'; "
                                   "choose local or dask")])
+    check_environment()
     t0 = time.perf_counter()
     own_client = cluster = None
     if backend == "dask" and client is None:
         own_client, cluster = dask_client(address, scheduler_file, n_workers)
         client = own_client
     try:
-        cs = _prepare_out(sweep, out, resume, chunk_size, n_workers)
-        return _run_prepared(sweep, out, cs, n_workers, backend, client, log_failures,
-                             progress, worst, stream, t0)
+        with _locked_out(out):
+            try:
+                cs = _prepare_out(sweep, out, resume, chunk_size, n_workers)
+                return _run_prepared(sweep, out, cs, n_workers, backend, client, log_failures,
+                                     progress, worst, stream, t0)
+            except OSError as exc:
+                if is_no_space(exc):
+                    raise _no_space(out, exc) from None
+                raise
     finally:
         if own_client is not None:
             with contextlib.suppress(Exception):
