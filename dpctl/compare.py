@@ -269,11 +269,6 @@ class Comparison:
     def count(self, status: str) -> int:
         return sum(s.status == status for s in self.scenarios)
 
-    def find(self, name: str, file: str | None) -> ScenarioChange | None:
-        """The comparison of the scenario `name` from `file` (None: not in the run)."""
-        return next((s for s in self.scenarios if s.status != "missing"
-                     and s.scenario == name and s.file == file), None)
-
     def headline(self) -> str:
         n = self.count("compared")
         bad = [s for s in self.scenarios if s.regressed]
