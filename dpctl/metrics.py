@@ -118,15 +118,16 @@ class Metric:
             return bool(v)
         return v
 
-    def columns(self) -> Iterator[tuple[str, str]]:
-        """Its flat columns and their units: one, or one per mode / per transition
-        (``time_in_mode_s_1``, ``transitions_1_2``)."""
+    def flat(self, value: Any) -> Iterator[tuple[str, Any]]:
+        """Its flat columns and their values: one, or one per mode (``time_in_mode_s_1``) or
+        per transition (``transitions_1_2``, 0 when it did not occur)."""
         if self.kind == "per_mode":
-            yield from ((f"{self.name}_{s}", self.unit) for s in NUMBERS)
+            yield from ((f"{self.name}_{s}", value.get(str(s), 0.0)) for s in NUMBERS)
         elif self.kind == "per_transition":
-            yield from ((f"{self.name}_{t.replace('->', '_')}", self.unit) for t in TRANSITIONS)
+            yield from ((f"{self.name}_{t.replace('->', '_')}", int(value.get(t, 0)))
+                        for t in TRANSITIONS)
         else:
-            yield self.name, self.unit
+            yield self.name, value
 
 
 def _status(m: Any) -> str:
@@ -244,7 +245,7 @@ def of_kind(*kinds: str) -> tuple[str, ...]:
 
 def flat_units() -> dict[str, str]:
     """Unit of every flat metric column (`dpctl.trajectory.flat_metrics`), in table order."""
-    return {c: u for m in METRICS for c, u in m.columns()}
+    return {c: m.unit for m in METRICS for c, _ in m.flat({})}
 
 
 def from_vector(m: Any) -> dict[str, Any]:

@@ -21,7 +21,6 @@ import numpy as np
 from dpctl import metrics as MX
 from dpctl import units as U
 from dpctl.core import layout as L
-from dpctl.modes import NUMBERS, TRANSITIONS
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -93,20 +92,14 @@ class Metrics(dict[str, Any]):
 
 
 def flat_metrics(metrics: Mapping[str, Any]) -> dict[str, Any]:
-    """The metrics as flat scalar columns (`dpctl.metrics.Metric.columns`): ``transitions`` ->
+    """The metrics as flat scalar columns (`dpctl.metrics.Metric.flat`): ``transitions`` ->
     ``transitions_1_2`` ... (0 when absent), ``time_in_mode_s`` -> ``time_in_mode_s_1`` ...;
     units: `units.flat_metric_units`. A mapping the registry does not know is flattened by its
     own keys."""
     out: dict[str, Any] = {}
     for k, v in metrics.items():
-        metric = MX.BY_NAME.get(k)
-        if metric is not None and metric.kind in ("per_mode", "per_transition"):
-            if metric.kind == "per_mode":
-                out.update((col, v.get(str(s), 0.0))
-                           for (col, _), s in zip(metric.columns(), NUMBERS, strict=True))
-            else:
-                out.update((col, int(v.get(t, 0)))
-                           for (col, _), t in zip(metric.columns(), TRANSITIONS, strict=True))
+        if k in MX.BY_NAME and not (v is None and MX.BY_NAME[k].kind.startswith("per_")):
+            out.update(MX.BY_NAME[k].flat(v))
         elif isinstance(v, dict):
             out.update((f"{k}_{sub}", x) for sub, x in v.items())
         else:

@@ -398,6 +398,10 @@ def test_a_metric_added_to_the_registry_reaches_every_reader(tmp_path, monkeypat
     """One entry in dpctl.metrics.METRICS and nothing else: it appears in the named metrics,
     their units, the flat columns (sweep rows, simulate_many frames), the log's stored metrics
     and the recompute (as not in the log)."""
+    # the tables built at import from the registry are built before the patch (they stay the
+    # registry's; the next test checks them)
+    import dpctl.log.checks
+    import dpctl.sweep.models  # noqa: F401
     from dpctl import metrics as MX
     from dpctl import units
     from dpctl.log.reader import read_log

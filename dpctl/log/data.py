@@ -66,13 +66,8 @@ def merged_events(modes: np.ndarray, flips: np.ndarray, sampled: bool) -> np.nda
 
 @dataclass(repr=False)
 class LogData(Trajectory):
-    """A dpctl log, decoded: a `Trajectory` (samples, events, metrics) plus what the file holds.
-
-    `samples` has one row per /dpctl/state message, columns `layout.LOG_FIELDS`; `modes` one row
-    per /dpctl/mode message, columns `MODE_FIELDS` (region as its index in
-    `layout.REGION_NAMES`, located as 0/1); `flips` one row per /dpctl/flip message; `events`
-    both, as kernel event rows (see the module docstring); `metrics` the stored metrics.
-    """
+    """A dpctl log, decoded: a `Trajectory` (samples, events, metrics; see the module
+    docstring) plus what the file holds (its records, metadata, stored metrics and verdict)."""
 
     path: Path
     scenario: Scenario
