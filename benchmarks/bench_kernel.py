@@ -1,7 +1,6 @@
 """Kernel speed on the paper's fig7 against the C yardstick, and the whole-process `dpctl run`.
 
 Run: python benchmarks/bench_kernel.py [--pairs N] [--rounds N] [--skip-process]
-     DPCTL_KERNEL=jit python benchmarks/bench_kernel.py   # numba's JIT instead of the native module
 
 The C yardstick (benchmarks/yardstick/refsim.c, plain C99 RK4 of the same model without event
 location or logs: a lower bound) is built with `gcc -std=c99 -O2 -ffp-contract=off` into a
@@ -32,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dpctl.cache import kernel_module
 from dpctl.core import layout as L
-from dpctl.native import kernel_module
 from dpctl.pack import KernelInputs, pack
 from dpctl.scenario.loader import load_scenario
 
@@ -138,18 +137,19 @@ def c_seconds(exe: Path, reps: int) -> tuple[list[float], float]:
 
 
 def kernel_timer(inputs: KernelInputs, module=None, metrics: np.ndarray | None = None):
-    """A function timing one no-log kernel run of `inputs` on `module` (default: the kernel
-    dpctl selects, compiled or loaded on first call); each run fills `metrics` if given."""
+    """A function timing one no-log kernel run of `inputs` on `module` (default: dpctl's
+    kernel, compiled or loaded on first call); each run fills `metrics` if given."""
     samples = np.zeros((0, L.N_LOG))
     events = np.zeros((0, L.N_EVENT))
     hbuf = np.zeros(10_000)
     metrics = np.zeros(L.N_METRICS) if metrics is None else metrics
 
-    simulate_one = (kernel_module() if module is None else module).simulate_one
+    entry_points = kernel_module() if module is None else module
     arguments = inputs.arguments()
 
     def once() -> tuple[float, float, int]:
         """(wall s, CPU s of this thread, RK4 sub-steps) of one run."""
+        simulate_one = entry_points.simulate_one  # numba's dispatcher after the first call
         c0 = time.thread_time()
         t0 = time.perf_counter()
         simulate_one(*arguments, samples, events, hbuf, metrics)
@@ -183,10 +183,7 @@ def main() -> None:
     t0 = time.perf_counter()
     once = kernel_timer(pack(load_scenario(FIG7)))
     steps = once()[2]
-    module = kernel_module().__name__
-    kind = "numba's JIT" if module == "dpctl.core.kernel" else f"the native module {module}"
-    print(f"kernel: {kind}; first call (build, compile or load): "
-          f"{time.perf_counter() - t0:.2f} s")
+    print(f"kernel: numba's JIT; first call (compile or load): {time.perf_counter() - t0:.2f} s")
     with tempfile.TemporaryDirectory(prefix="dpctl-bench-") as tmp:
         library = build_yardstick_library(Path(tmp))
         if library is not None:

@@ -2,6 +2,7 @@
 pure-Python RK4 of the same model, run the same way, and where dpctl's time goes.
 
 Run: python benchmarks/bench_startup.py [--repeats N]
+     python benchmarks/bench_startup.py --against OTHER_PYTHON [--against-cache DIR] [--repeats N]
 
 The yardstick (`--pure-python`, below) is this file run as a process: it reads the same scenario
 YAML, integrates the paper's plant under the unknown-current controller (dipolar field, gamma1 to
@@ -16,8 +17,12 @@ does nothing else, so dpctl's time minus the floor's is what dpctl itself spends
 
 `--phases` prints the breakdown of one `dpctl run` in a fresh process (imports, validation,
 kernel load, first call, simulation, log), with the environment defaults the console script
-sets. Both byte-compile dpctl's modules first where that cache is missing (see
-`byte_compile_dpctl`), as a `pip install` leaves them.
+sets. `--against` times this Python's `dpctl run fig7` alternately with another install's (e.g.
+a venv of an older commit), each with its own kernel cache (``DPCTL_CACHE_DIR`` here, and
+`--against-cache` for the other), both from an empty working folder, the order swapped every
+round, and prints both medians, their ranges and the ratio. All modes byte-compile dpctl's
+modules first where that cache is missing (see `byte_compile_dpctl`), as a `pip install` leaves
+them.
 """
 
 from __future__ import annotations
@@ -128,11 +133,12 @@ def pure_python_run(path: Path) -> dict[str, float]:
 
 # -- timing ------------------------------------------------------------------------------------
 
-def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, str]:
+def timed(cmd: list[str], env: dict[str, str] | None = None, cwd: str | None = None
+          ) -> tuple[float, float, str]:
     """(wall s, CPU s of the child: user + sys, stdout) of one process."""
     before = os.times()
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=cwd)
     wall = time.perf_counter() - t0
     after = os.times()
     if done.returncode not in (0, 1):
@@ -157,13 +163,13 @@ def phases() -> None:
 
     scenario = load_scenario(FIG7)
     mark()
-    from dpctl import native
+    from dpctl.cache import kernel_module
     from dpctl.log.writer import write_log
     from dpctl.simulate import simulate
     from dpctl.verdict import evaluate
 
     mark()
-    module = native.kernel_module(skip_blas_probe=True)  # as the CLI loads it
+    kernel_module()  # import numba and the kernel, as the CLI does
     mark()
     simulate(scenario, log_every=10**9)  # the first call (numba: its first dispatch)
     mark()
@@ -173,10 +179,9 @@ def phases() -> None:
     with tempfile.TemporaryDirectory() as d:
         write_log(Path(d) / "fig7.mcap", traj, verdict)
     mark()
-    kind = "numba JIT" if module.__name__ == "dpctl.core.kernel" else "native module"
     names = ["import the CLI (typer)", "import + validate the scenario",
-             "import simulate, verdict, writer", f"load the kernel ({kind})",
-             "first call of the kernel", "simulate 40 s at 1 kHz + verdict",
+             "import simulate, verdict, writer", "import numba and the kernel",
+             "first call (load from numba's cache)", "simulate 40 s at 1 kHz + verdict",
              "write the MCAP log"]
     print(f"  {'phase':<34} {'wall s':>7} {'CPU s':>7}")
     for name, (w0, c0), (w1, c1) in zip(names, marks[:-1], marks[1:], strict=True):
@@ -223,6 +228,36 @@ def byte_compile_dpctl(say: bool = True) -> None:
         print(f"(dpctl's modules in {package} are byte-compiled, as `pip install` leaves them)")
 
 
+def against(other: str, other_cache: str | None, repeats: int) -> None:
+    """`dpctl run fig7` of this Python and of `other`, alternated (see the module's docstring)."""
+    byte_compile_dpctl()
+    subprocess.run([other, "-c", "import compileall, pathlib, dpctl; compileall.compile_dir("
+                    "pathlib.Path(dpctl.__file__).parent, quiet=1)"], check=True)
+    envs = {"this": dict(os.environ), "other": dict(os.environ)}
+    if other_cache is not None:
+        envs["other"]["DPCTL_CACHE_DIR"] = other_cache
+    pythons = {"this": sys.executable, "other": other}
+    walls: dict[str, list[float]] = {"this": [], "other": []}
+    with tempfile.TemporaryDirectory() as work:
+        def run(key: str) -> float:
+            out = Path(work) / key
+            cmd = [pythons[key], "-m", "dpctl", "run", str(FIG7), "--out", str(out), "--quiet"]
+            return timed(cmd, envs[key], cwd=work)[0]
+
+        for key in walls:
+            run(key)  # warm each one's cache
+        for i in range(repeats):
+            for key in (("this", "other") if i % 2 == 0 else ("other", "this")):
+                walls[key].append(run(key))
+    med = {k: statistics.median(v) for k, v in walls.items()}
+    print(f"whole process `dpctl run fig7.yaml` (warm cache, with its MCAP log), {repeats} "
+          "alternated runs each, wall time:")
+    for key, label in (("this", sys.executable), ("other", other)):
+        print(f"  {label}: median {med[key]:.3f} s, range {min(walls[key]):.3f}-"
+              f"{max(walls[key]):.3f} s")
+    print(f"  ratio this / other (medians): {med['this'] / med['other']:.2f} (target <= 2)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -230,9 +265,16 @@ def main() -> None:
     ap.add_argument("--pure-python", type=Path, metavar="SCENARIO",
                     help="run the yardstick on SCENARIO in this process and print its metrics")
     ap.add_argument("--phases", action="store_true", help="print the breakdown of one run")
+    ap.add_argument("--against", metavar="PYTHON", help="another install's interpreter: time "
+                    "its `dpctl run fig7` alternately with this one's")
+    ap.add_argument("--against-cache", metavar="DIR", help="DPCTL_CACHE_DIR for --against "
+                    "(default: the same as this one's)")
     args = ap.parse_args()
     if args.pure_python is not None:
         print(pure_python_run(args.pure_python))
+        return
+    if args.against is not None:
+        against(args.against, args.against_cache, args.repeats)
         return
     if args.phases:
         byte_compile_dpctl(say=False)
@@ -265,11 +307,8 @@ def main() -> None:
     print(f"  ratio floor / pure Python: wall {fw / pw:.2f}, CPU {fc / pc:.2f}; dpctl's own "
           f"work above the floor: {dw - fw:.3f} s wall, {dc - fc:.3f} s CPU")
     print(f"  yardstick's result: {yard_out.strip()}")
-    for kernel in ("auto", "jit"):
-        print("breakdown of one run" + (", as `dpctl run` does it:" if kernel == "auto" else
-                                        " on numba's JIT (DPCTL_KERNEL=jit), as before:"))
-        cmd = [py, str(Path(__file__).resolve()), "--phases"]
-        print(timed(cmd, {**os.environ, "DPCTL_KERNEL": kernel})[2].rstrip())
+    print("breakdown of one run, as `dpctl run` does it:")
+    print(timed([py, str(Path(__file__).resolve()), "--phases"])[2].rstrip())
     print("(CPU seconds are steadier than wall seconds when other processes share the cores)")
 
 

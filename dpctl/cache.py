@@ -69,6 +69,8 @@ NUMBA_ENV_VAR = "NUMBA_CACHE_DIR"
 OWN_NUMBA_VAR = "DPCTL_NUMBA_CACHE_DIR"
 #: a fallback kernel folder made by a parent dpctl process (which removes it): workers reuse it
 TEMP_ENV_VAR = "DPCTL_KERNEL_TEMP_DIR"
+#: the message about an unused kernel folder a parent dpctl process gave (not repeated)
+SAID_VAR = "DPCTL_KERNEL_FOLDER_SAID"
 #: subfolder of the cache folder that holds numba's files (the only one `clear` touches)
 KERNEL_SUBDIR = "kernel"
 #: numba's cache files: an index per function and the compiled code per signature (numba's
@@ -105,12 +107,15 @@ class CacheLocation:
         ``"DPCTL_CACHE_DIR"``, ``"default"`` or ``"NUMBA_CACHE_DIR"`` (the user's own).
     problem : str or None
         Why ``root / "kernel"`` is not used (then `kernel_dir` is a temporary folder).
+    usable : bool
+        False when not even a temporary folder could be made (`kernel_module` then refuses).
     """
 
     root: Path
     kernel_dir: Path
     source: str
     problem: str | None = None
+    usable: bool = True
 
     @property
     def own(self) -> bool:
@@ -251,26 +256,25 @@ def remove_temporary() -> None:
     _temporary.clear()
 
 
-def _temporary_folder(problem: str) -> tuple[Path, str]:
-    """The private temporary kernel folder: a parent dpctl process's (inherited), else a new
-    one (removed at exit, named in ``DPCTL_KERNEL_TEMP_DIR`` for worker processes)."""
+def _temporary_folder(loc: CacheLocation) -> CacheLocation:
+    """`loc` moved to the private temporary kernel folder: a parent dpctl process's
+    (inherited), else a new one (removed at exit, named in ``DPCTL_KERNEL_TEMP_DIR`` for
+    worker processes); not `usable` if none can be made."""
     inherited = os.environ.get(TEMP_ENV_VAR, "")
     if inherited and Path(inherited).is_dir() and unsafe(Path(inherited)) is None \
             and _unwritable(Path(inherited)) is None:
-        return Path(inherited), problem
-    try:
-        folder = Path(tempfile.mkdtemp(prefix="dpctl-kernel-"))  # mode 0700
-    except OSError as exc:  # nowhere to write: numba falls back to its own locations
-        return Path(tempfile.gettempdir()) / "dpctl-kernel", (
-            f"{problem}; no temporary folder either ({exc.strerror})")
-    _temporary.append(folder)
-    atexit.register(remove_temporary)
-    os.environ[TEMP_ENV_VAR] = str(folder)
-    return folder, problem
-
-
-def _point_numba_at(folder: Path) -> None:
+        folder = Path(inherited)
+    else:
+        try:
+            folder = Path(tempfile.mkdtemp(prefix="dpctl-kernel-"))  # mode 0700
+        except OSError as exc:
+            return replace(loc, problem=f"{loc.problem}; no temporary folder either "
+                           f"({exc.strerror})", usable=False)
+        _temporary.append(folder)
+        atexit.register(remove_temporary)
+        os.environ[TEMP_ENV_VAR] = str(folder)
     os.environ[NUMBA_ENV_VAR] = os.environ[OWN_NUMBA_VAR] = str(folder)
+    return replace(loc, kernel_dir=folder)
 
 
 def configure() -> CacheLocation:
@@ -289,10 +293,11 @@ def configure() -> CacheLocation:
         return _location
     kernel_dir = root / KERNEL_SUBDIR
     problem = _unwritable(kernel_dir) or unsafe(kernel_dir)
-    if problem is not None:
-        kernel_dir, problem = _temporary_folder(problem)
-    _point_numba_at(kernel_dir)
     _location = CacheLocation(root, kernel_dir, source, problem)
+    if problem is None:
+        os.environ[NUMBA_ENV_VAR] = os.environ[OWN_NUMBA_VAR] = str(kernel_dir)
+    else:
+        _location = _temporary_folder(_location)
     return _location
 
 
@@ -312,11 +317,7 @@ def _make_kernel_folder(loc: CacheLocation) -> CacheLocation:
         problem = unsafe(loc.kernel_dir)
     except OSError as exc:
         problem = f"{loc.kernel_dir} cannot be created ({exc.strerror})"
-    if problem is None:
-        return loc
-    folder, problem = _temporary_folder(problem)
-    _point_numba_at(folder)
-    return replace(loc, kernel_dir=folder, problem=problem)
+    return loc if problem is None else _temporary_folder(replace(loc, problem=problem))
 
 
 _said: set[str] = set()
@@ -372,11 +373,18 @@ def kernel_module() -> EntryPoints:
     folder.
     """
     global _kernel, _location
+    if _kernel is not None:
+        return _kernel
     with _kernel_lock:
         if _kernel is None:
             _location = _make_kernel_folder(configure())
+            if not _location.usable:
+                raise InputError([Problem.usage(ENV_VAR, f"is needed: there is no private "
+                                                f"folder to compile the kernel in "
+                                                f"({_location.problem})")])
             message = problem_message(_location)
-            if message is not None:
+            if message is not None and os.environ.get(SAID_VAR) != message:
+                os.environ[SAID_VAR] = message  # worker processes do not repeat it
                 say_once(message)
             with private_umask():
                 from dpctl.core import kernel

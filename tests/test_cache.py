@@ -201,6 +201,49 @@ def test_a_cache_others_can_write_is_never_loaded(tmp_path: Path, warm_kernel: N
     assert "compiling the simulation kernel" not in res.stderr, "the private copy was not used"
 
 
+_POOL = """
+import os, shutil, sys
+from concurrent.futures import ProcessPoolExecutor
+from dpctl import cache
+from dpctl.sweep.backends import _worker_init, mp_context
+
+
+def where():
+    return str(cache.location().kernel_dir), os.environ["NUMBA_CACHE_DIR"]
+
+
+if __name__ == "__main__":
+    mine = cache.location().kernel_dir  # a temporary folder of this process's own
+    shutil.copytree(sys.argv[1], mine, dirs_exist_ok=True)  # compiled: the workers only load
+    cache.kernel_module()  # says why, once: the workers do not repeat it
+    with ProcessPoolExecutor(1, mp_context=mp_context(), initializer=_worker_init,
+                             initargs=(os.getpid(),)) as pool:
+        print(mine, *pool.submit(where).result(), sep="|")
+"""
+
+
+@POSIX
+@pytest.mark.parametrize("method", ["forkserver", "spawn"])
+def test_sweep_workers_share_the_parents_temporary_folder(tmp_path: Path, warm_kernel: None,
+                                                          method: str) -> None:
+    folder = tmp_path / "cache" / "kernel"
+    folder.mkdir(parents=True)
+    folder.chmod(0o777)  # not to be trusted: the parent makes a private temporary folder
+    script = tmp_path / "pool.py"
+    script.write_text(_POOL)
+    env = cli_environment(DPCTL_CACHE_DIR=str(tmp_path / "cache"),
+                          DPCTL_SWEEP_START_METHOD=method)
+    env.pop(cache.TEMP_ENV_VAR, None)
+    res = subprocess.run([sys.executable, str(script), str(KERNEL_CACHE.kernel_dir)],
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr
+    parent, worker, worker_numba = res.stdout.strip().splitlines()[-1].split("|")
+    assert Path(parent).name.startswith("dpctl-kernel-")
+    assert worker == worker_numba == parent
+    assert res.stderr.count("cannot keep the compiled kernel") == 1, res.stderr
+    assert "compiling the simulation kernel" not in res.stderr
+
+
 # -- damage: a cache numba cannot read, or cannot write ----------------------------------------
 
 _TOY = '''
