@@ -13,10 +13,11 @@ from typing import TextIO
 
 from dpctl import cache
 
-#: what the notice says a first compile takes: numba compiling both entry points, measured
-#: cold on a loaded 2-core machine (`tests/test_cache.py`'s cold run, README "Where a run's
-#: time goes")
-COMPILE_ESTIMATE = "about 20 to 40 s on a 2-core machine"
+#: what the notice says a first compile takes: numba compiling the kernel is 14-18 s of CPU
+#: time for one or both entry points on a 2-core Zen 3 (`dpctl run` and `dpctl sweep` from an
+#: empty cache, 2026-12-22); 26 s of wall time with the machine shared, 53-66 s with it
+#: overloaded (load average 15)
+COMPILE_ESTIMATE = "about 20 s, up to a minute on a busy 2-core machine"
 
 
 def load_kernel(batch: bool = False) -> None:

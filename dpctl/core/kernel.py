@@ -35,10 +35,12 @@ jumps are recorded with timing TIMING_SAMPLE.
 numba's API. The kernel uses numba's public `njit` only, with one exception: `to_fixed_tuple`
 (``numba.np.unsafe.ndarray``, which numba's documentation does not list; its module calls
 itself "internal compiler utilities"). It turns the plant and controller vectors into tuples
-of a compile-time length, which the helpers take as plain registers; passing the arrays
-instead costs 1.11x the kernel's time (`benchmarks/bench_kernel_ab.py`, README's benchmark
-table). `tests/test_cache.py::test_numba_still_provides_to_fixed_tuple` fails when numba drops
-or changes it.
+of a compile-time length, which the helpers take as plain registers. Passing the arrays
+instead (``P = P_arr``, ``C = C_arr``: the same results bit for bit) costs 1.14x the kernel's
+time: fig7, 150 calls of each alternated in one thread with `benchmarks/bench_kernel.py`'s
+`alternate`, quartiles 1.138x-1.149x (2026-12-22; 1.11x in an earlier A/B of two builds).
+`tests/test_cache.py::test_numba_still_provides_to_fixed_tuple` fails when numba drops or
+changes it.
 """
 
 from __future__ import annotations
