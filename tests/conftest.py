@@ -7,8 +7,8 @@ It is pinned in the environment here, before
 any test imports the kernel, so a test that changes HOME or XDG_CACHE_HOME for a subprocess
 still shares it.
 
-The `fuzz` marker: the long fuzzing campaign runs only when asked for (`-m fuzz`); a run
-without `-m fuzz` deselects it (reported as deselected, not skipped).
+The `slow` and `fuzz` markers (`OPT_IN`): those groups run only when asked for (`-m slow`,
+`-m fuzz`; `.ci/run` runs both); a run without them deselects them (reported, not skipped).
 """
 
 from __future__ import annotations
@@ -61,23 +61,35 @@ def cli_env(warm_kernel: None) -> dict[str, str]:
     return cli_environment()
 
 
+#: groups left out of the default run (`python -m pytest`), each run by `-m NAME` (`.ci/run`
+#: runs them all): marker -> what it holds and roughly how long it takes on 2 cores
+OPT_IN = {
+    "slow": "cold compiles, killed and concurrent processes, long runs (about 3 min)",
+    "fuzz": "the long hostile-input campaign (about 10 min with DPCTL_FUZZ_EXAMPLES=1000)",
+}
+
+
+def _asked_for(config: pytest.Config, marker: str) -> bool:
+    return marker in (config.option.markexpr or "")
+
+
 def pytest_configure(config: pytest.Config) -> None:
-    config.addinivalue_line("markers", "fuzz: the long fuzzing campaign (run with -m fuzz)")
+    for marker, what in OPT_IN.items():
+        config.addinivalue_line("markers", f"{marker}: {what} (run with -m {marker})")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    if "fuzz" in (config.option.markexpr or ""):
-        return
-    keep = [i for i in items if i.get_closest_marker("fuzz") is None]
-    dropped = [i for i in items if i.get_closest_marker("fuzz") is not None]
+    left_out = [m for m in OPT_IN if not _asked_for(config, m)]
+    dropped = [i for i in items if any(i.get_closest_marker(m) for m in left_out)]
     if dropped:
         config.hook.pytest_deselected(items=dropped)
-        items[:] = keep
+        items[:] = [i for i in items if i not in dropped]
 
 
 def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter, exitstatus: int,
                             config: pytest.Config) -> None:
-    """Say that the fuzz campaign was left out: pytest-xdist reports no deselected count."""
-    if "fuzz" not in (config.option.markexpr or ""):
-        terminalreporter.write_line(
-            "not run: the long fuzzing campaign (tests marked fuzz; run it with -m fuzz)")
+    """Say which opt-in groups were left out: pytest-xdist reports no deselected count."""
+    for marker, what in OPT_IN.items():
+        if not _asked_for(config, marker):
+            terminalreporter.write_line(
+                f"not run: {what} (tests marked {marker}; run them with -m {marker})")
