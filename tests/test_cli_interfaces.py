@@ -44,7 +44,8 @@ def _help(capsys, *args: str) -> str:
 @pytest.mark.parametrize("args, expected", [
     (["sweep", str(SWEEP)], "error: --out is required"),
     (["run", "--fail-fast", "true"], "error: true: no such file or folder"),
-    (["sweep", str(SWEEP), "--out", "o", "--workers", "0"], "error: --workers must be at least 1"),
+    (["sweep", str(SWEEP), "--out", "o", "--workers", "0"],
+     "error: --workers must be between 1 and"),
     (["sweep", str(SWEEP), "--out", "o", "--backend", "spark"], "'local', 'dask'"),
     (["sweep"], "error: FILE is required"),
     (["schema", "--which", "nope"], "error: --which got an unknown schema 'nope'"),

@@ -94,11 +94,15 @@ def short(text: str, seconds: float = 3.0) -> str:
 
 def test_bisection_is_bounded_whatever_the_tolerance() -> None:
     base = simulate(scenario_from_text(short(FIG7, 12)))
-    # validation refuses a tolerance below 1e-12 dt; the kernel must stay bounded anyway
+    # validation (of a file, and again by pack of a changed scenario) refuses a tolerance
+    # below 1e-12 dt; the kernel must stay bounded anyway: given the packed arrays directly
+    from dpctl.simulate import simulate_inputs
+
     tiny = scenario_from_text(short(FIG7, 12))
-    tiny.simulation = tiny.simulation.model_copy(update={"event_tolerance_s": 1e-20})
+    inputs = pack(tiny)
+    inputs.settings[L.S_EVENT_TOL] = 1e-20
     t0 = time.perf_counter()
-    traj = simulate(tiny)
+    traj = simulate_inputs(inputs, tiny)
     assert time.perf_counter() - t0 < 5.0
     m, b = traj.metrics, base.metrics
     assert m["switches"] == b["switches"] > 0 and m["status"] == "ok"
