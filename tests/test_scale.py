@@ -131,12 +131,14 @@ def test_worst_rows_chunk_by_chunk_equal_a_sort_of_the_whole_table(tmp_path: Pat
     assert res.worst == []
 
 
-def test_dpctl_run_does_not_import_scipy_and_matches_the_library(tmp_path: Path) -> None:
+def test_dpctl_run_does_not_need_scipy_and_matches_the_library(tmp_path: Path) -> None:
+    """scipy is no dependency: with it unimportable (as in a user's install; numba's BLAS
+    probe then finds no BLAS) a run works and gives the library's metrics."""
     from dpctl.scenario.loader import load_scenario
     from dpctl.simulate import simulate
 
     fig7 = ROOT / "scenarios" / "paper" / "fig7.yaml"
-    code = ("import sys; from dpctl.cli import main; "
+    code = ("import sys; sys.modules['scipy'] = None; from dpctl.cli import main; "
             f"rc = main(['run', {str(fig7)!r}, '--out', {str(tmp_path)!r}, '-q', "
             f"'--json', {str(tmp_path / 'r.json')!r}]); "
             "print(rc, 'scipy.linalg' in sys.modules, 'matplotlib' in sys.modules, "
