@@ -16,8 +16,8 @@ from dpctl.scenario.options import SENSOR_CHANNELS, SENSOR_TO_SI, GaussMarkov
 class KernelInputs:
     """Everything `simulate_one` needs, as plain arrays (see `dpctl.core.layout`).
 
-    Every array is made C-contiguous float64 here, the one form the kernel's entry points take
-    (the native module reads its arguments as such).
+    Every array is made C-contiguous float64 here, the one form the kernel's entry points are
+    compiled for (any other layout would make numba compile them again).
     """
 
     plant: np.ndarray
