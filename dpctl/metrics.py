@@ -83,6 +83,9 @@ class Metric:
         Recomputed from the log's events, so partial when the event buffer was full.
     from_vector
         Reads it from a metrics vector, where the kind's rule does not fit (derived metrics).
+    peak_of
+        The logged signal whose largest |value| it is (over the samples, and the mode and
+        flip records where they carry the signal): its recompute from a log.
     """
 
     name: str
@@ -95,6 +98,7 @@ class Metric:
     mappable: bool = False
     from_events: bool = False
     from_vector: Callable[[Any], Any] | None = None
+    peak_of: str | None = None
 
     def read(self, m: Any) -> Any:
         """Its value in the metrics vector `m` (NaN: None for ``float_or_none``)."""
@@ -187,9 +191,9 @@ METRICS: tuple[Metric, ...] = (
     Metric("heading_wraps", "", "number of heading wraps", "count", L.M_HEADING_WRAPS,
            UNAVAILABLE, "not in the log (none in sampled control: exact)"),
     Metric("peak_tau_u", "N", "largest applied |tau_u|", "float", L.M_PEAK_TAU_U, BOUND,
-           _PEAK),
+           _PEAK, peak_of="tau_u"),
     Metric("peak_tau_r", "N m", "largest applied |tau_r|", "float", L.M_PEAK_TAU_R, BOUND,
-           _PEAK),
+           _PEAK, peak_of="tau_r"),
     Metric("events_located", "", "jumps whose time was located on the switching surface",
            "count", L.M_EVENTS_LOCATED, BOUND,
            "the located mode and flip records, one per instant (sampled control: exact)",
@@ -198,14 +202,15 @@ METRICS: tuple[Metric, ...] = (
            L.M_EVENTS_CAPPED, BOUND, "the unlocated records away from a current breakpoint "
            "(sampled control: exact)", from_events=True),
     Metric("max_current_speed_mps", "m/s", "largest true current speed", "float",
-           L.M_MAX_CURRENT_SPEED, BOUND, "the largest current speed over the samples"),
+           L.M_MAX_CURRENT_SPEED, BOUND, "the largest current speed over the samples",
+           peak_of="current_speed"),
     Metric("current_exceeds_vmax", "", "an unknown-current controller met a current above "
            "its vmax", "flag", L.M_CURRENT_ABOVE_BOUND, APPROX,
            "the largest logged current speed against the scenario's vmax"),
     Metric("peak_tau_u_cmd", "N", "largest commanded |tau_u|", "float", L.M_PEAK_TAU_U_CMD,
-           BOUND, _PEAK),
+           BOUND, _PEAK, peak_of="tau_u_cmd"),
     Metric("peak_tau_r_cmd", "N m", "largest commanded |tau_r|", "float", L.M_PEAK_TAU_R_CMD,
-           BOUND, _PEAK),
+           BOUND, _PEAK, peak_of="tau_r_cmd"),
     Metric("saturated_fraction_u", "1", "fraction of time the applied tau_u differs from the "
            "command", "float", L.M_SAT_FRACTION_U, APPROX,
            "the time between samples whose applied and commanded tau_u differ"),

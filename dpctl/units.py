@@ -11,7 +11,6 @@ from __future__ import annotations
 from dpctl import metrics as _MX
 from dpctl.core.layout import EVENT_FIELDS, LOG_FIELDS
 from dpctl.modes import MODES
-from dpctl.modes import TRANSITIONS as _TRANSITIONS
 
 #: logged signal -> (unit, meaning); the columns of `Trajectory.samples`, in order
 SAMPLES: dict[str, tuple[str, str]] = {
@@ -62,9 +61,6 @@ EVENTS: dict[str, tuple[str, str]] = {
 #: metric -> (unit, meaning); the keys of `Trajectory.metrics` (the table is `dpctl.metrics`)
 METRICS: dict[str, tuple[str, str]] = {m.name: (m.unit, m.description) for m in _MX.METRICS}
 
-#: mode-switch transitions, in the order of the flat metric columns (`dpctl.modes`)
-TRANSITIONS = _TRANSITIONS
-
 assert tuple(SAMPLES) == LOG_FIELDS and tuple(EVENTS) == EVENT_FIELDS
 
 
@@ -78,15 +74,8 @@ def unit_from_name(name: str) -> str | None:
     """The unit a name's suffix says (``dt_s`` -> 's', ``max_events_per_s`` -> '1/s')."""
     if name.endswith("_per_s"):
         return "1/s"
-    for suffix, u in sorted(UNIT_SUFFIXES.items(), key=lambda kv: -len(kv[0])):
-        if name.endswith(suffix) and len(name) > len(suffix):
-            return u
-    return None
-
-
-def unit(table: dict[str, tuple[str, str]], name: str) -> str:
-    """The unit of `name` in one of the tables above ('' if it has none)."""
-    return table[name][0]
+    return next((u for suffix, u in sorted(UNIT_SUFFIXES.items(), key=lambda kv: -len(kv[0]))
+                 if name.endswith(suffix) and len(name) > len(suffix)), None)
 
 
 def flat_metric_units() -> dict[str, str]:

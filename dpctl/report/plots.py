@@ -1,20 +1,7 @@
-"""Paper-style figures of a logged run (matplotlib, Agg backend; PNG and SVG).
+"""Paper-style figures of a run (matplotlib, Agg backend; PNG and SVG), one function each.
 
-Only the report imports this module: neither the numerical core nor `dpctl run` needs matplotlib.
-Every figure takes a `dpctl.Trajectory`: a simulated run, or a log read back
-(`dpctl.traj.reader.read_log`, a `LogData`), the samples and events read by name.
-
-Figures (one function each, returning a matplotlib Figure):
-
-- `path_figure`: the path in the x-y plane, coloured by mode, with the goal ball B(0, r0), the eps
-  ring, the start pose, heading arrows along the path, the switch points and the current's
-  direction; the right panel zooms on the goal.
-- `error_figure`: the position error e(t) = |r| with r0 and eps (the paper's figures (c)).
-- `states_figure`: x, y, psi, u_r, v_r, r against time with mode shading (figures (a)).
-- `modes_figure`: the mode timeline sigma(t).
-- `torques_figure`: tau_u and tau_r with mode shading (commanded and applied when actuator
-  limits acted).
-- `overlay_figure`: e(t) of several logs.
+Only the report imports this module. Every figure takes a `dpctl.Trajectory`: a simulated run
+or a log read back (`dpctl.log.data.LogData`), its samples and events read by name.
 """
 
 from __future__ import annotations
@@ -35,15 +22,9 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Wedge  # noqa: E402
 
 from dpctl.atomic import atomic_path  # noqa: E402
-from dpctl.log.schemas import STATE_COLUMN, STATE_FIELDS  # noqa: E402
 from dpctl.metrics import BY_NAME as METRIC  # noqa: E402
 from dpctl.modes import APPROACH, MODES  # noqa: E402
 from dpctl.trajectory import Trajectory  # noqa: E402
-
-#: columns of a state row, by name (`dpctl.log.schemas.STATE_FIELDS`)
-COL_T, COL_X, COL_Y, COL_PSI, COL_SIGMA, COL_POS_ERR = (
-    STATE_COLUMN[f] for f in ("t", "x", "y", "psi", "sigma", "pos_err"))
-
 
 MODE_COLORS = {m.number: m.colour for m in MODES}
 MODE_LABELS = {m.number: m.label for m in MODES}
@@ -90,35 +71,23 @@ def switches(traj: Trajectory, name: str) -> np.ndarray:
 
 def mode_intervals(traj: Trajectory) -> list[tuple[float, float, int]]:
     """(start, end, sigma) of every interval between switches, from the exact switch times."""
-    S = traj.samples
-    out = []
-    t0, sig = float(S[0, COL_T]), int(S[0, COL_SIGMA])
-    for t, to in zip(switches(traj, "t"), switches(traj, "to"), strict=True):
-        out.append((t0, float(t), sig))
-        t0, sig = float(t), int(to)
-    out.append((t0, float(S[-1, COL_T]), sig))
-    return out
+    starts = [float(traj.t[0]), *map(float, switches(traj, "t"))]
+    sigmas = [int(traj["sigma"][0]), *map(int, switches(traj, "to"))]
+    return list(zip(starts, [*starts[1:], float(traj.t[-1])], sigmas, strict=True))
 
 
 def envelope(t: np.ndarray, *ys: np.ndarray, limit: int = MAX_POINTS) -> tuple[np.ndarray, ...]:
     """Decimate for plotting, keeping each bucket's min and max of the first signal; values
     clipped to +-`PLOT_LIMIT` (an extreme run's state must not break the axis ticks)."""
     ys = tuple(np.clip(y, -PLOT_LIMIT, PLOT_LIMIT) for y in ys)
-    n = len(t)
+    n, y0 = len(t), ys[0]
     if n <= limit:
         return (t, *ys)
-    buckets = limit // 2
-    edges = np.linspace(0, n, buckets + 1).astype(int)
-    idx = []
-    y0 = ys[0]
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        if b <= a:
-            continue
-        seg = y0[a:b]
-        i, j = a + int(np.argmin(seg)), a + int(np.argmax(seg))
-        idx.extend(sorted({i, j}))
-    idx_a = np.unique(np.array([0, *idx, n - 1]))
-    return (t[idx_a], *(y[idx_a] for y in ys))
+    edges = np.linspace(0, n, limit // 2 + 1).astype(int)
+    idx = [a + int(pick(y0[a:b])) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a
+           for pick in (np.argmin, np.argmax)]
+    keep = np.unique(np.array([0, *idx, n - 1]))
+    return (t[keep], *(y[keep] for y in ys))
 
 
 def shade_modes(ax: Any, intervals: list[tuple[float, float, int]], alpha: float = 0.13) -> None:
@@ -170,30 +139,20 @@ def save_figure(fig: Figure, out_dir: str | Path, stem: str) -> dict[str, Path]:
 
 def _path_points(traj: Trajectory, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
     """x, y of the samples inside [t0, t1] plus the exact switch points at both ends."""
-    S = traj.samples
-    t = S[:, COL_T]
+    t, ts = traj.t, switches(traj, "t")
     sel = (t >= t0) & (t <= t1)
-    xs, ys = list(S[sel, COL_X]), list(S[sel, COL_Y])
-    ts, ex, ey = switches(traj, "t"), switches(traj, "x"), switches(traj, "y")
-    at0, at1 = np.flatnonzero(ts == t0), np.flatnonzero(ts == t1)
-    if len(at0):
-        xs.insert(0, ex[at0[0]])
-        ys.insert(0, ey[at0[0]])
-    if len(at1):
-        xs.append(ex[at1[0]])
-        ys.append(ey[at1[0]])
-    return np.array(xs), np.array(ys)
+    first, last = np.flatnonzero(ts == t0)[:1], np.flatnonzero(ts == t1)[:1]
+    return tuple(np.r_[switches(traj, c)[first], traj[c][sel], switches(traj, c)[last]]
+                 for c in ("x", "y"))
 
 
 def heading_arrow_indices(x: np.ndarray, y: np.ndarray, count: int,
                           min_sep_m: float) -> np.ndarray:
-    """Indices of the samples that get a heading arrow.
+    """Indices of the samples that get a heading arrow: evenly spread in space.
 
-    Candidates lie densely along the arc length; walking along the path, a candidate is kept
-    if it is at least the separation from every arrow kept before it. The separation starts
-    at `min_sep_m` and grows until at most `count` arrows remain, so the arrows cover the whole
-    path evenly in space and never pile up where the path winds inside a small region (the
-    hold phase inside the ball).
+    Candidates lie densely along the arc length; one is kept if it is at least the separation
+    from every arrow kept before it, and the separation grows from `min_sep_m` until at most
+    `count` remain (no pile-up where the path winds inside the ball).
 
     Parameters
     ----------
@@ -253,10 +212,9 @@ def _draw_path(ax: Any, traj: Trajectory, arrows: int, zoom: bool) -> None:
         ax.plot(switches(traj, "x"), switches(traj, "y"), linestyle="none", marker="o",
                 markersize=3, markerfacecolor="white", markeredgecolor="black",
                 markeredgewidth=0.7, zorder=4)
-    S = traj.samples
-    x, y, psi, sigmas = S[:, COL_X], S[:, COL_Y], S[:, COL_PSI], S[:, COL_SIGMA]
+    x, y, psi, sigmas = traj["x"], traj["y"], traj["psi"], traj["sigma"]
     lim = 1.6 * eps
-    idx = np.flatnonzero((np.abs(x) <= lim) & (np.abs(y) <= lim)) if zoom else np.arange(len(S))
+    idx = np.flatnonzero((np.abs(x) <= lim) & (np.abs(y) <= lim)) if zoom else np.arange(len(x))
     if len(idx) > 1 and arrows:
         view = 2 * lim if zoom else max(np.ptp(x), np.ptp(y), 2 * eps)
         pick = idx[heading_arrow_indices(x[idx], y[idx], arrows, view / 8)]
@@ -302,7 +260,6 @@ def _current_panel(ax: Any, traj: Trajectory) -> None:
 def path_figure(traj: Trajectory) -> Figure:
     """The x-y path coloured by mode, goal ball, eps ring, start pose, headings, current."""
     s = traj.scenario
-    S = traj.samples
     eps = s.eps_m
     fig = plt.figure(figsize=(12.5, 5.0))
     gs = fig.add_gridspec(1, 3, width_ratios=[1.3, 1, 0.36])
@@ -310,9 +267,9 @@ def path_figure(traj: Trajectory) -> Figure:
     az = fig.add_subplot(gs[0, 1])
     side = fig.add_subplot(gs[0, 2])
     _draw_path(ax, traj, arrows=16, zoom=False)
-    x0, y0, p0 = S[0, COL_X], S[0, COL_Y], S[0, COL_PSI]
-    xs = np.r_[S[:, COL_X], -eps, eps]
-    ys = np.r_[S[:, COL_Y], -eps, eps]
+    x0, y0, p0 = traj["x"][0], traj["y"][0], traj["psi"][0]
+    xs = np.r_[traj["x"], -eps, eps]
+    ys = np.r_[traj["y"], -eps, eps]
     span = max(np.ptp(xs), np.ptp(ys))
     ax.plot([x0], [y0], marker="s", color="black", markersize=6, zorder=6)
     ax.annotate("", xy=(x0 + 0.12 * span * math.cos(p0), y0 + 0.12 * span * math.sin(p0)),
@@ -334,7 +291,7 @@ def path_figure(traj: Trajectory) -> Figure:
     az.set_ylim(-lim, lim)
     az.set_title(f"near the goal (|x|, |y| ≤ {lim:.2g} m)")
 
-    present = {int(v) for v in np.unique(S[:, COL_SIGMA])} | {int(v) for v in switches(traj, "to")}
+    present = {int(v) for v in np.unique(traj["sigma"])} | {int(v) for v in switches(traj, "to")}
     handles = [*mode_legend_handles(present),
                Patch(facecolor=BALL_COLOR, alpha=0.3, edgecolor=BALL_COLOR,
                      label=f"B(0, r0), r0 = {s.controller.r0_m:g} m"),
@@ -363,26 +320,25 @@ def error_figure(traj: Trajectory) -> Figure:
     """Position error e(t) = |r| with r0, eps and the entry time (the paper's figures (c));
     a side panel zooms on the time after the entry."""
     s = traj.scenario
-    S = traj.samples
     r0, eps = s.controller.r0_m, s.eps_m
     fig, (ax, side) = plt.subplots(1, 2, figsize=(11, 3.8), width_ratios=[2.3, 1])
     iv = mode_intervals(traj)
     shade_modes(ax, iv)
-    t, e = envelope(S[:, COL_T], S[:, COL_POS_ERR])
+    t, e = envelope(traj.t, traj["pos_err"])
     _error_lines(ax, t, e, r0, eps, labels=True)
     entry = switches(traj, "t")[switches(traj, "from") == APPROACH]
-    if int(S[0, COL_SIGMA]) == APPROACH and len(entry):
+    if int(traj["sigma"][0]) == APPROACH and len(entry):
         ax.axvline(entry[0], **LINE_STYLES["entry"], label=f"entry t = {entry[0]:.3f} s")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("position error |r| [m]")
-    ax.set_xlim(S[0, COL_T], S[-1, COL_T])
+    ax.set_xlim(traj.t[0], traj.t[-1])
     ax.set_ylim(bottom=0)
     ax.set_title(_title(traj, "position error"))
     present = {sg for _, _, sg in iv}
-    entered = len(entry) > 0 or int(S[0, COL_SIGMA]) != APPROACH
-    after = S[:, COL_T] >= (entry[0] if len(entry) else S[0, COL_T])
+    entered = len(entry) > 0 or int(traj["sigma"][0]) != APPROACH
+    after = traj.t >= (entry[0] if len(entry) else traj.t[0])
     if entered and after.any():
-        ti, ei = envelope(S[after, COL_T], S[after, COL_POS_ERR])
+        ti, ei = envelope(traj.t[after], traj["pos_err"][after])
         shade_modes(side, [(a, b, sg) for a, b, sg in iv if b >= ti[0]])
         _error_lines(side, ti, ei, r0, eps, labels=False)
         side.set_xlim(ti[0], ti[-1])
@@ -409,16 +365,15 @@ STATE_PANELS = (
 
 def states_figure(traj: Trajectory) -> Figure:
     """The six states against time with mode shading (the paper's figures (a))."""
-    S = traj.samples
     fig, axes = plt.subplots(3, 2, figsize=(11, 7.2), sharex=True)
     iv = mode_intervals(traj)
-    t = S[:, COL_T]
+    t = traj.t
     for ax, (name, label, scale, ref) in zip(axes.flat, STATE_PANELS, strict=True):
         shade_modes(ax, iv)
-        tt, yy = envelope(t, S[:, STATE_FIELDS.index(name)] * scale)
+        tt, yy = envelope(t, traj[name] * scale)
         ax.plot(tt, yy, **LINE_STYLES["state"])
         if ref is not None:
-            tr, yr = envelope(t, S[:, STATE_FIELDS.index(ref)] * scale)
+            tr, yr = envelope(t, traj[ref] * scale)
             ax.plot(tr, yr, **LINE_STYLES["desired"])
         ax.set_ylabel(label)
         ax.set_xlim(t[0], t[-1])
@@ -431,7 +386,6 @@ def states_figure(traj: Trajectory) -> Figure:
 
 def modes_figure(traj: Trajectory) -> Figure:
     """The mode timeline sigma(t) with every switch."""
-    S = traj.samples
     iv = mode_intervals(traj)
     fig, ax = plt.subplots(figsize=(11, 2.8))
     for a, b, sg in iv:
@@ -442,7 +396,7 @@ def modes_figure(traj: Trajectory) -> Figure:
     ax.step(ts, ss, where="post", color="black", linewidth=0.7)
     ax.set_yticks(list(MODE_LABELS), list(MODE_LABELS.values()))
     ax.set_ylim(min(MODE_LABELS) - 0.5, max(MODE_LABELS) + 0.5)
-    ax.set_xlim(S[0, COL_T], S[-1, COL_T])
+    ax.set_xlim(traj.t[0], traj.t[-1])
     ax.set_xlabel("t [s]")
     ax.set_ylabel("mode σ")
     n = len(traj.mode_switches)
@@ -456,17 +410,16 @@ def modes_figure(traj: Trajectory) -> Figure:
 
 def torques_figure(traj: Trajectory) -> Figure:
     """tau_u and tau_r against time with mode shading and the peaks."""
-    S = traj.samples
     iv = mode_intervals(traj)
-    t = S[:, COL_T]
+    t = traj.t
     fig, axes = plt.subplots(2, 1, figsize=(11, 5), sharex=True)
     limited = False
     for ax, (name, label) in zip(axes, (("tau_u", "τ_u"), ("tau_r", "τ_r")), strict=True):
         key = f"peak_{name}"
         unit = METRIC[key].unit
         shade_modes(ax, iv)
-        applied = S[:, STATE_FIELDS.index(name)]
-        commanded = S[:, STATE_FIELDS.index(name + "_cmd")]
+        applied = traj[name]
+        commanded = traj[name + "_cmd"]
         if not np.array_equal(applied, commanded):  # actuator limits acted: show both
             limited = True
             tc, yc = envelope(t, commanded)
@@ -496,20 +449,15 @@ def overlay_figure(logs: list[tuple[str, Trajectory]]) -> Figure:
     cmap = plt.get_cmap("tab10")
     bounds: dict[tuple[float, float], None] = {}
     for k, (label, traj) in enumerate(logs):
-        S = traj.samples
-        t, e = envelope(S[:, COL_T], S[:, COL_POS_ERR])
+        t, e = envelope(traj.t, traj["pos_err"])
         ax.plot(t, e, color=cmap(k % 10), linewidth=1.1, label=label)
         bounds[(traj.scenario.controller.r0_m, traj.scenario.eps_m)] = None
     for r0, eps in bounds:
         ax.axhline(r0, **LINE_STYLES["r0"])
         ax.axhline(eps, **LINE_STYLES["eps"])
-    if len(bounds) == 1:
-        r0, eps = next(iter(bounds))
-        ax.plot([], [], **LINE_STYLES["r0"], label=f"r0 = {r0:g} m")
-        ax.plot([], [], **LINE_STYLES["eps"], label=f"ε = {eps:g} m")
-    else:
-        ax.plot([], [], **LINE_STYLES["r0"], label="r0 of each run")
-        ax.plot([], [], **LINE_STYLES["eps"], label="ε of each run")
+    (r0, eps), one = next(iter(bounds), (0.0, 0.0)), len(bounds) == 1
+    ax.plot([], [], **LINE_STYLES["r0"], label=f"r0 = {r0:g} m" if one else "r0 of each run")
+    ax.plot([], [], **LINE_STYLES["eps"], label=f"ε = {eps:g} m" if one else "ε of each run")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("position error |r| [m]")
     ax.set_ylim(bottom=0)

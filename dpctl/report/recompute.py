@@ -1,19 +1,11 @@
 """Metrics and verdict recomputed from a log's samples and events, beside the stored ones.
 
-The kernel computes its metrics on every integration step (grid points and located event
-points). A log holds the state at every `log_every`-th grid point plus every mode switch and sgn
-flip with its position and torques (`dpctl.log.data.LogData`, a `Trajectory`: its columns are
-read here by name). From those this module recomputes each metric of the registry
-(`dpctl.metrics.METRICS`, iterated in its order) the way the kernel does, and says how far the
-log can take it: the registry's exactness kind (``exact``, ``upper``, ``bound``, ``approx``,
-``unavailable``; see `dpctl.metrics`), or a weaker one that a particular run forces (a run that
-stopped before the horizon, sampled control). A metric of the registry without a recompute here
-is ``unavailable``; `tests/test_registry.py` checks that each one the registry says a log gives
-back has one.
-
-`recheck(log)` compares all of this with what the run stored and re-judges the criteria with
-`dpctl.verdict.evaluate`.
-"""
+A log (`dpctl.log.data.LogData`, a `Trajectory`) holds every `log_every`-th grid point and every
+mode switch and sgn flip. From those each metric of the registry (`dpctl.metrics.METRICS`, in
+its order) is recomputed the way the kernel does, with the registry's exactness kind or a weaker
+one a particular run forces (a run stopped early, sampled control); a metric without a recompute
+here is ``unavailable``. `recheck(log)` compares this with what the run stored and re-judges the
+criteria with `dpctl.verdict.evaluate`."""
 
 from __future__ import annotations
 
@@ -31,6 +23,7 @@ from dpctl.log.data import LogData
 from dpctl.metrics import APPROX, BOUND, EXACT, UNAVAILABLE, UPPER
 from dpctl.modes import APPROACH, HOLD_HEADING, NUMBERS, transition
 from dpctl.trajectory import TIMINGS
+from dpctl.units import EVENTS
 from dpctl.verdict import CriterionResult, Verdict, evaluate
 
 TWO_PI = 2.0 * math.pi
@@ -120,29 +113,23 @@ class Kinded(NamedTuple):
     kind: str
 
 
-#: metric name -> how a log gives it back (a function of the `_View`); a metric of
-#: `dpctl.metrics.METRICS` missing here is not recomputed (``unavailable``)
+#: metric name -> its recompute from a `_View`; a registry metric missing here is ``unavailable``
 RECOMPUTE: dict[str, Callable[[_View], Any]] = {}
 
 
 def recomputes(*names: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """Register the decorated function as the recompute of these registry metrics (one
-    function for several gets the metric's name as its second argument)."""
+    """Register the decorated method as the recompute of these registry metrics (a method for
+    several gets the metric's name as its argument)."""
     def register(fn: Callable[..., Any]) -> Callable[..., Any]:
         for name in names:
             MX.get(name)  # a name the registry does not know fails at import
-            RECOMPUTE[name] = fn if len(names) == 1 else partial(_named, fn, name)
+            RECOMPUTE[name] = fn if len(names) == 1 else partial(fn, name=name)
         return fn
     return register
 
 
-def _named(fn: Callable[[_View, str], Any], name: str, v: _View) -> Any:
-    return fn(v, name)
-
-
 class _View:
-    """A log (a `Trajectory`) by column name, what several metrics share, and the recompute of
-    each metric (the methods registered with `recomputes`)."""
+    """A log by column name, what several metrics share, and each metric's recompute."""
 
     def __init__(self, log: LogData):
         self.log = log
@@ -155,8 +142,8 @@ class _View:
         self.sigma0 = int(log["sigma"][0])
         self.sampled = getattr(self.scenario.controller, "sample_rate_hz", None) is not None
         self.modes, self.flips = log.mode_switches, log.sign_flips
-        x, y = self.flip("x"), self.flip("y")
-        self.flip_pos = np.sqrt(x * x + y * y)  # the kernel's |r| at a flip (not in the record)
+        # the kernel's |r| at a flip (not in the record)
+        self.flip_pos = np.sqrt(self.flip("x") ** 2 + self.flip("y") ** 2)
         self.t_entry, self.eps0, self.entry_kind = self._entry()
 
     def mode(self, name: str) -> np.ndarray:
@@ -177,8 +164,7 @@ class _View:
             return None, math.nan, EXACT
         # sampled control: the first point with |r| <= r0, interpolated in |r|^2 inside its
         # step as the kernel does (exact when the log holds every step)
-        x, y = self.log["x"], self.log["y"]
-        p2 = x * x + y * y
+        p2 = self.log["x"] ** 2 + self.log["y"] ** 2
         inside = np.flatnonzero(p2 <= r0 * r0)
         if not len(inside):
             return None, r0, BOUND
@@ -191,19 +177,23 @@ class _View:
 
     def largest(self, name: str, arrays: tuple[np.ndarray, ...],
                 start: float = -math.inf) -> float | None:
-        """The kernel's running max() of the values and `start`: NaN skipped (NaN when there
-        is nothing else). A null in the log was NaN or +-inf at run time (the writer stores
-        both as null): skipped, or an infinite maximum, which the run stores as null; the log
-        supports either, so a null stored value is consistent with it."""
+        """The kernel's running max() of the values and `start`, NaN skipped (NaN when nothing
+        is left). A null in the log was NaN or +-inf at run time (both are stored as null), so
+        a null stored value is consistent with it: None."""
         if self.log.stored_metrics.get(name) is None and any(np.isnan(a).any() for a in arrays):
             return None
-        vals = [float(np.max(a, initial=-math.inf, where=~np.isnan(a))) for a in arrays]
-        best = max([start, *vals])
+        best = max([start, *(float(np.max(a, initial=-math.inf, where=~np.isnan(a)))
+                             for a in arrays)])
         return math.nan if best == -math.inf else best
 
-    def peak(self, name: str, *arrays: np.ndarray) -> float | None:
-        """The kernel's peak |value|: a running max() from 0 (see `largest`)."""
-        return self.largest(name, tuple(np.abs(a) for a in arrays), 0.0)
+    @recomputes(*(m.name for m in MX.METRICS if m.peak_of))
+    def peak(self, name: str) -> float | None:
+        """The largest |value| of the registry's `peak_of` signal, from 0: the samples (all
+        of them at full rate) and the mode and flip records (just after each jump)."""
+        col = MX.get(name).peak_of
+        assert col is not None
+        rows = (self.log[col], *((self.mode(col), self.flip(col)) if col in EVENTS else ()))
+        return self.largest(name, tuple(np.abs(a) for a in rows), 0.0)
 
     @recomputes("t_stop_s")
     def t_stop(self) -> Kinded:
@@ -233,8 +223,7 @@ class _View:
 
     @recomputes("final_error_m")
     def final_error(self) -> Kinded:
-        # a stopped run's final state (at the stop) is not among the logged samples: the last
-        # logged one stands in for it
+        # a stopped run's final state is not among the logged samples: the last one stands in
         return Kinded(float(self.pos[-1]), APPROX if self.diverged else EXACT)
 
     @recomputes("max_error_m")
@@ -243,12 +232,11 @@ class _View:
 
     @recomputes("rms_error_m")
     def rms_error(self) -> Kinded:
-        """RMS of |r| over the samples at or after the first entry, summed in time order as
-        the kernel sums its grid points: exact at full rate, an estimate from a decimated log."""
+        """RMS of |r| over the samples at or after the entry, summed in time order as the
+        kernel sums its grid points."""
         if self.t_entry is None:
             return Kinded(None, EXACT)
-        x, y = self.log["x"], self.log["y"]
-        after = (x * x + y * y)[self.t >= self.t_entry]
+        after = (self.log["x"] ** 2 + self.log["y"] ** 2)[self.t >= self.t_entry]
         if not after.size:
             return Kinded(None, APPROX)
         return Kinded(math.sqrt(float(np.cumsum(after)[-1]) / after.size), APPROX)
@@ -261,6 +249,10 @@ class _View:
     @recomputes("switches")
     def switches(self) -> int:
         return len(self.modes)
+
+    @recomputes("sgn_flips")
+    def sgn_flips(self) -> int:
+        return len(self.flips)
 
     @recomputes("transitions")
     def transitions(self) -> dict[str, int]:
@@ -288,8 +280,7 @@ class _View:
     @cached_property
     def heading_ends(self) -> list[float]:
         """|wrap(psi)| at every switch leaving sigma=3, and at the end if the run ends in it."""
-        leaving = self.mode("psi")[self.mode("from") == HOLD_HEADING]
-        head = [abs(wrap(float(p))) for p in leaving]
+        head = [abs(wrap(float(p))) for p in self.mode("psi")[self.mode("from") == HOLD_HEADING]]
         if int(self.log["sigma"][-1]) == HOLD_HEADING and not self.diverged:
             head.append(abs(wrap(float(self.log["psi"][-1]))))
         return head
@@ -303,30 +294,15 @@ class _View:
         stat = np.median if name.endswith("median_rad") else np.max
         return float(stat(head)) if head else None
 
-    @recomputes("sgn_flips")
-    def sgn_flips(self) -> int:
-        return len(self.flips)
-
     @recomputes("heading_wraps")
     def heading_wraps(self) -> Kinded:
         # heading-error wraps are jumps the log does not record (none in sampled control)
         return Kinded(0, EXACT) if self.sampled else Kinded(None, UNAVAILABLE)
 
-    @recomputes("peak_tau_u", "peak_tau_r", "peak_tau_u_cmd", "peak_tau_r_cmd")
-    def peak_torque(self, name: str) -> float | None:
-        # the kernel takes them at every step and just after each jump; the samples hold the
-        # former (all of them at full rate), the mode and flip records the latter
-        col = name.removeprefix("peak_")
-        return self.peak(name, self.log[col], self.mode(col), self.flip(col))
-
-    @recomputes("max_current_speed_mps")
-    def max_current(self) -> float | None:
-        return self.peak("max_current_speed_mps", self.log["current_speed"])
-
     @recomputes("current_exceeds_vmax")
     def current_exceeds(self) -> bool:
         ctrl = self.scenario.controller
-        speed = self.max_current()
+        speed = self.peak("max_current_speed_mps")
         return bool(not ctrl.knows_current and ctrl.vmax_mps is not None and speed is not None
                     and speed > ctrl.vmax_mps * (1 + 1e-12))
 
@@ -364,8 +340,7 @@ class _View:
 
 
 def recompute_metrics(log: LogData) -> tuple[dict[str, Any], dict[str, str]]:
-    """Every metric of the registry (`dpctl.metrics.METRICS`, in its order) from a log; and
-    how exact each is."""
+    """Every registry metric from a log, in the registry's order; and how exact each is."""
     v = _View(log)
     m: dict[str, Any] = {}
     kinds: dict[str, str] = {}
@@ -391,36 +366,31 @@ def _same(a: Any, b: Any, rel: float = 0.0) -> bool:
     if isinstance(a, bool | str) or isinstance(b, bool | str):
         return a == b
     fa, fb = float(a), float(b)
-    if fa == fb:
-        return True
-    return rel > 0 and math.isclose(fa, fb, rel_tol=rel, abs_tol=rel * 1e-3)
+    return fa == fb or (rel > 0 and math.isclose(fa, fb, rel_tol=rel, abs_tol=rel * 1e-3))
 
 
-def _check_metric(name: str, stored: Any, rec: Any, kind: str, full: bool,
-                  switches_short: bool) -> MetricCheck:
+def _metric_status(name: str, stored: Any, rec: Any, kind: str, full: bool,
+                   switches_short: bool) -> tuple[str, str]:
+    """(status, note) of a recomputed metric against the stored one."""
+    both = stored is not None and rec is not None
+    where = "falls on an instant the log does not hold" if full else None
     if rec is None and kind == UNAVAILABLE:
-        return MetricCheck(name, stored, rec, kind, "n/a", "not in the log")
+        return "n/a", "not in the log"
     if _same(stored, rec):
-        return MetricCheck(name, stored, rec, kind, "equal")
+        return "equal", ""
     if kind == EXACT and _same(stored, rec, REL_TOL):
-        return MetricCheck(name, stored, rec, kind, "close", "equal to float rounding")
-    if switches_short and name in _from_events():
-        return MetricCheck(name, stored, rec, kind, "lower",
-                           "the log holds only part of the events (event buffer full)")
-    if kind == APPROX and stored is not None and rec is not None:
-        return MetricCheck(name, stored, rec, kind, "approx",
-                           "interpolated between logged samples; exact only at full rate")
-    if kind == UPPER and stored is not None and rec is not None and (
-            float(rec) >= float(stored) * (1 - REL_TOL)):
-        return MetricCheck(name, stored, rec, kind, "upper",
-                           "the minimum falls on an instant the log does not hold" if full
-                           else "an upper bound from the logged samples and events")
-    if kind == BOUND and stored is not None and rec is not None and _at_most(rec, stored):
-        return MetricCheck(name, stored, rec, kind, "lower",
-                           "the maximum falls on an instant the log does not hold" if full
-                           else "a lower bound from the logged samples and events")
-    return MetricCheck(name, stored, rec, kind, "mismatch",
-                       "the log contradicts the stored value")
+        return "close", "equal to float rounding"
+    if switches_short and MX.get(name).from_events:
+        return "lower", "the log holds only part of the events (event buffer full)"
+    if kind == APPROX and both:
+        return "approx", "interpolated between logged samples; exact only at full rate"
+    if kind == UPPER and both and float(rec) >= float(stored) * (1 - REL_TOL):
+        return "upper", (f"the minimum {where}" if where
+                         else "an upper bound from the logged samples and events")
+    if kind == BOUND and both and _at_most(rec, stored):
+        return "lower", (f"the maximum {where}" if where
+                         else "a lower bound from the logged samples and events")
+    return "mismatch", "the log contradicts the stored value"
 
 
 def _at_most(rec: Any, stored: Any) -> bool:
@@ -432,11 +402,6 @@ def _at_most(rec: Any, stored: Any) -> bool:
         return float(rec) <= float(stored) * (1 + REL_TOL) + 1e-300
     except (TypeError, ValueError):
         return False
-
-
-def _from_events() -> tuple[str, ...]:
-    """The metrics recomputed from the events (partial when the event buffer was full)."""
-    return tuple(m.name for m in MX.METRICS if m.from_events)
 
 
 def _stored_criteria(log: LogData) -> dict[str, dict[str, Any]]:
@@ -453,24 +418,11 @@ def _unconfirmed_margin(c: CriterionResult, stored: dict[str, Any]) -> tuple[flo
     return min(margin, 0.0), min(norm, 0.0)
 
 
-def recheck(log: LogData) -> Recheck:
-    """Recompute metrics and verdict from a log and compare them with the stored run."""
-    metrics, kinds = recompute_metrics(log)
-    stored_m = log.stored_metrics
-    short = len(log.modes) < int(stored_m.get("switches") or 0)
-    checks = [_check_metric(k, stored_m.get(k), metrics.get(k), kinds.get(k, EXACT),
-                            log.full_rate, short)
-              for k in metrics]
-    for k, v in stored_m.items():  # metrics of a newer kernel this module does not know
-        if k not in metrics:
-            metrics[k] = None
-            kinds[k] = UNAVAILABLE
-            checks.append(MetricCheck(k, v, None, UNAVAILABLE, "n/a",
-                                      "not recomputed from the log"))
-    by_name = {c.name: c for c in checks}
-    raw = evaluate(log.scenario, metrics)
-
-    stored_c = _stored_criteria(log)
+def _criterion_checks(raw: Verdict, stored_c: dict[str, dict[str, Any]],
+                      by_name: dict[str, MetricCheck]
+                      ) -> tuple[list[CriterionResult], list[CriterionCheck]]:
+    """Each recomputed criterion beside the stored one (failed where the log cannot settle a
+    result the run disagrees with), and the stored criteria not judged from the log."""
     ccs: list[CriterionCheck] = []
     criteria: list[CriterionResult] = []
     for c in raw.criteria:
@@ -478,12 +430,13 @@ def recheck(log: LogData) -> Recheck:
         mc = by_name.get(C.get(c.name).metric)
         mstatus = None if mc is None else mc.status
         limited = mstatus in ("lower", "upper", "approx")
+        crit = c
         if sc is None:
-            status, crit = "new", c
+            status = "new"
         elif bool(sc["passed"]) == c.passed and _same(sc.get("value"), c.value, REL_TOL):
-            status, crit = "agree", c
+            status = "agree"
         elif bool(sc["passed"]) == c.passed and limited:
-            status, crit = "limited", c
+            status = "limited"
         elif limited and (mstatus == "approx" or (c.passed and not sc["passed"])):
             status = "unconfirmed"
             what = {"lower": "a lower bound", "upper": "an upper bound"}.get(
@@ -494,40 +447,61 @@ def recheck(log: LogData) -> Recheck:
                 f", but the run measured {sc.get('value')!r} and "
                 f"{'passed' if sc['passed'] else 'failed'}: the log cannot settle it"))
         else:
-            status, crit = "mismatch", c
+            status = "mismatch"
         criteria.append(crit)
+        sc = sc or {}
         ccs.append(CriterionCheck(
-            c.name, None if sc is None else bool(sc["passed"]),
-            None if sc is None else sc.get("value"), crit.passed, crit.value, crit.limit,
-            status, crit.message, crit.margin, crit.margin_normalised,
-            None if sc is None else sc.get("margin")))
-    for name, sc in stored_c.items():
-        if name not in {c.name for c in raw.criteria}:
-            ccs.append(CriterionCheck(name, bool(sc["passed"]), sc.get("value"), False, None,
-                                      sc.get("limit"), "missing",
-                                      "stored at run time but not judged from the log"))
-    verdict = Verdict(passed=all(c.passed for c in criteria), criteria=criteria,
-                      notes=raw.notes)
+            c.name, None if not sc else bool(sc["passed"]), sc.get("value"), crit.passed,
+            crit.value, crit.limit, status, crit.message, crit.margin, crit.margin_normalised,
+            sc.get("margin")))
+    judged = {c.name for c in raw.criteria}
+    ccs += [CriterionCheck(name, bool(sc["passed"]), sc.get("value"), False, None,
+                           sc.get("limit"), "missing",
+                           "stored at run time but not judged from the log")
+            for name, sc in stored_c.items() if name not in judged]
+    return criteria, ccs
 
-    notes: list[str] = []
-    sampled = getattr(log.scenario.controller, "sample_rate_hz", None) is not None
+
+def _notes(log: LogData, short: bool) -> list[str]:
+    """What the log's rate and contents mean for the recompute."""
+    stored_m = log.stored_metrics
     if log.full_rate:
-        notes.append("full-rate log (every integration step): metrics recomputed exactly")
+        notes = ["full-rate log (every integration step): metrics recomputed exactly"]
     else:
+        sampled = getattr(log.scenario.controller, "sample_rate_hz", None) is not None
         entry = ("the entry time is interpolated between samples" if sampled
                  else "the entry time is exact")
-        notes.append(f"decimated log ({log.log_rate_hz:g} Hz, every {log.log_every_steps} "
-                     f"steps of {log.dt_s:g} s): eps after entry, max error and peak torques "
-                     f"are lower bounds from the samples; {entry}, and switches, dwell and "
-                     "heading come exactly from the logged events. Set simulation.log_rate_hz "
-                     "to 1/dt_s for a log that reproduces every metric")
+        notes = [f"decimated log ({log.log_rate_hz:g} Hz, every {log.log_every_steps} "
+                 f"steps of {log.dt_s:g} s): eps after entry, max error and peak torques "
+                 f"are lower bounds from the samples; {entry}, and switches, dwell and "
+                 "heading come exactly from the logged events. Set simulation.log_rate_hz "
+                 "to 1/dt_s for a log that reproduces every metric"]
     if short:
         notes.append(f"the log holds {len(log.modes)} of {stored_m.get('switches')} mode "
                      "switches (the event buffer was full): event metrics are partial")
     if stored_m.get("heading_wraps"):
         notes.append(f"{stored_m['heading_wraps']} heading-error wraps happened at instants the "
                      "log does not hold")
-    return Recheck(log, metrics, kinds, verdict, checks, ccs, notes)
+    return notes
+
+
+def recheck(log: LogData) -> Recheck:
+    """Recompute metrics and verdict from a log and compare them with the stored run."""
+    metrics, kinds = recompute_metrics(log)
+    stored_m = log.stored_metrics
+    short = len(log.modes) < int(stored_m.get("switches") or 0)
+    checks = [MetricCheck(k, stored_m.get(k), metrics[k], kinds[k], *_metric_status(
+        k, stored_m.get(k), metrics[k], kinds[k], log.full_rate, short)) for k in metrics]
+    for k, v in stored_m.items():  # metrics of a newer kernel this module does not know
+        if k not in metrics:
+            metrics[k], kinds[k] = None, UNAVAILABLE
+            checks.append(MetricCheck(k, v, None, UNAVAILABLE, "n/a",
+                                      "not recomputed from the log"))
+    raw = evaluate(log.scenario, metrics)
+    criteria, ccs = _criterion_checks(raw, _stored_criteria(log), {c.name: c for c in checks})
+    verdict = Verdict(passed=all(c.passed for c in criteria), criteria=criteria,
+                      notes=raw.notes)
+    return Recheck(log, metrics, kinds, verdict, checks, ccs, _notes(log, short))
 
 
 def check_log(path: Any) -> Recheck:

@@ -31,13 +31,12 @@ METRIC_WORDS = {
     "upper": "upper bound", "approx": "estimate",
     "mismatch": "MISMATCH", "n/a": "not in the log",
 }
+
+
 def metric_unit(name: str) -> str:
-    """'m' for 'rms_error_m', '' for a count or a fraction: the registry's unit
-    (`dpctl.metrics`), else the name's suffix (a metric of a newer dpctl)."""
-    if name in MX.BY_NAME:
-        unit = MX.BY_NAME[name].unit
-    else:
-        unit = unit_from_name(name) or ""
+    """'m' for 'rms_error_m', '' for a count or a fraction: the registry's unit, else the
+    name's suffix (a metric of a newer dpctl)."""
+    unit = MX.BY_NAME[name].unit if name in MX.BY_NAME else unit_from_name(name) or ""
     return "" if unit == "1" else unit
 
 
@@ -74,11 +73,9 @@ def num(v: Any, unit: str = "", digits: int = 4) -> str:
         return str(v).lower()
     if isinstance(v, dict):
         return ", ".join(f"{k}: {num(x, unit, digits)}" for k, x in v.items()) or "none"
-    if isinstance(v, int):
-        return f"{v}{' ' + unit if unit else ''}"
-    if not math.isfinite(v):
+    if not isinstance(v, int) and not math.isfinite(v):
         return "n/a"
-    return f"{v:.{digits}g}{' ' + unit if unit else ''}"
+    return f"{v if isinstance(v, int) else format(v, f'.{digits}g')}{' ' + unit if unit else ''}"
 
 
 def criterion_unit(name: str) -> str:
@@ -100,7 +97,19 @@ def margin_text(c: Any) -> str:
 
 
 def verdict_word(rc: Recheck) -> str:
-    return "PASS" if rc.passed else "FAIL"
+    return _word(rc.passed)
+
+
+def _word(passed: bool) -> str:
+    return "PASS" if passed else "FAIL"
+
+
+def _run_text(c: Any, paren: bool) -> str:
+    """A criterion's stored value and result: '0.19 m PASS' (or '(PASS)')."""
+    if c.stored_passed is None:
+        return "n/a"
+    word = _word(c.stored_passed)
+    return f"{num(c.stored_value, criterion_unit(c.name))} {f'({word})' if paren else word}"
 
 
 def agreement_text(rc: Recheck) -> str:
@@ -108,7 +117,7 @@ def agreement_text(rc: Recheck) -> str:
         return f"DISAGREES with the run ({', '.join(rc.mismatches)})"
     if not rc.agrees:
         return "cannot confirm every criterion (log too coarse)"
-    stored = "PASS" if rc.stored_passed else "FAIL"
+    stored = _word(rc.stored_passed)
     if all(c.status == "agree" for c in rc.criterion_checks):
         return f"agrees exactly with the verdict stored at run time ({stored})"
     return (f"agrees with the verdict stored at run time ({stored}); some values from the log "
@@ -150,12 +159,9 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
              f"  scenario: {s.description or s.name}; {_current_text(rc)}; "
              f"{s.simulation.duration_s:g} s"]
     lines += metric_lines(m, b)
-    for c in rc.criterion_checks:
-        unit = criterion_unit(c.name)
-        run = ("n/a" if c.stored_passed is None else
-               f"{num(c.stored_value, unit)} {'PASS' if c.stored_passed else 'FAIL'}")
-        lines.append(f"  {'PASS' if c.passed else 'FAIL'} {c.name:<16} log {num(c.value, unit)}"
-                     f" | run {run} | margin {margin_text(c)} | {STATUS_WORDS[c.status]}")
+    lines += [f"  {_word(c.passed)} {c.name:<16} log {num(c.value, criterion_unit(c.name))}"
+              f" | run {_run_text(c, False)} | margin {margin_text(c)} | "
+              f"{STATUS_WORDS[c.status]}" for c in rc.criterion_checks]
     n_eq = sum(c.status in ("equal", "close") for c in rc.metric_checks)
     lower = [c.name for c in rc.metric_checks if c.status in ("lower", "upper", "approx")]
     bad = [c.name for c in rc.metric_checks if c.status == "mismatch"]
@@ -255,25 +261,15 @@ def _md_table(head: list[str], rows: list[list[Any]]) -> list[str]:
 
 
 def criteria_rows(rc: Recheck) -> list[list[str]]:
-    rows = []
-    for c in rc.criterion_checks:
-        unit = criterion_unit(c.name)
-        run = ("n/a" if c.stored_passed is None else
-               f"{num(c.stored_value, unit)} ({'PASS' if c.stored_passed else 'FAIL'})")
-        rows.append([c.name, num(c.limit, unit), run,
-                     f"{num(c.value, unit)} ({'PASS' if c.passed else 'FAIL'})",
-                     margin_text(c), STATUS_WORDS[c.status]])
-    return rows
+    return [[c.name, num(c.limit, criterion_unit(c.name)), _run_text(c, True),
+             f"{num(c.value, criterion_unit(c.name))} ({_word(c.passed)})", margin_text(c),
+             STATUS_WORDS[c.status]] for c in rc.criterion_checks]
 
 
 def metric_rows(rc: Recheck) -> list[list[str]]:
-    rows = []
-    for c in rc.metric_checks:
-        unit = metric_unit(c.name)
-        rows.append([c.name, num(c.stored, unit), num(c.recomputed, unit), c.kind,
-                     METRIC_WORDS[c.status] + (f": {c.note}" if c.note and c.status not in (
-                         "equal", "n/a") else "")])
-    return rows
+    return [[c.name, num(c.stored, metric_unit(c.name)), num(c.recomputed, metric_unit(c.name)),
+             c.kind, METRIC_WORDS[c.status] + (f": {c.note}" if c.note and c.status not in (
+                 "equal", "n/a") else "")] for c in rc.metric_checks]
 
 
 CRIT_HEAD = ["criterion", "limit", "run (stored)", "from the log", "margin (from the log)",
@@ -289,29 +285,39 @@ def _rel(p: Path, base: Path) -> str:
 
 
 def summary_rows(sections: list[Section]) -> list[list[str]]:
-    rows = []
-    for sec in sections:
-        rc = sec.recheck
-        m = rc.metrics
-        rows.append([sec.id, verdict_word(rc), percent(rc.verdict.margin),
-                     "yes" if rc.agrees else "NO", num(m["t_entry_s"], "s"),
-                     num(m["eps_after_entry_m"], "m"),
-                     str(m["switches"]), "full" if rc.log.full_rate else
-                     f"{rc.log.log_rate_hz:g} Hz"])
-    return rows
+    return [[sec.id, verdict_word(rc), percent(rc.verdict.margin), "yes" if rc.agrees else "NO",
+             num(rc.metrics["t_entry_s"], "s"), num(rc.metrics["eps_after_entry_m"], "m"),
+             str(rc.metrics["switches"]),
+             "full" if rc.log.full_rate else f"{rc.log.log_rate_hz:g} Hz"]
+            for sec in sections for rc in (sec.recheck,)]
 
 
 SUMMARY_HEAD = ["run", "verdict", "margin", "agrees with run", "entry", "eps after entry",
                 "switches", "log rate"]
 
 
+def _intro(sections: list[Section]) -> str:
+    ok = sum(s.recheck.passed for s in sections)
+    return (f"{len(sections)} log(s), {ok} pass (verdicts recomputed from the logged samples "
+            f"by dpctl {__version__}).")
+
+
+def _facts(rc: Recheck, code: Any, bold: Any, esc: Any) -> list[str]:
+    """The log, the scenario and the verdict of a section, in the page's markup."""
+    s = rc.scenario
+    return [f"log: {code(rc.log.path)} (written by dpctl "
+            f"{esc(rc.log.info.get('dpctl_version', '?'))}; {esc(rate_text(rc))})",
+            f"scenario {code(s.name)}: {esc(_current_text(rc))}; "
+            f"{s.simulation.duration_s:g} s, r0 = {s.controller.r0_m:g} m, ε = {s.eps_m:g} m",
+            f"verdict recomputed from the log: {bold(verdict_word(rc))}, "
+            f"{esc(agreement_text(rc))}; margin {esc(percent(rc.verdict.margin))} "
+            f"(on {esc(rc.verdict.tightest)})"]
+
+
 def markdown_page(sections: list[Section], out_dir: Path,
                   overlay: dict[str, Path] | None = None) -> str:
     """The report as Markdown; figure links are relative to `out_dir`."""
-    ok = sum(s.recheck.passed for s in sections)
-    lines = ["# dpctl report", "",
-             f"{len(sections)} log(s), {ok} pass (verdicts recomputed from the logged samples "
-             f"by dpctl {__version__}).", ""]
+    lines = ["# dpctl report", "", _intro(sections), ""]
     if len(sections) > 1:
         lines += _md_table(SUMMARY_HEAD, summary_rows(sections))
     if overlay:
@@ -323,14 +329,8 @@ def markdown_page(sections: list[Section], out_dir: Path,
         lines += [f"## {sec.id}: {verdict_word(rc)}", ""]
         if s.description:
             lines += [f"*{md_text(s.description)}*", ""]
-        lines += [f"- log: `{rc.log.path}` (written by dpctl "
-                  f"{rc.log.info.get('dpctl_version', '?')}; {rate_text(rc)})",
-                  f"- scenario `{s.name}`: {_current_text(rc)}; "
-                  f"{s.simulation.duration_s:g} s, r0 = {s.controller.r0_m:g} m, "
-                  f"ε = {s.eps_m:g} m",
-                  f"- verdict recomputed from the log: **{verdict_word(rc)}**, "
-                  f"{agreement_text(rc)}; margin {percent(rc.verdict.margin)} "
-                  f"(on {rc.verdict.tightest})", ""]
+        lines += [f"- {f}" for f in _facts(rc, lambda v: f"`{v}`", lambda v: f"**{v}**",
+                                             str)] + [""]
         lines += ["### Criteria", ""] + _md_table(CRIT_HEAD, criteria_rows(rc))
         notes = rc.verdict.notes + rc.notes
         if notes:
@@ -369,18 +369,20 @@ def _h(v: Any) -> str:
     return html.escape(str(v), quote=True)
 
 
+def _cell_class(c: str) -> str:
+    for word in ("PASS", "FAIL"):
+        if c.endswith(f"({word})") or c == word:
+            return f' class="{word.lower()}"'
+    return ""
+
+
 def _html_table(head: list[str], rows: list[list[Any]]) -> str:
     out = ["<table><thead><tr>" + "".join(f"<th>{_h(c)}</th>" for c in head) + "</tr></thead>",
            "<tbody>"]
     for r in rows:
         bad = any(("MISMATCH" in str(c) or "UNCONFIRMED" in str(c)) for c in r)
-        cells = []
-        for c in r:
-            cls = ' class="pass"' if str(c).endswith("(PASS)") or c == "PASS" else (
-                ' class="fail"' if str(c).endswith("(FAIL)") or c == "FAIL" else "")
-            cells.append(f"<td{cls}>{_h(c)}</td>")
-        row_cls = ' class="bad"' if bad else ""
-        out.append(f"<tr{row_cls}>" + "".join(cells) + "</tr>")
+        cells = "".join(f"<td{_cell_class(str(c))}>{_h(c)}</td>" for c in r)
+        out.append(('<tr class="bad">' if bad else "<tr>") + cells + "</tr>")
     return "\n".join(out + ["</tbody></table>"])
 
 
@@ -394,13 +396,10 @@ def figure_html(paths: dict[str, Path], alt: str, caption: str) -> str:
 
 def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -> str:
     """The report as one self-contained HTML page (figures embedded as SVG data)."""
-    ok = sum(s.recheck.passed for s in sections)
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              '<meta name="viewport" content="width=device-width, initial-scale=1">',
              "<title>dpctl report</title>", f"<style>{CSS}</style></head><body>",
-             "<h1>dpctl report</h1>",
-             f"<p>{len(sections)} log(s), {ok} pass (verdicts recomputed from the logged samples "
-             f"by dpctl {_h(__version__)}).</p>"]
+             "<h1>dpctl report</h1>", f"<p>{_h(_intro(sections))}</p>"]
     if len(sections) > 1:
         parts.append(_html_table(SUMMARY_HEAD, summary_rows(sections)))
     if overlay:
@@ -414,16 +413,9 @@ def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -
                      f"{word}</span></h2>")
         if s.description:
             parts.append(f"<p><em>{_h(s.description)}</em></p>")
-        parts.append(
-            "<ul>"
-            f"<li>log: <code>{_h(rc.log.path)}</code> (written by dpctl "
-            f"{_h(rc.log.info.get('dpctl_version', '?'))}; {_h(rate_text(rc))})</li>"
-            f"<li>scenario <code>{_h(s.name)}</code>: {_h(_current_text(rc))}; "
-            f"{s.simulation.duration_s:g} s, r0 = {s.controller.r0_m:g} m, "
-            f"ε = {s.eps_m:g} m</li>"
-            f"<li>verdict recomputed from the log: <strong>{word}</strong>, "
-            f"{_h(agreement_text(rc))}; margin {_h(percent(rc.verdict.margin))} "
-            f"(on {_h(rc.verdict.tightest)})</li></ul>")
+        parts.append("<ul>" + "".join(f"<li>{f}</li>" for f in _facts(
+            rc, lambda v: f"<code>{_h(v)}</code>", lambda v: f"<strong>{v}</strong>", _h))
+            + "</ul>")
         parts += ["<h3>Criteria</h3>", _html_table(CRIT_HEAD, criteria_rows(rc))]
         notes = rc.verdict.notes + rc.notes
         if notes:
