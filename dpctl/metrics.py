@@ -116,11 +116,7 @@ class Metric:
         v = float(m[i])
         if self.kind == "float_or_none":
             return None if math.isnan(v) else v
-        if self.kind == "count":
-            return int(v)
-        if self.kind == "flag":
-            return bool(v)
-        return v
+        return {"count": int, "flag": bool}.get(self.kind, float)(v)
 
     def flat(self, value: Any) -> Iterator[tuple[str, Any]]:
         """Its flat columns and their values: one, or one per mode (``time_in_mode_s_1``) or

@@ -120,14 +120,9 @@ def metrics_frame(rows: Sequence[Mapping[str, Any]],
     for c in cols:
         vals = [r.get(c) for r in flat]
         sample = next((v for v in vals if v is not None), None)
-        if isinstance(sample, bool):
-            data[c] = pd.Series(vals, dtype="bool")
-        elif isinstance(sample, int):
-            data[c] = pd.Series(vals, dtype="int64")
-        elif isinstance(sample, str):
-            data[c] = pd.Series(vals, dtype="string")
-        else:
-            data[c] = pd.Series([np.nan if v is None else v for v in vals], dtype="float64")
+        dtype = {bool: "bool", int: "int64", str: "string"}.get(type(sample))
+        data[c] = (pd.Series(vals, dtype=dtype) if dtype else
+                   pd.Series([np.nan if v is None else v for v in vals], dtype="float64"))
     df = pd.DataFrame(data)
     df.attrs["units"] = {c: u for c, u in U.flat_metric_units().items() if c in df.columns}
     return df
@@ -254,11 +249,9 @@ class Trajectory:
             ``attrs["units"]`` maps every column to its unit, ``attrs["descriptions"]`` to
             its meaning, ``attrs["scenario"]`` is the scenario's name.
         """
-        if table == "samples":
-            return self._samples_frame()
-        if table == "events":
-            return self._events_frame()
-        raise ValueError(f"table must be 'samples' or 'events', not {table!r}")
+        if table not in ("samples", "events"):
+            raise ValueError(f"table must be 'samples' or 'events', not {table!r}")
+        return self._samples_frame() if table == "samples" else self._events_frame()
 
     def _samples_frame(self) -> pd.DataFrame:
         pd = _pandas()
@@ -274,6 +267,7 @@ class Trajectory:
         kind = ev[:, L.E_KIND].round().astype(np.int64)
         is_mode = kind == L.KIND_MODE
         region = np.nan_to_num(ev[:, L.E_REGION], nan=-1.0).round().astype(np.int64)
+        regions = [int(r) if m else None for r, m in zip(region, is_mode, strict=True)]
         timing = ev[:, L.E_LOCATED].round().astype(np.int64)
         df = pd.DataFrame({
             "t": ev[:, L.E_T],
@@ -282,13 +276,9 @@ class Trajectory:
                                         categories=list(EVENT_KINDS.values())),
             **{c: ev[:, L.EVENT_FIELDS.index(c)].round().astype(np.int64)
                for c in _INT_EVENT_COLUMNS},
-            "region": pd.array([int(r) if m else None for r, m in zip(region, is_mode,
-                                                                      strict=True)],
-                               dtype="Int64"),
-            "region_name": pd.Categorical(
-                [L.REGION_NAMES[int(r)] if m else None for r, m in zip(region, is_mode,
-                                                                        strict=True)],
-                categories=list(L.REGION_NAMES)),
+            "region": pd.array(regions, dtype="Int64"),
+            "region_name": pd.Categorical([None if r is None else L.REGION_NAMES[r]
+                                           for r in regions], categories=list(L.REGION_NAMES)),
             **{c: ev[:, L.EVENT_FIELDS.index(c)] for c in ("x", "y", "psi", "pos_err")},
             "located": timing == L.TIMING_LOCATED,
             "timing": pd.Categorical([TIMINGS[int(v)] for v in timing],
