@@ -1,14 +1,9 @@
 """The metrics of a run, each defined once: name, unit, meaning, type, kernel slot, log recompute.
 
-Everything that names a metric reads `METRICS`: the named metrics of a run
-(`dpctl.simulate.metrics_from_vector`), their units and meanings (`dpctl.units.METRICS`,
-`Trajectory.metrics.units`), the flat columns of a sweep row and of
-`simulate_many(as_frame=True)` (`dpctl.trajectory.flat_metrics`, `units.flat_metric_units`),
-the type checks of a log's stored metrics (`dpctl.log.checks`), the recompute from a log
-(`dpctl.report.recompute`, which iterates this table) and the metrics a sweep's maps can show
-(`dpctl.sweep.models.MAP_METRICS`). Adding a metric is one `Metric` entry here, its slot in
-`dpctl/core/layout.py` and its computation in `dpctl/core/kernel.py`; `tests/test_registry.py`
-checks that every reader follows this table.
+Everything that names a metric (named results, units, flat columns, log checks, the recompute
+from a log, a sweep's maps) reads `METRICS`. Adding a metric is one `Metric` entry here, its
+slot in `dpctl/core/layout.py` and its computation in `dpctl/core/kernel.py`;
+`tests/test_registry.py` checks that every reader follows this table.
 
 Kinds (the value's type in `Trajectory.metrics`, and what a log's stored value must be):
 

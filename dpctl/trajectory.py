@@ -52,12 +52,8 @@ def _pandas() -> Any:
 
 
 class Metrics(dict[str, Any]):
-    """The metrics of one run: a dict (JSON-ready, as `dpctl run --json` writes it) that also
-    knows each value's unit and meaning.
-
-    Values are floats in SI units (None when undefined, e.g. ``t_entry_s`` of a run that never
-    entered the ball), ints for counts, bools for flags and a str for ``status``; the keys'
-    suffixes name the unit (``_s``, ``_m``, ``_rad``, ``_mps``).
+    """The metrics of one run: a JSON-ready dict (as `dpctl run --json` writes it) that also
+    knows each value's unit and meaning (the types: `dpctl.metrics`).
 
     Examples
     --------
@@ -83,9 +79,9 @@ class Metrics(dict[str, Any]):
     def __repr__(self) -> str:
         def show(k: str, v: Any) -> str:
             u = MX.BY_NAME[k].unit if k in MX.BY_NAME else ""
-            if isinstance(v, float):
-                return f"{k}={v:.4g}" + (f" {u}" if u and u != "1" else "")
-            return f"{k}={v!r}"
+            if not isinstance(v, float):
+                return f"{k}={v!r}"
+            return f"{k}={v:.4g}" + (f" {u}" if u and u != "1" else "")
         keys = ("t_entry_s", "eps_after_entry_m", "final_error_m", "switches", "status")
         shown = ", ".join(show(k, self[k]) for k in keys if k in self)
         return f"Metrics({shown}, ... {len(self)} metrics)"
@@ -143,12 +139,8 @@ class Trajectory:
         The kernel's metrics, as it returned them (None for a log read back,
         `dpctl.log.data.LogData`, which holds the named metrics only).
     metrics : dict
-        The same, named (``dpctl.simulate.metrics_from_vector(metrics_vector)``).
-
-    Attributes
-    ----------
-    metrics : Metrics
-        Named metrics with units (a dict).
+        The same, named (``dpctl.simulate.metrics_from_vector(metrics_vector)``); kept as
+        `Metrics`, which knows their units.
 
     Examples
     --------

@@ -1,21 +1,10 @@
 """A decoded dpctl log: `LogData`, a `Trajectory` read back from a file.
 
-A log reads back as the same result type a simulation returns (the python-control
-``TimeResponseData`` pattern), so everything that takes a `Trajectory` — the report's figures,
-`to_pandas()`, ``traj["pos_err"]``, ``traj.metrics.units`` — takes a log too:
-
-- `samples`: the logged /dpctl/state rows, columns `layout.LOG_FIELDS` (the kernel's);
-- `events`: the /dpctl/mode and /dpctl/flip records merged in time order into kernel event rows
-  (columns `layout.EVENT_FIELDS`; a mode switch before a flip at the same instant, as the
-  kernel records them). What a record does not carry is NaN: a flip's ``region``, ``psi`` and
-  ``pos_err``. ``located`` is the kernel's timing code: a record marked located is
-  ``TIMING_LOCATED``; an unlocated one is ``TIMING_SAMPLE`` under sampled control and
-  ``TIMING_STEP_END`` otherwise;
-- `metrics`: the metrics stored at run time (`stored_metrics`); `metrics_vector` is None (a log
-  holds the named metrics, not the kernel's vector).
-
-The log's own records stay as they were read: `modes` (columns `MODE_FIELDS`, region as its
-index in `layout.REGION_NAMES`, located as 0/1) and `flips` (columns `FLIP_FIELDS`).
+A log reads back as the same result type a simulation returns, so everything that takes a
+`Trajectory` takes a log too. Its `events` are the /dpctl/mode and /dpctl/flip records merged
+into kernel event rows (`merged_events`); its `metrics` are the ones stored at run time and
+`metrics_vector` is None. The records stay as read: `modes` (columns `MODE_FIELDS`) and
+`flips` (`FLIP_FIELDS`).
 """
 
 from __future__ import annotations
@@ -35,7 +24,10 @@ __all__ = ["LogData", "merged_events"]
 
 
 def merged_events(modes: np.ndarray, flips: np.ndarray, sampled: bool) -> np.ndarray:
-    """The mode and flip records as kernel event rows (`layout.EVENT_FIELDS`), in time order.
+    """The mode and flip records as kernel event rows (`layout.EVENT_FIELDS`), in time order
+    (a mode switch before a flip at the same instant, as the kernel records them); a located
+    record is ``TIMING_LOCATED``, an unlocated one ``TIMING_SAMPLE`` under sampled control and
+    ``TIMING_STEP_END`` otherwise.
 
     Parameters
     ----------

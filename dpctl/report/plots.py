@@ -204,8 +204,7 @@ def _draw_path(ax: Any, traj: Trajectory, arrows: int, zoom: bool) -> None:
             keep = np.r_[np.arange(0, len(x) - 1, step), len(x) - 1]
             x, y = x[keep], y[keep]
         if len(x) >= 2:
-            pts = np.column_stack([x, y])
-            segs.append(pts)
+            segs.append(np.column_stack([x, y]))
             colors.append(MODE_COLORS[sig])
     ax.add_collection(LineCollection(segs, colors=colors, linewidths=1.6, zorder=3))
     if len(traj.mode_switches):
@@ -224,17 +223,14 @@ def _draw_path(ax: Any, traj: Trajectory, arrows: int, zoom: bool) -> None:
                   scale_units="xy", scale=1, width=0.005, headwidth=3.5, headlength=4,
                   headaxislength=3.5, zorder=5)
     ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    ax.set(xlabel="x [m]", ylabel="y [m]")
 
 
 def _current_panel(ax: Any, traj: Trajectory) -> None:
     """The current's direction (and its deviation range) as an arrow in a small panel."""
     s = traj.scenario
     cur = s.current
-    ax.set_aspect("equal")
-    ax.set_xlim(-1.3, 1.3)
-    ax.set_ylim(-1.3, 1.3)
+    ax.set(aspect="equal", xlim=(-1.3, 1.3), ylim=(-1.3, 1.3))
     ax.axis("off")
     if cur is None or cur.speed_mps == 0:
         ax.set_title("calm water (no current)", fontsize=8.5)
@@ -250,9 +246,8 @@ def _current_panel(ax: Any, traj: Trajectory) -> None:
                 arrowprops={"arrowstyle": "-|>", "color": CURRENT_COLOR, "lw": 2.5,
                             "mutation_scale": 18})
     known = "known" if s.controller.knows_current else "unknown to\nthe controller"
-    dev = ""
-    if cur.variation.kind == "uniform_deviation":
-        dev = f" ± {cur.variation.half_width_deg:g}°"
+    dev = (f" ± {cur.variation.half_width_deg:g}°" if cur.variation.kind == "uniform_deviation"
+           else "")
     ax.set_title(f"current {cur.speed_mps:g} m/s\nβc = {cur.direction_deg:g}°{dev}\n({known})",
                  fontsize=8.5)
 
@@ -263,9 +258,7 @@ def path_figure(traj: Trajectory) -> Figure:
     eps = s.eps_m
     fig = plt.figure(figsize=(12.5, 5.0))
     gs = fig.add_gridspec(1, 3, width_ratios=[1.3, 1, 0.36])
-    ax = fig.add_subplot(gs[0, 0])
-    az = fig.add_subplot(gs[0, 1])
-    side = fig.add_subplot(gs[0, 2])
+    ax, az, side = (fig.add_subplot(gs[0, k]) for k in range(3))
     _draw_path(ax, traj, arrows=16, zoom=False)
     x0, y0, p0 = traj["x"][0], traj["y"][0], traj["psi"][0]
     xs = np.r_[traj["x"], -eps, eps]
@@ -281,15 +274,12 @@ def path_figure(traj: Trajectory) -> Figure:
                 ha="right" if right else "left", zorder=7,
                 bbox={"facecolor": "white", "alpha": 0.75, "edgecolor": "none", "pad": 1})
     pad = 0.08 * span
-    ax.set_xlim(xs.min() - pad, xs.max() + pad)
-    ax.set_ylim(ys.min() - pad, ys.max() + pad)
-    ax.set_title(_title(traj, "path in the x-y plane"))
+    ax.set(xlim=(xs.min() - pad, xs.max() + pad), ylim=(ys.min() - pad, ys.max() + pad),
+           title=_title(traj, "path in the x-y plane"))
 
     _draw_path(az, traj, arrows=16, zoom=True)
     lim = 1.6 * eps
-    az.set_xlim(-lim, lim)
-    az.set_ylim(-lim, lim)
-    az.set_title(f"near the goal (|x|, |y| ≤ {lim:.2g} m)")
+    az.set(xlim=(-lim, lim), ylim=(-lim, lim), title=f"near the goal (|x|, |y| ≤ {lim:.2g} m)")
 
     present = {int(v) for v in np.unique(traj["sigma"])} | {int(v) for v in switches(traj, "to")}
     handles = [*mode_legend_handles(present),
@@ -329,11 +319,8 @@ def error_figure(traj: Trajectory) -> Figure:
     entry = switches(traj, "t")[switches(traj, "from") == APPROACH]
     if int(traj["sigma"][0]) == APPROACH and len(entry):
         ax.axvline(entry[0], **LINE_STYLES["entry"], label=f"entry t = {entry[0]:.3f} s")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("position error |r| [m]")
-    ax.set_xlim(traj.t[0], traj.t[-1])
-    ax.set_ylim(bottom=0)
-    ax.set_title(_title(traj, "position error"))
+    ax.set(xlabel="t [s]", ylabel="position error |r| [m]", xlim=(traj.t[0], traj.t[-1]),
+           ylim=(0, None), title=_title(traj, "position error"))
     present = {sg for _, _, sg in iv}
     entered = len(entry) > 0 or int(traj["sigma"][0]) != APPROACH
     after = traj.t >= (entry[0] if len(entry) else traj.t[0])
@@ -341,9 +328,8 @@ def error_figure(traj: Trajectory) -> Figure:
         ti, ei = envelope(traj.t[after], traj["pos_err"][after])
         shade_modes(side, [(a, b, sg) for a, b, sg in iv if b >= ti[0]])
         _error_lines(side, ti, ei, r0, eps, labels=False)
-        side.set_xlim(ti[0], ti[-1])
-        side.set_ylim(0, 1.15 * max(eps, float(ei.max())))
-        side.set_xlabel("t [s]")
+        side.set(xlim=(ti[0], ti[-1]), ylim=(0, 1.15 * max(eps, float(ei.max()))),
+                 xlabel="t [s]")
         side.set_title("after entry", fontsize=9)
     else:
         side.axis("off")
@@ -375,8 +361,7 @@ def states_figure(traj: Trajectory) -> Figure:
         if ref is not None:
             tr, yr = envelope(t, traj[ref] * scale)
             ax.plot(tr, yr, **LINE_STYLES["desired"])
-        ax.set_ylabel(label)
-        ax.set_xlim(t[0], t[-1])
+        ax.set(ylabel=label, xlim=(t[0], t[-1]))
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     lines = [Line2D([], [], **LINE_STYLES["state"], label="state"),
@@ -395,10 +380,8 @@ def modes_figure(traj: Trajectory) -> Figure:
     ss = [sg for _, _, sg in iv] + [iv[-1][2]]
     ax.step(ts, ss, where="post", color="black", linewidth=0.7)
     ax.set_yticks(list(MODE_LABELS), list(MODE_LABELS.values()))
-    ax.set_ylim(min(MODE_LABELS) - 0.5, max(MODE_LABELS) + 0.5)
-    ax.set_xlim(traj.t[0], traj.t[-1])
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("mode σ")
+    ax.set(ylim=(min(MODE_LABELS) - 0.5, max(MODE_LABELS) + 0.5), xlim=(traj.t[0], traj.t[-1]),
+           xlabel="t [s]", ylabel="mode σ")
     n = len(traj.mode_switches)
     dwell = np.diff(switches(traj, "t")).min() if n > 1 else None
     extra = f", shortest dwell {dwell:.3g} s" if dwell is not None else ""
@@ -432,8 +415,7 @@ def torques_figure(traj: Trajectory) -> Figure:
             ax.axhline(-peak, **LINE_STYLES["peak"])
             ax.set_title(f"peak |{label}| in the run: {peak:.3g} {unit}", loc="right",
                          fontsize=8.5, pad=2)
-        ax.set_ylabel(f"{label} [{unit}]")
-        ax.set_xlim(t[0], t[-1])
+        ax.set(ylabel=f"{label} [{unit}]", xlim=(t[0], t[-1]))
     axes[-1].set_xlabel("t [s]")
     lines = [Line2D([], [], **LINE_STYLES["applied"],
                     label="applied" if limited else "τ_u, τ_r"),
@@ -458,10 +440,8 @@ def overlay_figure(logs: list[tuple[str, Trajectory]]) -> Figure:
     (r0, eps), one = next(iter(bounds), (0.0, 0.0)), len(bounds) == 1
     ax.plot([], [], **LINE_STYLES["r0"], label=f"r0 = {r0:g} m" if one else "r0 of each run")
     ax.plot([], [], **LINE_STYLES["eps"], label=f"ε = {eps:g} m" if one else "ε of each run")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("position error |r| [m]")
-    ax.set_ylim(bottom=0)
-    ax.set_title(f"position error of {len(logs)} runs")
+    ax.set(xlabel="t [s]", ylabel="position error |r| [m]", ylim=(0, None),
+           title=f"position error of {len(logs)} runs")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0,
               ncol=2 if len(logs) > 12 else 1)
     fig.tight_layout()
