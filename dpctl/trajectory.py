@@ -35,7 +35,6 @@ EVENT_KINDS = {L.KIND_MODE: "mode", L.KIND_FLIP_HEADING_SIGN: "heading_flip",
 #: how an event's time was found (column ``timing``), by code of the kernel's `located` slot
 TIMINGS = {L.TIMING_STEP_END: "step_end", L.TIMING_LOCATED: "located",
            L.TIMING_SAMPLE: "sample"}
-_INT_EVENT_COLUMNS = ("from", "to")
 
 
 #: the error of a table method without pandas: it names the extra that installs it
@@ -267,7 +266,7 @@ class Trajectory:
             "kind_name": pd.Categorical([EVENT_KINDS[int(k)] for k in kind],
                                         categories=list(EVENT_KINDS.values())),
             **{c: ev[:, L.EVENT_FIELDS.index(c)].round().astype(np.int64)
-               for c in _INT_EVENT_COLUMNS},
+               for c in ("from", "to")},
             "region": pd.array(regions, dtype="Int64"),
             "region_name": pd.Categorical([None if r is None else L.REGION_NAMES[r]
                                            for r in regions], categories=list(L.REGION_NAMES)),

@@ -26,7 +26,6 @@ from dpctl.trajectory import TIMINGS
 from dpctl.units import EVENTS
 from dpctl.verdict import CriterionResult, Verdict, evaluate
 
-TWO_PI = 2.0 * math.pi
 #: how many |psi| values the kernel keeps for the sigma=3 median: dpctl.simulate.HEADING_BUFFER
 #: (repeated so that reading a log does not import numba; a test checks they agree)
 HEADING_BUFFER = 100_000
@@ -36,7 +35,7 @@ REL_TOL = 1e-9
 
 def wrap(a: float) -> float:
     """Wrap an angle to [-pi, pi), the kernel's formula to the bit."""
-    return a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
+    return a - math.tau * math.floor((a + math.pi) / math.tau)
 
 
 @dataclass
@@ -404,10 +403,6 @@ def _at_most(rec: Any, stored: Any) -> bool:
         return False
 
 
-def _stored_criteria(log: LogData) -> dict[str, dict[str, Any]]:
-    return {c["name"]: c for c in log.stored_verdict.get("criteria", [])}
-
-
 def _unconfirmed_margin(c: CriterionResult, stored: dict[str, Any]) -> tuple[float, float]:
     """The margin of a criterion failed because the log cannot settle it: the smaller of the
     recomputed and the stored one, and never positive."""
@@ -498,7 +493,9 @@ def recheck(log: LogData) -> Recheck:
             checks.append(MetricCheck(k, v, None, UNAVAILABLE, "n/a",
                                       "not recomputed from the log"))
     raw = evaluate(log.scenario, metrics)
-    criteria, ccs = _criterion_checks(raw, _stored_criteria(log), {c.name: c for c in checks})
+    criteria, ccs = _criterion_checks(
+        raw, {c["name"]: c for c in log.stored_verdict.get("criteria", [])},
+        {c.name: c for c in checks})
     verdict = Verdict(passed=all(c.passed for c in criteria), criteria=criteria,
                       notes=raw.notes)
     return Recheck(log, metrics, kinds, verdict, checks, ccs, _notes(log, short))
