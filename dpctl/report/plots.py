@@ -321,7 +321,6 @@ def error_figure(traj: Trajectory) -> Figure:
         ax.axvline(entry[0], **LINE_STYLES["entry"], label=f"entry t = {entry[0]:.3f} s")
     ax.set(xlabel="t [s]", ylabel="position error |r| [m]", xlim=(traj.t[0], traj.t[-1]),
            ylim=(0, None), title=_title(traj, "position error"))
-    present = {sg for _, _, sg in iv}
     entered = len(entry) > 0 or int(traj["sigma"][0]) != APPROACH
     after = traj.t >= (entry[0] if len(entry) else traj.t[0])
     if entered and after.any():
@@ -336,7 +335,7 @@ def error_figure(traj: Trajectory) -> Figure:
         side.text(0.5, 0.5, "never entered B(0, r0):\nno time after entry", ha="center",
                   va="center", transform=side.transAxes, fontsize=9, color="#444444")
     h, _ = ax.get_legend_handles_labels()
-    fig.legend(handles=h + mode_legend_handles(present), loc="upper center",
+    fig.legend(handles=h + mode_legend_handles({sg for _, _, sg in iv}), loc="upper center",
                bbox_to_anchor=(0.5, 0.0), ncol=4, borderaxespad=0, frameon=False)
     fig.tight_layout()
     return fig
@@ -356,11 +355,9 @@ def states_figure(traj: Trajectory) -> Figure:
     t = traj.t
     for ax, (name, label, scale, ref) in zip(axes.flat, STATE_PANELS, strict=True):
         shade_modes(ax, iv)
-        tt, yy = envelope(t, traj[name] * scale)
-        ax.plot(tt, yy, **LINE_STYLES["state"])
+        ax.plot(*envelope(t, traj[name] * scale), **LINE_STYLES["state"])
         if ref is not None:
-            tr, yr = envelope(t, traj[ref] * scale)
-            ax.plot(tr, yr, **LINE_STYLES["desired"])
+            ax.plot(*envelope(t, traj[ref] * scale), **LINE_STYLES["desired"])
         ax.set(ylabel=label, xlim=(t[0], t[-1]))
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
@@ -401,14 +398,11 @@ def torques_figure(traj: Trajectory) -> Figure:
         key = f"peak_{name}"
         unit = METRIC[key].unit
         shade_modes(ax, iv)
-        applied = traj[name]
-        commanded = traj[name + "_cmd"]
+        applied, commanded = traj[name], traj[name + "_cmd"]
         if not np.array_equal(applied, commanded):  # actuator limits acted: show both
             limited = True
-            tc, yc = envelope(t, commanded)
-            ax.plot(tc, yc, **LINE_STYLES["commanded"])
-        tt, yy = envelope(t, applied)
-        ax.plot(tt, yy, **LINE_STYLES["applied"])
+            ax.plot(*envelope(t, commanded), **LINE_STYLES["commanded"])
+        ax.plot(*envelope(t, applied), **LINE_STYLES["applied"])
         peak = traj.metrics.get(key)
         if isinstance(peak, int | float):
             ax.axhline(peak, **LINE_STYLES["peak"])
