@@ -185,9 +185,8 @@ class Trajectory:
         """The signal names (as for a mapping)."""
         return L.LOG_FIELDS
 
-    def column(self, name: str) -> np.ndarray:
-        """One logged signal by name; the same as ``traj[name]``."""
-        return self[name]
+    #: one logged signal by name, the same as ``traj[name]``
+    column = __getitem__
 
     @property
     def units(self) -> dict[str, str]:

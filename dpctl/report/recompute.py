@@ -9,6 +9,7 @@ criteria with `dpctl.verdict.evaluate`."""
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -117,12 +118,13 @@ RECOMPUTE: dict[str, Callable[[_View], Any]] = {}
 
 
 def recomputes(*names: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """Register the decorated method as the recompute of these registry metrics (a method for
-    several gets the metric's name as its argument)."""
+    """Register the decorated method as the recompute of these registry metrics (a method with
+    a `name` parameter gets the metric's name)."""
     def register(fn: Callable[..., Any]) -> Callable[..., Any]:
         for name in names:
             MX.get(name)  # a name the registry does not know fails at import
-            RECOMPUTE[name] = fn if len(names) == 1 else partial(fn, name=name)
+            takes_name = "name" in inspect.signature(fn).parameters
+            RECOMPUTE[name] = partial(fn, name=name) if takes_name else fn
         return fn
     return register
 

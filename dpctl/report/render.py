@@ -147,18 +147,14 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
         extra = "" if rc.passed else f" ({', '.join(rc.verdict.failed + rc.mismatches)})"
         return [f"{verdict_word(rc)} {s.name}{extra} (margin {percent(rc.verdict.margin)} on "
                 f"{rc.verdict.tightest})  [{log.path}]"]
-    m = rc.metrics
-    kinds = {c.name: c.status for c in rc.metric_checks}
-
-    def b(key: str) -> str:
-        return {"lower": " (lower bound)", "upper": " (upper bound)",
-                "approx": " (estimate)"}.get(kinds.get(key, ""), "")
+    words = {"lower": " (lower bound)", "upper": " (upper bound)", "approx": " (estimate)"}
+    bounds = {c.name: words.get(c.status, "") for c in rc.metric_checks}
 
     writer = log.info.get("dpctl_version", "?")
     lines = [f"{s.name}  ({log.path}; written by dpctl {writer}; {rate_text(rc)})",
              f"  scenario: {s.description or s.name}; {_current_text(rc)}; "
              f"{s.simulation.duration_s:g} s"]
-    lines += metric_lines(m, b)
+    lines += metric_lines(rc.metrics, lambda key: bounds.get(key, ""))
     lines += [f"  {_word(c.passed)} {c.name:<16} log {num(c.value, criterion_unit(c.name))}"
               f" | run {_run_text(c, False)} | margin {margin_text(c)} | "
               f"{STATUS_WORDS[c.status]}" for c in rc.criterion_checks]
