@@ -1,14 +1,9 @@
 """The metrics of a run, each defined once: name, unit, meaning, type, kernel slot, log recompute.
 
-Everything that names a metric reads `METRICS`: the named metrics of a run
-(`dpctl.simulate.metrics_from_vector`), their units and meanings (`dpctl.units.METRICS`,
-`Trajectory.metrics.units`), the flat columns of a sweep row and of
-`simulate_many(as_frame=True)` (`dpctl.trajectory.flat_metrics`, `units.flat_metric_units`),
-the type checks of a log's stored metrics (`dpctl.log.checks`), the recompute from a log
-(`dpctl.report.recompute`, which iterates this table) and the metrics a sweep's maps can show
-(`dpctl.sweep.models.MAP_METRICS`). Adding a metric is one `Metric` entry here, its slot in
-`dpctl/core/layout.py` and its computation in `dpctl/core/kernel.py`; `tests/test_registry.py`
-checks that every reader follows this table.
+Everything that names a metric (named results, units, flat columns, log checks, the recompute
+from a log, a sweep's maps) reads `METRICS`. Adding a metric is one `Metric` entry here, its
+slot in `dpctl/core/layout.py` and its computation in `dpctl/core/kernel.py`;
+`tests/test_registry.py` checks that every reader follows this table.
 
 Kinds (the value's type in `Trajectory.metrics`, and what a log's stored value must be):
 
@@ -83,6 +78,9 @@ class Metric:
         Recomputed from the log's events, so partial when the event buffer was full.
     from_vector
         Reads it from a metrics vector, where the kind's rule does not fit (derived metrics).
+    peak_of
+        The logged signal whose largest |value| it is (over the samples, and the mode and
+        flip records where they carry the signal): its recompute from a log.
     """
 
     name: str
@@ -95,6 +93,7 @@ class Metric:
     mappable: bool = False
     from_events: bool = False
     from_vector: Callable[[Any], Any] | None = None
+    peak_of: str | None = None
 
     def read(self, m: Any) -> Any:
         """Its value in the metrics vector `m` (NaN: None for ``float_or_none``)."""
@@ -112,11 +111,7 @@ class Metric:
         v = float(m[i])
         if self.kind == "float_or_none":
             return None if math.isnan(v) else v
-        if self.kind == "count":
-            return int(v)
-        if self.kind == "flag":
-            return bool(v)
-        return v
+        return {"count": int, "flag": bool}.get(self.kind, float)(v)
 
     def flat(self, value: Any) -> Iterator[tuple[str, Any]]:
         """Its flat columns and their values: one, or one per mode (``time_in_mode_s_1``) or
@@ -187,9 +182,9 @@ METRICS: tuple[Metric, ...] = (
     Metric("heading_wraps", "", "number of heading wraps", "count", L.M_HEADING_WRAPS,
            UNAVAILABLE, "not in the log (none in sampled control: exact)"),
     Metric("peak_tau_u", "N", "largest applied |tau_u|", "float", L.M_PEAK_TAU_U, BOUND,
-           _PEAK),
+           _PEAK, peak_of="tau_u"),
     Metric("peak_tau_r", "N m", "largest applied |tau_r|", "float", L.M_PEAK_TAU_R, BOUND,
-           _PEAK),
+           _PEAK, peak_of="tau_r"),
     Metric("events_located", "", "jumps whose time was located on the switching surface",
            "count", L.M_EVENTS_LOCATED, BOUND,
            "the located mode and flip records, one per instant (sampled control: exact)",
@@ -198,14 +193,15 @@ METRICS: tuple[Metric, ...] = (
            L.M_EVENTS_CAPPED, BOUND, "the unlocated records away from a current breakpoint "
            "(sampled control: exact)", from_events=True),
     Metric("max_current_speed_mps", "m/s", "largest true current speed", "float",
-           L.M_MAX_CURRENT_SPEED, BOUND, "the largest current speed over the samples"),
+           L.M_MAX_CURRENT_SPEED, BOUND, "the largest current speed over the samples",
+           peak_of="current_speed"),
     Metric("current_exceeds_vmax", "", "an unknown-current controller met a current above "
            "its vmax", "flag", L.M_CURRENT_ABOVE_BOUND, APPROX,
            "the largest logged current speed against the scenario's vmax"),
     Metric("peak_tau_u_cmd", "N", "largest commanded |tau_u|", "float", L.M_PEAK_TAU_U_CMD,
-           BOUND, _PEAK),
+           BOUND, _PEAK, peak_of="tau_u_cmd"),
     Metric("peak_tau_r_cmd", "N m", "largest commanded |tau_r|", "float", L.M_PEAK_TAU_R_CMD,
-           BOUND, _PEAK),
+           BOUND, _PEAK, peak_of="tau_r_cmd"),
     Metric("saturated_fraction_u", "1", "fraction of time the applied tau_u differs from the "
            "command", "float", L.M_SAT_FRACTION_U, APPROX,
            "the time between samples whose applied and commanded tau_u differ"),

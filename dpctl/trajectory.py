@@ -35,7 +35,6 @@ EVENT_KINDS = {L.KIND_MODE: "mode", L.KIND_FLIP_HEADING_SIGN: "heading_flip",
 #: how an event's time was found (column ``timing``), by code of the kernel's `located` slot
 TIMINGS = {L.TIMING_STEP_END: "step_end", L.TIMING_LOCATED: "located",
            L.TIMING_SAMPLE: "sample"}
-_INT_EVENT_COLUMNS = ("from", "to")
 
 
 #: the error of a table method without pandas: it names the extra that installs it
@@ -52,12 +51,8 @@ def _pandas() -> Any:
 
 
 class Metrics(dict[str, Any]):
-    """The metrics of one run: a dict (JSON-ready, as `dpctl run --json` writes it) that also
-    knows each value's unit and meaning.
-
-    Values are floats in SI units (None when undefined, e.g. ``t_entry_s`` of a run that never
-    entered the ball), ints for counts, bools for flags and a str for ``status``; the keys'
-    suffixes name the unit (``_s``, ``_m``, ``_rad``, ``_mps``).
+    """The metrics of one run: a JSON-ready dict (as `dpctl run --json` writes it) that also
+    knows each value's unit and meaning (the types: `dpctl.metrics`).
 
     Examples
     --------
@@ -83,9 +78,9 @@ class Metrics(dict[str, Any]):
     def __repr__(self) -> str:
         def show(k: str, v: Any) -> str:
             u = MX.BY_NAME[k].unit if k in MX.BY_NAME else ""
-            if isinstance(v, float):
-                return f"{k}={v:.4g}" + (f" {u}" if u and u != "1" else "")
-            return f"{k}={v!r}"
+            if not isinstance(v, float):
+                return f"{k}={v!r}"
+            return f"{k}={v:.4g}" + (f" {u}" if u and u != "1" else "")
         keys = ("t_entry_s", "eps_after_entry_m", "final_error_m", "switches", "status")
         shown = ", ".join(show(k, self[k]) for k in keys if k in self)
         return f"Metrics({shown}, ... {len(self)} metrics)"
@@ -120,14 +115,9 @@ def metrics_frame(rows: Sequence[Mapping[str, Any]],
     for c in cols:
         vals = [r.get(c) for r in flat]
         sample = next((v for v in vals if v is not None), None)
-        if isinstance(sample, bool):
-            data[c] = pd.Series(vals, dtype="bool")
-        elif isinstance(sample, int):
-            data[c] = pd.Series(vals, dtype="int64")
-        elif isinstance(sample, str):
-            data[c] = pd.Series(vals, dtype="string")
-        else:
-            data[c] = pd.Series([np.nan if v is None else v for v in vals], dtype="float64")
+        dtype = {bool: "bool", int: "int64", str: "string"}.get(type(sample))
+        data[c] = (pd.Series(vals, dtype=dtype) if dtype else
+                   pd.Series([np.nan if v is None else v for v in vals], dtype="float64"))
     df = pd.DataFrame(data)
     df.attrs["units"] = {c: u for c, u in U.flat_metric_units().items() if c in df.columns}
     return df
@@ -148,12 +138,8 @@ class Trajectory:
         The kernel's metrics, as it returned them (None for a log read back,
         `dpctl.log.data.LogData`, which holds the named metrics only).
     metrics : dict
-        The same, named (``dpctl.simulate.metrics_from_vector(metrics_vector)``).
-
-    Attributes
-    ----------
-    metrics : Metrics
-        Named metrics with units (a dict).
+        The same, named (``dpctl.simulate.metrics_from_vector(metrics_vector)``); kept as
+        `Metrics`, which knows their units.
 
     Examples
     --------
@@ -199,9 +185,8 @@ class Trajectory:
         """The signal names (as for a mapping)."""
         return L.LOG_FIELDS
 
-    def column(self, name: str) -> np.ndarray:
-        """One logged signal by name; the same as ``traj[name]``."""
-        return self[name]
+    #: one logged signal by name, the same as ``traj[name]``
+    column = __getitem__
 
     @property
     def units(self) -> dict[str, str]:
@@ -254,11 +239,9 @@ class Trajectory:
             ``attrs["units"]`` maps every column to its unit, ``attrs["descriptions"]`` to
             its meaning, ``attrs["scenario"]`` is the scenario's name.
         """
-        if table == "samples":
-            return self._samples_frame()
-        if table == "events":
-            return self._events_frame()
-        raise ValueError(f"table must be 'samples' or 'events', not {table!r}")
+        if table not in ("samples", "events"):
+            raise ValueError(f"table must be 'samples' or 'events', not {table!r}")
+        return self._samples_frame() if table == "samples" else self._events_frame()
 
     def _samples_frame(self) -> pd.DataFrame:
         pd = _pandas()
@@ -274,6 +257,7 @@ class Trajectory:
         kind = ev[:, L.E_KIND].round().astype(np.int64)
         is_mode = kind == L.KIND_MODE
         region = np.nan_to_num(ev[:, L.E_REGION], nan=-1.0).round().astype(np.int64)
+        regions = [int(r) if m else None for r, m in zip(region, is_mode, strict=True)]
         timing = ev[:, L.E_LOCATED].round().astype(np.int64)
         df = pd.DataFrame({
             "t": ev[:, L.E_T],
@@ -281,14 +265,10 @@ class Trajectory:
             "kind_name": pd.Categorical([EVENT_KINDS[int(k)] for k in kind],
                                         categories=list(EVENT_KINDS.values())),
             **{c: ev[:, L.EVENT_FIELDS.index(c)].round().astype(np.int64)
-               for c in _INT_EVENT_COLUMNS},
-            "region": pd.array([int(r) if m else None for r, m in zip(region, is_mode,
-                                                                      strict=True)],
-                               dtype="Int64"),
-            "region_name": pd.Categorical(
-                [L.REGION_NAMES[int(r)] if m else None for r, m in zip(region, is_mode,
-                                                                        strict=True)],
-                categories=list(L.REGION_NAMES)),
+               for c in ("from", "to")},
+            "region": pd.array(regions, dtype="Int64"),
+            "region_name": pd.Categorical([None if r is None else L.REGION_NAMES[r]
+                                           for r in regions], categories=list(L.REGION_NAMES)),
             **{c: ev[:, L.EVENT_FIELDS.index(c)] for c in ("x", "y", "psi", "pos_err")},
             "located": timing == L.TIMING_LOCATED,
             "timing": pd.Categorical([TIMINGS[int(v)] for v in timing],
