@@ -1,97 +1,201 @@
-"""Falsification on issue 14's Fig. 7 adversary: CMA-ES against random search, the rate
-envelope, and throughput beside the sweep's.
+"""Falsifiers measured the way the field measures them (ARCH-COMP's falsification category):
+a suite of problems, S seeds each, a budget per search, stop at the first counterexample.
 
-    python benchmarks/bench_falsify.py                    # everything (~15 min on 2 cores)
-    python benchmarks/bench_falsify.py --seeds 2 --budget 300 --skip-rate --skip-throughput
+    python benchmarks/bench_falsify.py                          # the suite + throughput
+    python benchmarks/bench_falsify.py --seeds 3 --budget 300 --problems fig7-r45 \\
+        --methods cmaes,random --skip-throughput
 
-1. For seeds 1..S and a turn-rate limit of 45 deg/s: cmaes and random, `--budget` simulations
-   each; the first counterexample (eps > 0.25 m) and the worst margin at 300 and at the budget.
-2. The rate envelope: the largest turn rate R at which a guided search (cmaes, `--budget`
-   simulations, stopping at the first counterexample) finds none, bisected over [5, 45] deg/s.
-3. Throughput: simulations per second of a falsification (random search, all workers) and
-   scenarios per second of a sweep of the very same scenarios (same workers).
+Per problem and method: the falsification rate (x/S seeds that found a counterexample), the
+median and mean simulations to the first counterexample (over the seeds that found one; the
+median over all seeds counts a miss as "more than the budget", printed ">B"), and the best eps
+after entry over every evaluation. Methods: dpctl's own (`cmaes`, the default; `bipop`, `de`,
+`random`), and PSY-TaLiRo 3.2's `UniformRandom` (`taliro-uniform`) and `DualAnnealing`
+(`taliro-annealing`) on the same decision variables (the unit cube of `SearchSpace`), the same
+simulations (dpctl's kernel through `BatchEvaluator`) and the criteria's margin as the cost
+(PSY-TaLiRo's robustness), installed with `pip install 'dpctl[bench]'`.
 
-Prints Markdown tables; `--json FILE` also writes every number.
+Suite (`--problems`, comma-separated; default all):
+  fig7-r45 .. fig7-r25   scenarios/falsify/fig7-adversarial-current.yaml with
+                         max_turn_rate_degps 45, 35, 30, 25
+  fig6-known-current     scenarios/falsify/fig6-known-current.yaml
+  fig7-gains-model-error scenarios/falsify/fig7-gains-model-error.yaml
+  fig7-start-pose        scenarios/falsify/fig7-start-pose.yaml
+  fig7-rare-excursion    scenarios/falsify/fig7-rare-excursion.yaml (eps 0.3 m at 30 deg/s)
+
+Throughput: simulations per second of a falsification (random search, all workers) against
+scenarios per second of a sweep of the very same scenarios (same workers); the ratio.
+
+`--json FILE` writes every number (and every run's best-margin trace, for `--figure FILE`:
+median and interquartile band over seeds of the best margin so far, one panel per problem).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import math
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-FILE = ROOT / "scenarios" / "falsify" / "fig7-adversarial-current.yaml"
+FALSIFY = ROOT / "scenarios" / "falsify"
+RATES = (45, 35, 30, 25)
+FILES = ("fig6-known-current", "fig7-gains-model-error", "fig7-start-pose",
+         "fig7-rare-excursion")
+PROBLEMS = tuple(f"fig7-r{r}" for r in RATES) + FILES
+DPCTL_METHODS = ("cmaes", "bipop", "de", "random")
+TALIRO_METHODS = ("taliro-uniform", "taliro-annealing")
+DEFAULT_METHODS = ("cmaes", "random", *TALIRO_METHODS)
 
 
-def space_for(rate: float):  # type: ignore[no-untyped-def]
+def space_of(problem: str) -> Any:
+    """The search space of a suite problem (a shipped file, or fig7's at another rate)."""
     from dpctl.falsify.adversary import build_problem
     from dpctl.falsify.load import falsify_from_text
 
-    text = FILE.read_text().replace("max_turn_rate_degps: 45", f"max_turn_rate_degps: {rate}")
-    return build_problem(falsify_from_text(text, str(FILE)))
+    if problem.startswith("fig7-r"):
+        file = FALSIFY / "fig7-adversarial-current.yaml"
+        text = file.read_text().replace("max_turn_rate_degps: 45",
+                                        f"max_turn_rate_degps: {problem[6:]}")
+    else:
+        file = FALSIFY / f"{problem}.yaml"
+        text = file.read_text()
+    return build_problem(falsify_from_text(text, str(file)))
 
 
-def compare(ev, seeds: int, budget: int) -> list[dict]:  # type: ignore[no-untyped-def]
-    from dpctl.falsify.search import run_search
+class Tracker:
+    """Evaluates batches of unit-cube points for a peer optimiser; stops at the first
+    counterexample or the budget (raises `Stop`), keeps the best-margin trace."""
 
-    space = space_for(45)
-    rows = []
-    for seed in range(1, seeds + 1):
-        row = {"seed": seed}
-        for method in ("cmaes", "random"):
-            run = run_search(space, ev, method=method, budget=budget, seed=seed)
-            margins = [r["margin"] for r in run.records]
-            first = run.first_counterexample
-            row[method] = {
-                "first_counterexample": None if first is None else first["eval"] + 1,
-                "best_300": min(margins[:300]), "best": min(margins),
-                "worst_eps_m": run.best["eps_after_entry_m"], "sims_per_s": run.sims / run.seconds,
-            }
-        rows.append(row)
-        c, r = row["cmaes"], row["random"]
-        print(f"  seed {seed}: cmaes best {c['best']:+.3f} (eps {c['worst_eps_m']:.3f} m, first "
-              f"at {c['first_counterexample']}), random best {r['best']:+.3f} (eps "
-              f"{r['worst_eps_m']:.3f} m, first at {r['first_counterexample']})", flush=True)
-    return rows
+    def __init__(self, space: Any, ev: Any, budget: int, label: str):
+        self.space, self.ev, self.budget, self.label = space, ev, budget, label
+        self.sims = 0
+        self.first: int | None = None
+        self.margins: list[float] = []
+        self.best_eps = -math.inf
 
+    def batch(self, x: np.ndarray) -> list[float]:
+        from dpctl.falsify.methods import Stop
 
-def rate_envelope(ev, budget: int, lo: float = 5.0, hi: float = 45.0, steps: int = 4
-                  ) -> dict:  # type: ignore[no-untyped-def]
-    from dpctl.falsify.search import run_search
-
-    def found(rate: float) -> tuple[bool, int]:
-        run = run_search(space_for(rate), ev, method="cmaes", budget=budget, seed=1,
-                         until_first=True)
-        first = run.first_counterexample
-        print(f"  R = {rate:g} deg/s: " + (f"counterexample after {first['eval'] + 1} sims"
-                                           if first else f"none in {run.sims} sims"),
-              flush=True)
-        return first is not None, run.sims
-
-    trail = []
-    for rate in (lo, hi):
-        trail.append((rate, *found(rate)))
-    if trail[0][1] or not trail[1][1]:
-        return {"trail": trail, "bracket": None}
-    for _ in range(steps):
-        mid = 0.5 * (lo + hi)
-        f, n = found(mid)
-        trail.append((mid, f, n))
-        lo, hi = (lo, mid) if f else (mid, hi)
-    return {"trail": trail, "largest_pass": lo, "smallest_fail": hi}
+        x = np.asarray(x, dtype=float)[: self.budget - self.sims]
+        datas = [self.space.data_of(self.space.physical(u), f"{self.label}-{self.sims + i}", "")
+                 for i, u in enumerate(x)]
+        rows = self.ev(datas, self.space.spec.targets)
+        out = []
+        for row in rows:
+            self.sims += 1
+            self.margins.append(float(row["objective"]))
+            eps = row.get("eps_after_entry_m")
+            if eps is not None and math.isfinite(eps):
+                self.best_eps = max(self.best_eps, eps)
+            if row["counterexample"] and self.first is None:
+                self.first = self.sims
+            out.append(float(row["objective"]))
+        if self.first is not None or self.sims >= self.budget:
+            raise Stop
+        return out
 
 
-def throughput(workers: int, n: int) -> dict:  # type: ignore[no-untyped-def]
+def run_taliro(method: str, space: Any, ev: Any, budget: int, seed: int) -> Tracker:
+    """PSY-TaLiRo's optimiser on the unit cube of `space`, costs from dpctl's kernel."""
+    from staliro.optimizers import DualAnnealing, Optimizer, UniformRandom
+    from staliro.signals import Interval
+
+    from dpctl.falsify.methods import Stop
+
+    track = Tracker(space, ev, budget, method)
+
+    class Func:  # staliro.optimizers.ObjFunc
+        def eval_sample(self, sample: Any) -> float:
+            return track.batch(np.asarray([sample.values]))[0]
+
+        def eval_samples(self, samples: Any) -> list[float]:
+            out: list[float] = []
+            chunk: list[Any] = []
+            for s in samples:  # UniformRandom hands over the whole budget: batches of 20
+                chunk.append(s.values)
+                if len(chunk) == 20:
+                    out += track.batch(np.asarray(chunk))
+                    chunk = []
+            if chunk:
+                out += track.batch(np.asarray(chunk))
+            return out
+
+    opt = UniformRandom() if method == "taliro-uniform" else DualAnnealing(min_cost=0.0)
+    params = Optimizer.Params(seed=seed, budget=budget,
+                              input_bounds=[Interval(0.0, 1.0)] * space.dim)
+    with contextlib.suppress(Stop):
+        opt.optimize(Func(), params)
+    return track
+
+
+def one(problem: str, space: Any, method: str, ev: Any, budget: int, seed: int
+        ) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    if method in TALIRO_METHODS:
+        track = run_taliro(method, space, ev, budget, seed)
+        sims, first, margins, eps = track.sims, track.first, track.margins, track.best_eps
+    else:
+        from dpctl.falsify.search import run_search
+
+        run = run_search(space, ev, method=method, budget=budget, seed=seed, until_first=True)
+        f = run.first_counterexample
+        sims, first = run.sims, None if f is None else f["eval"] + 1
+        margins = [r["margin"] for r in run.records]
+        vals = [r["eps_after_entry_m"] for r in run.records
+                if r["eps_after_entry_m"] is not None and math.isfinite(r["eps_after_entry_m"])]
+        eps = max(vals, default=-math.inf)
+    best = np.minimum.accumulate(np.array(margins, float)) if margins else np.array([])
+    return {"problem": problem, "method": method, "seed": seed, "simulations": sims,
+            "first": first, "best_eps_m": eps if math.isfinite(eps) else None,
+            "best_margin": float(best[-1]) if len(best) else None,
+            "trace": [float(v) for v in best], "seconds": time.perf_counter() - t0}
+
+
+def summarise(runs: list[dict[str, Any]], budget: int) -> dict[str, Any]:
+    firsts = [r["first"] for r in runs if r["first"] is not None]
+    censored = sorted([r["first"] if r["first"] is not None else math.inf for r in runs])
+    med = float(np.median(censored)) if censored else math.inf
+    eps = [r["best_eps_m"] for r in runs if r["best_eps_m"] is not None]
+    return {"found": len(firsts), "seeds": len(runs),
+            "median_first": med if math.isfinite(med) else None,
+            "median_first_of_found": float(np.median(firsts)) if firsts else None,
+            "mean_first_of_found": float(np.mean(firsts)) if firsts else None,
+            "best_eps_m": max(eps) if eps else None,
+            "simulations": sum(r["simulations"] for r in runs),
+            "seconds": sum(r["seconds"] for r in runs), "budget": budget}
+
+
+def _cell(v: float | None, budget: int, fmt: str = "{:.0f}") -> str:
+    return f">{budget}" if v is None else fmt.format(v)
+
+
+def print_table(summary: dict[str, dict[str, dict[str, Any]]], budget: int) -> None:
+    print("\n| problem | method | falsified | median sims to 1st (all seeds) | median / mean "
+          "sims to 1st (found) | best eps (m) | sims | s |\n|---|---|---|---|---|---|---|---|")
+    for problem, by in summary.items():
+        for method, s in by.items():
+            print(f"| {problem} | {method} | {s['found']}/{s['seeds']} | "
+                  f"{_cell(s['median_first'], budget)} | "
+                  + ("n/a" if s["median_first_of_found"] is None else
+                     f"{s['median_first_of_found']:.0f} / {s['mean_first_of_found']:.0f}")
+                  + f" | {_cell(s['best_eps_m'], budget, '{:.3f}')} | {s['simulations']} | "
+                  f"{s['seconds']:.0f} |", flush=True)
+
+
+def throughput(workers: int, n: int) -> dict[str, Any]:
     from dpctl.falsify.batch import BatchEvaluator
     from dpctl.falsify.search import run_search
     from dpctl.sweep.engine import run_sweep
     from dpctl.sweep.load import sweep_from_text
 
-    space = space_for(45)
+    space = space_of("fig7-r45")
     t0 = time.perf_counter()  # both timings include starting the worker pool
     with BatchEvaluator(workers=workers) as ev:
         run = run_search(space, ev, method="random", budget=n, seed=99)
@@ -113,48 +217,106 @@ def throughput(workers: int, n: int) -> dict:  # type: ignore[no-untyped-def]
             "ratio": (n / t_falsify) / (n / t_sweep), "same_metrics": same}
 
 
+def figure(doc: dict[str, Any], path: Path) -> None:
+    """Best margin so far against simulations: median and interquartile band over seeds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs, budget = doc["runs"], doc["budget"]
+    problems = list(dict.fromkeys(r["problem"] for r in runs))
+    cols = min(3, len(problems))
+    rows_n = math.ceil(len(problems) / cols)
+    fig, axes = plt.subplots(rows_n, cols, figsize=(4.2 * cols, 3.2 * rows_n), squeeze=False)
+    for ax, problem in zip(axes.flat, problems, strict=False):
+        for method in dict.fromkeys(r["method"] for r in runs if r["problem"] == problem):
+            traces = [r["trace"] for r in runs if r["problem"] == problem
+                      and r["method"] == method and r["trace"]]
+            if not traces:
+                continue
+            m = np.full((len(traces), budget), np.nan)
+            for i, t in enumerate(traces):  # held after the search stopped
+                m[i, : len(t)] = t
+                m[i, len(t):] = t[-1]
+            x = np.arange(1, budget + 1)
+            q1, med, q3 = np.nanpercentile(m, [25, 50, 75], axis=0)
+            (line,) = ax.plot(x, med, label=method, linewidth=1.2)
+            ax.fill_between(x, q1, q3, color=line.get_color(), alpha=0.2)
+        ax.axhline(0.0, color="k", linewidth=0.6, linestyle="--")
+        ax.set_xscale("log")
+        ax.set_title(problem, fontsize=9)
+        ax.set_xlabel("simulations")
+        ax.set_ylabel("best margin so far")
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(problems):]:
+        ax.set_visible(False)
+    fig.suptitle(f"median and interquartile range over {doc['seeds']} seeds (held after the "
+                 "first counterexample)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--budget", type=int, default=1000)
+    ap.add_argument("--seeds", type=int, default=10, help="seeds 1..S per problem and method")
+    ap.add_argument("--budget", type=int, default=1500, help="simulations per search at most")
+    ap.add_argument("--problems", default=",".join(PROBLEMS),
+                    help=f"comma-separated, from {', '.join(PROBLEMS)}")
+    ap.add_argument("--methods", default=",".join(DEFAULT_METHODS),
+                    help=f"comma-separated, from {', '.join(DPCTL_METHODS + TALIRO_METHODS)}")
     ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--skip-compare", action="store_true")
-    ap.add_argument("--skip-rate", action="store_true")
+    ap.add_argument("--skip-suite", action="store_true")
     ap.add_argument("--skip-throughput", action="store_true")
     ap.add_argument("--throughput-n", type=int, default=1000)
-    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None, help="write every number here")
+    ap.add_argument("--figure", type=Path, default=None,
+                    help="convergence figure (PNG) from this run, or from --from-json")
+    ap.add_argument("--from-json", type=Path, default=None,
+                    help="only print the table and draw --figure from an earlier --json")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
+    problems = [p for p in args.problems.split(",") if p]
+    methods = [m for m in args.methods.split(",") if m]
+    bad = [p for p in problems if p not in PROBLEMS] + [
+        m for m in methods if m not in DPCTL_METHODS + TALIRO_METHODS]
+    if bad:
+        ap.error(f"unknown problem or method: {', '.join(bad)}")
+    if args.from_json is not None:
+        old = json.loads(args.from_json.read_text())
+        print_table(old["summary"], old["budget"])
+        if args.figure is not None:
+            figure(old, args.figure)
+        return 0
     from dpctl.falsify.batch import BatchEvaluator
+    from dpctl.prepare import prepare_kernel
     from dpctl.sweep.backends import default_workers
 
+    prepare_kernel(batch=True)
     workers = args.workers or default_workers()
-    doc: dict = {"workers": workers, "budget": args.budget}
+    doc: dict[str, Any] = {"workers": workers, "budget": args.budget, "seeds": args.seeds,
+                           "problems": problems, "methods": methods, "runs": [],
+                           "summary": {}}
+    print(f"suite: {len(problems)} problems x {len(methods)} methods x seeds 1..{args.seeds}, "
+          f"budget {args.budget}, stop at the first counterexample, {workers} workers",
+          flush=True)
     t0 = time.perf_counter()
-    with BatchEvaluator(workers=workers) as ev:
-        if not args.skip_compare:
-            print(f"cmaes vs random, R = 45 deg/s, {args.budget} simulations each:")
-            rows = doc["compare"] = compare(ev, args.seeds, args.budget)
-            print("\n| seed | cmaes: first counterexample | cmaes best margin @300 | @budget "
-                  "| random: first | random @300 | @budget |\n|---|---|---|---|---|---|---|")
-            for r in rows:
-                c, q = r["cmaes"], r["random"]
-                print(f"| {r['seed']} | {c['first_counterexample']} | {c['best_300']:+.3f} | "
-                      f"{c['best']:+.3f} (eps {c['worst_eps_m']:.3f} m) | "
-                      f"{q['first_counterexample']} | {q['best_300']:+.3f} | {q['best']:+.3f} "
-                      f"(eps {q['worst_eps_m']:.3f} m) |")
-            within = sum(1 for r in rows if r["cmaes"]["first_counterexample"] is not None
-                         and r["cmaes"]["first_counterexample"] <= 300)
-            beats = sum(1 for r in rows if r["cmaes"]["best"] < r["random"]["best"])
-            doc["cmaes_within_300"], doc["cmaes_beats_random"] = within, beats
-            print(f"\ncmaes found a counterexample within 300 simulations for {within}/"
-                  f"{len(rows)} seeds; its worst margin beat random's on {beats}/{len(rows)}")
-        if not args.skip_rate:
-            print(f"\nrate envelope (cmaes, seed 1, up to {args.budget} simulations per R):")
-            doc["rate_envelope"] = env = rate_envelope(ev, args.budget)
-            if env.get("largest_pass") is not None:
-                print(f"largest R without a counterexample: {env['largest_pass']:g} deg/s "
-                      f"(counterexample at {env['smallest_fail']:g} deg/s)")
+    if not args.skip_suite:
+        with BatchEvaluator(workers=workers) as ev:
+            for problem in problems:
+                space = space_of(problem)
+                doc["summary"][problem] = {}
+                for method in methods:
+                    runs = [one(problem, space, method, ev, args.budget, seed)
+                            for seed in range(1, args.seeds + 1)]
+                    doc["runs"] += runs
+                    s = doc["summary"][problem][method] = summarise(runs, args.budget)
+                    print(f"  {problem} {method}: {s['found']}/{s['seeds']}, firsts "
+                          f"{[r['first'] for r in runs]}, best eps {s['best_eps_m']}, "
+                          f"{s['seconds']:.0f} s", flush=True)
+                    if args.json is not None:
+                        args.json.write_text(json.dumps(doc) + "\n")
+        print_table(doc["summary"], args.budget)
     if not args.skip_throughput:
         print(f"\nthroughput, {workers} workers, the same {args.throughput_n:,} scenarios:")
         doc["throughput"] = tp = throughput(workers, args.throughput_n)
@@ -163,7 +325,9 @@ def main() -> int:
               f"(same metrics: {tp['same_metrics']})")
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
     if args.json is not None:
-        args.json.write_text(json.dumps(doc, indent=2) + "\n")
+        args.json.write_text(json.dumps(doc) + "\n")
+    if args.figure is not None and doc["runs"]:
+        figure(doc, args.figure)
     return 0
 
 

@@ -3,9 +3,11 @@ determinism across worker counts, counterexamples that replay bit for bit, margi
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -17,7 +19,7 @@ from dpctl.falsify.adversary import build_problem
 from dpctl.falsify.batch import BatchEvaluator
 from dpctl.falsify.load import falsify_from_text, load_falsify
 from dpctl.falsify.margins import judged_of_verdict, objective
-from dpctl.falsify.methods import METHODS, make_method
+from dpctl.falsify.methods import METHODS, Stop, make_method
 from dpctl.falsify.search import run_search
 from dpctl.simulate import simulate_many
 from dpctl.verdict import evaluate
@@ -87,7 +89,7 @@ def test_bad_adversaries_are_positioned(adversary: str, where: str, words: str) 
 
 @pytest.mark.parametrize("search, where, words", [
     ("    budget: 0\n", "f.yaml:13:13", "must be >= 1"),
-    ("    method: cma\n", "f.yaml:13:13", "must be one of cmaes, random, de"),
+    ("    method: cma\n", "f.yaml:13:13", "must be one of cmaes, bipop, de, random"),
     ("    sed: 1\n", "f.yaml:13:5", "did you mean 'seed'"),
 ])
 def test_bad_search_sections_are_positioned(search: str, where: str, words: str) -> None:
@@ -141,37 +143,61 @@ def test_candidates_are_admissible_by_construction() -> None:
     assert np.allclose(np.diff(dirs)[:6], 15.0)
 
 
+def drive(method: str, dim: int, seed: int, population: int | None, f: Any, budget: int
+          ) -> list[np.ndarray]:
+    """Run a method on the batch objective f (x -> values) for `budget` evaluations; its
+    generations in order."""
+    opt = make_method(method, dim, seed, population)
+    gens: list[np.ndarray] = []
+
+    def evaluate(x: np.ndarray) -> np.ndarray:
+        done = sum(len(g) for g in gens)
+        if done >= budget:
+            raise Stop
+        x = np.asarray(x)[: budget - done]
+        assert x.ndim == 2 and x.shape[1] == dim and x.min() >= 0 and x.max() <= 1
+        gens.append(x.copy())
+        if done + len(x) >= budget:
+            raise Stop
+        return f(x)
+
+    with contextlib.suppress(Stop):
+        opt.run(evaluate)
+    return gens
+
+
 @pytest.mark.parametrize("method", sorted(METHODS))
 def test_methods_depend_on_their_seed_only(method: str) -> None:
     def trace(seed: int) -> list[np.ndarray]:
-        opt = make_method(method, 5, seed, 6)
-        out = []
-        for _ in range(4):
-            x = opt.ask()
-            assert x.shape == (6, 5) and x.min() >= 0 and x.max() <= 1
-            opt.tell(x, ((x - 0.3) ** 2).sum(axis=1))
-            out.append(x)
-        return out
+        return drive(method, 5, seed, 6, lambda x: ((x - 0.3) ** 2).sum(axis=1), 60)
 
     a, b, c = trace(7), trace(7), trace(8)
+    assert sum(len(x) for x in a) == 60
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
     assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
 
 
 def test_cmaes_beats_random_on_a_smooth_problem() -> None:
-    """The optimiser plumbing works (tell reaches CMA-ES): a quadratic in 10 dimensions."""
+    """The optimiser plumbing works (values reach cma and scipy): a quadratic in 10 dims."""
     best = {}
-    for m in ("cmaes", "random", "de"):
-        opt = make_method(m, 10, 1, 12)
-        f_best = math.inf
-        for _ in range(40):
-            x = opt.ask()
-            f = ((x - 0.2) ** 2).sum(axis=1)
-            opt.tell(x, f)
-            f_best = min(f_best, f.min())
-        best[m] = f_best
+    for m in ("cmaes", "bipop", "random", "de"):
+        gens = drive(m, 10, 1, 12, lambda x: ((x - 0.2) ** 2).sum(axis=1), 600)
+        best[m] = min(float(((g - 0.2) ** 2).sum(axis=1).min()) for g in gens)
     assert best["cmaes"] < best["random"] / 10
+    assert best["bipop"] < best["random"] / 10
     assert best["de"] < best["random"] / 5
+
+
+def test_cmaes_restarts_from_fresh_points_with_a_growing_population() -> None:
+    """IPOP: once a run converges cma restarts it from a new random point with twice the
+    population, not from the best point so far."""
+    gens = drive("cmaes", 4, 3, 6, lambda x: ((x - 0.5) ** 2).sum(axis=1), 3000)
+    sizes = [len(g) for g in gens[:-1]]
+    assert sizes[0] == 6 and 12 in sizes and 24 in sizes
+    first_big = next(i for i, n in enumerate(sizes) if n == 12)
+    # the restart's first generation is spread around a fresh start, not the optimum 0.5
+    assert np.abs(gens[first_big].mean(axis=0) - 0.5).max() > 0.02 or \
+        gens[first_big].std(axis=0).min() > 0.05
 
 
 def test_same_seed_same_result_on_one_and_two_workers() -> None:
@@ -202,7 +228,7 @@ def test_counterexample_replays_bit_for_bit_and_fails(tmp_path: Path,
     worst = min((r for r in table if r["method"] == "cmaes"), key=lambda r: r["margin"])
     assert worst["margin"] < 0 and worst["counterexample"]
     assert worst["margin_normalised_eps_m"] == worst["margin"]
-    assert len(worst["current.direction_deg"]) == 6 and len(worst["u"]) == 6
+    assert len(worst["current__direction_deg"]) == 6 and len(worst["u"]) == 6
     for name in ("convergence.png", "summary.md", "summary.html", "falsify.yaml",
                  "t-worst.yaml", "t-worst.mcap"):
         assert (out / name).stat().st_size > 0, name

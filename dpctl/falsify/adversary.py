@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from dpctl.errors import InputError, Problem
-from dpctl.falsify.models import CurrentAdversary, FalsifySpec, Loaded
+from dpctl.falsify.models import MAX_PIECES, CurrentAdversary, FalsifySpec, Loaded
 from dpctl.scenario.loader import error_message
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.expand import apply_values
@@ -168,7 +168,14 @@ def _current_plan(loaded: Loaded, adv: CurrentAdversary, problems: list[Problem]
         n, piece = adv.pieces, duration / adv.pieces
     else:
         assert adv.piece_s is not None
-        n, piece = max(1, math.ceil(duration / adv.piece_s - 1e-9)), adv.piece_s
+        implied = duration / adv.piece_s
+        if not implied <= MAX_PIECES:
+            line, col = smap.position((*loc, "piece_s"))
+            problems.append(Problem(smap.file, line, col, ".".join((*loc, "piece_s")), (
+                f"implies {implied:.4g} pieces over the {duration:g} s run; at most "
+                f"{MAX_PIECES:,}: give piece_s >= {duration / MAX_PIECES:g}")))
+            return None
+        n, piece = max(1, math.ceil(implied - 1e-9)), adv.piece_s
     if adv.interpolation == "linear":
         n += 1  # n pieces between n + 1 nodes
     c = base.controller

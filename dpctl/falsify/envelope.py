@@ -25,6 +25,9 @@ from dpctl.scenario.loader import error_message
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.expand import apply_values, axis_list
 
+#: bisection steps at most (the tolerance is at least 1e-9 of the range: about 30 suffice)
+MAX_STEPS = 64
+
 
 def axis_values(spec: EnvelopeSpec) -> list[Any]:
     vals = axis_list(spec.axis)
@@ -141,7 +144,7 @@ def run_envelope(loaded: Loaded, evaluator: Evaluator,
             c.anomalies = [grid[k] for k in range(first + 1, len(grid)) if res[k]]
             c.non_monotone = bool(c.anomalies)
     it = 0
-    while True:
+    while it < MAX_STEPS:
         active = [i for i, c in enumerate(cols) if c.status == "bracketed"
                   and c.hi is not None and c.lo is not None and c.hi - c.lo > tol]
         if not active:

@@ -1,13 +1,21 @@
-"""Search methods over the unit cube: a registry of ask/tell optimisers that minimise.
+"""Search methods over the unit cube [0, 1]^dim: a registry of optimisers that minimise.
 
-Each method proposes a whole generation at once (one kernel batch) and is seeded per
-generation or from one seed, so that a search depends on its seed only, never on how many
-workers evaluate its batches.
+A method drives the search itself: it calls ``evaluate(x)`` with a whole generation at once
+(shape (n, dim), one kernel batch) and gets the values to minimise back; ``evaluate`` raises
+`Stop` when the budget is spent or (``--until-first``) after the generation holding the first
+counterexample. Every random draw derives from the search's seed alone, never from how many
+workers evaluate the batches, so the same seed gives the same search on any number of workers.
 
-- ``cmaes``: CMA-ES (the ``cma`` package), bounds [0, 1] by its BoundTransform;
-- ``random``: uniform sampling, generation g drawn from ``default_rng([seed, g])``: the baseline;
-- ``de``: differential evolution DE/rand/1/bin (F = 0.7, CR = 0.9), written here so that it needs
-  no scipy; generation g draws from ``default_rng([seed, g])``.
+- ``cmaes``: IPOP-CMA-ES (``cma.fmin2`` with ``restarts`` and ``incpopsize=2``, the ``cma``
+  package's own restart strategy): each restart starts from a fresh uniform point of the cube
+  with twice the population, not from the best point so far; bounds [0, 1] by cma's
+  BoundTransform. Restarts are seeded ``seed', seed' + 1, ...`` (cma increments its seed).
+- ``bipop``: the same with cma's BIPOP regime (``bipop=True``): large-population restarts
+  interleaved with small, local ones.
+- ``de``: scipy's ``differential_evolution`` (``vectorized=True``, ``updating='deferred'``:
+  each generation is one batch), Latin-hypercube start, no polishing; restarted with the next
+  seed if it converges before the budget is spent.
+- ``random``: uniform sampling, generation g drawn from ``default_rng([seed, g])``: the baseline.
 """
 
 from __future__ import annotations
@@ -18,126 +26,115 @@ from typing import Any, Protocol
 
 import numpy as np
 
+#: evaluates one generation (n, dim) in [0, 1]; returns the n values to minimise
+BatchObjective = Callable[[np.ndarray], np.ndarray]
+
+
+class Stop(Exception):  # noqa: N818 - a control-flow signal, not an error
+    """Raised by the batch objective when the search must end (budget, first counterexample)."""
+
 
 class Method(Protocol):
-    """An optimiser that proposes candidates in [0, 1]^dim and learns from their values."""
+    """An optimiser over [0, 1]^dim that calls the batch objective until it raises `Stop`."""
 
-    population: int
+    population: int  # size of the first generation
 
-    def ask(self) -> np.ndarray:
-        """The next generation, shape (population, dim), values in [0, 1]."""
+    def run(self, evaluate: BatchObjective) -> None:
+        """Search: call `evaluate` with generations until it raises `Stop`."""
 
-    def tell(self, x: np.ndarray, f: np.ndarray) -> None:
-        """The objective values (to minimise) of the generation `ask` returned."""
+
+def _seed32(seed: int, salt: int) -> int:
+    """A positive 31-bit seed for libraries that want one (cma: 0 means "from the clock")."""
+    return int(np.random.SeedSequence([seed, salt]).generate_state(1)[0] % (2**31 - 2**20)) + 1
 
 
 class RandomSearch:
+    """Uniform sampling: generation g from ``default_rng([seed, g])``."""
+
     def __init__(self, dim: int, seed: int, population: int | None, sigma0: float):
         self.dim, self.seed = dim, seed
         self.population = population or 20
-        self.gen = 0
 
-    def ask(self) -> np.ndarray:
-        x = np.random.default_rng([self.seed, self.gen]).random((self.population, self.dim))
-        self.gen += 1
-        return x
-
-    def tell(self, x: np.ndarray, f: np.ndarray) -> None:
-        pass
+    def run(self, evaluate: BatchObjective) -> None:
+        g = 0
+        while True:
+            evaluate(np.random.default_rng([self.seed, g]).random((self.population, self.dim)))
+            g += 1
 
 
 class CMAES:
-    """CMA-ES started from the best of a uniform sample, restarted there when it converges.
+    """IPOP-CMA-ES (or BIPOP with ``bipop=True``) through ``cma.fmin2``'s restarts."""
 
-    Generations 0..WARM-1 are uniform draws (`default_rng([seed, g])`); CMA-ES then starts with
-    its mean at the best point so far and step `sigma0`, and starts again from the best point
-    so far whenever it stops (its step below 1e-3, or cma's own stopping rules).
-    """
-
-    WARM = 4
+    BIPOP = False
+    #: cma.fmin2 restarts per call (a call that ends before the budget is called again)
+    RESTARTS = 9
 
     def __init__(self, dim: int, seed: int, population: int | None, sigma0: float):
         self.dim, self.seed, self.sigma0 = dim, seed, sigma0
         self.pad = max(0, 2 - dim)  # cma needs at least two dimensions
-        self.population = population or 4 + int(3 * math.log(max(dim + self.pad, 2)))
-        self.gen = 0
-        self.restarts = 0
-        self.es: Any = None
-        self.best_x: np.ndarray | None = None
-        self.best_f = math.inf
-        self._asked: list[np.ndarray] = []
+        n = dim + self.pad
+        self.population = population or 4 + int(3 * math.log(n))
 
-    def _start(self) -> None:
+    def run(self, evaluate: BatchObjective) -> None:
         import cma
 
-        assert self.best_x is not None
-        opts = {"bounds": [0.0, 1.0], "seed": self.seed * 1000 + self.restarts + 1,
-                "popsize": self.population, "verbose": -9, "verb_log": 0, "verb_disp": 0,
-                "tolx": 1e-3}
-        x0 = np.r_[self.best_x, np.full(self.pad, 0.5)]
-        self.es = cma.CMAEvolutionStrategy(np.clip(x0, 1e-3, 1 - 1e-3), self.sigma0, opts)
-        self.restarts += 1
+        n = self.dim + self.pad
+        calls = 0
+        while True:
+            starts = np.random.default_rng([self.seed, 1 + calls])
 
-    def ask(self) -> np.ndarray:
-        g = self.gen
-        self.gen += 1
-        if g < self.WARM:
-            return np.random.default_rng([self.seed, g]).random((self.population, self.dim))
-        if self.es is None or self.es.stop():
-            self._start()
-        self._asked = self.es.ask()
-        return np.clip(np.array(self._asked)[:, :self.dim], 0.0, 1.0)
+            def x0(starts: np.random.Generator = starts) -> np.ndarray:
+                return starts.uniform(0.05, 0.95, n)  # a fresh start for every restart
 
-    def tell(self, x: np.ndarray, f: np.ndarray) -> None:
-        i = int(np.argmin(f))
-        if f[i] < self.best_f:
-            self.best_f, self.best_x = float(f[i]), x[i].copy()
-        if self.gen > self.WARM:
-            self.es.tell(self._asked, [float(v) for v in f])
+            def batch(xs: list[np.ndarray]) -> list[float]:
+                x = np.clip(np.array(xs, dtype=float)[:, : self.dim], 0.0, 1.0)
+                return [float(v) for v in evaluate(x)]
+
+            opts: dict[str, Any] = {
+                "bounds": [0.0, 1.0], "popsize": self.population, "verbose": -9,
+                "verb_log": 0, "verb_disp": 0, "tolx": 1e-4,
+                "seed": _seed32(self.seed, 1000 + calls * (self.RESTARTS + 2))}
+            cma.fmin2(None, x0, self.sigma0, opts, parallel_objective=batch,
+                      restarts=self.RESTARTS, incpopsize=2, bipop=self.BIPOP)
+            calls += 1
+
+
+class BIPOP(CMAES):
+    """BIPOP-CMA-ES: cma's interleaved large- and small-population restarts."""
+
+    BIPOP = True
 
 
 class DifferentialEvolution:
-    F, CR = 0.7, 0.9
+    """scipy's differential_evolution, one generation per batch."""
 
     def __init__(self, dim: int, seed: int, population: int | None, sigma0: float):
         self.dim, self.seed = dim, seed
-        self.population = population or max(10, 2 * dim)
-        self.gen = 0
-        self.pop: np.ndarray | None = None
-        self.fit: np.ndarray | None = None
+        # scipy's popsize is a multiplier of the dimension (at least 5 individuals in all)
+        self.multiplier = max(1, math.ceil((population or max(10, 2 * dim)) / dim))
+        self.population = max(5, self.multiplier * dim)
 
-    def ask(self) -> np.ndarray:
-        rng = np.random.default_rng([self.seed, self.gen])
-        self.gen += 1
-        n, d = self.population, self.dim
-        if self.pop is None:
-            return rng.random((n, d))
-        assert self.fit is not None
-        idx = np.array([rng.choice([j for j in range(n) if j != i], 3, replace=False)
-                        for i in range(n)])
-        a, b, c = self.pop[idx[:, 0]], self.pop[idx[:, 1]], self.pop[idx[:, 2]]
-        mutant = a + self.F * (b - c)
-        mutant = np.where(mutant < 0, -mutant, mutant)  # reflect into the cube
-        mutant = np.where(mutant > 1, 2 - mutant, mutant)
-        cross = rng.random((n, d)) < self.CR
-        cross[np.arange(n), rng.integers(d, size=n)] = True
-        return np.clip(np.where(cross, mutant, self.pop), 0.0, 1.0)
+    def run(self, evaluate: BatchObjective) -> None:
+        from scipy.optimize import differential_evolution
 
-    def tell(self, x: np.ndarray, f: np.ndarray) -> None:
-        if self.pop is None or self.fit is None:
-            self.pop, self.fit = x.copy(), f.copy()
-            return
-        better = f <= self.fit
-        self.pop[better], self.fit[better] = x[better], f[better]
+        def batch(x: np.ndarray) -> np.ndarray:  # x: (dim, S)
+            return evaluate(np.clip(np.asarray(x, dtype=float).T, 0.0, 1.0))
+
+        calls = 0
+        while True:
+            differential_evolution(
+                batch, [(0.0, 1.0)] * self.dim, maxiter=1_000_000, popsize=self.multiplier,
+                tol=0.0, atol=0.0, polish=False, init="latinhypercube", updating="deferred",
+                vectorized=True, rng=np.random.default_rng([self.seed, 1 + calls]))
+            calls += 1
 
 
 METHODS: dict[str, Callable[[int, int, int | None, float], Method]] = {
-    "cmaes": CMAES, "random": RandomSearch, "de": DifferentialEvolution,
+    "cmaes": CMAES, "bipop": BIPOP, "de": DifferentialEvolution, "random": RandomSearch,
 }
 
 
 def make_method(name: str, dim: int, seed: int, population: int | None = None,
-                sigma0: float = 0.3) -> Method:
-    """An optimiser from the registry (names: cmaes, random, de)."""
+                sigma0: float = 0.5) -> Method:
+    """An optimiser from the registry (names: `METHODS`)."""
     return METHODS[name](dim, seed, population, sigma0)
-

@@ -14,11 +14,19 @@ loads runs.
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    Field,
+    StrictBool,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from dpctl.criteria import NAMES
 from dpctl.errors import InputError, Problem
@@ -28,10 +36,21 @@ from dpctl.scenario.loader import (
     validation_problems,
 )
 from dpctl.scenario.models import Criteria, Scenario
-from dpctl.scenario.types import Finite
+from dpctl.scenario.types import Finite, Int
 from dpctl.sweep.models import Axis, Strict, check_path, resolve_base
 
-METHODS = ("cmaes", "random", "de")
+METHODS = ("cmaes", "bipop", "de", "random")
+#: what the optimiser ranks candidates by (`dpctl.falsify.margins.OBJECTIVES`)
+OBJECTIVES = ("averaged", "margin")
+#: largest seed (seeds are stored as int64)
+MAX_SEED = 2**63 - 1
+#: most pieces a current schedule may have (given as pieces, or implied by piece_s)
+MAX_PIECES = 100_000
+#: largest start distance of an annulus, m
+MAX_RADIUS_M = 1e6
+#: an envelope's tolerance is at least this fraction of its limit range's width (so that the
+#: bisection takes at most about 30 steps)
+MIN_TOLERANCE_FRACTION = 1e-9
 #: refuse budgets above this (the evaluations table is held in memory)
 MAX_BUDGET = 1_000_000
 
@@ -53,10 +72,10 @@ class CurrentAdversary(Strict):
     every candidate is admissible.
     """
 
-    pieces: int | None = Field(None, ge=1, le=100_000,
+    pieces: Int | None = Field(None, ge=1, le=MAX_PIECES,
                                description="number of pieces over the duration (or piece_s)")
-    piece_s: float | None = Field(None, gt=0, allow_inf_nan=False,
-                                  description="duration of each piece, s (or pieces)")
+    piece_s: Finite | None = Field(None, gt=0, description="duration of each piece, s (or "
+                                   f"pieces; at most {MAX_PIECES:,} pieces over the duration)")
     speed_mps: Interval | None = Field(
         None, description="[lo, hi] speed of every piece, m/s (default: [0, vmax_mps], i.e. "
         "admissible for the unknown-current controller)")
@@ -64,15 +83,15 @@ class CurrentAdversary(Strict):
         (0.0, 360.0), description="[lo, hi] direction, deg: of the first piece when "
         "max_turn_rate_degps is set (later pieces turn from it, clipped to the range unless it "
         "spans the full circle), else of every piece")
-    max_turn_rate_degps: float | None = Field(
-        None, gt=0, allow_inf_nan=False,
+    max_turn_rate_degps: Finite | None = Field(
+        None, gt=0,
         description="largest direction change per second, deg/s (default: unlimited)")
-    max_speed_rate_mps2: float | None = Field(
-        None, gt=0, allow_inf_nan=False,
+    max_speed_rate_mps2: Finite | None = Field(
+        None, gt=0,
         description="largest speed change per second, m/s^2 (default: unlimited)")
     interpolation: Literal["hold", "linear"] = Field(
         "hold", description="hold: each piece constant; linear: interpolate between pieces")
-    allow_inadmissible: bool = Field(
+    allow_inadmissible: StrictBool = Field(
         False, description="allow speeds above the unknown-current controller's vmax_mps "
         "(outside the paper's guarantee)")
 
@@ -88,8 +107,8 @@ class CurrentAdversary(Strict):
 class Annulus(Strict):
     """Start positions at distance r_min_m..r_max_m from the goal, any bearing."""
 
-    r_min_m: float = Field(ge=0, allow_inf_nan=False)
-    r_max_m: float = Field(gt=0, allow_inf_nan=False)
+    r_min_m: Finite = Field(ge=0, le=MAX_RADIUS_M, description="smallest start distance, m")
+    r_max_m: Finite = Field(gt=0, le=MAX_RADIUS_M, description="largest start distance, m")
 
     @model_validator(mode="after")
     def _order(self) -> Annulus:
@@ -144,16 +163,23 @@ class Adversary(Strict):
 class Search(Strict):
     """How to search: method, budget, seed."""
 
-    method: Literal["cmaes", "random", "de"] = Field(
-        "cmaes", description="cmaes (CMA-ES, the cma package), random (uniform sampling, the "
-        "baseline), de (differential evolution DE/rand/1/bin)")
-    budget: int = Field(1000, ge=1, le=MAX_BUDGET, description="simulations at most")
-    seed: int = Field(0, ge=0, description="seed of the search (same seed, same result)")
-    population: int | None = Field(
+    method: Literal["cmaes", "bipop", "de", "random"] = Field(
+        "cmaes", description="cmaes (IPOP-CMA-ES: the cma package's restarts from fresh "
+        "points with a growing population), bipop (BIPOP-CMA-ES), de (scipy's "
+        "differential_evolution), random (uniform sampling, the baseline)")
+    objective: Literal["averaged", "margin"] = Field(
+        "averaged", description="what the optimiser ranks candidates by: averaged (the eps "
+        "criterion by the margin of the RMS error after entry against its limit, which grows "
+        "with every later excursion; other criteria by their margin) or margin (the verdict's "
+        "smallest normalised margin); verdicts and reported margins are the criteria's own")
+    budget: Int = Field(1000, ge=1, le=MAX_BUDGET, description="simulations at most")
+    seed: Int = Field(0, ge=0, le=MAX_SEED, description="seed of the search (same seed, same "
+                      "result)")
+    population: Int | None = Field(
         None, ge=2, le=10_000, description="candidates per generation (one kernel batch); "
         "default: cmaes 4 + 3 ln n, random 20, de max(10, 2 n)")
-    sigma0: float = Field(0.3, gt=0, le=1, description="cmaes: initial step size in the unit "
-                          "cube of decision variables")
+    sigma0: Finite = Field(0.5, gt=0, le=1, description="cmaes, bipop: "
+                          "initial step size in the unit cube of decision variables")
 
 
 def _check_targets(v: list[str] | None) -> list[str] | None:
@@ -215,9 +241,9 @@ class Limit(Strict):
 
     path: str = Field(description="dotted scenario path, e.g. current.speed_mps")
     range: Interval = Field(description="[lo, hi] searched")
-    tolerance: float = Field(gt=0, allow_inf_nan=False,
-                             description="bisection stops when the bracket is this narrow")
-    prescan: int = Field(5, ge=2, le=1000, description="evenly spaced points per axis value, "
+    tolerance: Finite = Field(gt=0, description="bisection stops when the bracket is this "
+                              "narrow (at least 1e-9 of the range's width)")
+    prescan: Int = Field(5, ge=2, le=1000, description="evenly spaced points per axis value, "
                          "lo and hi included, evaluated first to bracket the bound and to "
                          "detect a non-monotone pass/fail pattern")
 
@@ -226,7 +252,20 @@ class Limit(Strict):
     def _order(cls, v: tuple[float, float]) -> tuple[float, float]:
         if not v[0] < v[1]:
             raise ValueError(f"[lo, hi] needs lo < hi (got {list(v)})")
+        if not math.isfinite(v[1] - v[0]):
+            raise ValueError(f"[lo, hi] is too wide to bisect (hi - lo overflows; got "
+                             f"{list(v)})")
         return v
+
+    @model_validator(mode="after")
+    def _tolerance(self) -> Limit:
+        width = self.range[1] - self.range[0]
+        if self.tolerance < width * MIN_TOLERANCE_FRACTION:
+            raise ValueError(
+                f"tolerance {self.tolerance:g} is below {MIN_TOLERANCE_FRACTION:g} of the "
+                f"range's width ({width:g}): the bisection would not end in reasonable time; "
+                f"give at least {width * MIN_TOLERANCE_FRACTION:g}")
+        return self
 
 
 class EnvelopeAxis(Axis):

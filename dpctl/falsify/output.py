@@ -21,6 +21,7 @@ command (its files are replaced, nothing else is touched).
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 from typing import Any
@@ -32,14 +33,55 @@ from dpctl.atomic import atomic_path, write_text_atomic
 from dpctl.errors import InputError, Problem
 from dpctl.falsify.models import Loaded
 
+#: files a falsification or an envelope writes under fixed names (besides kept scenarios)
+OUTPUTS = {
+    "falsify": ("evaluations.parquet", "convergence.png", "convergence.svg", "summary.md",
+                "summary.html", "falsify.yaml"),
+    "envelope": ("points.parquet", "envelope.csv", "envelope.png", "envelope.svg",
+                 "summary.md", "summary.html", "envelope.yaml"),
+}
+
+
+def _earlier_files(out: Path, kind: str) -> list[Path]:
+    """The files an earlier output of `kind` in `out` wrote (its JSON lists them; older ones
+    and an interrupted one that has no JSON yet: the fixed names and, for falsify, the
+    ``*.yaml``/``*.mcap`` scenario files named after the definition's name)."""
+    marker = out / f"{kind}.json"
+    names: set[str] = set(OUTPUTS[kind])
+    with contextlib.suppress(OSError, ValueError, TypeError, AttributeError):
+        doc = json.loads(marker.read_text(encoding="utf-8"))
+        names.update(str(n) for n in doc.get("files", []) if isinstance(n, str))
+        for c in doc.get("cases", []) or [doc.get("worst", {})]:
+            names.update(str(c[k]) for k in ("yaml", "log") if isinstance(c.get(k), str))
+    with contextlib.suppress(OSError, yaml.YAMLError, AttributeError, TypeError):
+        name = yaml.safe_load((out / f"{kind}.yaml").read_text(encoding="utf-8"))[kind]["name"]
+        if kind == "falsify" and isinstance(name, str):
+            names.update(p.name for p in out.glob(f"{glob_escape(name)}-*")
+                         if p.suffix in (".yaml", ".mcap"))
+    files = [out / n for n in sorted(names) if "/" not in n and "\\" not in n
+             and n not in ("", ".", "..")]
+    return [p for p in files if p.is_file() or p.is_symlink()]
+
+
+def glob_escape(name: str) -> str:
+    import glob
+
+    return glob.escape(name)
+
 
 def prepare_out(out: Path, kind: str, force: bool) -> None:
-    """Create `out`, refusing a non-empty folder unless `force` and it holds our own output."""
+    """Create `out`, refusing a non-empty folder unless `force` and it holds our own output.
+
+    With `force`, the earlier output's files are removed first (its JSON, the marker, last),
+    so that an interrupted new run can never leave the new definition beside the old results;
+    nothing else in the folder is touched.
+    """
     marker = out / f"{kind}.json"
+    definition = out / f"{kind}.yaml"
     if out.exists() and not out.is_dir():
         raise InputError([Problem.usage("--out", f"{out} exists and is not a folder")])
     if out.exists() and any(out.iterdir()):
-        if not marker.exists():
+        if not (marker.is_file() or definition.is_file()):
             raise InputError([Problem.usage("--out", (
                 f"{out} is not empty and holds no earlier `dpctl {kind}` output; choose a new or "
                 "empty folder"))])
@@ -47,6 +89,10 @@ def prepare_out(out: Path, kind: str, force: bool) -> None:
             raise InputError([Problem.usage("--out", (
                 f"{out} already holds a `dpctl {kind}` output; pass --force to replace it, or "
                 "choose another folder"))])
+        old = _earlier_files(out, kind)
+        for p in sorted(old, key=lambda p: p.name in (marker.name, definition.name)):
+            p.unlink(missing_ok=True)
+        marker.unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
 
 
@@ -62,18 +108,81 @@ def write_json(path: Path, doc: dict[str, Any]) -> Path:
     return write_text_atomic(path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
 
 
-def write_table(path: Path, records: list[dict[str, Any]]) -> Path:
-    """Records as a Parquet table (columns in first-seen order, missing cells null)."""
+# -- typed tables (the sweep's convention: dpctl.sweep.columns, dpctl.sweep.store) -----------
+
+#: one column: (name, Arrow type name, unit, description)
+Column = tuple[str, str, str, str]
+
+
+def _arrow(type_name: str) -> Any:
     import pyarrow as pa
+
+    return {"float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_(),
+            "string": pa.string(), "list<float64>": pa.list_(pa.float64()),
+            "list<string>": pa.list_(pa.string())}[type_name]
+
+
+def _cell(type_name: str, v: Any) -> Any:
+    """A value coerced to its column's type (None stays null; NaN floats stay NaN)."""
+    if v is None:
+        return None
+    if type_name == "float64":
+        return float(v)
+    if type_name == "int64":
+        return int(v)
+    if type_name == "bool":
+        return bool(v)
+    if type_name == "string":
+        return str(v)
+    if type_name == "list<float64>":
+        return [float(x) for x in v]
+    return [str(x) for x in v]
+
+
+def typed_table(columns: list[Column], records: list[dict[str, Any]],
+                meta: dict[str, str]) -> Any:
+    """An Arrow table with one typed field per column (unit and description in the field's
+    metadata; never a null-typed or object column), `meta` as the schema's metadata."""
+    import pyarrow as pa
+
+    fields = [pa.field(n, _arrow(t), metadata={"unit": u, "description": d})
+              for n, t, u, d in columns]
+    arrays = [pa.array([_cell(t, r.get(n)) for r in records], type=_arrow(t))
+              for n, t, _, _ in columns]
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
+
+
+def _write_parquet(path: Path, table: Any) -> Path:
     import pyarrow.parquet as pq
 
-    cols: dict[str, None] = {}
-    for r in records:
-        cols.update(dict.fromkeys(r))
-    table = pa.Table.from_pylist([{c: r.get(c) for c in cols} for r in records])
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp, compression="zstd")
     return path
+
+
+def write_table(path: Path, columns: list[Column], records: list[dict[str, Any]],
+                meta: dict[str, str]) -> Path:
+    """Records as a typed Parquet table (`typed_table`)."""
+    return _write_parquet(path, typed_table(columns, records, meta))
+
+
+def write_evaluations(path: Path, records: list[dict[str, Any]], space: Any,
+                      objective: str) -> Path:
+    """A falsification's evaluations as ``evaluations.parquet`` (`dpctl.falsify.tables`)."""
+    from dpctl.falsify.tables import evaluation_columns, evaluation_meta
+
+    return write_table(path, evaluation_columns(space), records,
+                       evaluation_meta(space, objective))
+
+
+def write_points(path: Path, points: list[dict[str, Any]], axis_path: str,
+                 axis_values: list[Any], limit_path: str, tolerance: float) -> Path:
+    """An envelope's points as ``points.parquet`` (`dpctl.falsify.tables`)."""
+    from dpctl.falsify.tables import envelope_meta, point_columns, point_record
+
+    cols = point_columns(axis_path, axis_values, limit_path)
+    recs = [point_record(p, axis_path, limit_path, cols[0][1]) for p in points]
+    return write_table(path, cols, recs, envelope_meta(axis_path, limit_path, tolerance))
 
 
 def write_figure(path: Path, fig: Any) -> Path:

@@ -7,6 +7,7 @@ budget, or after the generation holding the first counterexample when `until_fir
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 import time
@@ -20,15 +21,12 @@ from dpctl.criteria import NAMES
 from dpctl.errors import InputError, Problem
 from dpctl.falsify.adversary import SearchSpace
 from dpctl.falsify.batch import InvalidCandidateError
-from dpctl.falsify.methods import make_method
+from dpctl.falsify.margins import search_value
+from dpctl.falsify.methods import Stop, make_method
+from dpctl.falsify.tables import METRIC_COLUMNS, evaluation_cells
 
 #: evaluates a batch of scenario mappings for the targets (see `batch.BatchEvaluator`)
 Evaluator = Callable[[list[dict[str, Any]], list[str] | None], list[dict[str, Any]]]
-
-#: metrics copied into the evaluations table
-METRIC_COLUMNS = ("eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m",
-                  "min_error_m", "switches", "steps", "diverged")
-
 
 @dataclass
 class SearchRun:
@@ -38,7 +36,9 @@ class SearchRun:
     seed: int
     budget: int
     population: int
+    objective: str = "averaged"
     records: list[dict[str, Any]] = field(default_factory=list)
+    generations: int = 0
     seconds: float = 0.0
     sim_seconds: float = 0.0  # wall time inside batch evaluations
 
@@ -84,12 +84,7 @@ def _record(run: SearchRun, gen: int, u: np.ndarray, phys: dict[str, Any],
         "eval": run.sims, "method": run.method, "seed": run.seed, "generation": gen,
         "name": row["name"], "u": [float(x) for x in u],
     }
-    for path, v in phys.items():
-        if path == "current":
-            rec["current.speed_mps"] = [r[1] for r in v]
-            rec["current.direction_deg"] = [r[2] for r in v]
-        else:
-            rec[path] = float(v)
+    rec.update(evaluation_cells(phys))
     rec["margin"] = row["objective"]
     rec["counterexample"] = row["counterexample"]
     rec["passed"] = row["passed"]
@@ -125,18 +120,27 @@ def _evaluate(space: SearchSpace, evaluator: Evaluator, datas: list[dict[str, An
 
 def run_search(
     space: SearchSpace, evaluator: Evaluator, *, method: str,
-    budget: int, seed: int, population: int | None = None, sigma0: float = 0.3,
-    until_first: bool = False, progress: bool = False, stream: Any = None,
+    budget: int, seed: int, population: int | None = None, sigma0: float = 0.5,
+    objective: str = "averaged", until_first: bool = False, progress: bool = False,
+    stream: Any = None,
 ) -> SearchRun:
-    """Search `space` with `method` for at most `budget` simulations."""
+    """Search `space` with `method` for at most `budget` simulations.
+
+    `objective` names what the optimiser ranks by (`margins.OBJECTIVES`); each record's
+    ``margin`` and counterexample flag are the criteria's own whatever it is.
+    """
     opt = make_method(method, space.dim, seed, population, sigma0)
-    run = SearchRun(method, seed, budget, opt.population)
+    run = SearchRun(method, seed, budget, opt.population, objective=objective)
     name = space.spec.name
     out = stream if stream is not None else sys.stderr
-    t0 = last = time.perf_counter()
-    gen = 0
-    while run.sims < budget:
-        x = opt.ask()[: budget - run.sims]
+    t0 = time.perf_counter()
+    last = [t0]
+
+    def evaluate(x: np.ndarray) -> np.ndarray:
+        if run.sims >= budget:
+            raise Stop
+        gen = run.generations
+        x = np.asarray(x, dtype=float)[: budget - run.sims]
         phys = [space.physical(u) for u in x]
         datas = [space.data_of(p, f"{name}-{method}-{run.sims + i:06d}", (
             f"evaluation {run.sims + i} of falsification {name} ({method}, seed {seed}, "
@@ -144,19 +148,23 @@ def run_search(
         ts = time.perf_counter()
         rows = _evaluate(space, evaluator, datas)
         run.sim_seconds += time.perf_counter() - ts
-        recs = []
+        ranks = []
         for u, p, row in zip(x, phys, rows, strict=True):
-            recs.append(_record(run, gen, u, p, row))
-            run.records.append(recs[-1])
-        if len(x) == opt.population:
-            opt.tell(x, np.array([r["margin"] for r in recs], dtype=float))
-        gen += 1
-        stop = until_first and run.first_counterexample is not None
-        if progress and (stop or run.sims >= budget or time.perf_counter() - last >= 2.0):
-            last = time.perf_counter()
+            rec = _record(run, gen, u, p, row)
+            rec["rank"] = search_value(objective, row, space.spec.targets)
+            ranks.append(rec["rank"])
+            run.records.append(rec)
+        run.generations += 1
+        stop = run.sims >= budget or (until_first and run.first_counterexample is not None)
+        if progress and (stop or time.perf_counter() - last[0] >= 2.0):
+            last[0] = time.perf_counter()
             out.write(_progress_line(run, name) + "\n")
             out.flush()
         if stop:
-            break
+            raise Stop
+        return np.array(ranks, dtype=float)
+
+    with contextlib.suppress(Stop):
+        opt.run(evaluate)
     run.seconds = time.perf_counter() - t0
     return run
