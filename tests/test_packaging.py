@@ -45,8 +45,8 @@ def test_runtime_dependencies_are_what_the_package_imports() -> None:
     # the optional Dask backend and pandas (the API's DataFrames) are imported lazily;
     # everything else a run needs is a dependency
     assert imported - runtime <= {"dask", "distributed", "pandas"}
-    assert "scipy" not in runtime and "scipy" not in imported
-    assert "cma" in runtime
+    # dpctl falsify: cma (CMA-ES) and scipy (differential_evolution), both imported lazily
+    assert "cma" in runtime and "scipy" in runtime
 
 
 def test_test_extra_covers_what_the_tests_import() -> None:

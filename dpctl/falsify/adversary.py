@@ -73,9 +73,10 @@ class CurrentPlan:
         out = np.empty(n)
         out[0] = lo + u[0] * (hi - lo)
         step = rate * self.piece_s
-        for k in range(1, n):
-            v = out[k - 1] + (2.0 * u[k] - 1.0) * step
-            out[k] = min(max(v, lo), hi) if clip else v
+        with np.errstate(over="ignore", invalid="ignore"):  # inf/NaN: the scenario refuses it
+            for k in range(1, n):
+                v = out[k - 1] + (2.0 * u[k] - 1.0) * step
+                out[k] = min(max(v, lo), hi) if clip else v
         return out, n
 
     def rows(self, u: np.ndarray) -> tuple[list[list[float]], int]:
