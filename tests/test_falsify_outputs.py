@@ -104,7 +104,7 @@ def _check_table(path: Path, units: dict[str, str], meta_key: bytes) -> dict:
     df = pd.read_parquet(path)
     for name, dtype in df.dtypes.items():
         if not pa.types.is_list(schema.field(name).type):
-            assert dtype != object, name
+            assert str(dtype) != "object", name
     arrow_df = pd.read_parquet(path, dtype_backend="pyarrow")
     assert all(isinstance(t, pd.ArrowDtype) for t in arrow_df.dtypes)
     pf = pl.read_parquet(path)
