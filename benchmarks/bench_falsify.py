@@ -48,7 +48,8 @@ FALSIFY = ROOT / "scenarios" / "falsify"
 RATES = (45, 35, 30, 25)
 FILES = ("fig6-known-current", "fig7-gains-model-error", "fig7-start-pose",
          "fig7-rare-excursion")
-PROBLEMS = tuple(f"fig7-r{r}" for r in RATES) + FILES
+RATE_PROBLEMS = tuple(f"fig7-r{r}" for r in RATES)
+PROBLEMS = RATE_PROBLEMS + FILES
 DPCTL_METHODS = ("cmaes", "bipop", "de", "random")
 TALIRO_METHODS = ("taliro-uniform", "taliro-annealing")
 DEFAULT_METHODS = ("cmaes", "random", *TALIRO_METHODS)
@@ -59,7 +60,7 @@ def space_of(problem: str) -> Any:
     from dpctl.falsify.adversary import build_problem
     from dpctl.falsify.load import falsify_from_text
 
-    if problem.startswith("fig7-r"):
+    if problem in RATE_PROBLEMS:
         file = FALSIFY / "fig7-adversarial-current.yaml"
         text = file.read_text().replace("max_turn_rate_degps: 45",
                                         f"max_turn_rate_degps: {problem[6:]}")
@@ -217,6 +218,18 @@ def throughput(workers: int, n: int) -> dict[str, Any]:
             "ratio": (n / t_falsify) / (n / t_sweep), "same_metrics": same}
 
 
+def merged(docs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Several --json documents (one budget) as one: runs and per-problem summaries."""
+    out: dict[str, Any] = {"budget": docs[0]["budget"], "runs": [], "summary": {}}
+    for d in docs:
+        if d["budget"] != out["budget"]:
+            raise SystemExit("the --from-json files have different budgets")
+        out["runs"] += d["runs"]
+        for problem, by in d["summary"].items():
+            out["summary"].setdefault(problem, {}).update(by)
+    return out
+
+
 def figure(doc: dict[str, Any], path: Path) -> None:
     """Best margin so far against simulations: median and interquartile band over seeds."""
     import matplotlib
@@ -245,14 +258,15 @@ def figure(doc: dict[str, Any], path: Path) -> None:
             ax.fill_between(x, q1, q3, color=line.get_color(), alpha=0.2)
         ax.axhline(0.0, color="k", linewidth=0.6, linestyle="--")
         ax.set_xscale("log")
-        ax.set_title(problem, fontsize=9)
+        n = len({r["seed"] for r in runs if r["problem"] == problem})
+        ax.set_title(f"{problem} ({n} seeds)", fontsize=9)
         ax.set_xlabel("simulations")
         ax.set_ylabel("best margin so far")
         ax.legend(fontsize=7)
     for ax in list(axes.flat)[len(problems):]:
         ax.set_visible(False)
-    fig.suptitle(f"median and interquartile range over {doc['seeds']} seeds (held after the "
-                 "first counterexample)", fontsize=9)
+    fig.suptitle("best margin so far: median and interquartile range over the seeds (held after "
+                 "the first counterexample)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -272,8 +286,9 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, help="write every number here")
     ap.add_argument("--figure", type=Path, default=None,
                     help="convergence figure (PNG) from this run, or from --from-json")
-    ap.add_argument("--from-json", type=Path, default=None,
-                    help="only print the table and draw --figure from an earlier --json")
+    ap.add_argument("--from-json", type=Path, nargs="+", default=None,
+                    help="only print the table and draw --figure from earlier --json files "
+                    "(merged: runs split over several invocations)")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
     problems = [p for p in args.problems.split(",") if p]
@@ -283,7 +298,7 @@ def main() -> int:
     if bad:
         ap.error(f"unknown problem or method: {', '.join(bad)}")
     if args.from_json is not None:
-        old = json.loads(args.from_json.read_text())
+        old = merged([json.loads(p.read_text()) for p in args.from_json])
         print_table(old["summary"], old["budget"])
         if args.figure is not None:
             figure(old, args.figure)

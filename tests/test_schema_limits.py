@@ -218,8 +218,10 @@ def test_shipped_files_name_their_schema_on_the_first_line() -> None:
     assert len(files) >= 10
     for f in files:
         first = f.read_text().splitlines()[0]
-        kind = {"paper": "scenario", "sweeps": "sweep"}.get(f.parent.name, f.parent.name)
-        assert first == f"# yaml-language-server: $schema=../../schemas/{kind}.schema.json", f
+        kind = {"paper": "scenario", "sweeps": "sweep", "counterexamples": "scenario"}.get(
+            f.parent.name, f.parent.name)
+        up = "../" * len(f.relative_to(ROOT / "scenarios").parts)
+        assert first == f"# yaml-language-server: $schema={up}schemas/{kind}.schema.json", f
         target = (f.parent / first.split("=", 1)[1]).resolve()
         assert target == (SCHEMAS / f"{kind}.schema.json").resolve() and target.exists()
 
