@@ -225,8 +225,12 @@ def merged(docs: list[dict[str, Any]]) -> dict[str, Any]:
         if d["budget"] != out["budget"]:
             raise SystemExit("the --from-json files have different budgets")
         out["runs"] += d["runs"]
-        for problem, by in d["summary"].items():
-            out["summary"].setdefault(problem, {}).update(by)
+    for r in out["runs"]:
+        out["summary"].setdefault(r["problem"], {}).setdefault(r["method"], None)
+    for problem, by in out["summary"].items():
+        for method in by:
+            by[method] = summarise([r for r in out["runs"] if r["problem"] == problem
+                                    and r["method"] == method], out["budget"])
     return out
 
 
@@ -274,6 +278,9 @@ def figure(doc: dict[str, Any], path: Path) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=10, help="seeds 1..S per problem and method")
+    ap.add_argument("--seed-from", type=int, default=1,
+                    help="first seed (a suite split over several runs: --seed-from 4 --seeds 7 "
+                    "gives seeds 4..10)")
     ap.add_argument("--budget", type=int, default=1500, help="simulations per search at most")
     ap.add_argument("--problems", default=",".join(PROBLEMS),
                     help=f"comma-separated, from {', '.join(PROBLEMS)}")
@@ -282,7 +289,9 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--skip-suite", action="store_true")
     ap.add_argument("--skip-throughput", action="store_true")
-    ap.add_argument("--throughput-n", type=int, default=1000)
+    ap.add_argument("--throughput-n", type=int, default=500,
+                    help="scenarios in the throughput comparison (the sweep file holds them "
+                    "all: about 1.5 kB each, under the 1 MB a YAML file may hold)")
     ap.add_argument("--json", type=Path, default=None, help="write every number here")
     ap.add_argument("--figure", type=Path, default=None,
                     help="convergence figure (PNG) from this run, or from --from-json")
@@ -312,7 +321,8 @@ def main() -> int:
     doc: dict[str, Any] = {"workers": workers, "budget": args.budget, "seeds": args.seeds,
                            "problems": problems, "methods": methods, "runs": [],
                            "summary": {}}
-    print(f"suite: {len(problems)} problems x {len(methods)} methods x seeds 1..{args.seeds}, "
+    seeds = f"{args.seed_from}..{args.seed_from + args.seeds - 1}"
+    print(f"suite: {len(problems)} problems x {len(methods)} methods x seeds {seeds}, "
           f"budget {args.budget}, stop at the first counterexample, {workers} workers",
           flush=True)
     t0 = time.perf_counter()
@@ -323,7 +333,7 @@ def main() -> int:
                 doc["summary"][problem] = {}
                 for method in methods:
                     runs = [one(problem, space, method, ev, args.budget, seed)
-                            for seed in range(1, args.seeds + 1)]
+                            for seed in range(args.seed_from, args.seed_from + args.seeds)]
                     doc["runs"] += runs
                     s = doc["summary"][problem][method] = summarise(runs, args.budget)
                     print(f"  {problem} {method}: {s['found']}/{s['seeds']}, firsts "
