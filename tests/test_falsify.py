@@ -200,12 +200,13 @@ def test_cmaes_restarts_from_fresh_points_with_a_growing_population() -> None:
         gens[first_big].std(axis=0).min() > 0.05
 
 
-def test_same_seed_same_result_on_one_and_two_workers() -> None:
+@pytest.mark.parametrize("method", ["cmaes", "de"])
+def test_same_seed_same_result_on_one_and_two_workers(method: str) -> None:
     space = build_problem(falsify_from_text(falsify_text()))
     runs = []
     for workers in (1, 2):
         with BatchEvaluator(workers=workers) as ev:
-            runs.append(run_search(space, ev, method="cmaes", budget=20, seed=5, population=6))
+            runs.append(run_search(space, ev, method=method, budget=20, seed=5, population=6))
     a, b = runs
     assert a.sims == b.sims == 20
     for ra, rb in zip(a.records, b.records, strict=True):

@@ -158,7 +158,8 @@ def _summary(loaded: Loaded, runs: list[SearchRun], cases: list[dict[str, Any]],
     for r in runs:
         d = r.to_dict()
         eps = d["best_eps_after_entry_m"]
-        rows.append([r.method, r.seed, r.objective, r.sims, f"{d['best_margin']:+.4f}",
+        rows.append([r.method, r.seed, "n/a (uniform)" if r.method == "random" else r.objective,
+                     r.sims, f"{d['best_margin']:+.4f}",
                      "n/a" if eps is None else f"{eps:.4f}",
                      d["first_counterexample_simulations"] or "none",
                      f"{d['simulations_per_s']:.1f}" if d["simulations_per_s"] else "n/a"])
