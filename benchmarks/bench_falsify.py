@@ -188,6 +188,30 @@ def print_table(summary: dict[str, dict[str, dict[str, Any]]], budget: int) -> N
                      f"{s['median_first_of_found']:.0f} / {s['mean_first_of_found']:.0f}")
                   + f" | {_cell(s['best_eps_m'], budget, '{:.3f}')} | {s['simulations']} | "
                   f"{s['seconds']:.0f} |", flush=True)
+    line = rate_envelope(summary)
+    if line:
+        print("\n" + line)
+
+
+def rate_envelope(summary: dict[str, dict[str, dict[str, Any]]]) -> str | None:
+    """The turn-rate envelope the fig7-r* problems support, over every method and seed run:
+    the highest rate where none found a counterexample, the lowest where one did."""
+    found: dict[float, bool] = {}
+    for problem, by in summary.items():
+        if problem in RATE_PROBLEMS:
+            found[float(problem[6:])] = any(s["found"] for s in by.values())
+    if not found:
+        return None
+    none = [r for r, f in found.items() if not f]
+    some = [r for r, f in found.items() if f]
+    runs = {p: sum(s["seeds"] for s in by.values()) for p, by in summary.items()
+            if p in RATE_PROBLEMS}
+    return ("turn-rate envelope (every method and seed run): "
+            + (f"highest rate without a counterexample {max(none):g} deg/s" if none
+               else "a counterexample at every rate tried")
+            + (f"; lowest rate with one {min(some):g} deg/s" if some else "")
+            + f" (searches per rate: {', '.join(f'{p}: {n}' for p, n in runs.items())}); no "
+            "rate without one means only that these searches found none")
 
 
 def throughput(workers: int, n: int) -> dict[str, Any]:
