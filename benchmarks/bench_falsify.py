@@ -210,7 +210,7 @@ def rate_envelope(summary: dict[str, dict[str, dict[str, Any]]]) -> str | None:
             + (f"highest rate without a counterexample {max(none):g} deg/s" if none
                else "a counterexample at every rate tried")
             + (f"; lowest rate with one {min(some):g} deg/s" if some else "")
-            + f" (searches per rate: {', '.join(f'{p}: {n}' for p, n in runs.items())}); no "
+            + f" (searches per rate: {', '.join(f'{p}: {n}' for p, n in runs.items())}); a "
             "rate without one means only that these searches found none")
 
 
