@@ -228,15 +228,19 @@ def throughput(workers: int, n: int) -> dict[str, Any]:
     currents = [json.loads(r["scenario_json"])["current"] for r in run.records]
     base = json.loads(run.records[0]["scenario_json"])
     base.pop("name")
-    text = json.dumps({"sweep": {"name": "same", "base": base, "combine": "grid",
-                                 "vary": {"current": {"values": currents}}}})
+    # the same scenarios: their first direction and schedule rows as two zipped axes (a list
+    # axis is one JSON column of the sweep's table)
+    text = json.dumps({"sweep": {"name": "same", "base": base, "combine": "zip", "vary": {
+        "current.direction_deg": {"values": [c["direction_deg"] for c in currents]},
+        "current.variation.schedule.rows": {
+            "values": [c["variation"]["schedule"]["rows"] for c in currents]}}}})
     sweep = sweep_from_text(text, "bench.yaml")
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         res = run_sweep(sweep, Path(d) / "s", workers=workers, progress=False, worst=0)
         t_sweep = time.perf_counter() - t0
-    same = sorted(res.table["eps_after_entry_m"].to_pylist()) == sorted(
-        r["eps_after_entry_m"] for r in run.records)
+        same = sorted(res.table["eps_after_entry_m"].to_pylist()) == sorted(
+            r["eps_after_entry_m"] for r in run.records)
     return {"workers": workers, "n": n, "falsify_s": t_falsify, "sweep_s": t_sweep,
             "falsify_sims_per_s": n / t_falsify, "sweep_scenarios_per_s": n / t_sweep,
             "ratio": (n / t_falsify) / (n / t_sweep), "same_metrics": same}
@@ -313,9 +317,9 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--skip-suite", action="store_true")
     ap.add_argument("--skip-throughput", action="store_true")
-    ap.add_argument("--throughput-n", type=int, default=500,
+    ap.add_argument("--throughput-n", type=int, default=200,
                     help="scenarios in the throughput comparison (the sweep file holds them "
-                    "all: about 1.5 kB each, under the 1 MB a YAML file may hold)")
+                    "all, 40 schedule rows each: under the 50,000 values a dpctl file may hold)")
     ap.add_argument("--json", type=Path, default=None, help="write every number here")
     ap.add_argument("--figure", type=Path, default=None,
                     help="convergence figure (PNG) from this run, or from --from-json")
