@@ -131,21 +131,22 @@ def test_worst_rows_chunk_by_chunk_equal_a_sort_of_the_whole_table(tmp_path: Pat
     assert res.worst == []
 
 
-def test_dpctl_run_does_not_need_scipy_and_matches_the_library(tmp_path: Path) -> None:
-    """scipy is no dependency: with it unimportable (as in a user's install; numba's BLAS
-    probe then finds no BLAS) a run works and gives the library's metrics."""
+def test_dpctl_run_loads_only_what_a_run_needs_and_matches_the_library(tmp_path: Path) -> None:
+    """A run loads no plotting, table or optimisation library, nor the parts of scipy dpctl uses
+    elsewhere (sweep intervals, falsify's de); numba's own BLAS probe may import scipy.linalg.
+    Its metrics are the library's."""
     from dpctl.scenario.loader import load_scenario
     from dpctl.simulate import simulate
 
     fig7 = ROOT / "scenarios" / "paper" / "fig7.yaml"
-    code = ("import sys; sys.modules['scipy'] = None; from dpctl.cli import main; "
+    heavy = ("matplotlib", "pyarrow", "cma", "scipy.special", "scipy.optimize", "scipy.stats")
+    code = ("import sys; from dpctl.cli import main; "
             f"rc = main(['run', {str(fig7)!r}, '--out', {str(tmp_path)!r}, '-q', "
             f"'--json', {str(tmp_path / 'r.json')!r}]); "
-            "print(rc, 'scipy.linalg' in sys.modules, 'matplotlib' in sys.modules, "
-            "'pyarrow' in sys.modules)")
+            f"print(rc, *[m in sys.modules for m in {heavy!r}])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=ROOT).stdout.split()
-    assert out[-4:] == ["0", "False", "False", "False"]
+    assert out[-len(heavy) - 1:] == ["0"] + ["False"] * len(heavy)
     got = json.loads((tmp_path / "r.json").read_text())["results"][0]["metrics"]
     want = simulate(load_scenario(fig7)).metrics
     assert json.dumps(got, sort_keys=True) == json.dumps(want, sort_keys=True)
