@@ -14,6 +14,7 @@ import pytest
 
 import dpctl
 from dpctl.cli import main, paint, use_colour
+from dpctl.falsify.models import METHODS
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "scenarios" / "sweeps" / "ci-small.yaml"
@@ -53,7 +54,7 @@ def _help(capsys, *args: str) -> str:
      "'dpctl.ModeSwitch', 'dpctl.SignFlip', 'sweep', 'falsify', 'envelope'"),
     (["falsify", "f.yaml"], "error: --out is required"),
     (["falsify", "f.yaml", "--out", "o", "--method", "bogus"], "'bogus' is not one of "
-     "'cmaes', 'random', 'de'"),
+     + ", ".join(f"'{m}'" for m in METHODS)),
     (["falsify", "f.yaml", "--out", "o", "--minimise"], "no such option: --minimise"),
     (["envelope", "f.yaml"], "error: --out is required"),
     (["compare", "a.json"], "error: RESULTS is required"),

@@ -11,12 +11,14 @@ import typer
 from dpctl.commands.options import Address, Backend, Force, Quiet, SchedulerFile, Workers
 from dpctl.commands.output import echo
 from dpctl.falsify.command import envelope_command, falsify_command
-from dpctl.falsify.models import METHODS
+from dpctl.falsify.models import METHODS, OBJECTIVES
 
 if TYPE_CHECKING:
     Method = str
+    Objective = str
 else:
     Method = Literal[METHODS]
+    Objective = Literal[OBJECTIVES]
 
 Out = Annotated[Path, typer.Option("--out", help="folder for the results", metavar="DIR")]
 
@@ -26,13 +28,18 @@ def falsify(
         help="falsification file (a YAML mapping with a falsify: key)", metavar="FILE")],
     out: Out,
     budget: Annotated[int | None, typer.Option(
-        "--budget", help="simulations at most (default: the file's search.budget)",
-        metavar="N")] = None,
+        "--budget", help="simulations at most, 1 to 1,000,000 (default: the file's "
+        "search.budget)", metavar="N")] = None,
     seed: Annotated[int | None, typer.Option(
-        "--seed", help="seed of the search (default: the file's search.seed)", metavar="SEED")
-    ] = None,
+        "--seed", help="seed of the search, 0 to 2**63 - 1 (default: the file's search.seed)",
+        metavar="SEED")] = None,
     method: Annotated[Method | None, typer.Option(
         "--method", help="search method (default: the file's search.method)")] = None,
+    objective: Annotated[Objective | None, typer.Option(
+        "--objective", help="what the optimiser ranks candidates by: averaged (the eps "
+        "criterion by the margin of its RMS error after entry) or margin; verdicts and "
+        "reported margins are the criteria's own (default: the file's search.objective)")
+    ] = None,
     until_first: Annotated[bool, typer.Option(
         "--until-first", help="stop after the generation holding the first counterexample "
         "(default: use the whole budget to push the margin down)")] = False,
@@ -48,7 +55,8 @@ def falsify(
     was found (the worst is in --out), 2 invalid input or usage.
     """
     raise typer.Exit(falsify_command(
-        file, out, budget=budget, seed=seed, method=method, workers=workers, backend=backend,
+        file, out, budget=budget, seed=seed, method=method, objective=objective,
+        workers=workers, backend=backend,
         address=address, scheduler_file=scheduler_file, until_first=until_first,
         baseline=baseline, force=force, quiet=quiet, echo=echo))
 

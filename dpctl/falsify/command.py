@@ -206,7 +206,7 @@ def falsify_command(
     file: Path, out: Path | None, *, budget: int | None = None, seed: int | None = None,
     method: str | None = None, objective: str | None = None, workers: int | None = None,
     backend: str = "local", address: str | None = None, scheduler_file: str | None = None,
-    until_first: bool = False, minimise: bool = False, baseline: str | None = None,
+    until_first: bool = False, baseline: str | None = None,
     force: bool = False, quiet: bool = False, echo: Callable[[str], None] = print,
 ) -> int:
     """Run the falsify command; return the exit code (InputError for bad input)."""
@@ -222,12 +222,9 @@ def falsify_command(
     )
     from dpctl.falsify.plots import convergence_figure
 
-    if until_first and minimise:
-        raise InputError([Problem.usage("--until-first", "conflicts with --minimise; give "
-                                  "one of them")])
-    if baseline not in (None, "random"):
-        raise InputError([Problem.usage("--baseline", f"got an unknown baseline '{baseline}'; "
-                                  "the baseline is random")])
+    if baseline is not None and baseline not in METHODS:
+        raise InputError([Problem.usage("--baseline", f"got an unknown method '{baseline}'; "
+                                        f"choose from {', '.join(METHODS)}")])
     out = _out_dir(out)
     loaded = load_falsify(file)
     _override(loaded, budget, seed, method, objective)
@@ -235,7 +232,7 @@ def falsify_command(
     s = loaded.spec.search
     prepare_out(out, "falsify", force)
     write_definition(out, loaded)
-    plan = [s.method] + (["random"] if baseline == "random" and s.method != "random" else [])
+    plan = [s.method] + ([baseline] if baseline is not None and baseline != s.method else [])
     t0 = time.perf_counter()
     runs = []
     _prepare_kernel(backend, address, scheduler_file)

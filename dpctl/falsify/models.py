@@ -30,6 +30,8 @@ from pydantic import (
 
 from dpctl.criteria import NAMES
 from dpctl.errors import InputError, Problem
+from dpctl.falsify.margins import OBJECTIVES as OBJECTIVES  # re-exported: the file's choices
+from dpctl.falsify.methods import METHODS as _METHOD_REGISTRY
 from dpctl.scenario.loader import (
     SourceMap,
     parse_yaml,
@@ -39,9 +41,8 @@ from dpctl.scenario.models import Criteria, Scenario
 from dpctl.scenario.types import Finite, Int
 from dpctl.sweep.models import Axis, Strict, check_path, resolve_base
 
-METHODS = ("cmaes", "bipop", "de", "random")
-#: what the optimiser ranks candidates by (`dpctl.falsify.margins.OBJECTIVES`)
-OBJECTIVES = ("averaged", "margin")
+#: the search methods, by name (the registry is `dpctl.falsify.methods.METHODS`)
+METHODS = tuple(_METHOD_REGISTRY)
 #: largest seed (seeds are stored as int64)
 MAX_SEED = 2**63 - 1
 #: most pieces a current schedule may have (given as pieces, or implied by piece_s)
