@@ -1,14 +1,7 @@
 """The `dpctl` command line: a lazy group over the commands of `dpctl.commands`.
 
-`COMMANDS` is the one table of the commands: name, the module and function that implement it,
-and its one-line help. The group (`LazyGroup`, the pattern hatch and click's documentation use)
-imports a command's module only when that command runs, so `dpctl --help` loads typer and this
-module only, and `dpctl run` loads what `run` needs and nothing of `sweep`, `report` or
-`falsify`. Each command's module imports what it uses at its top.
-
-Exit codes: 0 every criterion passed; 1 a criterion failed (or a margin regressed against a
-baseline); 2 invalid input or usage; 3 internal error (rerun with --debug for the traceback);
-130/143 interrupted.
+`COMMANDS` is the one table of the commands. The group imports a command's module only when
+that command runs, so `dpctl --help` loads typer and this module only. Exit codes: see `HELP`.
 """
 
 from __future__ import annotations
@@ -20,8 +13,7 @@ import signal
 import sys
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Annotated, Any
+from typing import Annotated, Any, NamedTuple
 
 import typer
 import typer.core
@@ -53,9 +45,8 @@ Exit codes:
 """
 
 
-@dataclass(frozen=True)
-class CommandSpec:
-    """Where a command lives: `module.function` (a typer command function) and its help line."""
+class CommandSpec(NamedTuple):
+    """Where a command lives: `dpctl.commands.<module>.<function>`, and its help line."""
 
     module: str
     function: str
@@ -64,23 +55,23 @@ class CommandSpec:
 
 #: every command of `dpctl`, in the order `dpctl --help` lists them
 COMMANDS: dict[str, CommandSpec] = {
-    "run": CommandSpec("dpctl.commands.run", "run", "Simulate scenarios, print verdicts, write "
+    "run": CommandSpec("run", "run", "Simulate scenarios, print verdicts, write "
                        "MCAP logs; exit 1 if any criterion fails."),
-    "compare": CommandSpec("dpctl.commands.compare", "compare", "Compare two `dpctl run "
+    "compare": CommandSpec("compare", "compare", "Compare two `dpctl run "
                            "--json` results; exit 1 if a margin regressed."),
-    "validate": CommandSpec("dpctl.commands.validate", "validate", "Check scenario, sweep, "
+    "validate": CommandSpec("validate", "validate", "Check scenario, sweep, "
                             "falsify and envelope files; report every problem at once."),
-    "schema": CommandSpec("dpctl.commands.schema", "schema", "Print a JSON Schema of dpctl's "
+    "schema": CommandSpec("schema", "schema", "Print a JSON Schema of dpctl's "
                           "files (or write all of them to a folder)."),
-    "sweep": CommandSpec("dpctl.commands.sweep", "sweep", "Run a grid or Monte Carlo sweep; "
+    "sweep": CommandSpec("sweep", "sweep", "Run a grid or Monte Carlo sweep; "
                          "print the pass rate and worst cases."),
-    "report": CommandSpec("dpctl.commands.report", "report", "Recompute verdicts from MCAP "
+    "report": CommandSpec("report", "report", "Recompute verdicts from MCAP "
                           "logs; write Markdown/HTML/JSON reports with figures."),
-    "cache": CommandSpec("dpctl.commands.cache", "cache", "Show where the compiled kernel is "
+    "cache": CommandSpec("cache", "cache", "Show where the compiled kernel is "
                          "cached and how big it is; --clear empties it."),
-    "falsify": CommandSpec("dpctl.commands.falsify", "falsify", "Search the adversary's choices "
+    "falsify": CommandSpec("falsify", "falsify", "Search the adversary's choices "
                            "for a counterexample; exit 1 if one is found."),
-    "envelope": CommandSpec("dpctl.commands.falsify", "envelope", "Per axis value, the largest "
+    "envelope": CommandSpec("falsify", "envelope", "Per axis value, the largest "
                             "limit value that passes, by bracketing and bisection."),
 }
 
@@ -117,7 +108,7 @@ def plain_help(cmd: Any) -> Any:
 
 def build_command(name: str, spec: CommandSpec) -> Any:
     """The click command of one entry of COMMANDS (its module imported now)."""
-    fn = getattr(importlib.import_module(spec.module), spec.function)
+    fn = getattr(importlib.import_module(f"dpctl.commands.{spec.module}"), spec.function)
     one = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
     one.command(name=name, cls=PlainCommand)(fn)
     return plain_help(typer.main.get_command(one))
@@ -187,16 +178,8 @@ def _on_sigterm(signum: int, frame: Any) -> None:
 
 
 def _install_signal_handlers() -> None:
-    for name in TERMINATING:
-        sig = getattr(signal, name, None)
-        if sig is not None:
-            signal.signal(sig, _on_sigterm)
-
-
-def _is_usage_error(exc: Exception) -> bool:
-    """Click's exceptions, whichever copy of click typer uses."""
-    return any(c.__name__ == "ClickException" for c in type(exc).__mro__) and hasattr(
-        exc, "show")
+    for sig in TERMINATING:
+        signal.signal(sig, _on_sigterm)
 
 
 def usage_problem(exc: Any) -> Problem:
@@ -246,12 +229,12 @@ def _other_error(exc: Exception, debug: bool) -> int:
     if type(exc).__name__ == "NoArgsIsHelpError":
         exc.show()  # type: ignore[attr-defined]
         return EXIT_INPUT
-    if _is_usage_error(exc):  # click (as vendored by typer) usage errors
+    if isinstance(exc, typer.TyperException):  # click's (as typer vendors it) usage errors
         ctx = getattr(exc, "ctx", None)
         hint = f"try '{ctx.command_path} --help'" if ctx is not None else None
         report_problems([usage_problem(exc)], hint)
         return EXIT_INPUT
-    if type(exc).__name__ == "Abort":
+    if isinstance(exc, typer.Abort):
         return EXIT_INTERRUPTED
     if debug:
         traceback.print_exc()
@@ -260,27 +243,17 @@ def _other_error(exc: Exception, debug: bool) -> int:
 
 
 def process_defaults() -> None:
-    """Environment defaults of a `dpctl` process (each kept when the environment sets it).
-
-    OpenBLAS is asked for one thread: nothing dpctl runs calls BLAS on large matrices, and its
-    idle threads cost each process (and each sweep worker, which inherits the setting) about
-    0.1 s of CPU at start-up. Pydantic's plugins are not looked for: the CLI runs no user code
-    that could use one, and the search reads every installed package's entry points (about
-    0.03 s per process).
-    """
+    """Environment defaults of a `dpctl` process (each kept when the environment sets it):
+    one OpenBLAS thread (dpctl does no large BLAS work; idle threads cost each process and
+    sweep worker ~0.1 s), no pydantic plugin search (it reads every package's entry points)."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "1")
 
 
 def entry() -> None:
-    """The `dpctl` console script: `main`, then a normal interpreter exit with its code.
-
-    The exit runs the `atexit` handlers (the removal of a temporary kernel cache among them)
-    and flushes stdout and stderr; a closed pipe ends the output quietly. Every output is
-    closed before `main` returns, so the objects alive then are frozen (`gc.freeze`): the
-    interpreter's last garbage collections skip numba's, LLVM's and pydantic's object graphs,
-    which otherwise cost 0.2 to 0.4 s per command (`benchmarks/bench_cli_exit.py`).
-    """
+    """The `dpctl` console script: `main`, then a normal interpreter exit (atexit handlers
+    run; a closed pipe ends quietly). `gc.freeze` first: the last collections then skip
+    numba's, LLVM's and pydantic's objects, 0.2-0.4 s (`benchmarks/bench_cli_exit.py`)."""
     process_defaults()
     code = main()
     if "dpctl.native" in sys.modules:  # a kernel build this process started and left running
@@ -292,15 +265,6 @@ def entry() -> None:
             quiet_stream(stream)
     gc.freeze()
     sys.exit(code)
-
-
-def __getattr__(name: str) -> Any:
-    """`summary_lines`, which moved to `dpctl.summary`, for code that imports it from here."""
-    if name == "summary_lines":
-        from dpctl.summary import summary_lines
-
-        return summary_lines
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -242,7 +242,7 @@ def test_rms_error_criterion_in_every_output(tmp_path) -> None:
     assert "rms_error_m" in {c["name"] for c in res.to_dict()["criteria"]}
     assert 'name="rms_error_m"' in ci.junit_xml([ci.Outcome("x.yaml", tight, res)])
     assert {"pass_rms_error_m", "margin_rms_error_m"} <= set(criterion_columns(res.verdict))
-    from dpctl.cli import summary_lines
+    from dpctl.summary import summary_lines
 
     assert any("rms_error_m" in ln and "RMS |r| after entry" in ln
                for ln in summary_lines(res))

@@ -19,18 +19,10 @@ from dpctl.errors import EXIT_INTERRUPTED, Problem
 STATE: dict[str, Any] = {"debug": False}
 
 #: signals that end a command like SIGTERM does: temporaries removed, exit 128 + signal number
-TERMINATING = ("SIGTERM", "SIGHUP", "SIGQUIT")
-
-
-def debugging() -> bool:
-    """Whether --debug was given (the commands print tracebacks then)."""
-    return bool(STATE["debug"])
-
-
-def signal_exit_codes() -> set[int]:
-    """The exit codes a terminating signal gives (128 + its number), and Ctrl-C's (130)."""
-    sigs = [getattr(signal, name) for name in TERMINATING if hasattr(signal, name)]
-    return {EXIT_INTERRUPTED, *(128 + sig for sig in sigs)}
+TERMINATING = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT")
+                    if hasattr(signal, n))
+#: the exit codes of a terminating signal, and Ctrl-C's (130)
+SIGNAL_EXIT_CODES = {EXIT_INTERRUPTED, *(128 + sig for sig in TERMINATING)}
 
 
 #: the metavar of a boolean flag: it takes no value, so the help shows none
@@ -70,30 +62,19 @@ def quiet_stream(stream: Any) -> None:
         pass
 
 
-def echo(line: str) -> None:
-    """Print one line of results to stdout (verdict words coloured on a terminal); a closed
-    pipe (`dpctl run ... | head -1`) ends the printing quietly, the command goes on and still
-    writes its files."""
+def echo(line: str, to_err: bool = False) -> None:
+    """Print one line to stdout or stderr (verdict words coloured on a terminal); a closed
+    pipe (`dpctl run ... | head -1`) ends the printing quietly, the command goes on."""
+    stream = sys.stderr if to_err else sys.stdout
     try:
-        typer.echo(paint(line, sys.stdout))
+        typer.echo(paint(line, stream), err=to_err)
     except BrokenPipeError:
-        quiet_stream(sys.stdout)
+        quiet_stream(stream)
 
 
 def err(msg: str) -> None:
     """Print a line to stderr (a closed pipe is ignored)."""
-    try:
-        typer.echo(msg, err=True)
-    except BrokenPipeError:
-        quiet_stream(sys.stderr)
-
-
-def err_problem(text: str) -> None:
-    """Print `error: text` to stderr (`error:` in red on a terminal)."""
-    label = "error:"
-    if use_colour(sys.stderr):
-        label = typer.style(label, fg="red", bold=True)
-    err(f"{label} {text}")
+    echo(msg, to_err=True)
 
 
 def report_problems(problems: Iterable[Problem], hint: str | None = None) -> None:
@@ -106,7 +87,8 @@ def report_problems(problems: Iterable[Problem], hint: str | None = None) -> Non
         for line in github.problem_annotations(problems):
             echo(line)
     else:
+        label = typer.style("error:", fg="red", bold=True) if use_colour(sys.stderr) else "error:"
         for p in problems:
-            err_problem(str(p))
+            err(f"{label} {p}")
     if hint:
         err(hint)

@@ -3,9 +3,10 @@ compare with a baseline."""
 
 from __future__ import annotations
 
-import sys
+import contextlib
 import time
 import traceback
+from collections import Counter
 from pathlib import Path
 from typing import Annotated
 
@@ -13,14 +14,9 @@ import typer
 
 from dpctl import ci, compare
 from dpctl.commands.inputs import data_kind, scenario_files
-from dpctl.commands.output import debugging, echo, err, paint
+from dpctl.commands.output import STATE, echo, err
 from dpctl.errors import EXIT_FAIL, EXIT_INTERNAL, EXIT_PASS, InputError, OutputError, Problem
-from dpctl.paths import (
-    check_distinct,
-    check_output_dir,
-    check_output_file,
-    resolved,
-)
+from dpctl.paths import check_distinct, check_output_dir, check_output_file, resolved
 from dpctl.prepare import prepare_kernel
 from dpctl.run import log_path, run_loaded
 from dpctl.scenario.loader import parse_yaml_lenient, read_text, scenario_from_parsed
@@ -65,34 +61,24 @@ def log_names(scenarios: list[tuple[Path, Scenario]]) -> dict[Path, str]:
     scenario of the run has it, else its file's stem (a copy of fig7.yaml beside it, still
     named fig7, logs to fig7.mcap and fig7-copy.mcap). Logs that still collide are refused by
     `check_outputs`."""
-    counts: dict[str, int] = {}
-    for _, s in scenarios:
-        counts[s.name] = counts.get(s.name, 0) + 1
+    counts = Counter(s.name for _, s in scenarios)
     return {f: s.name if counts[s.name] == 1 else f.stem for f, s in scenarios}
 
 
 def _nested_outputs(files: dict[str, Path], folders: dict[str, Path]) -> list[Problem]:
-    """A file output may not be a folder output, nor lie inside another file output; a
-    folder output may not lie inside a file output (`--out X --json X`, `--json a --junit
-    a/b.xml`)."""
+    """No file output is a folder output, no output lies inside a file output (`--out X
+    --json X`, `--json a --junit a/b.xml`)."""
     problems = []
-    res_files = {opt: p.resolve() for opt, p in files.items()}
-    for opt, p in files.items():
-        r = res_files[opt]
+    for opt, p in {**files, **folders}.items():
+        r = p.resolve()
         for fopt, folder in folders.items():
-            if r == folder.resolve():
+            if opt in files and r == folder.resolve():
                 problems.append(Problem(str(p), 1, 1, opt, f"is the {fopt} folder; name a file "
                                         f"of its own, e.g. {folder / 'results.json'}"))
-        for other, ro in res_files.items():
-            if other != opt and r.is_relative_to(ro) and r != ro:
+        for other, f in files.items():
+            if f.resolve() in r.parents:
                 problems.append(Problem(str(p), 1, 1, opt, f"lies inside the {other} file "
-                                        f"{files[other]}; give each output its own place"))
-    for fopt, folder in folders.items():
-        rf = folder.resolve()
-        for opt, ro in res_files.items():
-            if rf.is_relative_to(ro) and rf != ro:
-                problems.append(Problem(str(folder), 1, 1, fopt, f"lies inside the {opt} file "
-                                        f"{files[opt]}; give each output its own place"))
+                                        f"{f}; give each output its own place"))
     return problems
 
 
@@ -101,28 +87,19 @@ def check_outputs(scenarios: list[tuple[Path, Scenario]], out: Path | None,
                   baseline: Path | None = None) -> None:
     """Before anything is simulated: every output location writable, no output an input
     (the baseline included) or another output, nor inside one (exit 2 naming the path)."""
-    problems: list[Problem] = []
-    files: dict[str, Path] = {}
-    for opt, target in (("--json", json_file), ("--junit", junit_file)):
-        if target is not None:
-            problems += check_output_file(target, opt)
-            files[opt] = target
+    files = {o: t for o, t in (("--json", json_file), ("--junit", junit_file)) if t is not None}
+    problems = [p for opt, target in files.items() for p in check_output_file(target, opt)]
     outputs = dict(files)
-    folders = {}
     if out is not None:
         problems += check_output_dir(out, "--out")
-        folders["--out"] = out
         names = log_names(scenarios)
-        for f, s in scenarios:
-            outputs[f"log of {f}"] = log_path(s, out, names[f])
+        outputs.update({f"log of {f}": log_path(s, out, names[f]) for f, s in scenarios})
+    schedules = [s.current.variation.schedule for _, s in scenarios if s.current is not None]
+    sources = [getattr(sch, "_source", None) for sch in schedules]
     inputs = [f for f, _ in scenarios] + ([baseline] if baseline is not None else [])
-    for _, s in scenarios:
-        sch = s.current.variation.schedule if s.current is not None else None
-        src = getattr(sch, "_source", None)
-        if src is not None:
-            inputs.append(Path(src))
+    inputs += [Path(src) for src in sources if src is not None]
     problems += check_distinct(outputs, inputs)
-    problems += _nested_outputs(files, folders)
+    problems += _nested_outputs(files, {} if out is None else {"--out": out})
     if problems:
         raise InputError(problems)
 
@@ -135,14 +112,11 @@ def junit_safe(junit_file: Path, paths: list[str], problems: list[Problem]) -> b
     try:
         target = resolved(junit_file)
         inputs = {resolved(Path(p)) for p in paths}
-        with_files = inputs | {resolved(f) for f in scenario_files(paths)}
     except InputError:
-        with_files = set()
-        try:
-            with_files = {resolved(Path(p)) for p in paths}
-        except InputError:
-            return False
-    return target not in with_files
+        return False
+    with contextlib.suppress(InputError):
+        inputs |= {resolved(f) for f in scenario_files(paths)}
+    return target not in inputs
 
 
 def _simulate(o: ci.Outcome, out: Path | None, log_name: str) -> list[Problem]:
@@ -157,10 +131,10 @@ def _simulate(o: ci.Outcome, out: Path | None, log_name: str) -> list[Problem]:
     except Exception as exc:  # one broken run must not hide the others' results
         o.error = f"{type(exc).__name__}: {exc}"
         o.trace = traceback.format_exc()
-        if debugging():
+        if STATE["debug"]:
             traceback.print_exc()
-        err(paint(f"ERROR {o.name} ({o.file}): internal error: {o.error}"
-                  " (rerun with --debug for details)", sys.stderr))
+        err(f"ERROR {o.name} ({o.file}): internal error: {o.error} (rerun with --debug for "
+            "details)")
     o.time_s = time.perf_counter() - t0
     return problems
 

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from dpctl.commands.options import Address, Backend, SchedulerFile, Workers
-from dpctl.commands.output import echo, err, signal_exit_codes
+from dpctl.commands.output import SIGNAL_EXIT_CODES, echo, err
 from dpctl.sweep.command import sweep_command
 
 
@@ -50,7 +50,7 @@ def sweep(
             log_failures=log_failures, chunk_size=chunk_size, emit_scenario=emit_scenario,
             quiet=quiet, echo=echo)
     except (KeyboardInterrupt, SystemExit) as exc:
-        if isinstance(exc, KeyboardInterrupt) or exc.code in signal_exit_codes():
+        if isinstance(exc, KeyboardInterrupt) or exc.code in SIGNAL_EXIT_CODES:
             say_how_to_resume(out)
         raise
     raise typer.Exit(code)
