@@ -1,17 +1,11 @@
 """What `dpctl run` gives a CI system: JUnit XML, a GitHub step summary and annotations.
 
-- JUnit (``--junit FILE``): one ``<testsuite>`` per scenario file, one ``<testcase>`` per
-  criterion; a failed criterion is a ``<failure>`` whose message gives measured value vs limit
-  and whose text ends ``at: FILE:LINE``. Valid against Jenkins' xunit ``junit-10.xsd`` (a copy
-  is in tests/junit/), read by GitLab (``artifacts:reports:junit``) and Jenkins' ``junit``
-  step; test times are the scenario's wall time, shared equally by its criteria.
-  Invalid input gives one ``<error>`` test case per problem, an internal error one
-  ``<error>`` per scenario, and scenarios not run after ``--fail-fast`` one ``<skipped>``.
-- GitHub Actions: with ``GITHUB_STEP_SUMMARY`` set a Markdown table is appended to that file;
-  with ``GITHUB_ACTIONS=true`` every failed criterion and every input problem is printed as an
-  ``::error file=...,line=...::`` workflow command pointing at its line of the YAML file.
-
-Files are written atomically (`dpctl.atomic`): a reader never sees a half-written one.
+- JUnit (``--junit FILE``), valid against Jenkins' xunit ``junit-10.xsd`` (tests/junit/):
+  a ``<testsuite>`` per scenario file, a ``<testcase>`` per criterion (a ``<failure>`` gives
+  measured vs limit, ``at: FILE:LINE``); an ``<error>`` per input problem or internal error,
+  a ``<skipped>`` per scenario not run after ``--fail-fast``. Written atomically.
+- GitHub Actions: a Markdown table appended to ``GITHUB_STEP_SUMMARY``; with
+  ``GITHUB_ACTIONS=true`` an ``::error file=...,line=...::`` per failed criterion.
 """
 
 from __future__ import annotations
@@ -20,10 +14,8 @@ import contextlib
 import datetime as _dt
 import json
 import math
-import os
 import re
 import socket
-import sys
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -33,7 +25,14 @@ from typing import Any
 from dpctl import __version__, criteria
 from dpctl.atomic import write_text_atomic
 from dpctl.errors import Problem
-from dpctl.github import on_github, problem_annotations, relpath, workflow_command
+from dpctl.github import (
+    append_step_summary,
+    md_cell,
+    on_github,
+    problem_annotations,
+    relpath,
+    workflow_command,
+)
 
 __all__ = ["BaselineOutputs", "Outcome", "junit_input_errors", "junit_xml", "on_github",
            "problem_annotations", "relpath", "results_document", "run_annotations",
@@ -67,10 +66,8 @@ class Outcome:
 
 @dataclass
 class BaselineOutputs:
-    """A run's comparison against its baseline, as each output carries it: `document` (the
-    ``baseline`` key of --json), `markdown` (appended to the step summary) and, per scenario
-    file, the JUnit properties of its suite and the regressions that fail its ``baseline``
-    test case."""
+    """A run's comparison against its baseline: the ``baseline`` key of --json, the step
+    summary's Markdown, and per scenario file its JUnit properties and regressions."""
 
     document: dict[str, Any]
     markdown: str
@@ -150,111 +147,102 @@ def _time(seconds: float) -> str:
     return f"{max(0.0, seconds):.3f}"
 
 
-def _suite(parent: ET.Element, name: str, file: str | None, counts: tuple[int, int, int, int],
-           time_s: float, timestamp: str) -> ET.Element:
-    """A <testsuite>; `counts` is (tests, failures, errors, skipped). The file is named once,
-    by the `file` attribute (not again as a property or on every test case)."""
+def _suite(name: str, file: str | None, counts: tuple[int, int, int, int],
+           time_s: float, timestamp: str, props: Mapping[str, Any] | None = None) -> ET.Element:
+    """A <testsuite> and its <properties>; `counts` is (tests, failures, errors, skipped). The
+    file is named once, by the `file` attribute."""
     cls = _classname(file)
-    tests, failures, errors, skipped = counts
-    attrs = {
-        "name": _x(name), "tests": str(tests), "failures": str(failures),
-        "errors": str(errors), "skipped": str(skipped), "time": _time(time_s),
-        "timestamp": timestamp, "hostname": _x(socket.gethostname() or "localhost"),
-        "id": str(len(parent.findall("testsuite"))),
-        "package": _x(cls.rsplit(".", 1)[0] if "." in cls else "dpctl"),
-    }
+    attrs = dict(zip(("tests", "failures", "errors", "skipped"), map(str, counts), strict=True))
+    attrs |= {"name": _x(name), "time": _time(time_s), "timestamp": timestamp,
+              "hostname": _x(socket.gethostname() or "localhost"),
+              "package": _x(cls.rsplit(".", 1)[0] if "." in cls else "dpctl")}
     if file is not None:
         attrs["file"] = _x(relpath(file))
-    return ET.SubElement(parent, "testsuite", attrs)
-
-
-def _close_suite(suite: ET.Element, out: str = "") -> None:
-    """The children Jenkins' schema wants after the test cases (present even when empty)."""
-    ET.SubElement(suite, "system-out").text = _x(out)
-    ET.SubElement(suite, "system-err").text = ""
-
-
-def _case(suite: ET.Element, name: str, classname: str, time_s: float) -> ET.Element:
-    """A <testcase> with only the attributes Jenkins' junit-10.xsd allows (name, classname,
-    time); where in the file it points is in its failure text."""
-    return ET.SubElement(suite, "testcase", {
-        "name": _x(name), "classname": _x(classname), "time": _time(time_s)})
-
-
-def _props(suite: ET.Element, items: Mapping[str, Any]) -> None:
-    props = ET.SubElement(suite, "properties")
+    suite = ET.Element("testsuite", attrs)
+    items = {"dpctl_version": __version__, **(props or {})}
+    p = ET.SubElement(suite, "properties")
     for k, v in items.items():
         if v is not None:
-            ET.SubElement(props, "property", {"name": _x(k), "value": _x(v)})
+            ET.SubElement(p, "property", {"name": _x(k), "value": _x(v)})
+    return suite
 
 
-def _serialise(root: ET.Element) -> str:
-    ET.indent(root)
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(
-        root, encoding="unicode") + "\n"
+def _case(suite: ET.Element, name: str, classname: str, time_s: float, kind: str | None = None,
+          message: str = "", text: str | None = None, type_: str = "") -> ET.Element:
+    """A <testcase> (only name, classname, time: junit-10.xsd allows no more), with a
+    <failure>, <error> or <skipped> child of that `kind`."""
+    case = ET.SubElement(suite, "testcase", {
+        "name": _x(name), "classname": _x(classname), "time": _time(time_s)})
+    if kind is not None:
+        child = ET.SubElement(case, kind, {"message": _x(message), **(
+            {"type": type_} if type_ else {})})
+        if text is not None:
+            child.text = _x(text)
+    return case
 
 
-def _totals(root: ET.Element) -> None:
-    """Totals on <testsuites>: tests, failures, errors and time (the schema has no skipped)."""
+def _document(suites: Iterable[tuple[ET.Element, str]]) -> str:
+    """<testsuites> around the suites, each closed with its system-out, and the totals
+    (the schema has no skipped total)."""
+    root = ET.Element("testsuites", {"name": "dpctl"})
+    for i, (suite, out) in enumerate(suites):
+        suite.set("id", str(i))
+        ET.SubElement(suite, "system-out").text = _x(out)
+        ET.SubElement(suite, "system-err").text = ""
+        root.append(suite)
     for attr in ("tests", "failures", "errors"):
         root.set(attr, str(sum(int(s.get(attr, "0")) for s in root.iter("testsuite"))))
     root.set("time", _time(sum(float(s.get("time", "0")) for s in root.iter("testsuite"))))
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(
+        root, encoding="unicode") + "\n"
 
 
 def _now() -> str:
     return _dt.datetime.now().replace(microsecond=0).isoformat()
 
 
-def _result_suite(root: ET.Element, o: Outcome, ts: str,
-                  baseline: tuple[dict[str, str], list[str]] | None = None) -> ET.Element:
-    """The suite of a scenario that ran: a test case per criterion, each taking an equal share
-    of the scenario's wall time (simulation and log), so that the cases add up to the suite;
-    with a baseline, its properties and a ``baseline`` test case (failed on a regression)."""
+def _result_suite(o: Outcome, ts: str, baseline: tuple[dict[str, str], list[str]] | None
+                  ) -> ET.Element:
+    """The suite of a scenario that ran: a test case per criterion, sharing the scenario's
+    wall time equally; with a baseline, its properties and a ``baseline`` test case (failed
+    on a regression)."""
     cls = _classname(o.file)
     crit = o.result.verdict.criteria
-    fails = sum(not c.passed for c in crit)
-    regressions = baseline[1] if baseline is not None else []
-    n_tests = len(crit) + (baseline is not None)
-    suite = _suite(root, o.name, o.file, (n_tests, fails + bool(regressions), 0, 0), o.time_s,
-                   ts)
-    _props(suite, {"dpctl_version": __version__, "log": o.result.log,
-                   "passed": str(o.result.passed).lower(),
-                   "margin": _fmt(o.result.verdict.margin),
-                   **{f"margin_{c.name}": _fmt(c.margin) for c in crit},
-                   **{f"margin_normalised_{c.name}": _fmt(c.margin_normalised) for c in crit},
-                   **(baseline[0] if baseline is not None else {})})
+    props, regressions = baseline if baseline is not None else ({}, [])
+    counts = (len(crit) + (baseline is not None), sum(not c.passed for c in crit)
+              + bool(regressions), 0, 0)
+    suite = _suite(o.name, o.file, counts, o.time_s, ts, {
+        "log": o.result.log, "passed": str(o.result.passed).lower(),
+        "margin": _fmt(o.result.verdict.margin),
+        **{f"margin_{c.name}": _fmt(c.margin) for c in crit},
+        **{f"margin_normalised_{c.name}": _fmt(c.margin_normalised) for c in crit}, **props})
     if baseline is not None:
-        case = _case(suite, "baseline", cls, 0.0)
-        if regressions:
-            f = ET.SubElement(case, "failure", {"message": _x("; ".join(regressions)),
-                                                "type": "BaselineRegression"})
-            f.text = _x("\n".join(regressions) + "\n")
-    share = o.time_s / len(crit) if crit else 0.0
+        _case(suite, "baseline", cls, 0.0, "failure" if regressions else None,
+              "; ".join(regressions), "\n".join(regressions) + "\n", "BaselineRegression")
     for c in crit:
-        case = _case(suite, c.name, cls, share)
-        if not c.passed:
-            line, _ = criterion_position(o.scenario, c.name)
-            f = ET.SubElement(case, "failure", {
-                "message": _x(failure_message(c)), "type": "CriterionFailed"})
-            f.text = _x(
-                f"{c.message}\nmeasured: {_fmt(c.value)}\nlimit: {_fmt(c.limit)}\n"
-                f"margin: {_fmt(c.margin)}\nmargin_normalised: {_fmt(c.margin_normalised)}\n"
-                f"unit: {criteria.get(c.name).unit}\nat: {relpath(o.file)}:{line}\n")
+        if c.passed:
+            _case(suite, c.name, cls, o.time_s / len(crit))
+            continue
+        line, _ = criterion_position(o.scenario, c.name)
+        _case(suite, c.name, cls, o.time_s / len(crit), "failure", failure_message(c),
+              f"{c.message}\nmeasured: {_fmt(c.value)}\nlimit: {_fmt(c.limit)}\n"
+              f"margin: {_fmt(c.margin)}\nmargin_normalised: {_fmt(c.margin_normalised)}\n"
+              f"unit: {criteria.get(c.name).unit}\nat: {relpath(o.file)}:{line}\n",
+              "CriterionFailed")
     return suite
 
 
-def _unrun_suite(root: ET.Element, o: Outcome, ts: str) -> ET.Element:
-    """The suite of a scenario with an internal error, or not run (--fail-fast)."""
+def _unrun_suite(o: Outcome, ts: str) -> ET.Element:
+    """The suite of a scenario with an internal error (its traceback stays behind --debug),
+    or not run (--fail-fast)."""
     bad = o.error is not None
-    suite = _suite(root, o.name, o.file, (1, 0, int(bad), int(not bad)), o.time_s, ts)
-    _props(suite, {"dpctl_version": __version__})
-    case = _case(suite, "run", _classname(o.file), o.time_s)
+    suite = _suite(o.name, o.file, (1, 0, int(bad), int(not bad)), o.time_s, ts)
     if bad:
-        e = ET.SubElement(case, "error", {"message": _x(f"internal error: {o.error}"),
-                                          "type": "InternalError"})
-        e.text = _x(o.error)  # the traceback stays behind --debug
+        _case(suite, "run", _classname(o.file), o.time_s, "error",
+              f"internal error: {o.error}", o.error, "InternalError")
     else:
-        ET.SubElement(case, "skipped", {"message": _x(o.skipped or "not run")})
+        _case(suite, "run", _classname(o.file), o.time_s, "skipped", o.skipped or "not run")
     return suite
 
 
@@ -264,41 +252,36 @@ def junit_xml(outcomes: Iterable[Outcome], summary: Mapping[str, list[str]] | No
     GitLab (``artifacts:reports:junit``). `summary` maps a file to the lines printed for it
     (kept as the suite's system-out)."""
     ts = timestamp or _now()
-    root = ET.Element("testsuites", {"name": "dpctl"})
+    suites = []
     for o in outcomes:
-        if o.result is not None:
-            b = baseline.junit.get(o.file) if baseline is not None else None
-            suite = _result_suite(root, o, ts, b)
-        else:
-            suite = _unrun_suite(root, o, ts)
-        notes = list(o.result.verdict.notes) if o.result is not None else []
-        out_lines = list((summary or {}).get(o.file, [])) or [f"note: {n}" for n in notes]
-        _close_suite(suite, "\n".join(out_lines) + "\n" if out_lines else "")
-    _totals(root)
-    return _serialise(root)
+        if o.result is None:
+            suites.append((_unrun_suite(o, ts), ""))
+            continue
+        b = baseline.junit.get(o.file) if baseline is not None else None
+        out = list((summary or {}).get(o.file, [])) or [
+            f"note: {n}" for n in o.result.verdict.notes]
+        suites.append((_result_suite(o, ts, b), "\n".join(out) + "\n" if out else ""))
+    return _document(suites)
 
 
 def junit_input_errors(problems: Iterable[Problem], timestamp: str | None = None) -> str:
     """The JUnit document of a run stopped by invalid input: per file one suite (one for the
     command line), per problem one test case with an <error>."""
     ts = timestamp or _now()
-    root = ET.Element("testsuites", {"name": "dpctl"})
     by_file: dict[str | None, list[Problem]] = {}
     for p in problems:
         by_file.setdefault(p.file, []).append(p)
+    suites = []
     for file, probs in by_file.items():
         what = "command line (invalid usage)" if file is None else \
             f"{relpath(file)} (invalid input)"
-        suite = _suite(root, what, file, (len(probs), 0, len(probs), 0), 0.0, ts)
-        _props(suite, {"dpctl_version": __version__})
+        suite = _suite(what, file, (len(probs), 0, len(probs), 0), 0.0, ts)
         for p in probs:
             where = f" (line {p.line}, col {p.col})" if p.positioned else ""
-            case = _case(suite, f"{p.field or 'file'}{where}", _classname(file), 0.0)
-            e = ET.SubElement(case, "error", {"message": _x(p.message), "type": "InvalidInput"})
-            e.text = _x(str(p))
-        _close_suite(suite)
-    _totals(root)
-    return _serialise(root)
+            _case(suite, f"{p.field or 'file'}{where}", _classname(file), 0.0, "error",
+                  p.message, str(p), "InvalidInput")
+        suites.append((suite, ""))
+    return _document(suites)
 
 
 # -- GitHub Actions --------------------------------------------------------------------------
@@ -317,15 +300,10 @@ def run_annotations(outcomes: Iterable[Outcome]) -> list[str]:
                 line, col = criterion_position(o.scenario, c.name)
                 out.append(workflow_command(
                     "error", f"{failure_message(c)}\n{c.message}; {margin_text(c)}", o.file,
-                    line, col,
-                    title=f"dpctl {o.name}: {c.name} failed"))
+                    line, col, title=f"dpctl {o.name}: {c.name} failed"))
         for n in o.result.verdict.notes:
             out.append(workflow_command("warning", n, o.file, 1, title=f"dpctl {o.name}"))
     return out
-
-
-def _md(s: Any) -> str:
-    return str(s).replace("|", "\\|").replace("\n", " ")
 
 
 def step_summary(outcomes: list[Outcome]) -> str:
@@ -344,34 +322,23 @@ def step_summary(outcomes: list[Outcome]) -> str:
         else:
             ok = "-"
             bad = o.error or o.skipped or ""
-        line = f"| {icon[o.status]} | {_md(o.name)} | `{_md(relpath(o.file))}` | {ok} | "
-        lines.append(line + f"{_md(bad) if o.result is None else bad} |")
+        line = f"| {icon[o.status]} | {md_cell(o.name)} | `{md_cell(relpath(o.file))}` | {ok} | "
+        lines.append(line + f"{md_cell(bad) if o.result is None else bad} |")
     return "\n".join(lines) + "\n\n"
 
 
 def _where_md(p: Problem) -> str:
     if p.file is None:
         return "command line"
-    rel = _md(relpath(p.file))
+    rel = md_cell(relpath(p.file))
     return f"`{rel}:{p.line}:{p.col}`" if p.positioned else f"`{rel}`"
 
 
 def input_step_summary(problems: list[Problem]) -> str:
     lines = [f"### dpctl: invalid input ({len(problems)} problem(s))", "",
              "| where | field | problem |", "|---|---|---|"]
-    lines += [f"| {_where_md(p)} | {_md(p.field)} | {_md(p.message)} |" for p in problems]
+    lines += [f"| {_where_md(p)} | {md_cell(p.field)} | {md_cell(p.message)} |" for p in problems]
     return "\n".join(lines) + "\n\n"
-
-
-def append_step_summary(markdown: str, env: Mapping[str, str] | None = None) -> bool:
-    """Append to the file GITHUB_STEP_SUMMARY names (GitHub's runner owns it; append only)."""
-    env = os.environ if env is None else env
-    target = env.get("GITHUB_STEP_SUMMARY")
-    if not target:
-        return False
-    with open(target, "a", encoding="utf-8") as fh:
-        fh.write(markdown)
-    return True
 
 
 # -- the end of a run ------------------------------------------------------------------------
@@ -383,29 +350,18 @@ def write_outputs(outcomes: list[Outcome], json_file: Path | None, junit_file: P
     other), append the step summary (each with the comparison against `baseline`); return
     the workflow commands to print (none unless on GitHub Actions) and a problem per output
     that could not be written."""
+    doc = {**results_document(outcomes), **({} if baseline is None else {
+        "baseline": baseline.document})}
     failed: list[Problem] = []
-
-    def doc() -> str:
-        d = results_document(outcomes)
-        if baseline is not None:
-            d["baseline"] = baseline.document
-        return json.dumps(d, indent=2) + "\n"
-
     for opt, target, text in (
-            ("--json", json_file, doc),
+            ("--json", json_file, lambda: json.dumps(doc, indent=2) + "\n"),
             ("--junit", junit_file, lambda: junit_xml(outcomes, summary, baseline=baseline))):
-        if target is None:
-            continue
         try:
-            write_text_atomic(target, text())
+            if target is not None:
+                write_text_atomic(target, text())
         except OSError as exc:
-            failed.append(Problem(str(target), 1, 1, opt,
-                                  f"cannot write: {exc.strerror or exc}"))
-    try:
-        append_step_summary(step_summary(outcomes)
-                            + (baseline.markdown if baseline is not None else ""))
-    except OSError as exc:  # the runner's file; a run's verdict must not depend on it
-        print(f"warning: cannot append to GITHUB_STEP_SUMMARY: {exc}", file=sys.stderr)
+            failed.append(Problem(str(target), 1, 1, opt, f"cannot write: {exc.strerror or exc}"))
+    append_step_summary(step_summary(outcomes) + (baseline.markdown if baseline else ""))
     return (run_annotations(outcomes) if on_github() else []), failed
 
 
@@ -417,15 +373,11 @@ def results_document(outcomes: list[Outcome]) -> dict[str, Any]:
 
     doc = results_json([o.result for o in outcomes if o.result is not None])
     errors = [{"scenario": o.name, "file": o.file, "error": o.error}
-              for o in outcomes if o.error is not None]
+              for o in outcomes if o.status == "error"]
     skipped = [{"scenario": o.name, "file": o.file, "reason": o.skipped}
                for o in outcomes if o.status == "skipped"]
-    if errors:
-        doc["errors"] = errors
-        doc["passed"] = False
-    if skipped:
-        doc["skipped"] = skipped
-        doc["passed"] = False
+    doc |= {k: v for k, v in (("errors", errors), ("skipped", skipped)) if v}
+    doc["passed"] = doc["passed"] and not (errors or skipped)
     return doc
 
 
@@ -435,5 +387,4 @@ def report_input_errors(problems: list[Problem], junit_file: Path | None) -> Non
     with contextlib.suppress(OSError):
         if junit_file is not None and not junit_file.is_dir():
             write_text_atomic(junit_file, junit_input_errors(problems))
-    with contextlib.suppress(OSError):
-        append_step_summary(input_step_summary(problems))
+    append_step_summary(input_step_summary(problems))

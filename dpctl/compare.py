@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dpctl import ci
 from dpctl.errors import InputError, Problem
+from dpctl.github import md_cell, relpath
 from dpctl.scenario.files import read_text
 from dpctl.scenario.loader import parse_yaml_lenient
 
@@ -238,7 +238,7 @@ class ScenarioChange:
     @property
     def label(self) -> str:
         """'fig7 (scenarios/fig7.yaml)', with the baseline's file when it differs."""
-        now, then = (None if f is None else ci.relpath(f)
+        now, then = (None if f is None else relpath(f)
                      for f in (self.file, self.baseline_file))
         where = now or then or "?"
         if now is not None and then is not None and now != then:
@@ -297,7 +297,7 @@ def _entries(doc: Mapping[str, Any]) -> list[dict[str, Any]]:
 
 def _key(e: Mapping[str, Any]) -> tuple[str, str | None]:
     f = e.get("file")
-    return str(e["scenario"]), None if f is None else ci.relpath(f)
+    return str(e["scenario"]), None if f is None else relpath(f)
 
 
 def _pair(old: list[dict[str, Any]], new: list[dict[str, Any]]
@@ -377,22 +377,16 @@ def compare(baseline: Mapping[str, Any], current: Mapping[str, Any], tolerance: 
 
 # -- wording ---------------------------------------------------------------------------------
 
-def _pct(v: float | None) -> str:
-    """A normalised margin as a percentage of the limit: '+4.86 %'."""
+def _pct(v: float | None, unit: str = " %") -> str:
+    """A normalised margin as a percentage of the limit ('+4.86 %', '+inf'), or with
+    unit=' pp' a change of one in percentage points ('-46.8 pp', '-inf pp')."""
     if v is None or math.isnan(v):
         return "n/a"
-    if math.isinf(v):
-        return "+inf" if v > 0 else "-inf"
-    return f"{100 * v:+.3g} %"
+    return f"{100 * v:+.3g}" + ("" if math.isinf(v) and unit == " %" else unit)
 
 
 def _pp(v: float | None) -> str:
-    """A change of normalised margin in percentage points of the limit: '-46.8 pp'."""
-    if v is None or math.isnan(v):
-        return "n/a"
-    if math.isinf(v):
-        return "+inf pp" if v > 0 else "-inf pp"
-    return f"{100 * v:+.3g} pp"
+    return _pct(v, " pp")
 
 
 def _tol(v: float) -> str:
@@ -456,28 +450,24 @@ def lines(c: Comparison) -> list[str]:
     return out
 
 
-def _md(s: Any) -> str:
-    return str(s).replace("|", "\\|").replace("\n", " ")
-
-
 def markdown(c: Comparison) -> str:
     """The comparison for GITHUB_STEP_SUMMARY: a row per changed criterion, new and missing
     scenarios, and the regressions."""
     icon = {"REGRESSED": "❌ regressed", "worse": "🔻 worse", "better": "🔺 better",
             "new": "🆕 new", "removed": "➖ removed", "changed": "changed"}
-    md = [f"### dpctl: against the baseline `{_md(c.baseline)}`", "",
-          f"{_md(c.headline())}", "",
-          "| scenario | criterion | baseline | now | change | |", "|---|---|---|---|---|---|"]
+    rows = []
     for s in c.scenarios:
+        label = md_cell(s.label)
         if s.status in ("new", "missing"):
-            md.append(f"| {_md(s.label)} | - | - | - | - | {icon.get(s.status, s.status)} |")
+            rows.append((label, "-", "-", "-", "-", icon.get(s.status, s.status)))
             continue
-        for k in s.criteria:
-            if k.status != "same":
-                md.append(f"| {_md(s.label)} | `{_md(k.name)}` | {_pct(k.old)} | {_pct(k.new)} "
-                          f"| {_pp(k.change)} | {icon.get(k.status, k.status)} |")
+        rows += [(label, f"`{md_cell(k.name)}`", _pct(k.old), _pct(k.new), _pp(k.change),
+                  icon.get(k.status, k.status)) for k in s.criteria if k.status != "same"]
         if s.old_passed and not s.new_passed:
-            md.append(f"| {_md(s.label)} | (verdict) | pass | fail | - | ❌ regressed |")
+            rows.append((label, "(verdict)", "pass", "fail", "-", "❌ regressed"))
+    md = [f"### dpctl: against the baseline `{md_cell(c.baseline)}`", "",
+          md_cell(c.headline()), "", "| scenario | criterion | baseline | now | change | |",
+          "|---|---|---|---|---|---|", *(f"| {' | '.join(r)} |" for r in rows)]
     return "\n".join(md) + "\n\n"
 
 

@@ -4,6 +4,7 @@ they name; light enough for the command line's error path, which imports it firs
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
@@ -32,17 +33,10 @@ def _esc_prop(s: str) -> str:
 def workflow_command(kind: str, message: str, file: str | None = None, line: int | None = None,
                      col: int | None = None, title: str | None = None) -> str:
     """`::error file=...,line=...,col=...,title=...::message` (values escaped)."""
-    props = []
-    if file is not None:
-        props.append(f"file={_esc_prop(relpath(file))}")
-    if line is not None:
-        props.append(f"line={line}")
-    if col is not None:
-        props.append(f"col={col}")
-    if title is not None:
-        props.append(f"title={_esc_prop(title)}")
-    return f"::{kind} {','.join(props)}::{_esc_data(message)}" if props else \
-        f"::{kind}::{_esc_data(message)}"
+    props = [f"{k}={v}" for k, v in (
+        ("file", None if file is None else _esc_prop(relpath(file))), ("line", line),
+        ("col", col), ("title", None if title is None else _esc_prop(title))) if v is not None]
+    return f"::{kind}{' ' + ','.join(props) if props else ''}::{_esc_data(message)}"
 
 
 def problem_annotations(problems: Iterable[Problem]) -> list[str]:
@@ -64,3 +58,20 @@ def problem_annotations(problems: Iterable[Problem]) -> list[str]:
 def on_github(env: Mapping[str, str] | None = None) -> bool:
     env = os.environ if env is None else env
     return env.get("GITHUB_ACTIONS", "").lower() == "true"
+
+
+def md_cell(s: object) -> str:
+    """Text for a cell of a Markdown table (no ``|``, no line break)."""
+    return str(s).replace("|", "\\|").replace("\n", " ")
+
+
+def append_step_summary(markdown: str) -> None:
+    """Append to the file GITHUB_STEP_SUMMARY names, if any (GitHub's runner owns it: append
+    only); a failure is a warning on stderr, since a verdict must not depend on it."""
+    target = os.environ.get("GITHUB_STEP_SUMMARY")
+    try:
+        if target:
+            with open(target, "a", encoding="utf-8") as fh:
+                fh.write(markdown)
+    except OSError as exc:
+        print(f"warning: cannot append to GITHUB_STEP_SUMMARY: {exc}", file=sys.stderr)

@@ -7,10 +7,10 @@ from typing import Annotated
 
 import typer
 
-from dpctl import ci
 from dpctl import compare as cmp
 from dpctl.commands.output import echo
 from dpctl.errors import EXIT_FAIL, EXIT_PASS, InputError, Problem
+from dpctl.github import append_step_summary
 
 
 def compare(
@@ -49,8 +49,5 @@ def compare(
     c = cmp.compare(docs[0], docs[1], tol, str(baseline))
     for line in cmp.lines(c):
         echo(line)
-    try:
-        ci.append_step_summary(cmp.markdown(c))
-    except OSError as exc:  # the runner's file; the verdict must not depend on it
-        echo(f"warning: cannot append to GITHUB_STEP_SUMMARY: {exc}")
+    append_step_summary(cmp.markdown(c))
     raise typer.Exit(EXIT_FAIL if c.regressed else EXIT_PASS)
