@@ -1,28 +1,22 @@
 """Regression gating against a baseline: two `dpctl run --json` documents, compared.
 
-The model is pytest-benchmark's ``--benchmark-compare-fail``: a run is compared with an earlier
-one, and a stated tolerance decides what counts as worse.
-
-- Scenarios are matched by scenario name and file (the file as the JSON names it, made relative
-  to the workspace when it lies inside it); a name that is left unmatched on both sides, once
-  on each, is matched by the name alone (the file was moved or copied). Scenarios found on one
-  side only are reported as ``new`` or ``missing``.
-- Every criterion is compared by its normalised margin (``margin / limit``, the number behind
-  the ``(+4.86 %)`` of `dpctl run`): +1.0 is the whole limit to spare, 0 is at the limit.
-- A **regression** is a criterion whose normalised margin fell by more than the tolerance
-  (``--tolerance 0.05``: by more than 5 % of its limit, 5 percentage points), or a scenario
-  that passed in the baseline and fails (or does not run) now. Key metrics are reported beside
-  the margins but decide nothing.
+As pytest-benchmark's ``--benchmark-compare-fail``: scenarios are matched by name and file
+(relative to the workspace), then by a name left once on each side (a moved file); the rest are
+``new`` or ``missing``. Criteria are compared by normalised margin (``margin / limit``, the
+``(+4.86 %)`` of `dpctl run`). A **regression** is a margin that fell by more than the
+tolerance (0.05: 5 % of its limit), or a scenario that passed and fails (or does not run) now.
+Key metrics are reported beside the margins but decide nothing.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import textwrap
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from dpctl.errors import InputError, Problem
 from dpctl.github import md_cell, relpath
@@ -72,23 +66,18 @@ def _where(loc: tuple[str | int, ...]) -> str:
     return out
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
 def _entry_problems(e: Any, loc: tuple[str | int, ...], kind: str) -> list[tuple[Any, str]]:
     """What is wrong with one entry of `results` (kind 'results') or `errors`/`skipped`."""
     if not isinstance(e, dict):
         return [(loc, "must be an object")]
-    bad: list[tuple[Any, str]] = []
-    if not isinstance(e.get("scenario"), str):
-        bad.append(((*loc, "scenario"), "must be the scenario's name (a string)"))
-    if e.get("file") is not None and not isinstance(e.get("file"), str):
-        bad.append(((*loc, "file"), "must be a path (a string) or null"))
+    checks = [("scenario", isinstance(e.get("scenario"), str),
+               "must be the scenario's name (a string)"),
+              ("file", isinstance(e.get("file"), str | None), "must be a path (a string) or null"),
+              ("passed", kind != "results" or isinstance(e.get("passed"), bool),
+               "must be true or false")]
+    bad = [((*loc, k), msg) for k, ok, msg in checks if not ok]
     if kind != "results":
         return bad
-    if not isinstance(e.get("passed"), bool):
-        bad.append(((*loc, "passed"), "must be true or false"))
     crit = e.get("criteria")
     if not isinstance(crit, list):
         return [*bad, ((*loc, "criteria"), "must be a list of criteria")]
@@ -98,9 +87,10 @@ def _entry_problems(e: Any, loc: tuple[str | int, ...], kind: str) -> list[tuple
             bad.append((cl, "must be an object with a name"))
         elif not isinstance(c.get("passed"), bool):
             bad.append(((*cl, "passed"), "must be true or false"))
-        elif not _is_number(c.get("margin_normalised")):
+        elif (not isinstance(c.get("margin_normalised"), int | float)
+              or isinstance(c.get("margin_normalised"), bool)):
             bad.append(((*cl, "margin_normalised"), "must be a number"))
-    if e.get("metrics") is not None and not isinstance(e.get("metrics"), dict):
+    if not isinstance(e.get("metrics"), dict | None):
         bad.append(((*loc, "metrics"), "must be an object"))
     return bad
 
@@ -170,10 +160,13 @@ class CriterionChange:
         return self.new - self.old
 
     @property
+    def fell(self) -> bool:
+        """The margin fell by more than the tolerance."""
+        return self.change is not None and -self.change > self.tolerance
+
+    @property
     def regressed(self) -> bool:
-        d = self.change
-        return (d is not None and -d > self.tolerance) or (
-            self.old_passed is True and self.new_passed is False)
+        return self.fell or (self.old_passed is True and self.new_passed is False)
 
     @property
     def status(self) -> str:
@@ -195,16 +188,12 @@ class CriterionChange:
                 "status": self.status}
 
 
-@dataclass(frozen=True)
-class MetricChange:
+class MetricChange(NamedTuple):
     """One key metric, then and now."""
 
     name: str
-    old: Any
-    new: Any
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "baseline": self.old, "value": self.new}
+    baseline: Any
+    value: Any
 
 
 @dataclass
@@ -228,7 +217,7 @@ class ScenarioChange:
             out.append("passed in the baseline, fails now")
         out += [f"{c.name} margin fell {_pp(c.change)[1:]} (more than the tolerance, "
                 f"{_tol(c.tolerance)})"
-                for c in self.criteria if c.change is not None and -c.change > c.tolerance]
+                for c in self.criteria if c.fell]
         return out
 
     @property
@@ -251,7 +240,7 @@ class ScenarioChange:
                 "baseline_passed": self.old_passed, "passed": self.new_passed,
                 "regressed": self.regressed, "regressions": self.regressions,
                 "criteria": [c.to_dict() for c in self.criteria],
-                "metrics": [m.to_dict() for m in self.metrics]}
+                "metrics": [m._asdict() for m in self.metrics]}
 
 
 @dataclass
@@ -327,15 +316,12 @@ def _pair(old: list[dict[str, Any]], new: list[dict[str, Any]]
 
 def _criteria(old: Mapping[str, Any], new: Mapping[str, Any], tol: float
               ) -> list[CriterionChange]:
-    o = {c["name"]: c for c in old.get("criteria", [])}
-    n = {c["name"]: c for c in new.get("criteria", [])}
+    o = {c["name"]: (float(c["margin_normalised"]), c["passed"]) for c in old.get("criteria", [])}
+    n = {c["name"]: (float(c["margin_normalised"]), c["passed"]) for c in new.get("criteria", [])}
     out = []
-    for name in [*n, *(k for k in o if k not in n)]:
-        a, b = o.get(name), n.get(name)
-        out.append(CriterionChange(
-            name, None if a is None else float(a["margin_normalised"]),
-            None if b is None else float(b["margin_normalised"]),
-            None if a is None else a["passed"], None if b is None else b["passed"], tol))
+    for name in {**n, **o}:  # the current run's order, then the baseline's removed criteria
+        (old_m, old_p), (new_m, new_p) = o.get(name, (None, None)), n.get(name, (None, None))
+        out.append(CriterionChange(name, old_m, new_m, old_p, new_p, tol))
     return out
 
 
@@ -394,30 +380,17 @@ def _tol(v: float) -> str:
     return f"{100 * v:.3g} pp"
 
 
-def _num(v: Any) -> str:
-    if v is None:
-        return "n/a"
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    return str(v)
-
-
-def _short(v: Any) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else _num(v)
+def _num(v: Any, fmt: str = ".6g") -> str:
+    return "n/a" if v is None else f"{v:{fmt}}" if isinstance(v, float) else str(v)
 
 
 def _metric_lines(changes: Iterable[MetricChange]) -> list[str]:
-    """The key metrics that changed, 'name then -> now', wrapped."""
-    items = [f"{m.name} {_short(m.old)} -> {_short(m.new)}" for m in changes
-             if m.old != m.new]
-    out: list[str] = []
-    line = "    metrics:"
-    for item in items:
-        if len(line) + len(item) > 96 and line.strip() != "metrics:":
-            out.append(line + ",")
-            line = "     "
-        line += f" {item}" if line.endswith(":") or not line.strip() else f", {item}"
-    return [*out, line] if items else []
+    """The key metrics that changed, 'name then -> now', wrapped between metrics."""
+    items = [f"{m.name}\xa0{_num(m.baseline, '.4g')}\xa0->\xa0{_num(m.value, '.4g')}"
+             for m in changes if m.baseline != m.value]  # no-break spaces: wrapped between
+    return [ln.replace("\xa0", " ") for ln in textwrap.wrap(
+        ", ".join(items), 98, initial_indent="    metrics: ", subsequent_indent="      ",
+        break_long_words=False, break_on_hyphens=False)]
 
 
 def lines(c: Comparison) -> list[str]:
@@ -426,11 +399,9 @@ def lines(c: Comparison) -> list[str]:
     out = [f"against the baseline {c.baseline} (normalised margins in % of each limit, "
            f"changes in percentage points; tolerance {_tol(c.tolerance)}):"]
     for s in c.scenarios:
-        if s.status == "missing":
-            out.append(f"  missing  {s.label}: in the baseline, not in this run")
-            continue
-        if s.status == "new":
-            out.append(f"  new      {s.label}: not in the baseline")
+        if s.status != "compared":
+            out.append(f"  {s.status:<8} {s.label}: " + (
+                "not in the baseline" if s.status == "new" else "in the baseline, not in this run"))
             continue
         changed = [k for k in s.criteria if k.status != "same"]
         same = len(s.criteria) - len(changed)
@@ -471,10 +442,8 @@ def markdown(c: Comparison) -> str:
     return "\n".join(md) + "\n\n"
 
 
-def junit_properties(s: ScenarioChange | None) -> dict[str, str]:
-    """The JUnit properties of one scenario's comparison (none without a baseline)."""
-    if s is None:
-        return {}
+def junit_properties(s: ScenarioChange) -> dict[str, str]:
+    """The JUnit properties of one scenario's comparison."""
     props = {"baseline_status": s.status, "baseline_regressed": str(s.regressed).lower()}
     for k in s.criteria:
         props[f"baseline_margin_normalised_{k.name}"] = _num(k.old)
