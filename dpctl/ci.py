@@ -20,23 +20,15 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dpctl import __version__, criteria
 from dpctl.atomic import write_text_atomic
 from dpctl.errors import Problem
-from dpctl.github import (
-    append_step_summary,
-    md_cell,
-    on_github,
-    problem_annotations,
-    relpath,
-    workflow_command,
-)
+from dpctl.github import append_step_summary, md_cell, on_github, relpath, workflow_command
 
-__all__ = ["BaselineOutputs", "Outcome", "junit_input_errors", "junit_xml", "on_github",
-           "problem_annotations", "relpath", "results_document", "run_annotations",
-           "step_summary", "workflow_command", "write_outputs"]
+if TYPE_CHECKING:
+    from dpctl.compare import Comparison
 
 
 @dataclass
@@ -62,16 +54,6 @@ class Outcome:
         if self.result is None:
             return "skipped"
         return "pass" if self.result.passed else "fail"
-
-
-@dataclass
-class BaselineOutputs:
-    """A run's comparison against its baseline: the ``baseline`` key of --json, the step
-    summary's Markdown, and per scenario file its JUnit properties and regressions."""
-
-    document: dict[str, Any]
-    markdown: str
-    junit: dict[str, tuple[dict[str, str], list[str]]]
 
 
 # -- positions -------------------------------------------------------------------------------
@@ -247,17 +229,18 @@ def _unrun_suite(o: Outcome, ts: str) -> ET.Element:
 
 
 def junit_xml(outcomes: Iterable[Outcome], summary: Mapping[str, list[str]] | None = None,
-              timestamp: str | None = None, baseline: BaselineOutputs | None = None) -> str:
+              timestamp: str | None = None, baseline: Comparison | None = None) -> str:
     """The JUnit document of a run: valid against Jenkins' xunit ``junit-10.xsd``, read by
     GitLab (``artifacts:reports:junit``). `summary` maps a file to the lines printed for it
     (kept as the suite's system-out)."""
     ts = timestamp or _now()
+    by_file = baseline.junit() if baseline is not None else {}
     suites = []
     for o in outcomes:
         if o.result is None:
             suites.append((_unrun_suite(o, ts), ""))
             continue
-        b = baseline.junit.get(o.file) if baseline is not None else None
+        b = by_file.get(o.file) if baseline is not None else None
         out = list((summary or {}).get(o.file, [])) or [
             f"note: {n}" for n in o.result.verdict.notes]
         suites.append((_result_suite(o, ts, b), "\n".join(out) + "\n" if out else ""))
@@ -345,13 +328,13 @@ def input_step_summary(problems: list[Problem]) -> str:
 
 def write_outputs(outcomes: list[Outcome], json_file: Path | None, junit_file: Path | None,
                   summary: Mapping[str, list[str]] | None = None,
-                  baseline: BaselineOutputs | None = None) -> tuple[list[str], list[Problem]]:
+                  baseline: Comparison | None = None) -> tuple[list[str], list[Problem]]:
     """Write --json and --junit (atomically, each on its own: one that fails does not stop the
     other), append the step summary (each with the comparison against `baseline`); return
     the workflow commands to print (none unless on GitHub Actions) and a problem per output
     that could not be written."""
     doc = {**results_document(outcomes), **({} if baseline is None else {
-        "baseline": baseline.document})}
+        "baseline": baseline.to_dict()})}
     failed: list[Problem] = []
     for opt, target, text in (
             ("--json", json_file, lambda: json.dumps(doc, indent=2) + "\n"),
@@ -361,7 +344,7 @@ def write_outputs(outcomes: list[Outcome], json_file: Path | None, junit_file: P
                 write_text_atomic(target, text())
         except OSError as exc:
             failed.append(Problem(str(target), 1, 1, opt, f"cannot write: {exc.strerror or exc}"))
-    append_step_summary(step_summary(outcomes) + (baseline.markdown if baseline else ""))
+    append_step_summary(step_summary(outcomes) + (baseline.markdown() if baseline else ""))
     return (run_annotations(outcomes) if on_github() else []), failed
 
 

@@ -268,6 +268,39 @@ class Comparison:
                 f"{_tol(self.tolerance)}; {self.count('new')} new, "
                 f"{self.count('missing')} missing)")
 
+    def junit(self) -> dict[str, tuple[dict[str, str], list[str]]]:
+        """Per scenario file of this run: its JUnit properties and its regressions."""
+        out = {}
+        for s in self.scenarios:
+            if s.status != "missing" and s.file is not None:
+                props = {"baseline_status": s.status,
+                         "baseline_regressed": str(s.regressed).lower()}
+                for k in s.criteria:
+                    props |= {f"baseline_margin_normalised_{k.name}": _num(k.old),
+                              f"margin_change_{k.name}": _num(k.change)}
+                out[s.file] = (props, s.regressions)
+        return out
+
+    def markdown(self) -> str:
+        """The comparison for GITHUB_STEP_SUMMARY: a row per changed criterion, new and missing
+        scenarios, and the regressions."""
+        icon = {"REGRESSED": "❌ regressed", "worse": "🔻 worse", "better": "🔺 better",
+                "new": "🆕 new", "removed": "➖ removed", "changed": "changed"}
+        rows = []
+        for s in self.scenarios:
+            label = md_cell(s.label)
+            if s.status in ("new", "missing"):
+                rows.append((label, "-", "-", "-", "-", icon.get(s.status, s.status)))
+                continue
+            rows += [(label, f"`{md_cell(k.name)}`", _pct(k.old), _pct(k.new), _pp(k.change),
+                      icon.get(k.status, k.status)) for k in s.criteria if k.status != "same"]
+            if s.old_passed and not s.new_passed:
+                rows.append((label, "(verdict)", "pass", "fail", "-", "❌ regressed"))
+        md = [f"### dpctl: against the baseline `{md_cell(self.baseline)}`", "",
+              md_cell(self.headline()), "", "| scenario | criterion | baseline | now | change | |",
+              "|---|---|---|---|---|---|", *(f"| {' | '.join(r)} |" for r in rows)]
+        return "\n".join(md) + "\n\n"
+
     def to_dict(self) -> dict[str, Any]:
         return {"file": self.baseline, "tolerance": self.tolerance,
                 "regressed": self.regressed, "compared": self.count("compared"),
@@ -419,33 +452,3 @@ def lines(c: Comparison) -> list[str]:
             out.append(f"  REGRESSED {s.label}: {why}")
     out.append(c.headline())
     return out
-
-
-def markdown(c: Comparison) -> str:
-    """The comparison for GITHUB_STEP_SUMMARY: a row per changed criterion, new and missing
-    scenarios, and the regressions."""
-    icon = {"REGRESSED": "❌ regressed", "worse": "🔻 worse", "better": "🔺 better",
-            "new": "🆕 new", "removed": "➖ removed", "changed": "changed"}
-    rows = []
-    for s in c.scenarios:
-        label = md_cell(s.label)
-        if s.status in ("new", "missing"):
-            rows.append((label, "-", "-", "-", "-", icon.get(s.status, s.status)))
-            continue
-        rows += [(label, f"`{md_cell(k.name)}`", _pct(k.old), _pct(k.new), _pp(k.change),
-                  icon.get(k.status, k.status)) for k in s.criteria if k.status != "same"]
-        if s.old_passed and not s.new_passed:
-            rows.append((label, "(verdict)", "pass", "fail", "-", "❌ regressed"))
-    md = [f"### dpctl: against the baseline `{md_cell(c.baseline)}`", "",
-          md_cell(c.headline()), "", "| scenario | criterion | baseline | now | change | |",
-          "|---|---|---|---|---|---|", *(f"| {' | '.join(r)} |" for r in rows)]
-    return "\n".join(md) + "\n\n"
-
-
-def junit_properties(s: ScenarioChange) -> dict[str, str]:
-    """The JUnit properties of one scenario's comparison."""
-    props = {"baseline_status": s.status, "baseline_regressed": str(s.regressed).lower()}
-    for k in s.criteria:
-        props[f"baseline_margin_normalised_{k.name}"] = _num(k.old)
-        props[f"margin_change_{k.name}"] = _num(k.change)
-    return props

@@ -49,5 +49,5 @@ def compare(
     c = cmp.compare(docs[0], docs[1], tol, str(baseline))
     for line in cmp.lines(c):
         echo(line)
-    append_step_summary(cmp.markdown(c))
+    append_step_summary(c.markdown())
     raise typer.Exit(EXIT_FAIL if c.regressed else EXIT_PASS)

@@ -153,15 +153,6 @@ def _print_result(o: ci.Outcome, quiet: bool) -> list[str]:
     return lines
 
 
-def baseline_outputs(c: compare.Comparison) -> ci.BaselineOutputs:
-    """The comparison as --json, the step summary and JUnit carry it."""
-    junit = {}
-    for s in c.scenarios:
-        if s.status != "missing" and s.file is not None:
-            junit[s.file] = (compare.junit_properties(s), s.regressions)
-    return ci.BaselineOutputs(c.to_dict(), compare.markdown(c), junit)
-
-
 def run(
     paths: Annotated[list[str], typer.Argument(help="scenario files, folders or globs",
                                                metavar="PATH...")],
@@ -225,8 +216,7 @@ def run(
     comparison = None
     if old is not None and baseline is not None:
         comparison = compare.compare(old, ci.results_document(outcomes), tol, str(baseline))
-    extra = baseline_outputs(comparison) if comparison is not None else None
-    lines, failed = ci.write_outputs(outcomes, json_file, junit_file, printed, extra)
+    lines, failed = ci.write_outputs(outcomes, json_file, junit_file, printed, comparison)
     output_problems.extend(failed)
     for line in lines:
         echo(line)
