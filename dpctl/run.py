@@ -46,16 +46,10 @@ class RunResult:
     def to_dict(self) -> dict[str, Any]:
         """The per-scenario entry of `dpctl run --json`."""
         d = self.verdict.to_dict()
-        return {
-            "scenario": self.scenario.name,
-            "file": self.file,
-            "passed": self.passed,
-            "margin": d["margin"],
-            "criteria": d["criteria"],
-            "notes": d["notes"],
-            "metrics": self.trajectory.metrics,
-            "log": None if self.log is None else str(self.log),
-        }
+        return {"scenario": self.scenario.name, "file": self.file, "passed": self.passed,
+                **{k: d[k] for k in ("margin", "criteria", "notes")},
+                "metrics": self.trajectory.metrics,
+                "log": None if self.log is None else str(self.log)}
 
 
 T = TypeVar("T")
@@ -65,10 +59,8 @@ POLL_S = 0.05
 
 
 def interruptible(fn: Callable[..., T], *args: Any) -> T:
-    """fn(*args) in a worker thread, the main thread waiting in short slices: a signal handler
-    (SIGTERM, SIGINT, ...) then runs within POLL_S even during a long nogil kernel call, and
-    the exception it raises propagates from here (the worker is a daemon: it dies with the
-    process). Outside the main thread fn is simply called."""
+    """fn(*args) in a daemon thread while the main thread waits in POLL_S slices, so that a
+    signal handler runs (and its exception propagates) during a long nogil kernel call."""
     if threading.current_thread() is not threading.main_thread():
         return fn(*args)
     box: dict[str, Any] = {}
@@ -89,10 +81,8 @@ def interruptible(fn: Callable[..., T], *args: Any) -> T:
 
 
 def log_path(scenario: Scenario, out_dir: str | Path, log_name: str | None = None) -> Path:
-    """Where `run_loaded` writes the log of `scenario`: ``<log_name or the scenario's
-    name>.mcap`` (sanitised) under out_dir."""
-    return output_under(Path(out_dir), scenario.name if log_name is None else log_name,
-                        ".mcap")
+    """Where `run_loaded` writes the log: ``<log_name or scenario name>.mcap`` under out_dir."""
+    return output_under(Path(out_dir), log_name or scenario.name, ".mcap")
 
 
 def run_loaded(
@@ -155,14 +145,10 @@ def run_scenario(path: str | Path, out_dir: str | Path | None = "runs") -> RunRe
     InputError
         The file is invalid.
     """
-    scenario = load_scenario(path)
-    return run_loaded(scenario, out_dir, str(path))
+    return run_loaded(load_scenario(path), out_dir, str(path))
 
 
 def results_json(results: list[RunResult]) -> dict[str, Any]:
     """The document `dpctl run --json` writes."""
-    return {
-        "dpctl_version": __version__,
-        "passed": all(r.passed for r in results),
-        "results": [r.to_dict() for r in results],
-    }
+    return {"dpctl_version": __version__, "passed": all(r.passed for r in results),
+            "results": [r.to_dict() for r in results]}
