@@ -20,12 +20,11 @@ import typer.core
 
 from dpctl import __version__
 from dpctl.commands.output import (
-    FLAG,
     STATE,
     TERMINATING,
     err,
+    flush,
     paint,
-    quiet_stream,
     report_problems,
     use_colour,
 )
@@ -100,7 +99,7 @@ def plain_help(cmd: Any) -> Any:
         if p is None:
             continue
         if getattr(p, "is_flag", False) and p.metavar is None:
-            p.metavar = FLAG
+            p.metavar = ""  # a flag takes no value: its help shows none
         elif p.param_type_name == "argument":
             p.display_type_rich = lambda ctx: None
     return cmd
@@ -217,10 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         code = _other_error(exc, debug)
     if code == EXIT_INTERRUPTED:  # Ctrl-C, whether typer turned it into an exit code or not
         err("interrupted")
-    try:
-        sys.stdout.flush()
-    except BrokenPipeError:
-        quiet_stream(sys.stdout)
+    flush(sys.stdout)
     return code
 
 
@@ -258,11 +254,7 @@ def entry() -> None:
     code = main()
     if "dpctl.native" in sys.modules:  # a kernel build this process started and left running
         sys.modules["dpctl.native"].stop_builds()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (BrokenPipeError, ValueError):
-            quiet_stream(stream)
+    flush(sys.stdout, sys.stderr)
     gc.freeze()
     sys.exit(code)
 

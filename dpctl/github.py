@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from pathlib import Path
 
 from dpctl.errors import Problem
@@ -55,9 +55,8 @@ def problem_annotations(problems: Iterable[Problem]) -> list[str]:
     return out
 
 
-def on_github(env: Mapping[str, str] | None = None) -> bool:
-    env = os.environ if env is None else env
-    return env.get("GITHUB_ACTIONS", "").lower() == "true"
+def on_github() -> bool:
+    return os.environ.get("GITHUB_ACTIONS", "").lower() == "true"
 
 
 def md_cell(s: object) -> str:

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -33,21 +34,18 @@ def compare(
     Exit codes: 0 no regression, 1 a regression, 2 invalid input or usage.
     """
     problems: list[Problem] = []
-    docs = []
-    tol = None
-    try:
-        tol = cmp.parse_tolerance(tolerance)
-    except InputError as exc:
-        problems += exc.problems
-    for path in (baseline, results):
+
+    def checked(read: Callable[[Any], Any], arg: Any) -> Any:
         try:
-            docs.append(cmp.load_results(path))
-        except InputError as exc:
-            problems += exc.problems
-    if problems or tol is None:
+            return read(arg)
+        except InputError as exc:  # every problem of the three inputs is reported
+            problems.extend(exc.problems)
+
+    tol, old, new = (checked(cmp.parse_tolerance, tolerance), checked(cmp.load_results, baseline),
+                     checked(cmp.load_results, results))
+    if problems:
         raise InputError(problems)
-    c = cmp.compare(docs[0], docs[1], tol, str(baseline))
-    for line in cmp.lines(c):
-        echo(line)
+    c = cmp.compare(old, new, tol, str(baseline))
+    echo(*cmp.lines(c))
     append_step_summary(c.markdown())
     raise typer.Exit(EXIT_FAIL if c.regressed else EXIT_PASS)

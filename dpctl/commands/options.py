@@ -6,9 +6,6 @@ from typing import Annotated, Literal
 
 import typer
 
-#: where the simulations of a sweep, a search or an envelope run
-BACKENDS = ("local", "dask")
-
 Workers = Annotated[int | None, typer.Option(
     "--workers", help="worker processes (default: the CPU count)", metavar="N")]
 Backend = Annotated[Literal["local", "dask"], typer.Option(

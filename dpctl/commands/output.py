@@ -24,10 +24,6 @@ TERMINATING = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT")
 #: the exit codes of a terminating signal, and Ctrl-C's (130)
 SIGNAL_EXIT_CODES = {EXIT_INTERRUPTED, *(128 + sig for sig in TERMINATING)}
 
-
-#: the metavar of a boolean flag: it takes no value, so the help shows none
-FLAG = ""
-
 _VERDICT = re.compile(r"^(\s*)(PASS|FAIL|ERROR)\b")
 _COLOURS = {"PASS": "green", "FAIL": "red", "ERROR": "red"}
 
@@ -62,12 +58,22 @@ def quiet_stream(stream: Any) -> None:
         pass
 
 
-def echo(line: str, to_err: bool = False) -> None:
-    """Print one line to stdout or stderr (verdict words coloured on a terminal); a closed
-    pipe (`dpctl run ... | head -1`) ends the printing quietly, the command goes on."""
+def flush(*streams: Any) -> None:
+    """Flush each stream; a closed pipe (or stream) is ended quietly."""
+    for stream in streams:
+        try:
+            stream.flush()
+        except (BrokenPipeError, ValueError):
+            quiet_stream(stream)
+
+
+def echo(*lines: str, to_err: bool = False) -> None:
+    """Print lines to stdout or stderr (verdict words coloured on a terminal); a closed pipe
+    (`dpctl run ... | head -1`) ends the printing quietly, the command goes on."""
     stream = sys.stderr if to_err else sys.stdout
     try:
-        typer.echo(paint(line, stream), err=to_err)
+        for line in lines:
+            typer.echo(paint(line, stream), err=to_err)
     except BrokenPipeError:
         quiet_stream(stream)
 
@@ -84,8 +90,7 @@ def report_problems(problems: Iterable[Problem], hint: str | None = None) -> Non
     the file's line. `hint` (e.g. ``try 'dpctl run --help'``) goes to stderr."""
     problems = list(problems)
     if github.on_github():
-        for line in github.problem_annotations(problems):
-            echo(line)
+        echo(*github.problem_annotations(problems))
     else:
         label = typer.style("error:", fg="red", bold=True) if use_colour(sys.stderr) else "error:"
         for p in problems:

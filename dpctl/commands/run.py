@@ -143,13 +143,11 @@ def _print_result(o: ci.Outcome, quiet: bool) -> list[str]:
     """Print a finished scenario (one line with --quiet); return its full summary."""
     r = o.result
     lines = summary_lines(r)
-    if quiet:
-        echo(f"{'PASS' if r.passed else 'FAIL'} {o.name}"
-             + ("" if r.passed else f" ({', '.join(r.verdict.failed)})")
-             + f" {ci.verdict_margin_text(r.verdict)}")
+    if not quiet:
+        echo(*lines)
     else:
-        for line in lines:
-            echo(line)
+        why = "" if r.passed else f" ({', '.join(r.verdict.failed)})"
+        echo(f"{'PASS' if r.passed else 'FAIL'} {o.name}{why} {ci.verdict_margin_text(r.verdict)}")
     return lines
 
 
@@ -218,8 +216,7 @@ def run(
         comparison = compare.compare(old, ci.results_document(outcomes), tol, str(baseline))
     lines, failed = ci.write_outputs(outcomes, json_file, junit_file, printed, comparison)
     output_problems.extend(failed)
-    for line in lines:
-        echo(line)
+    echo(*lines)
     _finish(outcomes, quiet, comparison, output_problems)
 
 
@@ -232,8 +229,7 @@ def _finish(outcomes: list[ci.Outcome], quiet: bool, comparison: compare.Compari
         echo(f"{n_pass}/{len(outcomes)} scenarios passed"
              + (f" ({n_skip} skipped)" if n_skip else ""))
     if comparison is not None:
-        for line in compare.lines(comparison):
-            echo(line)
+        echo(*compare.lines(comparison))
     if output_problems:
         raise OutputError(output_problems)
     if any(o.status == "error" for o in outcomes):

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
-from pathlib import Path
-from typing import Annotated, cast
+from typing import Annotated
 
 import typer
 
@@ -22,12 +20,6 @@ LOADERS = {"sweep": ("dpctl.sweep.load", "load_sweep"),
            None: ("dpctl.scenario.loader", "load_scenario")}
 
 
-def loader(kind: str | None) -> Callable[[Path], object]:
-    """The function that loads (and so checks) a file of `kind` (`LOADERS`)."""
-    module, function = LOADERS[kind]
-    return cast(Callable[[Path], object], getattr(importlib.import_module(module), function))
-
-
 def validate(
     paths: Annotated[list[str], typer.Argument(
         help="scenario, sweep, falsify or envelope files, folders, globs", metavar="PATH...")],
@@ -42,7 +34,8 @@ def validate(
     n_ok = 0
     for f in files:
         try:
-            loader(file_kind(f))(f)
+            module, function = LOADERS[file_kind(f)]
+            getattr(importlib.import_module(module), function)(f)
             n_ok += 1
         except InputError as exc:
             problems.extend(exc.problems)
