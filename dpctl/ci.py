@@ -303,10 +303,9 @@ def step_summary(outcomes: list[Outcome]) -> str:
             bad = "<br>".join(f"`{c.name}` {measured_vs_limit(c)}, {margin_text(c)}"
                               for c in crit if not c.passed)
         else:
-            ok = "-"
-            bad = o.error or o.skipped or ""
-        line = f"| {icon[o.status]} | {md_cell(o.name)} | `{md_cell(relpath(o.file))}` | {ok} | "
-        lines.append(line + f"{md_cell(bad) if o.result is None else bad} |")
+            ok, bad = "-", md_cell(o.error or o.skipped or "")
+        lines.append(f"| {icon[o.status]} | {md_cell(o.name)} | `{md_cell(relpath(o.file))}` "
+                     f"| {ok} | {bad} |")
     return "\n".join(lines) + "\n\n"
 
 

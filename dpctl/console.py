@@ -1,10 +1,6 @@
-"""The `dpctl` console script's entry point, which loads the command line only when it runs.
-
-Why: the command line's modules (typer, pydantic, numpy) take a few tenths of a second to load,
-and a console script that imports its entry point from `dpctl.cli` would show a Python
-traceback for a Ctrl-C in that time. Here a Ctrl-C while they load ends the way one during a
-command does: ``interrupted`` on stderr, exit status 130.
-"""
+"""The `dpctl` console script: it loads the command line (a few tenths of a second) inside
+its own function, so that a Ctrl-C meanwhile ends like one during a command (``interrupted``,
+exit 130), not with a traceback."""
 
 from __future__ import annotations
 

@@ -40,18 +40,13 @@ def workflow_command(kind: str, message: str, file: str | None = None, line: int
 
 
 def problem_annotations(problems: Iterable[Problem]) -> list[str]:
-    """::error lines for input problems; only a problem in a file names it (and its line only
-    when it has one): a command-line problem is an annotation of the run, not of a file. The
-    message is the whole ``error:`` line (``file:line:col: field: message``): under GitHub
-    Actions it is printed instead of that line, and the job's log shows its message."""
+    """::error lines for input problems, printed instead of their ``error:`` lines (the same
+    text): one names a file (and a line, if it has one) only when the problem is in a file."""
     out = []
     for p in problems:
-        if p.file is None:
-            out.append(workflow_command("error", str(p), title="dpctl: invalid usage"))
-            continue
         line, col = (p.line, p.col) if p.positioned else (None, None)
-        out.append(workflow_command("error", str(p), p.file, line, col,
-                                    title="dpctl: invalid input"))
+        title = "dpctl: invalid usage" if p.file is None else "dpctl: invalid input"
+        out.append(workflow_command("error", str(p), p.file, line, col, title=title))
     return out
 
 
