@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import textwrap
+from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -335,9 +336,9 @@ def _pair(old: list[dict[str, Any]], new: list[dict[str, Any]]
         (pairs.append((o, e)) if o is not None else rest_new.append(e))
     rest_old = list(by_key.values())
 
-    def once(entries: list[Any]) -> dict[str, Any]:
-        names = [str(e["scenario"]) for e in entries]
-        return {str(e["scenario"]): e for e in entries if names.count(str(e["scenario"])) == 1}
+    def once(entries: list[Any]) -> dict[str, Any]:  # name -> entry, for names found once
+        counts = Counter(str(e["scenario"]) for e in entries)
+        return {str(e["scenario"]): e for e in entries if counts[str(e["scenario"])] == 1}
 
     o1, n1 = once(rest_old), once(rest_new)
     for name in [n for n in n1 if n in o1]:

@@ -31,24 +31,20 @@ def load_for_run(paths: list[str], quiet: bool) -> list[tuple[Path, Scenario]]:
     scenarios = []
     problems: list[Problem] = []
     for f in files:
+        kind = None
         try:  # parsed once: for its kind, then validated
             text = read_text(f)
             parsed = parse_yaml_lenient(text, str(f))
+            kind = data_kind(parsed[0])
+            if kind is None:
+                scenarios.append((f, scenario_from_parsed(text, str(f), parsed)))
         except InputError as exc:
             problems.extend(exc.problems)
-            continue
-        kind = data_kind(parsed[0])
-        if kind is not None:
-            if f.resolve() in explicit:
-                problems.append(Problem.in_file(
-                    str(f), f"this is a {kind} file; run it with `dpctl {kind}`", kind))
-            elif not quiet:
-                err(f"skipping {kind} file {f} (run it with `dpctl {kind}`)")
-            continue
-        try:
-            scenarios.append((f, scenario_from_parsed(text, str(f), parsed)))
-        except InputError as exc:
-            problems.extend(exc.problems)
+        if kind is not None and f.resolve() in explicit:
+            problems.append(Problem.in_file(
+                str(f), f"this is a {kind} file; run it with `dpctl {kind}`", kind))
+        elif kind is not None and not quiet:
+            err(f"skipping {kind} file {f} (run it with `dpctl {kind}`)")
     if problems:
         raise InputError(problems)
     if not scenarios:
