@@ -86,10 +86,8 @@ def margin_text(c: Any) -> str:
 
 def verdict_margin_text(v: Any) -> str:
     """'(margin +20.3 % on eps_m)': a Verdict's margin and the criterion that sets it."""
-    tight = v.tightest
-    if tight is None:
-        return "(no criterion)"
-    return f"(margin {100 * v.margin:+.3g} % on {tight})"
+    return "(no criterion)" if v.tightest is None else \
+        f"(margin {100 * v.margin:+.3g} % on {v.tightest})"
 
 
 def measured_vs_limit(c: Any) -> str:

@@ -156,9 +156,7 @@ class CriterionChange:
         """now minus then (negative: worse); None when one side is missing or not a number."""
         if self.old is None or self.new is None or math.isnan(self.old) or math.isnan(self.new):
             return None
-        if self.old == self.new:
-            return 0.0
-        return self.new - self.old
+        return 0.0 if self.old == self.new else self.new - self.old  # inf == inf: no change
 
     @property
     def fell(self) -> bool:

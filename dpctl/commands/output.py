@@ -84,10 +84,9 @@ def err(msg: str) -> None:
 
 
 def report_problems(problems: Iterable[Problem], hint: str | None = None) -> None:
-    """Each problem once: an ``error: ...`` line on stderr, or under GitHub Actions
-    (GITHUB_ACTIONS=true) its ``::error`` workflow command on stdout instead, which the job's
-    log shows as the same line (in red, with the same text) and the run's annotations list at
-    the file's line. `hint` (e.g. ``try 'dpctl run --help'``) goes to stderr."""
+    """Each problem once: an ``error: ...`` line on stderr, or under GitHub Actions its
+    ``::error`` workflow command on stdout (shown as the same line, and annotated at the
+    file's line). `hint` (e.g. ``try 'dpctl run --help'``) goes to stderr."""
     problems = list(problems)
     if github.on_github():
         echo(*github.problem_annotations(problems))
