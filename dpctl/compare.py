@@ -442,12 +442,8 @@ def lines(c: Comparison) -> list[str]:
             + (f"{len(changed)} criteria changed, {same} unchanged" if changed
                else f"{same} criteria unchanged")))
         w = max((len(k.name) for k in changed), default=0)
-        for k in changed:
-            out.append(f"    {k.name:<{w}}  {_pct(k.old):>9} -> {_pct(k.new):>9}  "
-                       f"{_pp(k.change):>10}  {k.status}")
+        out += [f"    {k.name:<{w}}  {_pct(k.old):>9} -> {_pct(k.new):>9}  "
+                f"{_pp(k.change):>10}  {k.status}" for k in changed]
         out += _metric_lines(s.metrics)
-    for s in c.scenarios:
-        for why in s.regressions:
-            out.append(f"  REGRESSED {s.label}: {why}")
-    out.append(c.headline())
-    return out
+    out += [f"  REGRESSED {s.label}: {why}" for s in c.scenarios for why in s.regressions]
+    return [*out, c.headline()]
