@@ -1,31 +1,26 @@
 """Regression gating against a baseline: two `dpctl run --json` documents, compared.
 
-The model is pytest-benchmark's ``--benchmark-compare-fail``: a run is compared with an earlier
-one, and a stated tolerance decides what counts as worse.
-
-- Scenarios are matched by scenario name and file (the file as the JSON names it, made relative
-  to the workspace when it lies inside it); a name that is left unmatched on both sides, once
-  on each, is matched by the name alone (the file was moved or copied). Scenarios found on one
-  side only are reported as ``new`` or ``missing``.
-- Every criterion is compared by its normalised margin (``margin / limit``, the number behind
-  the ``(+4.86 %)`` of `dpctl run`): +1.0 is the whole limit to spare, 0 is at the limit.
-- A **regression** is a criterion whose normalised margin fell by more than the tolerance
-  (``--tolerance 0.05``: by more than 5 % of its limit, 5 percentage points), or a scenario
-  that passed in the baseline and fails (or does not run) now. Key metrics are reported beside
-  the margins but decide nothing.
+As pytest-benchmark's ``--benchmark-compare-fail``: scenarios are matched by name and file
+(relative to the workspace), then by a name left once on each side (a moved file); the rest are
+``new`` or ``missing``. Criteria are compared by normalised margin (``margin / limit``, the
+``(+4.86 %)`` of `dpctl run`). A **regression** is a margin that fell by more than the
+tolerance (0.05: 5 % of its limit), or a scenario that passed and fails (or does not run) now.
+Key metrics are reported beside the margins but decide nothing.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import textwrap
+from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
-from dpctl import ci
 from dpctl.errors import InputError, Problem
+from dpctl.github import md_cell, relpath
 from dpctl.scenario.files import read_text
 from dpctl.scenario.loader import parse_yaml_lenient
 
@@ -72,23 +67,18 @@ def _where(loc: tuple[str | int, ...]) -> str:
     return out
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
 def _entry_problems(e: Any, loc: tuple[str | int, ...], kind: str) -> list[tuple[Any, str]]:
     """What is wrong with one entry of `results` (kind 'results') or `errors`/`skipped`."""
     if not isinstance(e, dict):
         return [(loc, "must be an object")]
-    bad: list[tuple[Any, str]] = []
-    if not isinstance(e.get("scenario"), str):
-        bad.append(((*loc, "scenario"), "must be the scenario's name (a string)"))
-    if e.get("file") is not None and not isinstance(e.get("file"), str):
-        bad.append(((*loc, "file"), "must be a path (a string) or null"))
+    checks = [("scenario", isinstance(e.get("scenario"), str),
+               "must be the scenario's name (a string)"),
+              ("file", isinstance(e.get("file"), str | None), "must be a path (a string) or null"),
+              ("passed", kind != "results" or isinstance(e.get("passed"), bool),
+               "must be true or false")]
+    bad = [((*loc, k), msg) for k, ok, msg in checks if not ok]
     if kind != "results":
         return bad
-    if not isinstance(e.get("passed"), bool):
-        bad.append(((*loc, "passed"), "must be true or false"))
     crit = e.get("criteria")
     if not isinstance(crit, list):
         return [*bad, ((*loc, "criteria"), "must be a list of criteria")]
@@ -98,9 +88,10 @@ def _entry_problems(e: Any, loc: tuple[str | int, ...], kind: str) -> list[tuple
             bad.append((cl, "must be an object with a name"))
         elif not isinstance(c.get("passed"), bool):
             bad.append(((*cl, "passed"), "must be true or false"))
-        elif not _is_number(c.get("margin_normalised")):
+        elif (not isinstance(c.get("margin_normalised"), int | float)
+              or isinstance(c.get("margin_normalised"), bool)):
             bad.append(((*cl, "margin_normalised"), "must be a number"))
-    if e.get("metrics") is not None and not isinstance(e.get("metrics"), dict):
+    if not isinstance(e.get("metrics"), dict | None):
         bad.append(((*loc, "metrics"), "must be an object"))
     return bad
 
@@ -165,15 +156,16 @@ class CriterionChange:
         """now minus then (negative: worse); None when one side is missing or not a number."""
         if self.old is None or self.new is None or math.isnan(self.old) or math.isnan(self.new):
             return None
-        if self.old == self.new:
-            return 0.0
-        return self.new - self.old
+        return 0.0 if self.old == self.new else self.new - self.old  # inf == inf: no change
+
+    @property
+    def fell(self) -> bool:
+        """The margin fell by more than the tolerance."""
+        return self.change is not None and -self.change > self.tolerance
 
     @property
     def regressed(self) -> bool:
-        d = self.change
-        return (d is not None and -d > self.tolerance) or (
-            self.old_passed is True and self.new_passed is False)
+        return self.fell or (self.old_passed is True and self.new_passed is False)
 
     @property
     def status(self) -> str:
@@ -195,16 +187,12 @@ class CriterionChange:
                 "status": self.status}
 
 
-@dataclass(frozen=True)
-class MetricChange:
+class MetricChange(NamedTuple):
     """One key metric, then and now."""
 
     name: str
-    old: Any
-    new: Any
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "baseline": self.old, "value": self.new}
+    baseline: Any
+    value: Any
 
 
 @dataclass
@@ -228,7 +216,7 @@ class ScenarioChange:
             out.append("passed in the baseline, fails now")
         out += [f"{c.name} margin fell {_pp(c.change)[1:]} (more than the tolerance, "
                 f"{_tol(c.tolerance)})"
-                for c in self.criteria if c.change is not None and -c.change > c.tolerance]
+                for c in self.criteria if c.fell]
         return out
 
     @property
@@ -238,7 +226,7 @@ class ScenarioChange:
     @property
     def label(self) -> str:
         """'fig7 (scenarios/fig7.yaml)', with the baseline's file when it differs."""
-        now, then = (None if f is None else ci.relpath(f)
+        now, then = (None if f is None else relpath(f)
                      for f in (self.file, self.baseline_file))
         where = now or then or "?"
         if now is not None and then is not None and now != then:
@@ -251,7 +239,7 @@ class ScenarioChange:
                 "baseline_passed": self.old_passed, "passed": self.new_passed,
                 "regressed": self.regressed, "regressions": self.regressions,
                 "criteria": [c.to_dict() for c in self.criteria],
-                "metrics": [m.to_dict() for m in self.metrics]}
+                "metrics": [m._asdict() for m in self.metrics]}
 
 
 @dataclass
@@ -279,6 +267,39 @@ class Comparison:
                 f"{_tol(self.tolerance)}; {self.count('new')} new, "
                 f"{self.count('missing')} missing)")
 
+    def junit(self) -> dict[str, tuple[dict[str, str], list[str]]]:
+        """Per scenario file of this run: its JUnit properties and its regressions."""
+        out = {}
+        for s in self.scenarios:
+            if s.status != "missing" and s.file is not None:
+                props = {"baseline_status": s.status,
+                         "baseline_regressed": str(s.regressed).lower()}
+                for k in s.criteria:
+                    props |= {f"baseline_margin_normalised_{k.name}": _num(k.old),
+                              f"margin_change_{k.name}": _num(k.change)}
+                out[s.file] = (props, s.regressions)
+        return out
+
+    def markdown(self) -> str:
+        """The comparison for GITHUB_STEP_SUMMARY: a row per changed criterion, new and missing
+        scenarios, and the regressions."""
+        icon = {"REGRESSED": "❌ regressed", "worse": "🔻 worse", "better": "🔺 better",
+                "new": "🆕 new", "removed": "➖ removed", "changed": "changed"}
+        rows = []
+        for s in self.scenarios:
+            label = md_cell(s.label)
+            if s.status in ("new", "missing"):
+                rows.append((label, "-", "-", "-", "-", icon.get(s.status, s.status)))
+                continue
+            rows += [(label, f"`{md_cell(k.name)}`", _pct(k.old), _pct(k.new), _pp(k.change),
+                      icon.get(k.status, k.status)) for k in s.criteria if k.status != "same"]
+            if s.old_passed and not s.new_passed:
+                rows.append((label, "(verdict)", "pass", "fail", "-", "❌ regressed"))
+        md = [f"### dpctl: against the baseline `{md_cell(self.baseline)}`", "",
+              md_cell(self.headline()), "", "| scenario | criterion | baseline | now | change | |",
+              "|---|---|---|---|---|---|", *(f"| {' | '.join(r)} |" for r in rows)]
+        return "\n".join(md) + "\n\n"
+
     def to_dict(self) -> dict[str, Any]:
         return {"file": self.baseline, "tolerance": self.tolerance,
                 "regressed": self.regressed, "compared": self.count("compared"),
@@ -297,7 +318,7 @@ def _entries(doc: Mapping[str, Any]) -> list[dict[str, Any]]:
 
 def _key(e: Mapping[str, Any]) -> tuple[str, str | None]:
     f = e.get("file")
-    return str(e["scenario"]), None if f is None else ci.relpath(f)
+    return str(e["scenario"]), None if f is None else relpath(f)
 
 
 def _pair(old: list[dict[str, Any]], new: list[dict[str, Any]]
@@ -313,9 +334,9 @@ def _pair(old: list[dict[str, Any]], new: list[dict[str, Any]]
         (pairs.append((o, e)) if o is not None else rest_new.append(e))
     rest_old = list(by_key.values())
 
-    def once(entries: list[Any]) -> dict[str, Any]:
-        names = [str(e["scenario"]) for e in entries]
-        return {str(e["scenario"]): e for e in entries if names.count(str(e["scenario"])) == 1}
+    def once(entries: list[Any]) -> dict[str, Any]:  # name -> entry, for names found once
+        counts = Counter(str(e["scenario"]) for e in entries)
+        return {str(e["scenario"]): e for e in entries if counts[str(e["scenario"])] == 1}
 
     o1, n1 = once(rest_old), once(rest_new)
     for name in [n for n in n1 if n in o1]:
@@ -327,15 +348,12 @@ def _pair(old: list[dict[str, Any]], new: list[dict[str, Any]]
 
 def _criteria(old: Mapping[str, Any], new: Mapping[str, Any], tol: float
               ) -> list[CriterionChange]:
-    o = {c["name"]: c for c in old.get("criteria", [])}
-    n = {c["name"]: c for c in new.get("criteria", [])}
+    o = {c["name"]: (float(c["margin_normalised"]), c["passed"]) for c in old.get("criteria", [])}
+    n = {c["name"]: (float(c["margin_normalised"]), c["passed"]) for c in new.get("criteria", [])}
     out = []
-    for name in [*n, *(k for k in o if k not in n)]:
-        a, b = o.get(name), n.get(name)
-        out.append(CriterionChange(
-            name, None if a is None else float(a["margin_normalised"]),
-            None if b is None else float(b["margin_normalised"]),
-            None if a is None else a["passed"], None if b is None else b["passed"], tol))
+    for name in {**n, **o}:  # the current run's order, then the baseline's removed criteria
+        (old_m, old_p), (new_m, new_p) = o.get(name, (None, None)), n.get(name, (None, None))
+        out.append(CriterionChange(name, old_m, new_m, old_p, new_p, tol))
     return out
 
 
@@ -377,22 +395,16 @@ def compare(baseline: Mapping[str, Any], current: Mapping[str, Any], tolerance: 
 
 # -- wording ---------------------------------------------------------------------------------
 
-def _pct(v: float | None) -> str:
-    """A normalised margin as a percentage of the limit: '+4.86 %'."""
+def _pct(v: float | None, unit: str = " %") -> str:
+    """A normalised margin as a percentage of the limit ('+4.86 %', '+inf'), or with
+    unit=' pp' a change of one in percentage points ('-46.8 pp', '-inf pp')."""
     if v is None or math.isnan(v):
         return "n/a"
-    if math.isinf(v):
-        return "+inf" if v > 0 else "-inf"
-    return f"{100 * v:+.3g} %"
+    return f"{100 * v:+.3g}" + ("" if math.isinf(v) and unit == " %" else unit)
 
 
 def _pp(v: float | None) -> str:
-    """A change of normalised margin in percentage points of the limit: '-46.8 pp'."""
-    if v is None or math.isnan(v):
-        return "n/a"
-    if math.isinf(v):
-        return "+inf pp" if v > 0 else "-inf pp"
-    return f"{100 * v:+.3g} pp"
+    return _pct(v, " pp")
 
 
 def _tol(v: float) -> str:
@@ -400,30 +412,17 @@ def _tol(v: float) -> str:
     return f"{100 * v:.3g} pp"
 
 
-def _num(v: Any) -> str:
-    if v is None:
-        return "n/a"
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    return str(v)
-
-
-def _short(v: Any) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else _num(v)
+def _num(v: Any, fmt: str = ".6g") -> str:
+    return "n/a" if v is None else f"{v:{fmt}}" if isinstance(v, float) else str(v)
 
 
 def _metric_lines(changes: Iterable[MetricChange]) -> list[str]:
-    """The key metrics that changed, 'name then -> now', wrapped."""
-    items = [f"{m.name} {_short(m.old)} -> {_short(m.new)}" for m in changes
-             if m.old != m.new]
-    out: list[str] = []
-    line = "    metrics:"
-    for item in items:
-        if len(line) + len(item) > 96 and line.strip() != "metrics:":
-            out.append(line + ",")
-            line = "     "
-        line += f" {item}" if line.endswith(":") or not line.strip() else f", {item}"
-    return [*out, line] if items else []
+    """The key metrics that changed, 'name then -> now', wrapped between metrics."""
+    items = [f"{m.name}\xa0{_num(m.baseline, '.4g')}\xa0->\xa0{_num(m.value, '.4g')}"
+             for m in changes if m.baseline != m.value]  # no-break spaces: wrapped between
+    return [ln.replace("\xa0", " ") for ln in textwrap.wrap(
+        ", ".join(items), 98, initial_indent="    metrics: ", subsequent_indent="      ",
+        break_long_words=False, break_on_hyphens=False)]
 
 
 def lines(c: Comparison) -> list[str]:
@@ -432,11 +431,9 @@ def lines(c: Comparison) -> list[str]:
     out = [f"against the baseline {c.baseline} (normalised margins in % of each limit, "
            f"changes in percentage points; tolerance {_tol(c.tolerance)}):"]
     for s in c.scenarios:
-        if s.status == "missing":
-            out.append(f"  missing  {s.label}: in the baseline, not in this run")
-            continue
-        if s.status == "new":
-            out.append(f"  new      {s.label}: not in the baseline")
+        if s.status != "compared":
+            out.append(f"  {s.status:<8} {s.label}: " + (
+                "not in the baseline" if s.status == "new" else "in the baseline, not in this run"))
             continue
         changed = [k for k in s.criteria if k.status != "same"]
         same = len(s.criteria) - len(changed)
@@ -445,48 +442,8 @@ def lines(c: Comparison) -> list[str]:
             + (f"{len(changed)} criteria changed, {same} unchanged" if changed
                else f"{same} criteria unchanged")))
         w = max((len(k.name) for k in changed), default=0)
-        for k in changed:
-            out.append(f"    {k.name:<{w}}  {_pct(k.old):>9} -> {_pct(k.new):>9}  "
-                       f"{_pp(k.change):>10}  {k.status}")
+        out += [f"    {k.name:<{w}}  {_pct(k.old):>9} -> {_pct(k.new):>9}  "
+                f"{_pp(k.change):>10}  {k.status}" for k in changed]
         out += _metric_lines(s.metrics)
-    for s in c.scenarios:
-        for why in s.regressions:
-            out.append(f"  REGRESSED {s.label}: {why}")
-    out.append(c.headline())
-    return out
-
-
-def _md(s: Any) -> str:
-    return str(s).replace("|", "\\|").replace("\n", " ")
-
-
-def markdown(c: Comparison) -> str:
-    """The comparison for GITHUB_STEP_SUMMARY: a row per changed criterion, new and missing
-    scenarios, and the regressions."""
-    icon = {"REGRESSED": "❌ regressed", "worse": "🔻 worse", "better": "🔺 better",
-            "new": "🆕 new", "removed": "➖ removed", "changed": "changed"}
-    md = [f"### dpctl: against the baseline `{_md(c.baseline)}`", "",
-          f"{_md(c.headline())}", "",
-          "| scenario | criterion | baseline | now | change | |", "|---|---|---|---|---|---|"]
-    for s in c.scenarios:
-        if s.status in ("new", "missing"):
-            md.append(f"| {_md(s.label)} | - | - | - | - | {icon.get(s.status, s.status)} |")
-            continue
-        for k in s.criteria:
-            if k.status != "same":
-                md.append(f"| {_md(s.label)} | `{_md(k.name)}` | {_pct(k.old)} | {_pct(k.new)} "
-                          f"| {_pp(k.change)} | {icon.get(k.status, k.status)} |")
-        if s.old_passed and not s.new_passed:
-            md.append(f"| {_md(s.label)} | (verdict) | pass | fail | - | ❌ regressed |")
-    return "\n".join(md) + "\n\n"
-
-
-def junit_properties(s: ScenarioChange | None) -> dict[str, str]:
-    """The JUnit properties of one scenario's comparison (none without a baseline)."""
-    if s is None:
-        return {}
-    props = {"baseline_status": s.status, "baseline_regressed": str(s.regressed).lower()}
-    for k in s.criteria:
-        props[f"baseline_margin_normalised_{k.name}"] = _num(k.old)
-        props[f"margin_change_{k.name}"] = _num(k.change)
-    return props
+    out += [f"  REGRESSED {s.label}: {why}" for s in c.scenarios for why in s.regressions]
+    return [*out, c.headline()]

@@ -4,7 +4,8 @@ they name; light enough for the command line's error path, which imports it firs
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Mapping
+import sys
+from collections.abc import Iterable
 from pathlib import Path
 
 from dpctl.errors import Problem
@@ -32,35 +33,39 @@ def _esc_prop(s: str) -> str:
 def workflow_command(kind: str, message: str, file: str | None = None, line: int | None = None,
                      col: int | None = None, title: str | None = None) -> str:
     """`::error file=...,line=...,col=...,title=...::message` (values escaped)."""
-    props = []
-    if file is not None:
-        props.append(f"file={_esc_prop(relpath(file))}")
-    if line is not None:
-        props.append(f"line={line}")
-    if col is not None:
-        props.append(f"col={col}")
-    if title is not None:
-        props.append(f"title={_esc_prop(title)}")
-    return f"::{kind} {','.join(props)}::{_esc_data(message)}" if props else \
-        f"::{kind}::{_esc_data(message)}"
+    props = [f"{k}={v}" for k, v in (
+        ("file", None if file is None else _esc_prop(relpath(file))), ("line", line),
+        ("col", col), ("title", None if title is None else _esc_prop(title))) if v is not None]
+    return f"::{kind}{' ' + ','.join(props) if props else ''}::{_esc_data(message)}"
 
 
 def problem_annotations(problems: Iterable[Problem]) -> list[str]:
-    """::error lines for input problems; only a problem in a file names it (and its line only
-    when it has one): a command-line problem is an annotation of the run, not of a file. The
-    message is the whole ``error:`` line (``file:line:col: field: message``): under GitHub
-    Actions it is printed instead of that line, and the job's log shows its message."""
+    """::error lines for input problems, printed instead of their ``error:`` lines (the same
+    text): one names a file (and a line, if it has one) only when the problem is in a file."""
     out = []
     for p in problems:
-        if p.file is None:
-            out.append(workflow_command("error", str(p), title="dpctl: invalid usage"))
-            continue
         line, col = (p.line, p.col) if p.positioned else (None, None)
-        out.append(workflow_command("error", str(p), p.file, line, col,
-                                    title="dpctl: invalid input"))
+        title = "dpctl: invalid usage" if p.file is None else "dpctl: invalid input"
+        out.append(workflow_command("error", str(p), p.file, line, col, title=title))
     return out
 
 
-def on_github(env: Mapping[str, str] | None = None) -> bool:
-    env = os.environ if env is None else env
-    return env.get("GITHUB_ACTIONS", "").lower() == "true"
+def on_github() -> bool:
+    return os.environ.get("GITHUB_ACTIONS", "").lower() == "true"
+
+
+def md_cell(s: object) -> str:
+    """Text for a cell of a Markdown table (no ``|``, no line break)."""
+    return str(s).replace("|", "\\|").replace("\n", " ")
+
+
+def append_step_summary(markdown: str) -> None:
+    """Append to the file GITHUB_STEP_SUMMARY names, if any (GitHub's runner owns it: append
+    only); a failure is a warning on stderr, since a verdict must not depend on it."""
+    target = os.environ.get("GITHUB_STEP_SUMMARY")
+    try:
+        if target:
+            with open(target, "a", encoding="utf-8") as fh:
+                fh.write(markdown)
+    except OSError as exc:
+        print(f"warning: cannot append to GITHUB_STEP_SUMMARY: {exc}", file=sys.stderr)

@@ -19,22 +19,10 @@ from dpctl.errors import EXIT_INTERRUPTED, Problem
 STATE: dict[str, Any] = {"debug": False}
 
 #: signals that end a command like SIGTERM does: temporaries removed, exit 128 + signal number
-TERMINATING = ("SIGTERM", "SIGHUP", "SIGQUIT")
-
-
-def debugging() -> bool:
-    """Whether --debug was given (the commands print tracebacks then)."""
-    return bool(STATE["debug"])
-
-
-def signal_exit_codes() -> set[int]:
-    """The exit codes a terminating signal gives (128 + its number), and Ctrl-C's (130)."""
-    sigs = [getattr(signal, name) for name in TERMINATING if hasattr(signal, name)]
-    return {EXIT_INTERRUPTED, *(128 + sig for sig in sigs)}
-
-
-#: the metavar of a boolean flag: it takes no value, so the help shows none
-FLAG = ""
+TERMINATING = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT")
+                    if hasattr(signal, n))
+#: the exit codes of a terminating signal, and Ctrl-C's (130)
+SIGNAL_EXIT_CODES = {EXIT_INTERRUPTED, *(128 + sig for sig in TERMINATING)}
 
 _VERDICT = re.compile(r"^(\s*)(PASS|FAIL|ERROR)\b")
 _COLOURS = {"PASS": "green", "FAIL": "red", "ERROR": "red"}
@@ -70,43 +58,41 @@ def quiet_stream(stream: Any) -> None:
         pass
 
 
-def echo(line: str) -> None:
-    """Print one line of results to stdout (verdict words coloured on a terminal); a closed
-    pipe (`dpctl run ... | head -1`) ends the printing quietly, the command goes on and still
-    writes its files."""
+def flush(*streams: Any) -> None:
+    """Flush each stream; a closed pipe (or stream) is ended quietly."""
+    for stream in streams:
+        try:
+            stream.flush()
+        except (BrokenPipeError, ValueError):
+            quiet_stream(stream)
+
+
+def echo(*lines: str, to_err: bool = False) -> None:
+    """Print lines to stdout or stderr (verdict words coloured on a terminal); a closed pipe
+    (`dpctl run ... | head -1`) ends the printing quietly, the command goes on."""
+    stream = sys.stderr if to_err else sys.stdout
     try:
-        typer.echo(paint(line, sys.stdout))
+        for line in lines:
+            typer.echo(paint(line, stream), err=to_err)
     except BrokenPipeError:
-        quiet_stream(sys.stdout)
+        quiet_stream(stream)
 
 
 def err(msg: str) -> None:
     """Print a line to stderr (a closed pipe is ignored)."""
-    try:
-        typer.echo(msg, err=True)
-    except BrokenPipeError:
-        quiet_stream(sys.stderr)
-
-
-def err_problem(text: str) -> None:
-    """Print `error: text` to stderr (`error:` in red on a terminal)."""
-    label = "error:"
-    if use_colour(sys.stderr):
-        label = typer.style(label, fg="red", bold=True)
-    err(f"{label} {text}")
+    echo(msg, to_err=True)
 
 
 def report_problems(problems: Iterable[Problem], hint: str | None = None) -> None:
-    """Each problem once: an ``error: ...`` line on stderr, or under GitHub Actions
-    (GITHUB_ACTIONS=true) its ``::error`` workflow command on stdout instead, which the job's
-    log shows as the same line (in red, with the same text) and the run's annotations list at
-    the file's line. `hint` (e.g. ``try 'dpctl run --help'``) goes to stderr."""
+    """Each problem once: an ``error: ...`` line on stderr, or under GitHub Actions its
+    ``::error`` workflow command on stdout (shown as the same line, and annotated at the
+    file's line). `hint` (e.g. ``try 'dpctl run --help'``) goes to stderr."""
     problems = list(problems)
     if github.on_github():
-        for line in github.problem_annotations(problems):
-            echo(line)
+        echo(*github.problem_annotations(problems))
     else:
+        label = typer.style("error:", fg="red", bold=True) if use_colour(sys.stderr) else "error:"
         for p in problems:
-            err_problem(str(p))
+            err(f"{label} {p}")
     if hint:
         err(hint)
