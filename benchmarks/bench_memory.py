@@ -12,7 +12,8 @@ that only imports dpctl's CLI, and that of a child that only simulates the scena
 run's peak above it is what writing the log adds).
 
 Then the write time of an ordinary fig7 log (40 s at 100 Hz), `dpctl.log.writer.write_log`
-in this process, the median of `--repeats`, against the simulation of the same run as yardstick.
+in this process (CPU time, the median of `--repeats`), against the simulation of the same run
+as yardstick.
 """
 
 from __future__ import annotations
@@ -59,7 +60,8 @@ def long_scenario(folder: Path, duration_s: float, rate_hz: float) -> Path:
 
 
 def write_time(repeats: int) -> tuple[float, float]:
-    """Median write_log time of fig7 (40 s at 100 Hz) and median simulate time, in s."""
+    """Median write_log CPU time of fig7 (40 s at 100 Hz) and median simulate CPU time, in s
+    (CPU rather than wall time: less sensitive to a loaded machine)."""
     import dpctl
     from dpctl.log.writer import write_log
 
@@ -69,12 +71,12 @@ def write_time(repeats: int) -> tuple[float, float]:
     writes, sims = [], []
     with tempfile.TemporaryDirectory() as d:
         for k in range(repeats):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             dpctl.simulate(s)
-            sims.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
+            sims.append(time.process_time() - t0)
+            t0 = time.process_time()
             write_log(Path(d) / f"fig7-{k}.mcap", traj, verdict)
-            writes.append(time.perf_counter() - t0)
+            writes.append(time.process_time() - t0)
     return statistics.median(writes), statistics.median(sims)
 
 
@@ -109,7 +111,7 @@ def main() -> None:
             print(f"  {what:28s} peak RSS {peak:7.0f} MB ({peak / TARGET_MB:.2f}x the target, "
                   f"{verdict}), wall {wall:6.1f} s, CPU {cpu:6.1f} s")
     w, sim = write_time(args.repeats)
-    print(f"fig7 (40 s at 100 Hz): write_log median {w * 1e3:.1f} ms, simulate median "
+    print(f"fig7 (40 s at 100 Hz): write_log CPU median {w * 1e3:.1f} ms, simulate CPU median "
           f"{sim * 1e3:.1f} ms ({w / sim:.2f}x the simulation)")
 
 
