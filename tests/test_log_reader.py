@@ -430,3 +430,23 @@ def test_many_topics_are_listed_briefly(tmp_path: Path, capsys) -> None:
     line = report_error(bad, capsys, tmp_path)
     assert "not a dpctl log" in line and "/topic/00009" in line and "49990 more" in line
     assert "/topic/00010" not in line and len(line) < 1000
+
+
+def test_a_zstd_frame_claiming_more_than_its_chunk_is_refused_before_it_is_decompressed(
+        tmp_path: Path, capsys) -> None:
+    """zstd allocates the size a frame's header claims, whatever the chunk says: a 6 KB frame of
+    200 MB inside a chunk that claims 100 bytes is refused before it is decompressed."""
+    import zstandard
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Chunk, DataEnd, Footer, Header
+
+    frame = zstandard.compress(b"\0" * (200 * 2**20))
+    assert len(frame) < 10_000 and zstandard.frame_content_size(frame) == 200 * 2**20
+    rb = RecordBuilder()
+    chunk = Chunk(compression="zstd", data=frame, message_end_time=0, message_start_time=0,
+                  uncompressed_crc=0, uncompressed_size=100)
+    for rec in (Header("dpctl", "test"), chunk, DataEnd(0), Footer(0, 0, 0)):
+        rec.write(rb)
+    bad = tmp_path / "frame.mcap"
+    bad.write_bytes(MAGIC + rb.end() + MAGIC)
+    assert "a chunk decompresses to the wrong size" in report_error(bad, capsys, tmp_path)
