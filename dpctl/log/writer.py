@@ -57,47 +57,21 @@ _STATE_JSON = "{" + ", ".join(f'"{f}": %s' for f in STATE_FIELDS) + "}"
 
 
 def state_messages(samples: Any) -> list[bytes]:
-    """The /dpctl/state JSON of every sample row.
+    """The /dpctl/state JSON of every sample row (a block of rows at a time, by the writer).
 
-    Finite rows are rendered all at once: one `%` over a template repeated per row, split into
-    messages. Each column is turned into text once (`_column_text`: repr of a finite float is
-    valid JSON and round-trips exactly); a non-finite value becomes null, through json.dumps,
-    row by row.
+    Finite rows are rendered at once: one `%` over a template repeated per row (str of a
+    finite float is its repr: valid JSON that round-trips exactly), split into messages; a
+    non-finite value becomes null, through json.dumps, row by row.
     """
     import numpy as np
 
     if len(samples) == 0:
         return []
     if np.isfinite(samples).all():
-        texts: dict[bytes, list[str]] = {}
-        columns = []
-        for j in range(samples.shape[1]):
-            col = np.ascontiguousarray(samples[:, j])
-            key = col.tobytes()
-            if key not in texts:
-                texts[key] = _column_text(col)
-            columns.append(texts[key])
-        values = [v for row in zip(*columns, strict=True) for v in row]
-        text = ((_STATE_JSON + "\n") * len(samples)) % tuple(values)
+        text = ((_STATE_JSON + "\n") * len(samples)) % tuple(samples.ravel().tolist())
         return text.encode().split(b"\n")[:-1]
     return [json.dumps({f: _clean(float(v)) for f, v in zip(STATE_FIELDS, row, strict=True)}
                        ).encode() for row in samples]
-
-
-def _column_text(col: Any) -> list[str]:
-    """repr of every value of a finite column; a column of few distinct values (a mode, a
-    constant current) is rendered once per distinct value. Columns that repeat another one (a
-    noiseless measurement, an unsaturated command) are rendered once by the caller."""
-    import numpy as np
-
-    first = col[0]
-    if (col == first).all():
-        return [repr(float(first))] * len(col)
-    distinct, where = np.unique(col, return_inverse=True)
-    if len(distinct) * 8 < len(col):
-        names = [repr(v) for v in distinct.tolist()]
-        return [names[i] for i in where.tolist()]
-    return [repr(v) for v in col.tolist()]
 
 
 def _clean(v: Any) -> Any:
