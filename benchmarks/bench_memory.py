@@ -50,6 +50,35 @@ def child(args: list[str]) -> tuple[int, float, float, float]:
     return proc.returncode, usage.ru_maxrss / 1024, wall, cpu  # ru_maxrss: KiB on Linux
 
 
+#: a child that simulates, then writes the log while a thread samples its RSS: what writing
+#: adds above the trajectory it was given (the kernel's transient peak is over by then)
+WRITER_PROBE = """
+import sys, threading, time, dpctl
+from dpctl.log.writer import write_log
+def rss():
+    with open("/proc/self/status") as fh:
+        return next(int(l.split()[1]) for l in fh if l.startswith("VmRSS")) / 1024
+s = dpctl.load_scenario(sys.argv[1]); traj = dpctl.simulate(s); v = dpctl.evaluate(s, traj.metrics)
+before, peak, done = rss(), [0.0], []
+def watch():
+    while not done:
+        peak[0] = max(peak[0], rss()); time.sleep(0.02)
+th = threading.Thread(target=watch); th.start()
+t0 = time.process_time(); write_log(sys.argv[2], traj, v); cpu = time.process_time() - t0
+done.append(1); th.join()
+print(f"{before:.0f} {max(peak[0], rss()):.0f} {cpu:.1f}")
+"""
+
+
+def writer_increment(scen: Path, log: Path) -> tuple[float, float, float]:
+    """RSS before write_log and its peak during it (MB, sampled every 20 ms), and its CPU time
+    (s), in a child that has just simulated `scen`."""
+    out = subprocess.run([sys.executable, "-c", WRITER_PROBE, str(scen), str(log)], check=True,
+                         capture_output=True, text=True).stdout.split()
+    before, peak, cpu = (float(v) for v in out)
+    return before, peak, cpu
+
+
 def long_scenario(folder: Path, duration_s: float, rate_hz: float) -> Path:
     doc = yaml.safe_load(FIG7.read_text())
     doc["name"] = "fig7-long"
@@ -106,6 +135,9 @@ def main() -> None:
                 ["report", str(log), "--format", fmt, "--out", str(folder / f"report-{fmt}"),
                  "-q"])[1:]))
         print(f"  log: {log.stat().st_size / 1e6:.0f} MB")
+        before, peak, cpu = writer_increment(scen, folder / "probe.mcap")
+        print(f"  write_log alone, after simulate: RSS {before:.0f} MB before, {peak:.0f} MB at "
+              f"its peak (+{peak - before:.0f} MB), CPU {cpu:.1f} s")
         for what, peak, wall, cpu in rows:
             verdict = "ok" if peak < TARGET_MB else "OVER"
             print(f"  {what:28s} peak RSS {peak:7.0f} MB ({peak / TARGET_MB:.2f}x the target, "
