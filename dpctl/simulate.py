@@ -72,8 +72,15 @@ def simulate_inputs(
     """
     run_inputs, out = run_buffers(inputs, log_every, event_capacity)
     n_samples, n_events = kernel_module().simulate_one(*run_inputs.arguments(), *out)
-    return Trajectory(scenario, out.samples[:n_samples].copy(), out.events[:n_events].copy(),
+    return Trajectory(scenario, _trimmed(out.samples, n_samples), out.events[:n_events].copy(),
                       out.metrics, metrics_from_vector(out.metrics))
+
+
+def _trimmed(buffer: np.ndarray, rows: int) -> np.ndarray:
+    """The first `rows` rows of a kernel buffer: a view when they are most of it (a full-rate
+    log's samples would otherwise be held twice at the peak), else a copy, which frees the
+    rest."""
+    return buffer[:rows] if 2 * rows >= len(buffer) else buffer[:rows].copy()
 
 
 class OutputBuffers(NamedTuple):
