@@ -293,11 +293,6 @@ _BRANCH_TAGS = {"str", "int", "float", "bool", "none", "list", "dict", "tuple", 
                 "nullable", "union", "tagged-union", "model", "default"}
 
 
-def _clean_loc(loc: Iterable[Any]) -> Loc:
-    """Drop pydantic's union-branch tags (e.g. 'function-after[...]') from an error location."""
-    return tuple(p for p in loc if isinstance(p, int) or "[" not in str(p))
-
-
 def _yaml_loc(raw: Iterable[Any], smap: SourceMap, prefix: Loc,
               model: type[BaseModel]) -> tuple[Loc, bool]:
     """The error location as a path into the YAML document, and whether a union tag was

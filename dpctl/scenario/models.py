@@ -127,7 +127,7 @@ def _run_rules(cls: type[BaseModel], view: Any) -> list[tuple[Loc, str]]:
     return out
 
 
-def _clean_loc(loc: Iterable[Any]) -> Loc:
+def clean_loc(loc: Iterable[Any]) -> Loc:
     """Drop pydantic's union-branch tags (e.g. 'function-after[...]') from an error location."""
     return tuple(p for p in loc if isinstance(p, int) or "[" not in str(p))
 
@@ -162,7 +162,7 @@ class Strict(BaseModel):
             if not isinstance(data, dict) or not _rules(cls):
                 raise
             errors = exc.errors(include_url=False)
-            bad = {_clean_loc(e["loc"]) for e in errors}
+            bad = {clean_loc(e["loc"]) for e in errors}
             extra = _run_rules(cls, RawView(cls, data, bad))
             if not extra:
                 raise

@@ -1,22 +1,8 @@
-"""JSON Schema export of the file formats and log messages (the files under `schemas/`).
-
-Pydantic's export is made into a schema that editors (yaml-language-server) and validators
-(check-jsonschema, jsonschema) apply the way `dpctl validate` does, in one place here rather
-than field by field in the models:
-
-- every limit in a standard keyword (``minimum``, ``exclusiveMinimum``, ``maximum``,
-  ``exclusiveMaximum``; pydantic's own ``gt``/``ge``/``lt``/``le`` are renamed if any remain);
-- the paper's gain constraints (k3 > 1, the other gains > 0, unless
-  ``controller.allow_gain_violations: true``) as an ``if``/``then`` on the controller;
-- human titles (``dt_s`` -> "RK4 step (s)", from the description and the unit suffix),
-  descriptions that name the unit, and ``examples`` (the default, or the value in `EXAMPLE`);
-- no ``$id``: the files are referenced by relative path, e.g. the first line of a scenario
-  file ``# yaml-language-server: $schema=../../schemas/scenario.schema.json``.
-
-Not expressible in JSON Schema, and so checked only by `dpctl validate`: rules between fields
-(``dt_s`` < ``duration_s``, the inertia block positive definite, one of eps_m / r_eps_m, ...),
-finite numbers (YAML's ``.inf``/``.nan``), and percentages written as text in exponent
-form (``'-1e1 %'``).
+"""JSON Schema export of the file formats (the files under `schemas/`), made standard in one
+place so that editors and validators apply it as `dpctl validate` does: standard limit keywords,
+the paper's gain constraints as ``if``/``else``, human titles, unit-bearing descriptions and
+examples, no ``$id`` (files are referenced by relative path). Rules between fields, finite
+numbers and exponent-form percentages are checked by `dpctl validate` only.
 """
 
 from __future__ import annotations
@@ -26,7 +12,7 @@ import re
 from collections.abc import Iterator
 from typing import Any
 
-from dpctl.scenario.models import Scenario
+from dpctl.scenario.models import Scenario, first_model
 from dpctl.units import UNIT_SUFFIXES
 from dpctl.units import unit_from_name as _unit
 
@@ -90,12 +76,7 @@ def _tail_unit(description: str) -> str | None:
 
 def field_doc(path: str) -> tuple[str | None, str | None]:
     """The unit and description of a scenario field by its dotted path
-    (``initial.x`` -> ``('m', 'initial x position, m')``); (None, None) for a path that names
-    no field of `Scenario` (an element of a list, a key of a free mapping)."""
-    import typing
-
-    from pydantic import BaseModel
-
+    (``initial.x`` -> ``('m', 'initial x position, m')``); (None, None) for no field."""
     model: Any = Scenario
     info = None
     for part in path.split("."):
@@ -103,9 +84,7 @@ def field_doc(path: str) -> tuple[str | None, str | None]:
         if fields is None or part not in fields:
             return None, None
         info = fields[part]
-        nested = [t for t in (info.annotation, *typing.get_args(info.annotation))
-                  if isinstance(t, type) and issubclass(t, BaseModel)]
-        model = nested[0] if nested else None
+        model = first_model(info.annotation)
     if info is None:
         return None, None
     desc = info.description
@@ -133,12 +112,8 @@ def _head(description: str) -> str:
 
 
 def title_of(name: str, description: str | None) -> str:
-    """A human title: the description's first clause, capitalised, with the unit.
-
-    ``dt_s`` + 'RK4 step, s' -> 'RK4 step (s)'; ``m11`` + 'surge inertia incl. added mass, kg'
-    -> 'Surge inertia incl. added mass (kg)'; else the name in words (``knows_current`` ->
-    'Knows current').
-    """
+    """A human title: the description's first clause, capitalised, with the unit
+    (``dt_s`` + 'RK4 step, s' -> 'RK4 step (s)'), else the name in words ('Knows current')."""
     unit = _unit(name) or (_tail_unit(description) if description else None)
     words = _head(description) if description else ""
     if words:

@@ -1,11 +1,6 @@
-"""Imported once per worker process (or by the forkserver, before it forks workers): loads the
-kernel (the native module the parent built, or numba's JIT from its cache), so that no chunk
-pays for it.
-
-In a process's main thread (the forkserver, a pool worker) Ctrl-C is ignored first: it reaches
-the whole process group, and the sweep's parent stops the pool itself. A forkserver interrupted
-while it loads the kernel would print a traceback, and the workers it forks keep its handler.
-"""
+"""Imported once per worker (or by the forkserver): loads the kernel so that no chunk pays for
+it. In the main thread Ctrl-C is ignored first: it reaches the whole process group and the
+parent stops the pool itself (the forkserver's workers keep its handler)."""
 
 from __future__ import annotations
 

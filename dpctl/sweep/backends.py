@@ -1,10 +1,6 @@
 """Where a sweep's chunks run: inline, a local process pool (forkserver, kernel preloaded), or
-Dask. Each backend takes its tasks from an iterator as it has room for them (a few per worker in
-flight, so that memory does not grow with the sweep) and yields results as chunks finish.
-
-A task is a `ChunkTask` (rows already built and validated, for sweeps expanded at load time) or
-a `RowsTask` (the rows' values only: the worker builds and validates them, for large sweeps).
-"""
+Dask. Each backend takes tasks (`ChunkTask`: built rows; `RowsTask`: values the worker builds
+rows from) as it has room (a few per worker in flight) and yields results as chunks finish."""
 
 from __future__ import annotations
 
@@ -65,9 +61,7 @@ def run_task(task: Task, layout: AxisLayout | None = None) -> Result:
                 invalid.append((task.start + j, row))
         if invalid:
             return InvalidRows(task.chunk, invalid)
-        task = ChunkTask(task.chunk, [r.index for r in rows], [r.scenario_id for r in rows],
-                         [r.values for r in rows], [r.scenario for r in rows],
-                         [r.scenario_json for r in rows], task.log_failures)
+        task = ChunkTask.of_rows(task.chunk, rows, task.log_failures)
     return run_chunk(task, layout)
 
 
@@ -210,14 +204,10 @@ def run_pool(tasks: Iterable[Task], layout: AxisLayout, workers: int
 def _sigint_deferred() -> Iterator[None]:
     """Ctrl-C held back while a worker process starts or the pool stops, raised on exit.
 
-    Interrupted while it waits for the forkserver, the parent would exit without knowing the
-    worker's pid: the worker then starts with its pool's semaphores already removed and prints
-    a traceback, and the resource tracker warns of leaked semaphores. Python runs signal
-    handlers in the main thread only, so a handler that just takes note holds the interrupt
-    back whichever thread the signal reached. SIGINT is blocked in this thread too, as the
-    standard library does when it starts its resource tracker: a process started here (the
-    forkserver, a spawned worker) inherits the mask, so a terminal's Ctrl-C, which reaches the
-    whole process group, cannot interrupt its interpreter's start-up either.
+    Interrupted while it waits for the forkserver, the parent would lose the worker's pid (a
+    traceback, leaked semaphores). A noting handler holds the interrupt back; SIGINT is also
+    blocked in this thread, as the standard library does for its resource tracker, so the
+    processes started here inherit the mask and their start-up cannot be interrupted either.
     """
     import signal
 
@@ -243,9 +233,8 @@ MAX_SCHEDULER_FILE_BYTES = 1 << 20
 
 
 def scheduler_file_address(path: str) -> str:
-    """The scheduler address a Dask scheduler file holds, checked before any connection: the
-    file exists, is JSON and holds ``{"address": "tcp://..."}`` (InputError otherwise; the
-    file's content is not echoed)."""
+    """The address in a Dask scheduler file (``{"address": "tcp://..."}``), checked before any
+    connection; InputError, without echoing the content, otherwise."""
     import json
     from pathlib import Path
 
@@ -273,8 +262,8 @@ def scheduler_file_address(path: str) -> str:
 
 
 def _connect(make: Callable[[], Any], deadline_s: float) -> Any:
-    """`make()` (a Client) in a thread, given up after `deadline_s`: a server that accepts the
-    connection and then says nothing would otherwise hold Dask's handshake without end."""
+    """`make()` in a thread, given up after `deadline_s` (a silent server holds Dask's
+    handshake without end)."""
     box: dict[str, Any] = {}
 
     def target() -> None:
@@ -294,12 +283,8 @@ def _connect(make: Callable[[], Any], deadline_s: float) -> Any:
 
 
 def dask_client(address: str | None, scheduler_file: str | None, workers: int) -> tuple[Any, Any]:
-    """A distributed Client (and the LocalCluster it started, if no address was given).
-
-    The scheduler must answer within DPCTL_DASK_TIMEOUT (20 s): anything else at the address
-    (nothing listening, a server that is not a Dask scheduler, one that says nothing) is an
-    InputError naming the address, before anything is written.
-    """
+    """A distributed Client and the LocalCluster it started (None for an address); a scheduler
+    that does not answer within DPCTL_DASK_TIMEOUT is an InputError naming the address."""
     try:
         import distributed
     except ImportError:
@@ -342,11 +327,8 @@ def _warm_dask_worker() -> None:
 
 def run_dask(tasks: Iterable[Task], layout: AxisLayout, client: Any, tag: str
              ) -> Iterator[Result]:
-    """Chunks as Dask tasks (the kernel must be importable on the workers: install dpctl).
-
-    Every worker loads the kernel before the first chunk (as the process pool's do), and at
-    most IN_FLIGHT_PER_WORKER chunks per worker thread are submitted at a time.
-    """
+    """Chunks as Dask tasks (dpctl installed on the workers, the kernel loaded first), at most
+    IN_FLIGHT_PER_WORKER per worker thread at a time."""
     import distributed
 
     with contextlib.suppress(Exception):

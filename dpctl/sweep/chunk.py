@@ -32,6 +32,13 @@ class ChunkTask:
     scenario_jsons: list[str]
     log_failures: bool = False
 
+    @classmethod
+    def of_rows(cls, chunk: int, rows: list[Any], log_failures: bool) -> ChunkTask:
+        """The task of built rows (`dpctl.sweep.models.Row`)."""
+        return cls(chunk, [r.index for r in rows], [r.scenario_id for r in rows],
+                   [r.values for r in rows], [r.scenario for r in rows],
+                   [r.scenario_json for r in rows], log_failures)
+
 
 @dataclass
 class ChunkResult:
@@ -44,8 +51,7 @@ class ChunkResult:
 
 
 def criterion_columns(verdict: Any) -> dict[str, Any]:
-    """`pass_<criterion>` and `margin_<criterion>` (own unit) of every criterion in
-    `dpctl.criteria.CRITERIA` (None where the scenario does not check it), and `margin`."""
+    """`pass_<c>` and `margin_<c>` of every criterion (None where unchecked), and `margin`."""
     by_name = {c.name: c for c in verdict.criteria}
     out: dict[str, Any] = {}
     for name in CRITERIA:
@@ -59,8 +65,7 @@ def criterion_columns(verdict: Any) -> dict[str, Any]:
 def row_record(index: int, sid: str, values: dict[str, Any], scenario: Scenario,
                mvec: Any, scenario_json: str, layout: AxisLayout | None = None
                ) -> dict[str, Any]:
-    """One results row: what `dpctl run` computes for this scenario, flattened (columns:
-    `dpctl.sweep.store.table_schema`)."""
+    """One results row (`dpctl.sweep.store.table_schema`): what `dpctl run` computes."""
     from dpctl.simulate import metrics_from_vector
     from dpctl.verdict import evaluate
 

@@ -1,13 +1,7 @@
-"""Column names of the sweep table (results.parquet): one scalar column per varied leaf.
-
-Convention: a dotted scenario path becomes a column name with ``__`` for each dot, so that
-every name is a Python identifier that ``df.query(...)``, ``df.<name>`` and polars'
-``pl.col(...)`` take without quoting: ``current.direction_deg`` -> ``current__direction_deg``.
-A mapping axis (``initial: {values: [{x: 1, y: 2}, ...]}``) becomes one column per leaf
-(``initial__x``, ``initial__y``, ...), each holding the row's effective value (the base's,
-where a value of the axis leaves that leaf out). An axis whose values are lists, or mix kinds,
-stays one column of JSON text (listed as ``json_axes`` in the table's metadata).
-"""
+"""Column names of results.parquet: ``current.direction_deg`` -> ``current__direction_deg`` (a
+Python identifier for ``df.query``, polars' ``pl.col``); a mapping axis gets one column per leaf
+(``initial__x``, holding the effective value); list-valued or mixed axes one JSON text column
+(``json_axes`` in the table's metadata)."""
 
 from __future__ import annotations
 
@@ -55,21 +49,8 @@ def lookup(data: Any, path: str) -> Any:
 def axis_cells(values: Mapping[str, Any], layout: Mapping[str, list[str]],
                json_axes: Iterable[str], scenario_data: Callable[[], Any] | None = None
                ) -> dict[str, Any]:
-    """A row's axis columns.
-
-    Parameters
-    ----------
-    values : mapping
-        Axis path -> the row's value.
-    layout : mapping
-        Axis path -> its leaf paths (a mapping axis; `axis_layout`), or [] (a scalar axis).
-    json_axes : iterable of str
-        Axes stored as JSON text.
-    scenario_data : callable, optional
-        Returns the row's full scenario as nested mappings (``model_dump()``; called only if
-        needed): where a leaf of a mapping axis is left out of the row's value, the effective
-        value is read from it.
-    """
+    """A row's axis columns from its axis values; `layout` gives a mapping axis's leaves, and
+    `scenario_data()` (called only if needed) the full scenario for a leaf a value left out."""
     js = set(json_axes)
     out: dict[str, Any] = {}
     full: list[Any] = []
@@ -97,8 +78,7 @@ def axis_columns(axis: str, meta: Mapping[str, Any]) -> list[str]:
 
 
 def record_axis_value(rec: Mapping[str, Any], axis: str, meta: Mapping[str, Any]) -> Any:
-    """The value of an axis in a table row (a dict of columns): the scalar, or for a mapping
-    axis the mapping of its leaves (``{"x": -1.0, "y": -0.5}``)."""
+    """An axis's value in a table row: the scalar, or a mapping axis's leaves as a dict."""
     cols = axis_columns(axis, meta)
     prefix = column_name(axis) + SEP
     if cols == [column_name(axis)]:
@@ -114,15 +94,7 @@ def axis_label(value: Any) -> Any:
 
 
 class AxisLayout:
-    """How a sweep's axes map to columns (fixed for the sweep; workers receive it).
-
-    Attributes
-    ----------
-    leaves : dict
-        Mapping axis -> its leaf paths (scalar axes are absent).
-    json_axes : tuple of str
-        Axes stored as JSON text.
-    """
+    """How a sweep's axes map to columns: `leaves` of each mapping axis, `json_axes`."""
 
     def __init__(self, leaves: Mapping[str, list[str]] | None = None,
                  json_axes: Iterable[str] = ()):

@@ -9,6 +9,7 @@ from typing import Any
 
 from dpctl.errors import EXIT_FAIL, EXIT_PASS, InputError, Problem
 from dpctl.paths import required_out
+from dpctl.scenario.loader import excerpt
 
 
 def parse_rate(text: str | None) -> float | None:
@@ -22,13 +23,8 @@ def parse_rate(text: str | None) -> float | None:
         v = math.nan
     if not 0 <= v <= 1:
         raise InputError([Problem.usage("--require-pass-rate", (
-            f"expects a fraction in [0, 1] or a percentage like 95% (got {_short(text)!r})"))])
+            f"expects a fraction in [0, 1] or a percentage like 95% (got {excerpt(text, 60)!r})"))])
     return v
-
-
-def _short(text: str, width: int = 60) -> str:
-    """A command-line value as an error quotes it: at most `width` characters."""
-    return text if len(text) <= width else text[:width - 3] + "..."
 
 
 def _qty(v: Any, unit: str, fmt: str = ".4g", missing: str = "n/a") -> str:
@@ -38,8 +34,7 @@ def _qty(v: Any, unit: str, fmt: str = ".4g", missing: str = "n/a") -> str:
 
 def worst_lines(recs: list[dict[str, Any]], axes: list[str], replay_dir: Path,
                 meta: dict[str, Any]) -> list[str]:
-    """The summary lines of the worst rows (`recs`: table rows; `meta`: the table's
-    ``dpctl.sweep`` metadata)."""
+    """The summary lines of the worst table rows (`meta`: the table's ``dpctl.sweep``)."""
     from dpctl.sweep.columns import axis_label, record_axis_value
     from dpctl.sweep.report import eps_text
 
@@ -74,7 +69,7 @@ def sweep_command(
         row = sweep.find(emit_scenario)
         if row is None:
             raise InputError([Problem.usage("--emit-scenario", (
-                f"names no row {_short(emit_scenario)!r} in sweep {sweep.name} "
+                f"names no row {excerpt(emit_scenario, 60)!r} in sweep {sweep.name} "
                 f"({len(sweep.rows)} rows: "
                 "give an index, a row name or a scenario_id)"))])
         rec = {"index": row.index, "scenario_id": row.scenario_id, **row.values}

@@ -1,18 +1,10 @@
 """Running a sweep: chunks of rows, one batch kernel call per chunk, in a process pool or on
 Dask, each finished chunk stored as its own Parquet file, so that a killed sweep resumes.
 
-Out dir layout::
-
-    OUT/sweep.json                 what was run: fingerprint, rows, chunk size, axes, version
-    OUT/sweep.yaml                 the sweep, self-contained (base inlined): rerun or resume it
-    OUT/chunks/chunk-000123.parquet  rows of chunk 123, written atomically when it finishes
-    OUT/results.parquet            every row, in index order (written at the end)
-    OUT/replay/<row name>.yaml     scenario files of the worst rows: `dpctl run` replays them
-    OUT/failures/<row name>.mcap   (--log-failures) a log of each failing row, and its .yaml
-
-The results do not depend on the backend, the number of workers or the chunk size: every row
-is computed by the same kernel call as `dpctl run` makes (`simulate_packed` is bit for bit
-`simulate`), and the table is assembled in row order.
+OUT holds sweep.json (fingerprint, rows, chunk size, axes, version), sweep.yaml (the sweep,
+self-contained), chunks/chunk-NNNNNN.parquet, results.parquet (every row in index order),
+replay/<row>.yaml (the worst rows) and, with --log-failures, failures/<row>.mcap and .yaml.
+The results do not depend on the backend, the workers or the chunk size.
 """
 
 from __future__ import annotations
@@ -47,7 +39,7 @@ from dpctl.sweep.backends import (
 )
 from dpctl.sweep.chunk import ChunkTask, failure_log_bytes
 from dpctl.sweep.columns import axis_columns
-from dpctl.sweep.models import Row, Sweep
+from dpctl.sweep.models import Sweep
 from dpctl.sweep.progress import Progress
 from dpctl.sweep.replay import WORST_COLUMNS, WorstRows, write_replays
 from dpctl.sweep.store import (
@@ -70,8 +62,7 @@ MAX_CHUNK_SIZE = 10_000
 
 
 def max_workers() -> int:
-    """The most --workers a sweep starts here: 4 per CPU (each worker is a process that holds
-    the kernel; more would only share the same cores, at ~100 MB each)."""
+    """The most --workers a sweep starts here: 4 per CPU (~100 MB each)."""
     return 4 * max(1, os.cpu_count() or 1)
 
 
@@ -114,13 +105,9 @@ def chunk_size_for(n_rows: int, workers: int) -> int:
 
 def make_tasks(sweep: Sweep, chunk_size: int, todo: Iterable[int], log_failures: bool,
                in_process: bool = False) -> Iterator[Task]:
-    """The tasks of the chunks in `todo`, made one at a time as a backend asks for them.
-
-    Chunks run in this process (`in_process`) take the rows validated at load time as they are
-    (`ChunkTask`). Chunks sent to worker processes travel as their rows' values (`RowsTask`)
-    and the worker makes and validates the rows: pickling 200 validated scenarios per chunk
-    from the parent held a 2-worker pool to about half its speed (`benchmarks/bench_sweep.py`).
-    """
+    """The tasks of the chunks in `todo`, made lazily: in this process the validated rows
+    (`ChunkTask`); for workers only the rows' values (`RowsTask`), since pickling validated
+    scenarios halved a 2-worker pool's speed (`benchmarks/bench_sweep.py`)."""
     from dpctl.sweep.expand import row_base
 
     rows = sweep.rows
@@ -129,10 +116,7 @@ def make_tasks(sweep: Sweep, chunk_size: int, todo: Iterable[int], log_failures:
     for k in todo:
         lo, hi = k * chunk_size, min(n, (k + 1) * chunk_size)
         if base is None:
-            part: list[Row] = list(rows[lo:hi])
-            yield ChunkTask(k, [r.index for r in part], [r.scenario_id for r in part],
-                            [r.values for r in part], [r.scenario for r in part],
-                            [r.scenario_json for r in part], log_failures)
+            yield ChunkTask.of_rows(k, list(rows[lo:hi]), log_failures)
         else:
             yield RowsTask(k, lo, [sweep.space.values(i) for i in range(lo, hi)], base,
                            sweep.name, n, log_failures)
@@ -162,12 +146,6 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
                 f"fingerprint {meta.get('fingerprint')}; this one: '{sweep.name}', "
                 f"{len(sweep.rows)} rows, {sweep.fingerprint}); choose another --out"))])
         return _resumed_chunk_size(meta_path, meta, len(sweep.rows))
-    from dpctl.paths import check_output_dir
-
-    unusable = check_output_dir(out, "--out")
-    if unusable:
-        raise InputError(unusable)
-    _refuse_foreign_folder(out)
     cs = chunk_size or chunk_size_for(len(sweep.rows), workers)
     import yaml
 
@@ -196,8 +174,8 @@ def _refuse_foreign_folder(out: Path) -> None:
 
 @contextlib.contextmanager
 def _locked_out(out: Path) -> Iterator[None]:
-    """Hold OUT's lock file for the whole sweep: a second sweep into OUT (resumed or not)
-    stops at once instead of mixing its rows into this one's table."""
+    """Check OUT and hold its lock file for the whole sweep: a second sweep into OUT stops at
+    once instead of mixing its rows into this one's table."""
     from dpctl.atomic import LockedError, exclusive_lock
     from dpctl.paths import check_output_dir
 
@@ -227,10 +205,8 @@ def _no_space(out: Path, exc: OSError) -> OutputError:
 
 
 def chunk_passes(path: Path, schema: Any, sweep: Sweep, lo: int, n_rows: int) -> int | None:
-    """How many rows of a finished chunk file passed, if the file is what this sweep computes
-    for rows lo .. lo + n_rows (its schema; the index of every row, and its name and
-    scenario_id when the rows are built; verdict columns that agree with each other); None if
-    it is not (it is then computed again)."""
+    """How many rows of a finished chunk file passed, or None when it is not what this sweep
+    computes for rows lo .. lo + n_rows (schema, indices, names and ids, consistent verdicts)."""
     import pyarrow.parquet as pq
 
     from dpctl.criteria import NAMES
@@ -264,8 +240,7 @@ def chunk_passes(path: Path, schema: Any, sweep: Sweep, lo: int, n_rows: int) ->
 
 
 def _resumed_chunk_size(meta_path: Path, meta: dict[str, Any], n_rows: int) -> int:
-    """The chunk size sweep.json records, checked: a whole number >= 1 agreeing with its
-    row and chunk counts (an edited sweep.json must not decide which results are kept)."""
+    """The chunk size sweep.json records, checked against its row and chunk counts."""
     cs: Any = meta.get("chunk_size")
     rows: Any = meta.get("rows")
     chunks: Any = meta.get("chunks")
@@ -291,11 +266,26 @@ def run_sweep(
     chunk_size: int | None = None, log_failures: bool = False, progress: bool = True,
     worst: int | None = None, client: Any = None, stream: Any = None,
 ) -> SweepOutcome:
-    """Run (or resume) a sweep into out_dir. See the module docstring for the layout.
+    """Run (or resume) a sweep into out_dir.
 
-    With ``backend="dask"`` and no `client`, the scheduler (`address`, `scheduler_file`, or a
-    new LocalCluster) is connected to before anything is written: a scheduler that cannot be
-    reached leaves `out_dir` untouched, so the same command with the right address works.
+    Parameters
+    ----------
+    sweep : Sweep
+        From `load_sweep`.
+    out_dir : str or Path
+        The sweep's folder (layout: the module docstring).
+    workers, chunk_size, worst : int, optional
+        Worker processes, rows per chunk, worst rows kept (default: the sweep's report.worst).
+    backend : str
+        local or dask; Dask connects to `client`, else `address`, `scheduler_file` or a new
+        LocalCluster, before anything is written.
+    resume, log_failures, progress : bool
+        Continue a sweep in out_dir; write a log of each failing row; print progress to
+        `stream`.
+
+    Returns
+    -------
+    SweepOutcome
     """
     out = Path(out_dir)
     n_workers = workers if workers is not None else default_workers()

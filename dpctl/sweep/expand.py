@@ -1,16 +1,9 @@
-"""Expansion of a sweep's axes into rows: (varied values, validated Scenario), on demand.
+"""Expansion of a sweep's axes into rows (varied values, validated Scenario), on demand.
 
-Order is part of the format, so that a row index always means the same scenario:
-- grid: the cartesian product in the order of `vary`, the first axis varying slowest;
-- zip: the i-th value of every axis;
-- random: row i draws each axis, in the order of `vary`, from numpy's
-  `default_rng([seed, i])`: a row depends on (seed, i) only, not on `samples`.
-
-Row i is a pure function of the sweep and i (`RowSpace.values`, `build_row`), so rows are made
-where and when they are needed: a sweep of up to `EAGER_ROWS` rows is expanded and validated
-whole at load time; a larger one validates a sample at load time (the first rows, and every value
-of every listed axis at least once) and each of its other rows as its chunk is prepared, so that
-its memory and start-up time do not grow with its row count.
+The order is part of the format: grid is the cartesian product in the order of `vary` (first
+axis slowest), zip the i-th value of every axis, random draws row i from
+`default_rng([seed, i])`. Row i is a pure function of the sweep and i, so a sweep of more than
+`EAGER_ROWS` validates a sample at load time and each other row as its chunk is prepared.
 """
 
 from __future__ import annotations
@@ -25,7 +18,7 @@ from typing import Any, overload
 from pydantic import ValidationError
 
 from dpctl.errors import InputError, Problem
-from dpctl.scenario.models import Scenario
+from dpctl.scenario.models import Scenario, clean_loc
 from dpctl.sweep.models import MAX_ROWS, Axis, Range, Row, Sweep
 
 Loc = tuple[Any, ...]
@@ -40,11 +33,8 @@ MAX_PROBLEMS = 20
 
 
 def range_values(r: Range) -> list[float | int]:
-    """start + k*step for k = 0.. while within stop (stop included when on the grid, to 1e-9).
-
-    Integer start and step give integers; other values are rounded to 12 significant digits,
-    so that 0.1-steps give 0.3, not 0.30000000000000004.
-    """
+    """start + k*step up to stop (to 1e-9): integers for integer start and step, else rounded
+    to 12 significant digits (0.3, not 0.30000000000000004)."""
     n = int(math.floor((r.stop - r.start) / r.step + 1e-9))
     if float(r.start).is_integer() and float(r.step).is_integer():
         return [int(r.start) + k * int(r.step) for k in range(n + 1)]
@@ -62,11 +52,7 @@ def axis_list(axis: Axis) -> list[Any] | None:
 
 @dataclass
 class RowSpace:
-    """Every row of a sweep without holding any: row i's values and where they come from.
-
-    The explicit values of each listed axis are computed once; a random row draws its values
-    from `default_rng([seed, i])` in the order of `vary` (one value per axis).
-    """
+    """Every row of a sweep without holding any: row i's values and where they come from."""
 
     combine: str
     axes: dict[str, Axis]
@@ -173,13 +159,6 @@ def _zip_length(sweep: Sweep, lists: dict[str, list[Any]]) -> int:
     return lengths[first]
 
 
-def combinations(sweep: Sweep) -> list[tuple[dict[str, Any], dict[str, Loc]]]:
-    """Every row's values and, per axis, where in the sweep file that value comes from."""
-    space = RowSpace.of(sweep)
-    check_size(sweep, space)
-    return [(space.values(i), space.locs(i)) for i in range(space.n)]
-
-
 def check_size(sweep: Sweep, space: RowSpace) -> None:
     """Refuse, at once, a sweep of more than MAX_ROWS rows, saying how many it has."""
     if space.n > MAX_ROWS:
@@ -188,11 +167,6 @@ def check_size(sweep: Sweep, space: RowSpace) -> None:
         raise InputError([Problem(sweep.smap.file, line, col, "sweep.vary",
                                   f"the {what} has {space.n:,} rows (limit {MAX_ROWS:,}); use "
                                   "fewer values or combine: random")])
-
-
-def _clean_loc(loc: Any) -> Loc:
-    """A pydantic error location without union-branch tags such as 'function-after[...]'."""
-    return tuple(p for p in loc if isinstance(p, int) or "[" not in str(p))
 
 
 def _copy(v: Any) -> Any:
@@ -213,11 +187,8 @@ def _merge(dst: dict[str, Any], src: dict[str, Any]) -> None:
 
 
 def apply_values(base: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
-    """The base scenario's data with each dotted path set (mappings are merged).
-
-    `base` is never changed: the mappings on each path are copied before they are written, and
-    the rest is shared with `base` (validation only reads its input).
-    """
+    """The base scenario's data with each dotted path set (mappings merged); `base` is never
+    changed (the mappings on each path are copied, the rest shared)."""
     data = dict(base)
     for path, value in values.items():
         parts = path.split(".")
@@ -239,8 +210,7 @@ def apply_values(base: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]
 _CANONICAL = json.JSONEncoder(sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
-def _dumps(d: Any) -> str:
-    return _CANONICAL.encode(d)
+_dumps = _CANONICAL.encode
 
 
 #: the top-level keys a scenario's id leaves out: they name it, they do not change what runs
@@ -248,19 +218,15 @@ _UNHASHED = ("name", "description")
 
 
 def _id_and_json(full: dict[str, Any]) -> tuple[str, str]:
-    """(id, canonical JSON) of a scenario's full data, each top-level value encoded once.
-
-    The id is the first 16 hex digits of the SHA-256 of the same sorted, compact JSON without
-    the unhashed keys; the JSON is `_dumps(full)`.
-    """
+    """(id, canonical JSON) of a scenario's data: the id is the first 16 hex digits of the
+    SHA-256 of the same JSON without `_UNHASHED`, each top-level value encoded once."""
     parts = {k: f"{_dumps(k)}:{_dumps(v)}" for k, v in sorted(full.items())}
     hashed = "{" + ",".join(v for k, v in parts.items() if k not in _UNHASHED) + "}"
     return hashlib.sha256(hashed.encode()).hexdigest()[:16], "{" + ",".join(parts.values()) + "}"
 
 
 def scenario_id(scenario: Scenario) -> str:
-    """Stable hash of what is simulated (name and description excluded): the first 16 hex
-    digits of the SHA-256 of its canonical JSON."""
+    """Stable hash of what is simulated (name and description excluded)."""
     return _id_and_json(scenario.model_dump(mode="json"))[0]
 
 
@@ -317,7 +283,7 @@ def build_row(base: dict[str, Any], sweep_name: str, n_rows: int, i: int,
     try:
         scen = Scenario.model_validate(data)
     except ValidationError as exc:
-        return [(_clean_loc(e["loc"]), e["msg"].removeprefix("Value error, "))
+        return [(clean_loc(e["loc"]), e["msg"].removeprefix("Value error, "))
                 for e in exc.errors(include_url=False)]
     return Row(i, values, scen, *_id_and_json(scen.model_dump(mode="json")))
 
@@ -398,9 +364,8 @@ def _validate(sweep: Sweep, indices: Sequence[int]) -> list[Row]:
 
 
 def fingerprint(sweep: Sweep, first: Row, last: Row) -> str:
-    """What identifies a sweep's rows, without making them: its name, row count, the definition
-    of its rows (base, axes, combination, seed, criteria) and the full scenarios of its first and
-    last rows (which carry every default of this dpctl version)."""
+    """What identifies a sweep's rows without making them: name, row count, definition and the
+    full scenarios of the first and last rows (every default of this dpctl version)."""
     spec = sweep.spec.model_dump(mode="json", exclude={"report", "description"})
     spec["base"] = sweep.base_data
     h = hashlib.sha256(b"dpctl-sweep-rows/2\0")
@@ -412,12 +377,8 @@ def fingerprint(sweep: Sweep, first: Row, last: Row) -> str:
 
 
 def expand(sweep: Sweep) -> None:
-    """Fill sweep.space, sweep.rows and sweep.fingerprint.
-
-    Up to EAGER_ROWS rows: every row is validated now. More: a sample is (see the module
-    docstring), the rest when its chunk is prepared. Invalid rows are positioned on the value
-    that caused them; identical errors of many rows are reported once, with a count.
-    """
+    """Fill sweep.space, sweep.rows and sweep.fingerprint, validating every row (up to
+    EAGER_ROWS) or a sample; invalid rows are positioned on the value that caused them."""
     space = RowSpace.of(sweep)
     sweep.space = space
     check_size(sweep, space)
@@ -437,5 +398,4 @@ def expand(sweep: Sweep) -> None:
 
 
 __all__ = ["EAGER_ROWS", "LazyRows", "RowSpace", "apply_values", "axis_list", "build_row",
-           "combinations", "expand", "range_values",
-           "row_base", "row_name", "row_problems", "scenario_id"]
+           "expand", "range_values", "row_base", "row_name", "row_problems", "scenario_id"]

@@ -30,23 +30,17 @@ def sweep_from_text(text: str, file: str = "<string>", base_dir: Path | None = N
         problems.sort(key=lambda p: (p.line, p.col))
         raise InputError(problems) from None
 
-    for i, axis in enumerate(spec.vary.values()):
-        path = list(spec.vary)[i]
+    for path, axis in spec.vary.items():
         if axis.distribution is not None and spec.combine != "random":
             problems.append(_problems_at(
                 smap, ("sweep", "vary", path, "distribution"), f"sweep.vary.{path}.distribution",
                 f"a distribution needs combine: random (this sweep combines by {spec.combine});"
                 " use values or range"))
-    for hm in spec.report.heatmaps or []:
-        for ax in (hm.x, hm.y):
-            if ax not in spec.vary:
-                problems.append(_problems_at(smap, ("sweep", "report", "heatmaps"),
-                                             "sweep.report.heatmaps",
-                                             f"'{ax}' is not an axis of this sweep"))
-    for ln in spec.report.lines or []:
-        if ln.axis not in spec.vary:
-            problems.append(_problems_at(smap, ("sweep", "report", "lines"), "sweep.report.lines",
-                                         f"'{ln.axis}' is not an axis of this sweep"))
+    used = [("heatmaps", ax) for hm in spec.report.heatmaps or [] for ax in (hm.x, hm.y)]
+    for key, ax in [*used, *(("lines", ln.axis) for ln in spec.report.lines or [])]:
+        if ax not in spec.vary:
+            problems.append(_problems_at(smap, ("sweep", "report", key), f"sweep.report.{key}",
+                                         f"'{ax}' is not an axis of this sweep"))
 
     bdata, base_file = resolve_base(spec.base, smap, file, base_dir, ("sweep", "base"),
                                     spec.name, problems)

@@ -1,12 +1,5 @@
-"""Sweep files: pydantic models, loading with positioned errors, JSON Schema.
-
-A sweep file is a YAML mapping with one top-level key, `sweep:`. It names a base scenario (a
-path relative to the sweep file, or an inline scenario mapping) and the axes to vary, each
-addressed by a dotted path into the scenario (`current.direction_deg`, `controller.gains.k1`,
-`initial`). `dpctl.sweep.load.load_sweep(path)` validates the file, expands every row and
-validates each generated scenario with the scenario models, so a sweep that loads runs; problems
-are reported all at once with file:line:col (see `dpctl.errors.InputError`).
-"""
+"""Sweep files (`sweep:` a base scenario, by path or inline, and axes addressed by dotted
+scenario paths): pydantic models, the loaded sweep, base resolution, JSON Schema."""
 
 from __future__ import annotations
 
@@ -31,8 +24,6 @@ from dpctl.scenario.models import Criteria, Scenario, first_model
 from dpctl.scenario.types import Finite
 
 #: metrics the robustness maps can show ("pass": the pass rate)
-MAP_METRICS = ("eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m", "switches",
-               "pass")
 MapMetric = Literal["eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m", "switches",
                     "pass"]
 #: paths a sweep may not vary (dpctl names each row itself)
@@ -204,8 +195,7 @@ class Row:
 
 @dataclass
 class Sweep:
-    """A validated sweep. `rows` is a list for sweeps of up to `expand.EAGER_ROWS` rows (every
-    row validated at load time), a lazy sequence for larger ones (rows made when asked for);
+    """A validated sweep: `rows` a list up to `expand.EAGER_ROWS` rows, else a lazy sequence;
     `space` computes any row's values without making it."""
 
     spec: SweepSpec
@@ -304,10 +294,7 @@ def resolve_base(
     loc: tuple[str, ...], default_name: str, problems: list[Problem],
 ) -> tuple[dict[str, Any] | None, str | None]:
     """The base scenario's data (a path relative to `file`, or an inline mapping at `loc`) and
-    its file, or None with the problems appended (positioned in the base file or at `loc`).
-
-    Shared by every file kind that names a base scenario (sweeps, falsification, envelopes).
-    """
+    its file, or None with the positioned problems appended (every file kind with a base)."""
     field_path = ".".join(loc)
     if isinstance(base, str):
         root = base_dir if base_dir is not None else Path(file).parent

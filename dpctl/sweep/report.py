@@ -1,12 +1,6 @@
-"""Robustness maps of a finished sweep: heatmaps over two axes, line plots over one, a pass-rate
-table per axis value and the worst cases with the command that replays each.
-
-`sweep_report(sweep_dir, out_dir, fmt)` is what `dpctl report SWEEP_DIR` calls for a folder
-holding `results.parquet`. It writes the same layout as a run report: `report.md`,
-`report.html` (self-contained, figures embedded as SVG), `report.json`, every figure as PNG and
-SVG under `figures/`, and the replay scenarios under `replay/`. matplotlib (Agg) is imported
-here only.
-"""
+"""Robustness maps of a finished sweep (`dpctl report SWEEP_DIR`): heatmaps, line plots, a
+pass-rate table per axis value and the worst cases with their replay command, in the layout of
+a run report. matplotlib (Agg) is imported here only."""
 
 from __future__ import annotations
 
@@ -94,8 +88,7 @@ MAX_TABLE_BYTES = 2 << 30
 
 
 def _check_size(path: Path) -> None:
-    """Rows and bytes from the Parquet footer, before a row is read: a small file may claim
-    millions of rows (a table dpctl never wrote, or one edited); refuse it with the counts."""
+    """Refuse a table whose footer claims too many rows or bytes, before a row is read."""
     import pyarrow.parquet as pq
 
     from dpctl.sweep.models import MAX_ROWS
@@ -221,23 +214,9 @@ def _agg(vals: list[float], how: str) -> float:
 # -- plots ---------------------------------------------------------------------------------------
 
 def heatmap_norm(limit: float | None, values: Any) -> Any:
-    """The colour scale of a heatmap.
-
-    Parameters
-    ----------
-    limit : float or None
-        The criterion's limit of the metric (e.g. the eps limit [m]); None when the rows do not
-        share one.
-    values : numpy.ndarray
-        The cell values (NaN for empty cells).
-
-    Returns
-    -------
-    matplotlib.colors.Normalize
-        With a limit: a `TwoSlopeNorm` from 0 to `OVER_LIMIT` times the limit, centred on the
-        limit (the diverging map is white there), so how close a cell is to failing reads at a
-        glance and outliers do not stretch the scale. Without: linear over the finite values.
-    """
+    """The colour scale of a heatmap: with a limit, a `TwoSlopeNorm` from 0 to `OVER_LIMIT`
+    times it, centred (white) on it, so closeness to failing reads at a glance and outliers do
+    not stretch the scale; without, linear over the finite cell values (NaN: empty)."""
     import numpy as np
     from matplotlib.colors import Normalize, TwoSlopeNorm
 
@@ -251,9 +230,8 @@ def heatmap_norm(limit: float | None, values: Any) -> Any:
 
 def _cell_label(v: float, n_never: int, metric: str, limit: float | None,
                 cell_in: tuple[float, float]) -> tuple[str, bool]:
-    """What a heatmap cell prints (its value, with a third digit near the limit, and how many
-    rows never entered the ball, as much as fits a cell of cell_in = (width, height) inches)
-    and whether it also needs a corner mark for rows that never entered."""
+    """What a cell of cell_in (width, height) inches prints, and whether it needs a corner
+    mark for rows that never entered the ball."""
     full = cell_in[0] >= 0.42 and cell_in[1] >= 0.3
     if math.isnan(v):
         return ("never\nentered" if full else "×"), False
@@ -275,29 +253,8 @@ def _cell_text(ax: Any, cx: float, cy: float, text: str, rgba: Any, size: float)
 
 def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: AxisView,
                    metric: str, how: str, title: str, limit: float | None) -> Any:
-    """One metric aggregated over the cells of two axes.
-
-    Parameters
-    ----------
-    plt : module
-        matplotlib.pyplot.
-    cols : dict
-        Column name -> values of every row.
-    ax_x, ax_y : AxisView
-        The axes along x and y.
-    metric : str
-        A key of `METRIC_LABELS` ("pass": the pass rate).
-    how : str
-        Aggregate of the rows in a cell: max, min, mean or median.
-    title : str
-        The figure's title.
-    limit : float or None
-        The criterion's limit of `metric`; the colour scale centres on it (`heatmap_norm`).
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
+    """`metric` (a key of `METRIC_LABELS`) aggregated by `how` (max, min, mean, median) over
+    the cells of two axes, the colour scale centred on `limit` (`heatmap_norm`)."""
     import numpy as np
     from matplotlib.colors import Normalize, TwoSlopeNorm
 
@@ -345,8 +302,7 @@ def heatmap_figure(plt: Any, cols: dict[str, list[Any]], ax_x: AxisView, ax_y: A
 
 def _grid(cols: dict[str, list[Any]], ax_x: AxisView, ax_y: AxisView, metric: str,
           how: str) -> tuple[Any, dict[tuple[int, int], int]]:
-    """The aggregated value of every cell (NaN: empty, or no row has a value) and, per cell,
-    the number of rows without a value (those that never entered the ball)."""
+    """Every cell's aggregate (NaN: no value) and, per cell, its rows without a value."""
     import numpy as np
 
     cells: dict[tuple[int, int], list[float]] = {}
@@ -414,28 +370,8 @@ def _heatmap_axes(axp: Any, ax_x: AxisView, ax_y: AxisView) -> None:
 
 def line_figure(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str, title: str,
                 limit: float | None) -> Any:
-    """A metric's spread over one axis (median, 10-90 % and min-max bands, the limit) and the
-    pass rate below it; the legend sits outside the panels.
-
-    Parameters
-    ----------
-    plt : module
-        matplotlib.pyplot.
-    cols : dict
-        Column name -> values of every row.
-    ax : AxisView
-        The axis along x.
-    metric : str
-        A key of `METRIC_LABELS`.
-    title : str
-        The figure's title.
-    limit : float or None
-        The criterion's limit of `metric`, drawn as a line.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
+    """A metric's spread over one axis (median, 10-90 % and min-max bands, the `limit` line)
+    and the pass rate below it; the legend sits outside the panels."""
     import numpy as np
 
     xs, s, rate, never = _line_stats(cols, ax, metric)
@@ -480,9 +416,8 @@ def line_figure(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str,
 
 def _line_stats(cols: dict[str, list[Any]], ax: AxisView, metric: str
                 ) -> tuple[list[Any], Any, list[float], list[float]]:
-    """Per axis value (in order): its x, the metric's min, 10 %, median, 90 % and max over the
-    rows with a value (an (n, 5) array), the pass rate and the share of rows without a value
-    (never entered the ball)."""
+    """Per axis value: its x, the metric's min, 10 %, median, 90 % and max (an (n, 5) array),
+    the pass rate and the share of rows without a value."""
     import numpy as np
 
     groups: dict[int, list[float]] = {}
@@ -542,10 +477,21 @@ def _auto_heatmaps(views: dict[str, AxisView]) -> list[tuple[str, str, str, str]
 # -- the report ----------------------------------------------------------------------------------
 
 def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
-    """Write robustness maps (PNG and SVG) and a summary into out_dir: `fmt` is md, html, json
-    or several of them comma-separated ("md,html").
+    """Write the robustness maps and a summary of a sweep folder into a report folder.
 
-    Returns the lines to print on the terminal.
+    Parameters
+    ----------
+    sweep_dir : Path
+        A finished sweep's folder (holding results.parquet).
+    out_dir : Path
+        Where report.{md,html,json}, figures/ (PNG and SVG) and replay/ go.
+    fmt : str
+        md, html, json or several comma-separated ("md,html").
+
+    Returns
+    -------
+    list of str
+        The lines to print on the terminal.
     """
     import matplotlib
 
@@ -679,14 +625,12 @@ def heatmap_caption(metric: str, how: str, limit: float | None) -> str:
 
 
 def _column(table: Any, name: str) -> tuple[list[Any], Any]:
-    """The values and Arrow type of the results column of a dpctl name: the one place that maps
-    the names this report uses onto the table's columns."""
+    """The values and Arrow type of a results column."""
     return table[name].to_pylist(), table.schema.field(name).type
 
 
 def _axis_column(table: Any, meta: dict[str, Any], axis: str) -> tuple[list[Any], bool]:
-    """One value per row of an axis (a mapping axis: its leaves as compact JSON text) and
-    whether the axis is numeric."""
+    """One value per row of an axis (a mapping axis: compact JSON text); numeric or not."""
     import pyarrow.types as pt
 
     cols = axis_columns(axis, meta)
@@ -706,8 +650,7 @@ def _shared_limit(values: list[Any]) -> float | None:
 
 
 def eps_text(w: dict[str, Any]) -> str:
-    """A worst row's eps for the terminal and the tables: the value with its unit, or what
-    happened instead (a row that never entered the ball has no eps)."""
+    """A worst row's eps with its unit, or why it has none."""
     eps = w["eps_after_entry_m"]
     if eps is not None and math.isfinite(eps):
         return f"eps {eps:.4g} m"
@@ -733,6 +676,17 @@ def _entry_cell(w: dict[str, Any]) -> str:
     return "never" if w["t_entry_s"] is None else _f(w["t_entry_s"], ".3f")
 
 
+PER_AXIS_HEAD = ("axis", "value", "rows", "passed", "pass rate (95 % CI)", "median eps (m)",
+                 "max eps (m)", "median entry (s)", "never entered")
+WORST_HEAD = ("row", "values", "result", "eps (m)", "entry (s)", "replay")
+
+
+def _per_axis_cells(r: dict[str, Any]) -> list[str]:
+    return [r["axis"], str(r["value"]), str(r["rows"]), str(r["passed"]),
+            rate_text(r["passed"], r["rows"]), _f(r["median_eps_m"]), _f(r["max_eps_m"]),
+            _f(r["median_entry_s"], ".3f"), str(r["never_entered"])]
+
+
 def _markdown(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
     out = [f"# Sweep {s['sweep']}", "",
            f"{passed_text(s['passed'], s['rows'])}. Axes: {', '.join(s['axes'])}.", "",
@@ -740,18 +694,12 @@ def _markdown(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
     for stem, title, caption in figures:
         out += [f"![{title}](figures/{stem}.png)", "",
                 f"{caption} ([SVG](figures/{stem}.svg))", ""]
-    out += ["## Pass rate per axis value", "",
-            "| axis | value | rows | passed | pass rate (95 % CI) | median eps (m) | max eps (m) | "
-            "median entry (s) | never entered |", "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
-    for r in s["per_axis"]:
-        out.append(f"| {r['axis']} | {r['value']} | {r['rows']} | {r['passed']} | "
-                   f"{rate_text(r['passed'], r['rows'])} | {_f(r['median_eps_m'])} | "
-                   f"{_f(r['max_eps_m'])} | {_f(r['median_entry_s'], '.3f')} | "
-                   f"{r['never_entered']} |")
+    out += ["## Pass rate per axis value", "", "| " + " | ".join(PER_AXIS_HEAD) + " |",
+            "|---|---|" + "---:|" * 7]
+    out += ["| " + " | ".join(_per_axis_cells(r)) + " |" for r in s["per_axis"]]
     out += ["", "## Worst cases", ""]
     if s["worst"]:
-        out += ["| row | values | result | eps (m) | entry (s) | replay |",
-                "|---|---|---|---:|---:|---|"]
+        out += ["| " + " | ".join(WORST_HEAD) + " |", "|---|---|---|---:|---:|---|"]
         for w in s["worst"]:
             vals = "<br>".join(f"{a} = {v}" for a, v in w["values"].items())
             res = "PASS" if w["passed"] else "FAIL " + ", ".join(w["failed"])
@@ -763,8 +711,7 @@ def _markdown(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
 
 
 def _html(s: dict[str, Any], figures: list[tuple[str, str, str]], fig_dir: Path) -> str:
-    """The sweep report as one self-contained page, styled like the run report (figures
-    embedded as SVG data)."""
+    """The sweep report as one self-contained page (figures embedded as SVG)."""
     from dpctl.report.render import CSS, figure_html
 
     e = html.escape
@@ -776,22 +723,18 @@ def _html(s: dict[str, Any], figures: list[tuple[str, str, str]], fig_dir: Path)
            f"Axes: {e(', '.join(s['axes']))}.</p>", f"<p>{e(CI_NOTE)}</p>"]
     for stem, title, caption in figures:
         out.append(figure_html({"svg": fig_dir / f"{stem}.svg"}, title, caption))
-    out.append("<h2>Pass rate per axis value</h2><table><thead><tr><th>axis</th><th>value</th>"
-               "<th>rows</th><th>passed</th><th>pass rate (95 % CI)</th><th>median eps (m)</th>"
-               "<th>max eps (m)</th><th>median entry (s)</th><th>never entered</th></tr>"
-               "</thead><tbody>")
+    def head(names: tuple[str, ...]) -> str:
+        return "<table><thead><tr>" + "".join(f"<th>{n}</th>" for n in names) + \
+            "</tr></thead><tbody>"
+
+    out.append("<h2>Pass rate per axis value</h2>" + head(PER_AXIS_HEAD))
     for r in s["per_axis"]:
         cls = ' class="bad"' if r["pass_rate"] < 1 else ""
-        out.append(f"<tr{cls}><td>{e(r['axis'])}</td><td>{e(str(r['value']))}</td>"
-                   f"<td>{r['rows']}</td><td>{r['passed']}</td>"
-                   f"<td>{e(rate_text(r['passed'], r['rows']))}</td>"
-                   f"<td>{_f(r['median_eps_m'])}</td>"
-                   f"<td>{_f(r['max_eps_m'])}</td><td>{_f(r['median_entry_s'], '.3f')}</td>"
-                   f"<td>{r['never_entered']}</td></tr>")
+        out.append(f"<tr{cls}>" + "".join(f"<td>{e(c)}</td>" for c in _per_axis_cells(r))
+                   + "</tr>")
     out.append("</tbody></table><h2>Worst cases</h2>")
     if s["worst"]:
-        out.append("<table><thead><tr><th>row</th><th>values</th><th>result</th>"
-                   "<th>eps (m)</th><th>entry (s)</th><th>replay</th></tr></thead><tbody>")
+        out.append(head(WORST_HEAD))
         for w in s["worst"]:
             vals = "<br>".join(e(f"{a} = {v}") for a, v in w["values"].items())
             word, cls = ("PASS", "pass") if w["passed"] else ("FAIL", "fail")

@@ -9,27 +9,9 @@ CONFIDENCE = 0.95
 
 def clopper_pearson(passed: int, n: int, confidence: float = CONFIDENCE
                     ) -> tuple[float, float]:
-    """The exact two-sided binomial confidence interval of a pass rate `passed` / `n`.
-
-    Clopper & Pearson (1934): the bounds are quantiles of beta distributions,
-    ``lo = Beta(passed, n - passed + 1).ppf(alpha / 2)`` and
-    ``hi = Beta(passed + 1, n - passed).ppf(1 - alpha / 2)``, alpha = 1 - confidence; lo = 0
-    when nothing passed and hi = 1 when everything did (then ``hi = 1 - (alpha/2)**(1/n)`` for
-    ``passed = 0``). Computed with ``scipy.special.betaincinv``, the inverse of the regularised
-    incomplete beta function that ``scipy.stats.beta.ppf`` evaluates.
-
-    Parameters
-    ----------
-    passed, n : int
-        Rows that passed, and rows in all (0 <= passed <= n).
-    confidence : float
-        Two-sided confidence level, in (0, 1).
-
-    Returns
-    -------
-    (float, float)
-        The lower and upper bound of the pass rate, in [0, 1]; (0, 1) when n is 0.
-    """
+    """The exact two-sided (Clopper & Pearson 1934) binomial interval of `passed` / `n`: beta
+    quantiles (``scipy.special.betaincinv``), lo = 0 when none passed, hi = 1 when all did;
+    (0, 1) when n is 0."""
     if not 0 <= passed <= n:
         raise ValueError(f"passed = {passed} is not between 0 and n = {n}")
     if n == 0:

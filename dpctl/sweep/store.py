@@ -21,24 +21,30 @@ CHUNKS = "chunks"
 
 
 def read_parquet(path: Path, columns: list[str] | None = None) -> Any:
-    """One Parquet file as a Table. Through ParquetFile, not pq.read_table: the latter imports
-    pyarrow.dataset, and with it pandas (about a second on a loaded machine)."""
+    """One Parquet file as a Table (not pq.read_table, which imports pandas: ~1 s)."""
     import pyarrow.parquet as pq
 
     with pq.ParquetFile(path) as f:
         return f.read(columns=columns)
 
 
-#: the most one row of a table dpctl wrote can hold, uncompressed (a row's scenario JSON is a
-#: few kB): a chunk file or table whose footer says more is not read, it is computed again
+#: the most one row dpctl wrote can hold, uncompressed; a footer that says more is computed again
 MAX_ROW_BYTES = 1 << 20
 
 
-def footer_fits(md: Any, n_rows: int) -> bool:
-    """True when Parquet metadata `md` has `n_rows` rows of at most MAX_ROW_BYTES each (read
-    from the footer, before any row is)."""
-    n_bytes = sum(md.row_group(g).total_byte_size for g in range(md.num_row_groups))
-    return bool(md.num_rows == n_rows and n_bytes <= max(1, n_rows) * MAX_ROW_BYTES)
+def footer_fits(path: Path, n_rows: int, fingerprint: str) -> bool:
+    """True when the footer of `path` (no row is read) says `n_rows` rows of at most
+    MAX_ROW_BYTES each, of the sweep with this fingerprint."""
+    import pyarrow.parquet as pq
+
+    try:
+        md = pq.read_metadata(path)
+        meta = json.loads(md.metadata[b"dpctl.sweep"])
+        n_bytes = sum(md.row_group(g).total_byte_size for g in range(md.num_row_groups))
+    except Exception:  # missing or unreadable: compute it again
+        return False
+    return bool(md.num_rows == n_rows and n_bytes <= max(1, n_rows) * MAX_ROW_BYTES
+                and isinstance(meta, dict) and meta.get("fingerprint") == fingerprint)
 
 
 def _write_bytes_atomic(path: Path, blob: bytes) -> None:
@@ -50,8 +56,7 @@ def _write_bytes_atomic(path: Path, blob: bytes) -> None:
 
 
 def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
-    """Column type of an axis and whether its cells are JSON text (mixed or nested values).
-    None (a leaf some values leave out) does not decide the type."""
+    """Column type of an axis (None does not decide it) and whether its cells are JSON text."""
     import pyarrow as pa
 
     values = [v for v in values if v is not None]
@@ -68,8 +73,7 @@ def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
 
 def _field(name: str, typ: Any, unit: str | None, description: str,
            nullable: bool = True) -> Any:
-    """A Parquet field with its unit and meaning as field metadata: ``unit`` (empty for a
-    dimensionless value or text) and ``description``, on every column."""
+    """A Parquet field with ``unit`` (empty: none) and ``description`` metadata."""
     import pyarrow as pa
 
     return pa.field(name, typ, nullable=nullable,
@@ -121,9 +125,8 @@ def _arrow_of(v: Any) -> Any:
 
 
 def _pandas_metadata(fields: list[Any]) -> bytes:
-    """pandas' own schema metadata, so that `pandas.read_parquet` gives a nullable column a
-    nullable dtype (``boolean``, ``Int64``) instead of ``object`` or float, even when every
-    cell is null (a criterion no row sets). polars and pyarrow read the Arrow types as is."""
+    """pandas' schema metadata, so that `pandas.read_parquet` gives a nullable column a nullable
+    dtype (``boolean``, ``Int64``) even when every cell is null."""
     import pyarrow as pa
 
     cols = []
@@ -152,15 +155,9 @@ def base_json(sweep: Sweep) -> str:
 
 
 def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
-    """The results table's schema (fixed for the whole sweep) and the axes' column layout.
-
-    Columns: ``index``, ``name``, ``scenario_id``; one per varied leaf (`dpctl.sweep.columns`);
-    ``passed``, ``failed``, a ``pass_<criterion>`` per criterion; ``eps_limit_m``,
-    ``enter_limit_s``; one per metric (`dpctl.units.METRICS`, flattened); ``notes``;
-    ``scenario_json`` (the row's scenario). Every field carries its unit in its metadata;
-    the schema's metadata holds ``dpctl.sweep`` (axes and their columns) and ``dpctl.base``
-    (the base scenario: the parameters no axis varies; `base_parameters` reads them).
-    """
+    """The results table's schema (fixed for the sweep, every field with its unit) and the
+    axes' column layout; the schema's metadata holds ``dpctl.sweep`` (axes, columns) and
+    ``dpctl.base`` (the parameters no axis varies: `base_parameters`)."""
     import numpy as np
     import pyarrow as pa
 
@@ -200,8 +197,7 @@ def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
             "column_names": "dotted paths with __ for each dot (dpctl.sweep.columns)",
         }),
         "dpctl.base": base_json(sweep),
-        # the criterion outcomes are null where a criterion is not set (all null when no row
-        # sets it): pandas reads them as its nullable boolean; the rest need no such hint
+        # criterion outcomes are null where unset: pandas reads them as nullable booleans
         "pandas": _pandas_metadata([f for f in fields if f.name.startswith("pass_")]),
     }
     return pa.schema(fields, metadata=meta), layout
@@ -252,17 +248,7 @@ class Store:
         return path
 
     def valid_chunk(self, k: int, n_rows: int, fingerprint: str) -> bool:
-        import pyarrow.parquet as pq
-
-        path = self.chunk_path(k)
-        if not path.exists():
-            return False
-        try:  # the footer only: no row is read
-            md = pq.read_metadata(path)
-            meta = json.loads(md.metadata[b"dpctl.sweep"])
-            return footer_fits(md, n_rows) and meta["fingerprint"] == fingerprint
-        except Exception:  # unreadable: compute it again
-            return False
+        return footer_fits(self.chunk_path(k), n_rows, fingerprint)
 
     def clean_temporaries(self) -> None:
         for d in (self.out / CHUNKS, self.out, self.out / "replay", self.out / "failures"):
@@ -277,19 +263,13 @@ class Store:
             yield read_parquet(self.chunk_path(k), columns)
 
     def merged(self, n_chunks: int, n_rows: int, fingerprint: str) -> bool:
-        """True when results.parquet already holds every row of these chunk files (a resumed
-        sweep with nothing left to compute need not write it again)."""
-        import pyarrow.parquet as pq
-
+        """True when results.parquet already holds every row of these chunk files."""
         path = self.out / RESULTS
         try:
-            md = pq.read_metadata(path)
-            meta = json.loads(md.metadata[b"dpctl.sweep"])
             newest = max((self.chunk_path(k).stat().st_mtime for k in range(n_chunks)),
                          default=0.0)
-            return (footer_fits(md, n_rows) and meta["fingerprint"] == fingerprint
-                    and path.stat().st_mtime >= newest)
-        except Exception:  # missing or unreadable: merge again
+            return footer_fits(path, n_rows, fingerprint) and path.stat().st_mtime >= newest
+        except OSError:  # missing: merge again
             return False
 
     def results_batches(self, columns: list[str]) -> Iterator[Any]:
