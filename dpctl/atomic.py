@@ -33,7 +33,6 @@ def write_text_atomic(final: str | Path, text: str) -> Path:
     return Path(final)
 
 
-
 #: errno values meaning "the disk (or this process's share of it) is full"
 NO_SPACE_ERRNOS = frozenset(getattr(errno, n) for n in ("ENOSPC", "EDQUOT", "EFBIG")
                              if hasattr(errno, n))
@@ -50,12 +49,10 @@ class LockedError(Exception):
 
 @contextlib.contextmanager
 def exclusive_lock(path: str | Path) -> Iterator[None]:
-    """Hold an OS file lock (``fcntl.flock``, exclusive, not waiting) on `path` for the block.
+    """Hold an exclusive ``fcntl.flock`` on `path` for the block, or raise `LockedError` at once.
 
-    The lock file is created if need be and never removed (removing it would let a process
-    that opened the old file and one that created a new one both hold "the" lock). The lock
-    goes with the process: a killed holder releases it. Raises `LockedError` at once when another
-    process holds it. Where ``fcntl`` does not exist (Windows) the block runs unlocked.
+    The lock file is never removed (two processes could then both hold "the" lock); a killed
+    holder releases it. Without ``fcntl`` (Windows) the block runs unlocked.
     """
     try:
         import fcntl

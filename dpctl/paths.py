@@ -11,6 +11,8 @@ from typing import Any
 
 from dpctl.errors import InputError, Problem
 
+LINK_LOOP = "is a symbolic link loop (it points back to itself); fix or remove the link"
+
 
 def natural_key(p: Path) -> list[Any]:
     """Sort key that puts fig9 before fig10."""
@@ -56,14 +58,10 @@ def expand_paths(
             problems.append(Problem.in_file(raw, "no such file or folder"))
     if problems:
         raise InputError(problems)
-    seen: set[Path] = set()
-    unique = []
+    unique: dict[Path, Path] = {}
     for p in out:
-        r = resolved(p)
-        if r not in seen:
-            seen.add(r)
-            unique.append(p)
-    return unique
+        unique.setdefault(resolved(p), p)
+    return list(unique.values())
 
 
 def link_problem(p: Path) -> str | None:
@@ -71,15 +69,13 @@ def link_problem(p: Path) -> str | None:
     p = Path(p)
     if not p.is_symlink() or p.exists():
         return None
+    import errno
+
     try:
         p.resolve(strict=True)
-    except RuntimeError:
-        return "is a symbolic link loop (it points back to itself); fix or remove the link"
-    except OSError as exc:
-        import errno
-
-        if exc.errno == errno.ELOOP:
-            return "is a symbolic link loop (it points back to itself); fix or remove the link"
+    except (RuntimeError, OSError) as exc:
+        if not isinstance(exc, OSError) or exc.errno == errno.ELOOP:
+            return LINK_LOOP
     return "is a dangling symbolic link (its target does not exist)"
 
 
@@ -88,8 +84,7 @@ def resolved(p: Path) -> Path:
     try:
         return p.resolve()
     except (RuntimeError, OSError):
-        raise InputError([Problem(str(p), 1, 1, "", "is a symbolic link loop (it points back "
-                                  "to itself); fix or remove the link")]) from None
+        raise InputError([Problem(str(p), 1, 1, "", LINK_LOOP)]) from None
 
 
 # -- names that become file names ------------------------------------------------------------
@@ -103,8 +98,7 @@ _UNSAFE_RUN = re.compile(rf"[^{SAFE_NAME_CHARS}]+")
 
 
 def name_problem(name: str) -> str | None:
-    """Why `name` cannot name a file (None if it can): the safe alphabet, a length cap, no
-    leading dot (a hidden file), never '..'."""
+    """Why `name` cannot name a file (None if it can): safe alphabet, length cap, no leading dot."""
     if not name:
         return "must not be empty"
     if len(name) > MAX_NAME_LEN:
@@ -120,8 +114,8 @@ def name_problem(name: str) -> str | None:
 
 
 def safe_file_name(name: Any, fallback: str = "unnamed") -> str:
-    """`name` made safe as a file name: characters outside the safe alphabet replaced by '_',
-    no leading '.', at most MAX_NAME_LEN characters (a long name keeps a hash of the whole)."""
+    """`name` made safe as a file name: unsafe runs as '_', no leading '.', at most MAX_NAME_LEN
+    characters (a long name keeps a hash of the whole)."""
     import hashlib
 
     text = str(name) if name is not None else ""
@@ -186,8 +180,8 @@ def required_out(out: Path | None) -> Path:
 
 
 def check_output_dir(path: Path, option: str) -> list[Problem]:
-    """Problems with a folder an output goes into (it may not exist yet: its first existing
-    ancestor must then be a writable folder). Nothing is created."""
+    """Problems with a folder an output goes into (or its first existing ancestor); nothing is
+    created."""
     if path.is_symlink() and not path.exists():
         return [Problem(str(path), 1, 1, option, "is a dangling symbolic link; give a folder")]
     if path.exists():

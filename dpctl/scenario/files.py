@@ -1,6 +1,5 @@
-"""Reading input files safely: regular files only (no FIFO, device or socket, checked
-without blocking), a size cap checked before anything is read, link loops and dangling links
-named as such. Every problem is an InputError naming the file."""
+"""Reading input files safely: regular files only (checked without blocking), a size cap before
+anything is read, broken links named; every problem an InputError naming the file."""
 
 from __future__ import annotations
 
@@ -17,11 +16,10 @@ __all__ = ["MAX_YAML_BYTES", "read_bytes", "read_text"]
 def _open_problem(path: Path, exc: OSError) -> Problem:
     import errno
 
-    from dpctl.paths import link_problem
+    from dpctl.paths import LINK_LOOP, link_problem
 
     if exc.errno == errno.ELOOP:
-        return Problem(str(path), 1, 1, "", "is a symbolic link loop (it points back to "
-                       "itself); fix or remove the link")
+        return Problem(str(path), 1, 1, "", LINK_LOOP)
     if isinstance(exc, FileNotFoundError):
         why = link_problem(path)
         return Problem(str(path), 1, 1, "", why or "no such file")

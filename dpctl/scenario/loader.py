@@ -1,12 +1,6 @@
-"""YAML loading with line/column tracking, duplicate-key rejection and readable errors.
-
-`load_scenario(path)` returns a validated `Scenario` or raises `InputError`, whose problems each
-name the file, line, column, field path, what is wrong and how to fix it. All problems found in a
-file are reported at once (a YAML syntax error stops the parser, so it comes alone).
-
-The format of one problem is ``file:line:col: field.path: message``; lines and columns are
-1-based and point at the key or value concerned (for a missing key: at its parent's key).
-"""
+"""YAML loading with line/column tracking, duplicate-key rejection and readable errors: every
+problem of a file at once (a YAML syntax error alone) as ``file:line:col: field.path: message``,
+1-based, at the key or value concerned (a missing key: at its parent's key)."""
 
 from __future__ import annotations
 
@@ -72,8 +66,7 @@ class _LimitError(Exception):
 
 
 class _GuardedLoader(yaml.SafeLoader):
-    """The safe loader, counting nodes and nesting depth while it composes: a document that is
-    too large or too deep is refused before it is built (and before Python's recursion limit)."""
+    """The safe loader, refusing a document too large or too deep while it composes it."""
 
     def __init__(self, stream: str):
         super().__init__(stream)
@@ -194,8 +187,8 @@ def _yaml_problem(exc: yaml.MarkedYAMLError, file: str) -> Problem:
 
 
 def parse_yaml_lenient(text: str, file: str) -> tuple[Any, SourceMap, list[Problem]]:
-    """Parse YAML text into plain data, a source map and the problems that still let the data
-    be read (duplicate keys: the last one is kept). Raise InputError on anything worse."""
+    """Parse YAML text into plain data, a source map and the problems that still let it be read
+    (duplicate keys: the last one kept); InputError on anything worse."""
     smap = SourceMap(file)
     if len(text) > MAX_YAML_BYTES:
         raise InputError([Problem(file, 1, 1, "", f"{len(text)} characters, more than the "
@@ -259,8 +252,7 @@ def _branches(annotation: Any) -> list[Any]:
 
 
 def _descend(annotation: Any, part: str | int) -> Any:
-    """The annotation of `part` inside a value of type `annotation` (a field of a model, a
-    key of a dict, an item of a list), or None."""
+    """The annotation of `part` (field, dict key, list item) inside `annotation`, or None."""
     for b in _branches(annotation):
         if isinstance(b, type) and issubclass(b, BaseModel):
             info = b.model_fields.get(str(part))
@@ -295,8 +287,7 @@ _BRANCH_TAGS = {"str", "int", "float", "bool", "none", "list", "dict", "tuple", 
 
 def _yaml_loc(raw: Iterable[Any], smap: SourceMap, prefix: Loc,
               model: type[BaseModel]) -> tuple[Loc, bool]:
-    """The error location as a path into the YAML document, and whether a union tag was
-    dropped (then several branches may report the same spot)."""
+    """The error location as a YAML path, and whether a union tag was dropped from it."""
     kept: list[str | int] = []
     dropped = False
     for part in raw:
@@ -332,16 +323,9 @@ def _show(v: Any) -> str:
     return s if len(s) <= 60 else s[:57] + "...'"
 
 
-def _choices(expected: str) -> list[str]:
-    return re.findall(r"'([^']*)'", expected)
-
-
-def _bound(v: Any) -> str:
-    return f"{v:g}" if isinstance(v, float) else str(v)
-
-
-def _message(err: Any) -> str:
-    """What is wrong, in words a scenario author reads (the value is shown as in YAML)."""
+def error_message(err: Any) -> str:
+    """The words dpctl uses for one pydantic error (an item of `ValidationError.errors()`), the
+    value shown as YAML writes it."""
     kind = err["type"]
     ctx = err.get("ctx") or {}
     value = err.get("input")
@@ -361,7 +345,7 @@ def _message(err: Any) -> str:
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
               "less_than_equal": "<="}[kind]
         bound = next(iter(ctx.values()), "?")
-        return f"must be {op} {_bound(bound)}{got}"
+        return f"must be {op} {f'{bound:g}' if isinstance(bound, float) else bound}{got}"
     if kind in ("float_parsing", "float_type", "number_not_bool"):
         return f"must be a number{got}" + ("; write it without quotes" if isinstance(
             value, str) and value.strip()[:1].isdigit() else "")
@@ -383,7 +367,7 @@ def _message(err: Any) -> str:
     if kind == "invalid_key":
         return f"keys must be text{got}"
     if kind == "literal_error":
-        options = _choices(str(ctx.get("expected", "")))
+        options = re.findall(r"'([^']*)'", str(ctx.get("expected", "")))
         msg = f"must be one of {', '.join(options)}{got}"
         guess = difflib.get_close_matches(str(value), options, n=1, cutoff=0.6) or [
             o for o in options if isinstance(value, str) and value and o.startswith(value)][:1]
@@ -398,12 +382,6 @@ def _message(err: Any) -> str:
     return msg
 
 
-def error_message(err: dict[str, Any]) -> str:
-    """The words dpctl uses for one pydantic error (an item of `ValidationError.errors()`);
-    used where a generated scenario is reported against the file that generated it."""
-    return _message(err)
-
-
 def _description(model: type[BaseModel], loc: Loc) -> str:
     parent = _model_at(model, loc[:-1])
     info = parent.model_fields.get(str(loc[-1])) if parent is not None else None
@@ -413,10 +391,8 @@ def _description(model: type[BaseModel], loc: Loc) -> str:
 def validation_problems(
     exc: ValidationError, smap: SourceMap, model: type[BaseModel], prefix: Loc = ()
 ) -> list[Problem]:
-    """Turn pydantic errors into Problems positioned on the YAML nodes they concern.
-
-    `prefix` is where the validated data sits in the document (e.g. ('sweep', 'base')).
-    """
+    """Pydantic errors as Problems positioned on their YAML nodes (`prefix`: where the data
+    sits in the document, e.g. ('sweep', 'base'))."""
     errors = exc.errors(include_url=False)
     located = []
     for err in errors:
@@ -454,10 +430,10 @@ def validation_problems(
             msg = f"missing required key '{loc[-1]}'{_description(model, rel)}"
         elif kind == RULE_ERROR:
             line, col = smap.anchor(loc)
-            msg = _message(err)
+            msg = error_message(err)
         else:
             line, col = smap.position(loc)
-            msg = _message(err)
+            msg = error_message(err)
         if branched and loc in merged:
             p = problems[merged[loc]]
             first = p.message.split(" (got ")[0]
@@ -481,9 +457,8 @@ def excerpt(value: Any, width: int = 32) -> str:
 
 
 def not_a_scenario(data: dict[Any, Any]) -> str:
-    """The one problem of a YAML mapping that holds no scenario key at all (e.g. some other
-    file given by mistake, a configuration or password file): nothing of its content is
-    echoed, only what it is."""
+    """The problem of a mapping with no scenario key (another file by mistake), echoing none of
+    its content."""
     keys = ", ".join(list(Scenario.model_fields)[:7])
     n = len(data)
     return (f"not a dpctl scenario: a mapping of {n:,} top-level key{'s' if n != 1 else ''}, "
@@ -514,8 +489,7 @@ def scenario_from_text(text: str, file: str = "<string>") -> Scenario:
 
 def scenario_from_parsed(text: str, file: str,
                          parsed: tuple[Any, SourceMap, list[Problem]]) -> Scenario:
-    """`scenario_from_text` for text already parsed by `parse_yaml_lenient` (a caller that
-    looked at the data first, as `dpctl run` does for the file's kind, parses it once)."""
+    """`scenario_from_text` for text already parsed by `parse_yaml_lenient`."""
     data, smap, problems = parsed
     if not any(isinstance(k, str) and k in Scenario.model_fields for k in data):
         raise InputError([Problem(file, 1, 1, "", not_a_scenario(data))])
@@ -558,19 +532,9 @@ def _read_schedule_file(scenario: Scenario, file: str, smap: SourceMap) -> None:
 
 
 def checked_scenario(scenario: Any) -> Scenario:
-    """The scenario to simulate, judged as it is now: `scenario` itself when it is what was
-    validated, else validated again (a field changed after validation, a list edited in place,
-    a `Scenario.model_construct`), as a file with the same content would be.
-
-    Comparing with the validated state costs one `model_dump` (about 25 µs); validating again
-    about 0.25 ms, and only for a scenario that changed.
-
-    Raises
-    ------
-    InputError
-        What the scenario's file would get (positioned in that file when it came from one,
-        else named by the scenario).
-    """
+    """The scenario to simulate, judged as it is now: itself when unchanged since validation
+    (one `model_dump`, ~25 µs), else validated again (~0.25 ms) as a file with the same content
+    would be; InputError positioned in its file, or named by the scenario."""
     if not isinstance(scenario, Scenario):
         raise InputError([Problem.usage("scenario", (
             f"must be a dpctl Scenario, got {type(scenario).__name__}; make one with "

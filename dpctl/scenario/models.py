@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING, Any, Literal, Optional
 
 from pydantic import (
     BaseModel,
-    ConfigDict,
     Field,
     PrivateAttr,
     ValidationError,
@@ -31,7 +30,7 @@ from dpctl.scenario.options import (
     Schedule,
     Sensors,
 )
-from dpctl.scenario.types import INT_MAX, Finite, Int, NonNegative, NonPositive, Positive
+from dpctl.scenario.types import INT_MAX, Closed, Finite, Int, NonNegative, NonPositive, Positive
 
 Loc = tuple[str | int, ...]
 
@@ -150,9 +149,7 @@ def _rule_error(loc: Loc, msg: str, data: Any) -> InitErrorDetails:
             "input": data}
 
 
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True)
-
+class Strict(Closed):
     @model_validator(mode="wrap")
     @classmethod
     def _apply_rules(cls, data: Any, handler: Any) -> Any:

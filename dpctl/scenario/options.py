@@ -1,8 +1,5 @@
-"""Scenario options beyond the paper: actuator limits, sensors, model error, realistic currents.
-
-Every option here is off by default, and a scenario that leaves them off simulates exactly as
-the paper's setting (bit for bit).
-"""
+"""Scenario options beyond the paper (actuator limits, sensors, model error, realistic currents),
+all off by default: a scenario without them simulates the paper's setting bit for bit."""
 
 from __future__ import annotations
 
@@ -13,15 +10,11 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr, model_validator
+from pydantic import BeforeValidator, Field, PrivateAttr, model_validator
 from pydantic_core import PydanticCustomError
 
+from dpctl.scenario.types import Closed as _Strict
 from dpctl.scenario.types import Finite, NonNegative, Positive, no_bool
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True)
-
 
 # -- actuators --------------------------------------------------------------------------------
 
@@ -183,9 +176,7 @@ SCHEDULE_COLUMNS = ("t_s", "speed_mps", "direction_deg")
 
 
 def _bad_cell(rec: list[str]) -> int | None:
-    """1-based column of the first cell of a 3-cell row that is not a finite number (speed
-    >= 0), or None. Errors name line and column, never the cell's text: the file may be
-    anything but a schedule."""
+    """1-based column of the first cell that is not a finite number (speed >= 0), or None."""
     for col, cell in enumerate(rec, 1):
         try:
             v = float(cell)
@@ -198,10 +189,8 @@ def _bad_cell(rec: list[str]) -> int | None:
 
 def read_schedule_csv(path: Path, max_rows: int | None = None
                       ) -> list[tuple[float, float, float]]:
-    """Rows of a schedule CSV; raises ValueError naming the line that is wrong.
-
-    Only a regular file of at most MAX_SCHEDULE_BYTES is read, and at most `max_rows` rows
-    (a longer table is refused at the first row too many)."""
+    """Rows of a schedule CSV (at most MAX_SCHEDULE_BYTES, `max_rows` rows); ValueError naming
+    the line that is wrong."""
     from dpctl.scenario.files import read_text
 
     text = read_text(path, max_bytes=MAX_SCHEDULE_BYTES, what="schedule CSV")

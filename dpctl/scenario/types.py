@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import AfterValidator, BeforeValidator, Field
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field
 from pydantic_core import PydanticCustomError
 
 
@@ -16,8 +16,7 @@ def no_bool(v: Any) -> Any:
 
 
 def whole(v: Any) -> Any:
-    """A whole number written as 1e6, 1.0e18 or 2000.0 (YAML reads unquoted 1e6 as text) is
-    that integer; anything else is left for pydantic to judge."""
+    """A whole number written as 1e6 (YAML text), 1.0e18 or 2000.0 as that integer."""
     no_bool(v)
     if isinstance(v, str | float):
         from decimal import Decimal, InvalidOperation
@@ -31,20 +30,23 @@ def whole(v: Any) -> Any:
     return v
 
 
+class Closed(BaseModel):
+    """A model of a file format: unknown keys refused, defaults validated."""
+
+    model_config = ConfigDict(extra="forbid", validate_default=True)
+
+
 #: the largest whole number a file may give (a signed 64-bit integer: Parquet, numpy)
 INT_MAX = 2**63 - 1
 
 
 def _no_negative_zero(v: float) -> float:
-    """-0.0 read as 0.0 (numpy's uniform(-w, w) refuses w = -0.0, and no dpctl value means
-    anything by the sign of a zero)."""
+    """-0.0 read as 0.0 (numpy's uniform(-w, w) refuses w = -0.0)."""
     return v + 0.0
 
 
 _Z = AfterValidator(_no_negative_zero)
-# The limits come before the BeforeValidator: on the float itself they are pydantic's own
-# constraints, which the JSON Schema exports as minimum / exclusiveMinimum / ... (after it,
-# pydantic could only export its private `gt` / `ge` keywords, which no validator knows).
+# limits before the BeforeValidator: the JSON Schema then exports them as minimum / ...
 Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(no_bool), _Z]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]
 NonPositive = Annotated[float, Field(le=0, allow_inf_nan=False), BeforeValidator(no_bool), _Z]

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from dpctl.scenario.loader import (
     InputError,
@@ -21,6 +21,7 @@ from dpctl.scenario.loader import (
     validation_problems,
 )
 from dpctl.scenario.models import Criteria, Scenario, first_model
+from dpctl.scenario.types import Closed as Strict
 from dpctl.scenario.types import Finite
 
 #: metrics the robustness maps can show ("pass": the pass rate)
@@ -30,10 +31,6 @@ MapMetric = Literal["eps_after_entry_m", "t_entry_s", "final_error_m", "max_erro
 RESERVED_PATHS = ("name",)
 #: refuse to expand more rows than this
 MAX_ROWS = 5_000_000
-
-
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True)
 
 
 class Range(Strict):
