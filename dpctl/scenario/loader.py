@@ -323,6 +323,14 @@ def _show(v: Any) -> str:
     return s if len(s) <= 60 else s[:57] + "...'"
 
 
+_OPS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
+#: pydantic error types said in one phrase (then "(got ...)")
+_PLAIN = {"int_parsing": "must be a whole number", "int_type": "must be a whole number",
+          "int_from_float": "must be a whole number", "bool_parsing": "must be true or false",
+          "bool_type": "must be true or false", "list_type": "must be a list [...]",
+          "tuple_type": "must be a list [...]", "invalid_key": "keys must be text"}
+
+
 def error_message(err: Any) -> str:
     """The words dpctl uses for one pydantic error (an item of `ValidationError.errors()`), the
     value shown as YAML writes it."""
@@ -338,34 +346,25 @@ def error_message(err: Any) -> str:
         return f"must be a mapping of keys to values{got}"
     nonfinite = isinstance(value, float) and not math.isfinite(value) or (
         isinstance(value, str) and value.strip().lower().lstrip("+-.") in ("nan", "inf"))
-    if kind == "finite_number" or (nonfinite and kind in (
-            "greater_than", "greater_than_equal", "less_than", "less_than_equal")):
+    if kind == "finite_number" or (nonfinite and kind in _OPS):
         return f"must be a finite number{got}; .nan and .inf are not allowed"
-    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
-        op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
-              "less_than_equal": "<="}[kind]
+    if kind in _OPS:
         bound = next(iter(ctx.values()), "?")
-        return f"must be {op} {f'{bound:g}' if isinstance(bound, float) else bound}{got}"
+        return f"must be {_OPS[kind]} {f'{bound:g}' if isinstance(bound, float) else bound}{got}"
     if kind in ("float_parsing", "float_type", "number_not_bool"):
         return f"must be a number{got}" + ("; write it without quotes" if isinstance(
             value, str) and value.strip()[:1].isdigit() else "")
-    if kind in ("int_parsing", "int_type", "int_from_float"):
-        return f"must be a whole number{got}"
-    if kind in ("bool_parsing", "bool_type"):
-        return f"must be true or false{got}"
     if kind == "string_type":
         return f"must be text{got}" + ("; put it in quotes" if isinstance(
             value, int | float | bool) else "")
     if kind == "string_too_short":
         return "must not be empty"
-    if kind in ("list_type", "tuple_type"):
-        return f"must be a list [...]{got}"
+    if kind in _PLAIN:
+        return f"{_PLAIN[kind]}{got}"
     if kind == "too_short" and "min_length" in ctx:
         return f"must hold at least {ctx['min_length']} item(s)"
     if kind == "too_long" and "max_length" in ctx:
         return f"must hold at most {ctx['max_length']} item(s)"
-    if kind == "invalid_key":
-        return f"keys must be text{got}"
     if kind == "literal_error":
         options = re.findall(r"'([^']*)'", str(ctx.get("expected", "")))
         msg = f"must be one of {', '.join(options)}{got}"

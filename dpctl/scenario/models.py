@@ -1,8 +1,5 @@
-"""Pydantic models of a scenario file. Angles are degrees here (`*_deg`), radians everywhere else.
-
-Every model rejects unknown keys. Field descriptions end up in the JSON Schema
-(`schemas/scenario.schema.json`, `dpctl schema`), so they double as the file format's reference.
-"""
+"""Pydantic models of a scenario file (degrees here, radians everywhere else); unknown keys are
+refused, and the field descriptions are the format's reference in the JSON Schema."""
 
 from __future__ import annotations
 
@@ -17,7 +14,6 @@ from pydantic import (
     PrivateAttr,
     ValidationError,
     create_model,
-    field_validator,
     model_validator,
 )
 from pydantic_core import ErrorDetails, InitErrorDetails, PydanticCustomError, PydanticUndefined
@@ -30,7 +26,16 @@ from dpctl.scenario.options import (
     Schedule,
     Sensors,
 )
-from dpctl.scenario.types import INT_MAX, Closed, Finite, Int, NonNegative, NonPositive, Positive
+from dpctl.scenario.types import (
+    INT_MAX,
+    Closed,
+    FileName,
+    Finite,
+    Int,
+    NonNegative,
+    NonPositive,
+    Positive,
+)
 
 Loc = tuple[str | int, ...]
 
@@ -38,13 +43,8 @@ Loc = tuple[str | int, ...]
 RULE_ERROR = "dpctl_rule"
 
 
-# -- cross-field rules -------------------------------------------------------------------------
-#
-# A rule is a static method named `_rule_*` of a model; it reads the model's values by attribute
-# and yields (loc, message) for each violation, loc relative to the model (the key to point at).
-# Rules run after a successful validation, and also, best effort, when other fields of the same
-# file failed: then they read the raw input (defaults filled in) and skip any value that is
-# missing, malformed or itself in error. That way every problem of a file is reported at once.
+# -- cross-field rules: static methods `_rule_*` yielding (loc relative to the model, message);
+# they also run, best effort, on the raw input when other fields failed (every problem at once)
 
 class UnusableValueError(Exception):
     """A rule met a value it cannot judge (missing, malformed, or itself in error)."""
@@ -517,7 +517,7 @@ class Scenario(Strict):
     (``dpctl schema``). Angles are degrees here (``*_deg``), radians everywhere else.
     """
 
-    name: str = Field(min_length=1, description="short identifier, used for log file names")
+    name: FileName = Field(description="short identifier, used for log file names")
     description: str = ""
     vehicle: Vehicle = Field(default_factory=Vehicle)
     current: Current | None = Field(None, description="the current; omitted means calm water")
@@ -544,16 +544,6 @@ class Scenario(Strict):
         `model_construct`, which validates nothing."""
         self._validated = self.model_dump()
         return self
-
-    @field_validator("name")
-    @classmethod
-    def _safe_name(cls, v: str) -> str:
-        from dpctl.paths import name_problem
-
-        why = name_problem(v)
-        if why is not None:
-            raise ValueError(why)
-        return v
 
     @staticmethod
     def _rule_known_current_given(v: Any) -> Iterator[tuple[Loc, str]]:

@@ -36,6 +36,19 @@ class Closed(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_default=True)
 
 
+def _file_name(v: str) -> str:
+    from dpctl.paths import name_problem
+
+    why = name_problem(v)
+    if why is not None:
+        raise ValueError(why)
+    return v
+
+
+#: a name that becomes a file name (`dpctl.paths.name_problem`)
+FileName = Annotated[str, Field(min_length=1), AfterValidator(_file_name)]
+
+
 #: the largest whole number a file may give (a signed 64-bit integer: Parquet, numpy)
 INT_MAX = 2**63 - 1
 

@@ -48,17 +48,10 @@ Result = ChunkResult | InvalidRows
 def run_task(task: Task, layout: AxisLayout | None = None) -> Result:
     """Run one chunk (in a worker): make its rows if needed, then one batch kernel call."""
     if isinstance(task, RowsTask):
-        from dpctl.sweep.expand import build_row
-        from dpctl.sweep.models import Row
+        from dpctl.sweep.expand import build_rows
 
-        rows: list[Row] = []
-        invalid = []
-        for j, vals in enumerate(task.values):
-            row = build_row(task.base, task.sweep_name, task.n_rows, task.start + j, vals)
-            if isinstance(row, Row):
-                rows.append(row)
-            else:
-                invalid.append((task.start + j, row))
+        rows, invalid = build_rows(task.base, task.sweep_name, task.n_rows,
+                                   enumerate(task.values, task.start))
         if invalid:
             return InvalidRows(task.chunk, invalid)
         task = ChunkTask.of_rows(task.chunk, rows, task.log_failures)

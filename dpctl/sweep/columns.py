@@ -6,7 +6,8 @@ Python identifier for ``df.query``, polars' ``pl.col``); a mapping axis gets one
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 SEP = "__"
@@ -93,28 +94,14 @@ def axis_label(value: Any) -> Any:
     return value
 
 
+@dataclass
 class AxisLayout:
     """How a sweep's axes map to columns: `leaves` of each mapping axis, `json_axes`."""
 
-    def __init__(self, leaves: Mapping[str, list[str]] | None = None,
-                 json_axes: Iterable[str] = ()):
-        self.leaves = dict(leaves or {})
-        self.json_axes = tuple(json_axes)
+    leaves: dict[str, list[str]] = field(default_factory=dict)
+    json_axes: Sequence[str] = ()
 
     def cells(self, values: Mapping[str, Any], scenario: Any = None) -> dict[str, Any]:
         """A row's axis columns (`axis_cells`); `scenario` fills leaves a value left out."""
         data = scenario.model_dump if scenario is not None else None
         return axis_cells(values, self.leaves, self.json_axes, data)
-
-    def columns(self, axis: str) -> list[str]:
-        leaves = self.leaves.get(axis)
-        if leaves:
-            return [column_name(f"{axis}.{leaf}") for leaf in leaves]
-        return [column_name(axis)]
-
-    def __eq__(self, other: object) -> bool:
-        return (isinstance(other, AxisLayout) and self.leaves == other.leaves
-                and self.json_axes == other.json_axes)
-
-    def __hash__(self) -> int:
-        return hash((tuple(self.leaves), self.json_axes))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, overload
 
@@ -343,21 +343,26 @@ class LazyRows(Sequence[Row]):
             raise InputError(row_problems(self._sweep, [(i, row)]))
         return row
 
-    def __iter__(self) -> Iterator[Row]:
-        return (self[i] for i in range(len(self)))
 
-
-def _validate(sweep: Sweep, indices: Sequence[int]) -> list[Row]:
-    base = row_base(sweep)
-    space: RowSpace = sweep.space
+def build_rows(base: dict[str, Any], sweep_name: str, n_rows: int,
+               values: Iterable[tuple[int, dict[str, Any]]]
+               ) -> tuple[list[Row], list[tuple[int, RowErrors]]]:
+    """The rows (index, values) that validate, and the others' errors."""
     rows: list[Row] = []
     invalid: list[tuple[int, RowErrors]] = []
-    for i in indices:
-        row = build_row(base, sweep.name, space.n, i, space.values(i))
+    for i, vals in values:
+        row = build_row(base, sweep_name, n_rows, i, vals)
         if isinstance(row, Row):
             rows.append(row)
         else:
             invalid.append((i, row))
+    return rows, invalid
+
+
+def _validate(sweep: Sweep, indices: Sequence[int]) -> list[Row]:
+    space: RowSpace = sweep.space
+    rows, invalid = build_rows(row_base(sweep), sweep.name, space.n,
+                               ((i, space.values(i)) for i in indices))
     if invalid:
         raise InputError(row_problems(sweep, invalid))
     return rows

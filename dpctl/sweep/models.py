@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from dpctl.scenario.loader import (
     InputError,
@@ -22,7 +22,7 @@ from dpctl.scenario.loader import (
 )
 from dpctl.scenario.models import Criteria, Scenario, first_model
 from dpctl.scenario.types import Closed as Strict
-from dpctl.scenario.types import Finite
+from dpctl.scenario.types import FileName, Finite
 
 #: metrics the robustness maps can show ("pass": the pass rate)
 MapMetric = Literal["eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m", "switches",
@@ -127,7 +127,7 @@ class ReportSpec(Strict):
 class SweepSpec(Strict):
     """A sweep: a base scenario and the axes to vary."""
 
-    name: str = Field(min_length=1, description="short identifier; rows are named <name>-<index>")
+    name: FileName = Field(description="short identifier; rows are named <name>-<index>")
     description: str = ""
     base: str | dict[str, Any] = Field(
         description="the base scenario: a path relative to this file, or an inline scenario "
@@ -144,16 +144,6 @@ class SweepSpec(Strict):
     criteria: Criteria | None = Field(
         None, description="criteria overrides applied to every row (only the keys given)")
     report: ReportSpec = Field(default_factory=ReportSpec)
-
-    @field_validator("name")
-    @classmethod
-    def _safe_name(cls, v: str) -> str:
-        from dpctl.paths import name_problem
-
-        why = name_problem(v)
-        if why is not None:
-            raise ValueError(why)
-        return v
 
     @model_validator(mode="after")
     def _combine(self) -> SweepSpec:

@@ -58,8 +58,7 @@ class WorstRows:
         self._full: dict[int, dict[str, Any]] = {}
 
     def add(self, table: Any) -> None:
-        """Consider the rows of one chunk: a pyarrow Table with the results columns, or with
-        WORST_COLUMNS only (then `rows` fetches the full records of the worst)."""
+        """Consider one chunk's table (all columns, or WORST_COLUMNS only: `rows` fetches)."""
         import heapq
 
         if self.k == 0 or table.num_rows == 0:
@@ -75,8 +74,7 @@ class WorstRows:
 
     def rows(self, fetch: Callable[[set[int]], list[dict[str, Any]]] | None = None
              ) -> list[dict[str, Any]]:
-        """The full records of the k worst rows, worst first (`fetch` reads the records of
-        the given row indices that were seen without their other columns)."""
+        """The full records of the k worst rows, worst first (`fetch`: records by index)."""
         missing = {i for _, i in self._best} - self._full.keys()
         if missing:
             assert fetch is not None, "rows seen by their WORST_COLUMNS only need a fetch"
@@ -85,8 +83,7 @@ class WorstRows:
 
 
 def worst_rows(table: Any, k: int) -> list[dict[str, Any]]:
-    """The k worst rows: failing first, then most failed criteria, then largest eps / limit
-    (never entered counts as infinitely bad), then largest final error."""
+    """The k worst rows of a table (`_badness`)."""
     tracker = WorstRows(k)
     tracker.add(table)
     return tracker.rows()

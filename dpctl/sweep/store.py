@@ -209,13 +209,8 @@ def sweep_meta(schema: Any) -> dict[str, Any]:
 
 
 def base_parameters(source: Any) -> dict[str, Any]:
-    """The base scenario's parameters of a sweep table, flat: ``{"vehicle__m11": 5.5404, ...}``.
-
-    Parameters
-    ----------
-    source : str, Path or pyarrow.Table or pyarrow.Schema
-        ``OUT/results.parquet`` or a table read from it.
-    """
+    """The base scenario's parameters of results.parquet (a path, Table or Schema), flat:
+    ``{"vehicle__m11": 5.5404, ...}``."""
     import pyarrow.parquet as pq
 
     schema = getattr(source, "schema", source)
