@@ -26,10 +26,13 @@ def atomic_path(final: str | Path) -> Iterator[Path]:
             tmp.unlink()
 
 
-def write_text_atomic(final: str | Path, text: str) -> Path:
-    """Write text to `final` atomically."""
+def write_text_atomic(final: str | Path, text: str | bytes) -> Path:
+    """Write text (or bytes) to `final` atomically."""
     with atomic_path(final) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+        if isinstance(text, bytes):
+            tmp.write_bytes(text)
+        else:
+            tmp.write_text(text, encoding="utf-8")
     return Path(final)
 
 

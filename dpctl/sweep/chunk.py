@@ -11,13 +11,9 @@ from typing import Any
 
 from dpctl import __version__
 from dpctl.criteria import NAMES as CRITERIA
-from dpctl.modes import TRANSITIONS
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.columns import AxisLayout
 from dpctl.trajectory import flat_metrics
-
-__all__ = ["CRITERIA", "TRANSITIONS", "ChunkResult", "ChunkTask", "flat_metrics", "row_record",
-           "run_chunk"]
 
 
 @dataclass

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from dpctl import __version__
-from dpctl.atomic import is_no_space
+from dpctl.atomic import is_no_space, write_text_atomic
 from dpctl.errors import InputError, OutputError, Problem
 from dpctl.paths import output_under
 from dpctl.scenario.models import Scenario
@@ -46,7 +46,6 @@ from dpctl.sweep.store import (
     FORMAT,
     RESULTS,
     Store,
-    _write_bytes_atomic,
     read_parquet,
     sweep_meta,
     table_schema,
@@ -125,8 +124,6 @@ def make_tasks(sweep: Sweep, chunk_size: int, todo: Iterable[int], log_failures:
 def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, workers: int
                  ) -> int:
     """Check or create the out dir; return the chunk size to use."""
-    from dpctl.atomic import write_text_atomic
-
     meta_path = out / META
     if meta_path.exists():
         try:
@@ -377,7 +374,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
                     f"dask: a worker runs dpctl {res.dpctl_version}, this is {__version__}; "
                     "install the same version everywhere"))])
             for name, blob in res.logs.items():  # logs first: a chunk file implies its logs
-                _write_bytes_atomic(output_under(out, name, ".mcap", "failures"), blob)
+                write_text_atomic(output_under(out, name, ".mcap", "failures"), blob)
             if res.logs:
                 write_replays(out, sweep.name, [r for r in res.records if not r["passed"]],
                               sweep.axes, meta, folder="failures")
@@ -424,6 +421,6 @@ def _log_missing_failures(out: Path, sweep: Sweep, store: Store, n_chunks: int) 
                    if not output_under(out, r["name"], ".mcap", "failures").exists()]
         for r in missing:
             s = Scenario.model_validate_json(r["scenario_json"])
-            _write_bytes_atomic(output_under(out, r["name"], ".mcap", "failures"),
+            write_text_atomic(output_under(out, r["name"], ".mcap", "failures"),
                                 failure_log_bytes(s))
         write_replays(out, sweep.name, missing, sweep.axes, meta, folder="failures")

@@ -13,6 +13,12 @@ from typing import Any
 from dpctl.errors import InputError, Problem
 from dpctl.sweep.columns import axis_columns, axis_label, column_name, record_axis_value
 from dpctl.sweep.stats import clopper_pearson, passed_text, rate_text
+from dpctl.units import unit_from_name
+
+
+def _unit(metric: str) -> str:
+    return unit_from_name(metric) or ""
+
 
 METRIC_LABELS = {
     "eps_after_entry_m": "ε after entry (max |r|) [m]",
@@ -22,8 +28,6 @@ METRIC_LABELS = {
     "switches": "mode switches",
     "pass": "pass rate",
 }
-METRIC_UNITS = {"eps_after_entry_m": "m", "t_entry_s": "s", "final_error_m": "m",
-                "max_error_m": "m"}
 #: the column holding each row's limit of a metric (the criterion the colour scale centres on)
 METRIC_LIMITS = {"eps_after_entry_m": "eps_limit_m", "t_entry_s": "enter_limit_s"}
 #: heatmaps are at most this wide [in]; cells print less when they get narrow
@@ -343,7 +347,7 @@ def _heatmap_notes(metric: str, limit: float | None, over: bool, never: bool) ->
     """The key under a heatmap."""
     notes = []
     if metric != "pass" and limit is not None:
-        notes.append(f"white: the limit {limit:g} {METRIC_UNITS.get(metric, '')}; blue: below; "
+        notes.append(f"white: the limit {limit:g} {_unit(metric)}; blue: below; "
                      "red, framed: above (fails)" + (
                          f"; darkest: beyond {OVER_LIMIT:g}× the limit (scale clipped)"
                          if over else ""))
@@ -382,7 +386,7 @@ def line_figure(plt: Any, cols: dict[str, list[Any]], ax: AxisView, metric: str,
     axp.fill_between(xs, s[:, 1], s[:, 3], alpha=0.35, color="C0", label="10-90 %")
     axp.plot(xs, s[:, 2], "-o", color="C0", ms=3, label="median")
     if limit is not None:
-        unit = METRIC_UNITS.get(metric, "")
+        unit = _unit(metric)
         axp.axhline(limit, color="red", ls="--", lw=1, label=f"limit {limit:g} {unit}")
         top = np.nanmax(np.r_[s[:, 4], limit]) if np.isfinite(s).any() else limit
         axp.set_ylim(top=1.08 * top)
@@ -590,8 +594,8 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     lines = [f"{name}: {passed_text(n_pass, n)}"]
     for a in axes:
         rates = [r for r in per_axis if r["axis"] == a]
-        lo = min(rates, key=lambda r: r["pass_rate"]) if rates else None
-        if lo is not None:
+        if rates:
+            lo = min(rates, key=lambda r: r["pass_rate"])
             lines.append(f"  {a}: {len(rates)} values, lowest pass rate "
                          f"{lo['passed']}/{lo['rows']} ({rate_text(lo['passed'], lo['rows'])})"
                          f" at {lo['value']}")
@@ -619,7 +623,7 @@ def heatmap_caption(metric: str, how: str, limit: float | None) -> str:
     text = f"The {how} of {what} over the rows in each cell"
     if limit is not None:
         text += (f"; the colour scale is centred on the limit {limit:g} "
-                 f"{METRIC_UNITS.get(metric, '')} (white), blue below it, red and framed "
+                 f"{_unit(metric)} (white), blue below it, red and framed "
                  f"above it (fails), clipped at {OVER_LIMIT:g}× the limit")
     return text + "; grey: no row of the cell entered B(0, r0)."
 

@@ -11,9 +11,10 @@ from pathlib import Path
 from typing import Any
 
 from dpctl.criteria import CRITERIA as CRITERIA_DEFS
-from dpctl.sweep.chunk import CRITERIA, flat_metrics
+from dpctl.criteria import NAMES as CRITERIA
 from dpctl.sweep.columns import AxisLayout, column_name, leaf_paths, lookup, mapping_leaves
 from dpctl.sweep.models import Sweep
+from dpctl.trajectory import flat_metrics
 
 FORMAT = "dpctl-sweep/1"
 RESULTS = "results.parquet"
@@ -45,13 +46,6 @@ def footer_fits(path: Path, n_rows: int, fingerprint: str) -> bool:
         return False
     return bool(md.num_rows == n_rows and n_bytes <= max(1, n_rows) * MAX_ROW_BYTES
                 and isinstance(meta, dict) and meta.get("fingerprint") == fingerprint)
-
-
-def _write_bytes_atomic(path: Path, blob: bytes) -> None:
-    from dpctl.atomic import atomic_path
-
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(blob)
 
 
 
