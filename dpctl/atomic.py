@@ -26,12 +26,14 @@ def atomic_path(final: str | Path) -> Iterator[Path]:
             tmp.unlink()
 
 
-def write_text_atomic(final: str | Path, text: str) -> Path:
-    """Write text to `final` atomically."""
+def write_text_atomic(final: str | Path, text: str | bytes) -> Path:
+    """Write text (or bytes) to `final` atomically."""
     with atomic_path(final) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+        if isinstance(text, bytes):
+            tmp.write_bytes(text)
+        else:
+            tmp.write_text(text, encoding="utf-8")
     return Path(final)
-
 
 
 #: errno values meaning "the disk (or this process's share of it) is full"
@@ -50,12 +52,10 @@ class LockedError(Exception):
 
 @contextlib.contextmanager
 def exclusive_lock(path: str | Path) -> Iterator[None]:
-    """Hold an OS file lock (``fcntl.flock``, exclusive, not waiting) on `path` for the block.
+    """Hold an exclusive ``fcntl.flock`` on `path` for the block, or raise `LockedError` at once.
 
-    The lock file is created if need be and never removed (removing it would let a process
-    that opened the old file and one that created a new one both hold "the" lock). The lock
-    goes with the process: a killed holder releases it. Raises `LockedError` at once when another
-    process holds it. Where ``fcntl`` does not exist (Windows) the block runs unlocked.
+    The lock file is never removed (two processes could then both hold "the" lock); a killed
+    holder releases it. Without ``fcntl`` (Windows) the block runs unlocked.
     """
     try:
         import fcntl

@@ -28,16 +28,15 @@ import json
 from typing import Any
 
 from dpctl import criteria
+from dpctl import metrics as MX
 from dpctl.sweep.columns import column_name
-from dpctl.units import METRICS, unit_from_name
+from dpctl.units import unit_from_name
 
-#: metrics copied into the evaluations table: name -> Arrow type
-METRIC_TYPES = {
-    "eps_after_entry_m": "float64", "t_entry_s": "float64", "final_error_m": "float64",
-    "max_error_m": "float64", "min_error_m": "float64", "rms_error_m": "float64",
-    "switches": "int64", "steps": "int64", "diverged": "bool",
-}
-METRIC_COLUMNS = tuple(METRIC_TYPES)
+#: metrics copied into the evaluations table (their facts are the registry's, `dpctl.metrics`)
+METRIC_COLUMNS = ("eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m",
+                  "min_error_m", "rms_error_m", "switches", "steps", "diverged")
+#: a registry kind's Arrow type
+ARROW_TYPE = {"float_or_none": "float64", "float": "float64", "count": "int64", "flag": "bool"}
 
 
 def _unit(u: str | None, type_name: str) -> str:
@@ -105,9 +104,9 @@ def evaluation_columns(space: Any) -> list[tuple[str, str, str, str]]:
                      f"signed margin of {c.name}, positive passes (null: not judged)"))
         cols.append((f"margin_normalised_{c.name}", "float64", "1",
                      f"margin of {c.name} / its limit (null: not judged)"))
-    for k, t in METRIC_TYPES.items():
-        u, d = METRICS[k]
-        cols.append((k, t, _unit(u, t), d))
+    for k in METRIC_COLUMNS:
+        m, t = MX.get(k), ARROW_TYPE[MX.get(k).kind]
+        cols.append((k, t, _unit(m.unit, t), m.description))
     cols.append(("scenario_json", "string", "", "the evaluation's full scenario (JSON): "
                  "`dpctl run` on it replays the row bit for bit"))
     return cols
@@ -144,7 +143,7 @@ def point_columns(axis_path: str, axis_values: list[Any], limit_path: str
     """Every column of ``points.parquet``: the axis and limit columns are named after their
     paths (``current__direction_deg``, ``current__speed_mps``)."""
     at = _value_type(axis_values)
-    eps_u, eps_d = METRICS["eps_after_entry_m"]
+    eps = MX.get("eps_after_entry_m")
     return [(column_name(axis_path), at, _unit(unit_from_name(axis_path), at),
              f"envelope axis: {axis_path}"),
             (column_name(limit_path), "float64",
@@ -154,7 +153,7 @@ def point_columns(axis_path: str, axis_values: list[Any], limit_path: str
             ("phase", "string", "", "prescan or bisect"),
             ("iteration", "int64", "1", "bisection step (0: the pre-scan)"),
             ("failed", "list<string>", "", "the criteria that failed"),
-            ("eps_after_entry_m", "float64", eps_u, eps_d)]
+            ("eps_after_entry_m", "float64", eps.unit, eps.description)]
 
 
 def envelope_meta(axis_path: str, limit_path: str, tolerance: float) -> dict[str, str]:

@@ -1,8 +1,5 @@
-"""Pydantic models of a scenario file. Angles are degrees here (`*_deg`), radians everywhere else.
-
-Every model rejects unknown keys. Field descriptions end up in the JSON Schema
-(`schemas/scenario.schema.json`, `dpctl schema`), so they double as the file format's reference.
-"""
+"""Pydantic models of a scenario file (degrees here, radians everywhere else); unknown keys are
+refused, and the field descriptions are the format's reference in the JSON Schema."""
 
 from __future__ import annotations
 
@@ -13,12 +10,10 @@ from typing import TYPE_CHECKING, Any, Literal, Optional
 
 from pydantic import (
     BaseModel,
-    ConfigDict,
     Field,
     PrivateAttr,
     ValidationError,
     create_model,
-    field_validator,
     model_validator,
 )
 from pydantic_core import ErrorDetails, InitErrorDetails, PydanticCustomError, PydanticUndefined
@@ -31,7 +26,16 @@ from dpctl.scenario.options import (
     Schedule,
     Sensors,
 )
-from dpctl.scenario.types import INT_MAX, Finite, Int, NonNegative, NonPositive, Positive
+from dpctl.scenario.types import (
+    INT_MAX,
+    Closed,
+    FileName,
+    Finite,
+    Int,
+    NonNegative,
+    NonPositive,
+    Positive,
+)
 
 Loc = tuple[str | int, ...]
 
@@ -39,13 +43,8 @@ Loc = tuple[str | int, ...]
 RULE_ERROR = "dpctl_rule"
 
 
-# -- cross-field rules -------------------------------------------------------------------------
-#
-# A rule is a static method named `_rule_*` of a model; it reads the model's values by attribute
-# and yields (loc, message) for each violation, loc relative to the model (the key to point at).
-# Rules run after a successful validation, and also, best effort, when other fields of the same
-# file failed: then they read the raw input (defaults filled in) and skip any value that is
-# missing, malformed or itself in error. That way every problem of a file is reported at once.
+# -- cross-field rules: static methods `_rule_*` yielding (loc relative to the model, message);
+# they also run, best effort, on the raw input when other fields failed (every problem at once)
 
 class UnusableValueError(Exception):
     """A rule met a value it cannot judge (missing, malformed, or itself in error)."""
@@ -127,7 +126,7 @@ def _run_rules(cls: type[BaseModel], view: Any) -> list[tuple[Loc, str]]:
     return out
 
 
-def _clean_loc(loc: Iterable[Any]) -> Loc:
+def clean_loc(loc: Iterable[Any]) -> Loc:
     """Drop pydantic's union-branch tags (e.g. 'function-after[...]') from an error location."""
     return tuple(p for p in loc if isinstance(p, int) or "[" not in str(p))
 
@@ -150,9 +149,7 @@ def _rule_error(loc: Loc, msg: str, data: Any) -> InitErrorDetails:
             "input": data}
 
 
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True)
-
+class Strict(Closed):
     @model_validator(mode="wrap")
     @classmethod
     def _apply_rules(cls, data: Any, handler: Any) -> Any:
@@ -162,7 +159,7 @@ class Strict(BaseModel):
             if not isinstance(data, dict) or not _rules(cls):
                 raise
             errors = exc.errors(include_url=False)
-            bad = {_clean_loc(e["loc"]) for e in errors}
+            bad = {clean_loc(e["loc"]) for e in errors}
             extra = _run_rules(cls, RawView(cls, data, bad))
             if not extra:
                 raise
@@ -520,7 +517,7 @@ class Scenario(Strict):
     (``dpctl schema``). Angles are degrees here (``*_deg``), radians everywhere else.
     """
 
-    name: str = Field(min_length=1, description="short identifier, used for log file names")
+    name: FileName = Field(description="short identifier, used for log file names")
     description: str = ""
     vehicle: Vehicle = Field(default_factory=Vehicle)
     current: Current | None = Field(None, description="the current; omitted means calm water")
@@ -547,16 +544,6 @@ class Scenario(Strict):
         `model_construct`, which validates nothing."""
         self._validated = self.model_dump()
         return self
-
-    @field_validator("name")
-    @classmethod
-    def _safe_name(cls, v: str) -> str:
-        from dpctl.paths import name_problem
-
-        why = name_problem(v)
-        if why is not None:
-            raise ValueError(why)
-        return v
 
     @staticmethod
     def _rule_known_current_given(v: Any) -> Iterator[tuple[Loc, str]]:

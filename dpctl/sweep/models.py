@@ -1,12 +1,5 @@
-"""Sweep files: pydantic models, loading with positioned errors, JSON Schema.
-
-A sweep file is a YAML mapping with one top-level key, `sweep:`. It names a base scenario (a
-path relative to the sweep file, or an inline scenario mapping) and the axes to vary, each
-addressed by a dotted path into the scenario (`current.direction_deg`, `controller.gains.k1`,
-`initial`). `dpctl.sweep.load.load_sweep(path)` validates the file, expands every row and
-validates each generated scenario with the scenario models, so a sweep that loads runs; problems
-are reported all at once with file:line:col (see `dpctl.errors.InputError`).
-"""
+"""Sweep files (`sweep:` a base scenario, by path or inline, and axes addressed by dotted
+scenario paths): pydantic models, the loaded sweep, base resolution, JSON Schema."""
 
 from __future__ import annotations
 
@@ -17,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from dpctl.metrics import METRICS
 from dpctl.scenario.loader import (
@@ -29,7 +22,8 @@ from dpctl.scenario.loader import (
     validation_problems,
 )
 from dpctl.scenario.models import Criteria, Scenario, first_model
-from dpctl.scenario.types import Finite
+from dpctl.scenario.types import Closed as Strict
+from dpctl.scenario.types import FileName, Finite
 
 #: metrics the robustness maps can show: the registry's mappable ones (`dpctl.metrics`), and
 #: "pass" (the pass rate)
@@ -39,10 +33,6 @@ MapMetric = Literal[MAP_METRICS]  # type: ignore[valid-type]
 RESERVED_PATHS = ("name",)
 #: refuse to expand more rows than this
 MAX_ROWS = 5_000_000
-
-
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True)
 
 
 class Range(Strict):
@@ -139,7 +129,7 @@ class ReportSpec(Strict):
 class SweepSpec(Strict):
     """A sweep: a base scenario and the axes to vary."""
 
-    name: str = Field(min_length=1, description="short identifier; rows are named <name>-<index>")
+    name: FileName = Field(description="short identifier; rows are named <name>-<index>")
     description: str = ""
     base: str | dict[str, Any] = Field(
         description="the base scenario: a path relative to this file, or an inline scenario "
@@ -156,16 +146,6 @@ class SweepSpec(Strict):
     criteria: Criteria | None = Field(
         None, description="criteria overrides applied to every row (only the keys given)")
     report: ReportSpec = Field(default_factory=ReportSpec)
-
-    @field_validator("name")
-    @classmethod
-    def _safe_name(cls, v: str) -> str:
-        from dpctl.paths import name_problem
-
-        why = name_problem(v)
-        if why is not None:
-            raise ValueError(why)
-        return v
 
     @model_validator(mode="after")
     def _combine(self) -> SweepSpec:
@@ -204,8 +184,7 @@ class Row:
 
 @dataclass
 class Sweep:
-    """A validated sweep. `rows` is a list for sweeps of up to `expand.EAGER_ROWS` rows (every
-    row validated at load time), a lazy sequence for larger ones (rows made when asked for);
+    """A validated sweep: `rows` a list up to `expand.EAGER_ROWS` rows, else a lazy sequence;
     `space` computes any row's values without making it."""
 
     spec: SweepSpec
@@ -304,10 +283,7 @@ def resolve_base(
     loc: tuple[str, ...], default_name: str, problems: list[Problem],
 ) -> tuple[dict[str, Any] | None, str | None]:
     """The base scenario's data (a path relative to `file`, or an inline mapping at `loc`) and
-    its file, or None with the problems appended (positioned in the base file or at `loc`).
-
-    Shared by every file kind that names a base scenario (sweeps, falsification, envelopes).
-    """
+    its file, or None with the positioned problems appended (every file kind with a base)."""
     field_path = ".".join(loc)
     if isinstance(base, str):
         root = base_dir if base_dir is not None else Path(file).parent

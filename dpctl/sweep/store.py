@@ -11,9 +11,10 @@ from pathlib import Path
 from typing import Any
 
 from dpctl.criteria import CRITERIA as CRITERIA_DEFS
-from dpctl.sweep.chunk import CRITERIA, flat_metrics
+from dpctl.criteria import NAMES as CRITERIA
 from dpctl.sweep.columns import AxisLayout, column_name, leaf_paths, lookup, mapping_leaves
 from dpctl.sweep.models import Sweep
+from dpctl.trajectory import flat_metrics
 
 FORMAT = "dpctl-sweep/1"
 RESULTS = "results.parquet"
@@ -21,37 +22,35 @@ CHUNKS = "chunks"
 
 
 def read_parquet(path: Path, columns: list[str] | None = None) -> Any:
-    """One Parquet file as a Table. Through ParquetFile, not pq.read_table: the latter imports
-    pyarrow.dataset, and with it pandas (about a second on a loaded machine)."""
+    """One Parquet file as a Table (not pq.read_table, which imports pandas: ~1 s)."""
     import pyarrow.parquet as pq
 
     with pq.ParquetFile(path) as f:
         return f.read(columns=columns)
 
 
-#: the most one row of a table dpctl wrote can hold, uncompressed (a row's scenario JSON is a
-#: few kB): a chunk file or table whose footer says more is not read, it is computed again
+#: the most one row dpctl wrote can hold, uncompressed; a footer that says more is computed again
 MAX_ROW_BYTES = 1 << 20
 
 
-def footer_fits(md: Any, n_rows: int) -> bool:
-    """True when Parquet metadata `md` has `n_rows` rows of at most MAX_ROW_BYTES each (read
-    from the footer, before any row is)."""
-    n_bytes = sum(md.row_group(g).total_byte_size for g in range(md.num_row_groups))
-    return bool(md.num_rows == n_rows and n_bytes <= max(1, n_rows) * MAX_ROW_BYTES)
+def footer_fits(path: Path, n_rows: int, fingerprint: str) -> bool:
+    """True when the footer of `path` (no row is read) says `n_rows` rows of at most
+    MAX_ROW_BYTES each, of the sweep with this fingerprint."""
+    import pyarrow.parquet as pq
 
-
-def _write_bytes_atomic(path: Path, blob: bytes) -> None:
-    from dpctl.atomic import atomic_path
-
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(blob)
+    try:
+        md = pq.read_metadata(path)
+        meta = json.loads(md.metadata[b"dpctl.sweep"])
+        n_bytes = sum(md.row_group(g).total_byte_size for g in range(md.num_row_groups))
+    except Exception:  # missing or unreadable: compute it again
+        return False
+    return bool(md.num_rows == n_rows and n_bytes <= max(1, n_rows) * MAX_ROW_BYTES
+                and isinstance(meta, dict) and meta.get("fingerprint") == fingerprint)
 
 
 
 def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
-    """Column type of an axis and whether its cells are JSON text (mixed or nested values).
-    None (a leaf some values leave out) does not decide the type."""
+    """Column type of an axis (None does not decide it) and whether its cells are JSON text."""
     import pyarrow as pa
 
     values = [v for v in values if v is not None]
@@ -68,8 +67,7 @@ def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
 
 def _field(name: str, typ: Any, unit: str | None, description: str,
            nullable: bool = True) -> Any:
-    """A Parquet field with its unit and meaning as field metadata: ``unit`` (empty for a
-    dimensionless value or text) and ``description``, on every column."""
+    """A Parquet field with ``unit`` (empty: none) and ``description`` metadata."""
     import pyarrow as pa
 
     return pa.field(name, typ, nullable=nullable,
@@ -121,9 +119,8 @@ def _arrow_of(v: Any) -> Any:
 
 
 def _pandas_metadata(fields: list[Any]) -> bytes:
-    """pandas' own schema metadata, so that `pandas.read_parquet` gives a nullable column a
-    nullable dtype (``boolean``, ``Int64``) instead of ``object`` or float, even when every
-    cell is null (a criterion no row sets). polars and pyarrow read the Arrow types as is."""
+    """pandas' schema metadata, so that `pandas.read_parquet` gives a nullable column a nullable
+    dtype (``boolean``, ``Int64``) even when every cell is null."""
     import pyarrow as pa
 
     cols = []
@@ -152,15 +149,9 @@ def base_json(sweep: Sweep) -> str:
 
 
 def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
-    """The results table's schema (fixed for the whole sweep) and the axes' column layout.
-
-    Columns: ``index``, ``name``, ``scenario_id``; one per varied leaf (`dpctl.sweep.columns`);
-    ``passed``, ``failed``, a ``pass_<criterion>`` per criterion; ``eps_limit_m``,
-    ``enter_limit_s``; one per metric (`dpctl.units.METRICS`, flattened); ``notes``;
-    ``scenario_json`` (the row's scenario). Every field carries its unit in its metadata;
-    the schema's metadata holds ``dpctl.sweep`` (axes and their columns) and ``dpctl.base``
-    (the base scenario: the parameters no axis varies; `base_parameters` reads them).
-    """
+    """The results table's schema (fixed for the sweep, every field with its unit) and the
+    axes' column layout; the schema's metadata holds ``dpctl.sweep`` (axes, columns) and
+    ``dpctl.base`` (the parameters no axis varies: `base_parameters`)."""
     import numpy as np
     import pyarrow as pa
 
@@ -200,8 +191,7 @@ def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
             "column_names": "dotted paths with __ for each dot (dpctl.sweep.columns)",
         }),
         "dpctl.base": base_json(sweep),
-        # the criterion outcomes are null where a criterion is not set (all null when no row
-        # sets it): pandas reads them as its nullable boolean; the rest need no such hint
+        # criterion outcomes are null where unset: pandas reads them as nullable booleans
         "pandas": _pandas_metadata([f for f in fields if f.name.startswith("pass_")]),
     }
     return pa.schema(fields, metadata=meta), layout
@@ -213,13 +203,8 @@ def sweep_meta(schema: Any) -> dict[str, Any]:
 
 
 def base_parameters(source: Any) -> dict[str, Any]:
-    """The base scenario's parameters of a sweep table, flat: ``{"vehicle__m11": 5.5404, ...}``.
-
-    Parameters
-    ----------
-    source : str, Path or pyarrow.Table or pyarrow.Schema
-        ``OUT/results.parquet`` or a table read from it.
-    """
+    """The base scenario's parameters of results.parquet (a path, Table or Schema), flat:
+    ``{"vehicle__m11": 5.5404, ...}``."""
     import pyarrow.parquet as pq
 
     schema = getattr(source, "schema", source)
@@ -252,17 +237,7 @@ class Store:
         return path
 
     def valid_chunk(self, k: int, n_rows: int, fingerprint: str) -> bool:
-        import pyarrow.parquet as pq
-
-        path = self.chunk_path(k)
-        if not path.exists():
-            return False
-        try:  # the footer only: no row is read
-            md = pq.read_metadata(path)
-            meta = json.loads(md.metadata[b"dpctl.sweep"])
-            return footer_fits(md, n_rows) and meta["fingerprint"] == fingerprint
-        except Exception:  # unreadable: compute it again
-            return False
+        return footer_fits(self.chunk_path(k), n_rows, fingerprint)
 
     def clean_temporaries(self) -> None:
         for d in (self.out / CHUNKS, self.out, self.out / "replay", self.out / "failures"):
@@ -277,19 +252,13 @@ class Store:
             yield read_parquet(self.chunk_path(k), columns)
 
     def merged(self, n_chunks: int, n_rows: int, fingerprint: str) -> bool:
-        """True when results.parquet already holds every row of these chunk files (a resumed
-        sweep with nothing left to compute need not write it again)."""
-        import pyarrow.parquet as pq
-
+        """True when results.parquet already holds every row of these chunk files."""
         path = self.out / RESULTS
         try:
-            md = pq.read_metadata(path)
-            meta = json.loads(md.metadata[b"dpctl.sweep"])
             newest = max((self.chunk_path(k).stat().st_mtime for k in range(n_chunks)),
                          default=0.0)
-            return (footer_fits(md, n_rows) and meta["fingerprint"] == fingerprint
-                    and path.stat().st_mtime >= newest)
-        except Exception:  # missing or unreadable: merge again
+            return footer_fits(path, n_rows, fingerprint) and path.stat().st_mtime >= newest
+        except OSError:  # missing: merge again
             return False
 
     def results_batches(self, columns: list[str]) -> Iterator[Any]:
