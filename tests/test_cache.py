@@ -284,6 +284,7 @@ def _toy(tmp_path: Path, how: str = "first_call", limit_bytes: int | None = None
 
 @pytest.mark.parametrize("damage", ["truncated index", "junk index", "truncated code",
                                     "junk code", "empty code"])
+@pytest.mark.slow
 def test_a_cache_file_numba_cannot_read_is_removed_and_recompiled(tmp_path: Path,
                                                                    damage: str) -> None:
     assert _toy(tmp_path).stdout.strip() == "3.0"
@@ -337,6 +338,7 @@ print(json.dumps({
 """
 
 
+@pytest.mark.slow
 def test_a_cold_run_from_a_damaged_cache_says_so_compiles_and_passes(tmp_path: Path,
                                                                      warm_kernel: None) -> None:
     """The one cold compile of the suite: `dpctl run` over a copy of the kernel cache whose

@@ -191,6 +191,7 @@ def _start(tmp: Path, *args: str, code: str = "from dpctl.console import entry; 
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signal_during_a_long_kernel_call_acts_at_once(tmp_path: Path, sig: int,
                                                        code: int) -> None:

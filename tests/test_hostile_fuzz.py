@@ -152,3 +152,37 @@ def test_long_campaign(tmp_path: Path, logs: list[Path]) -> None:
     for t in (scen, logt):
         assert t.clean(), t.summary() + "\n" + "\n".join(
             t.internal[:5] + t.tracebacks[:5] + t.hangs[:5] + t.outside[:5])
+
+
+def _search_campaign(tmp: Path, n: int, derandomize: bool = True) -> Tally:
+    from hostile.fuzz import search_attempt, search_mutation, search_sandbox
+
+    sandbox = tmp / "sandbox"
+    search_sandbox(sandbox)
+    tally = Tally()
+    k = [0]
+
+    @given(case=search_mutation())
+    @settings(max_examples=n, **{**FAST, "derandomize": derandomize})
+    def mutated(case) -> None:
+        k[0] += 1
+        search_attempt(*case, sandbox, tally, k[0])
+
+    mutated()
+    return tally
+
+
+def test_short_search_file_campaign(tmp_path: Path) -> None:
+    """Mutated falsify/envelope files: validate (and some runs) end in 0, 1 or 2 only."""
+    t = _search_campaign(tmp_path, 40)
+    assert t.clean(), t.summary() + "\n" + "\n".join(t.internal[:3] + t.tracebacks[:3]
+                                                     + t.hangs[:3] + t.outside[:3])
+    assert t.by_code.get(2, 0) > 0 and t.by_code.get(0, 0) > 0, t.summary()
+
+
+@pytest.mark.fuzz
+def test_long_search_file_campaign(tmp_path: Path) -> None:
+    t = _search_campaign(tmp_path, LONG, derandomize=False)
+    print(f"\nfalsify/envelope file mutations: {t.summary()}")
+    assert t.clean(), t.summary() + "\n" + "\n".join(t.internal[:5] + t.tracebacks[:5]
+                                                     + t.hangs[:5] + t.outside[:5])

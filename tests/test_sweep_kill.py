@@ -17,6 +17,9 @@ from dpctl.sweep.engine import run_sweep
 from dpctl.sweep.load import load_sweep
 from dpctl.sweep.store import tables_equal
 
+#: killed and concurrent processes: the `slow` group (`.ci/run` runs it)
+pytestmark = pytest.mark.slow
+
 SWEEP = """\
 sweep:
   name: kill

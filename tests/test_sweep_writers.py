@@ -19,6 +19,9 @@ from hostile.tools import ROOT, dpctl
 from dpctl.cli import main
 from dpctl.sweep.store import tables_equal
 
+#: killed and concurrent processes: the `slow` group (`.ci/run` runs it)
+pytestmark = pytest.mark.slow
+
 SWEEP = """\
 sweep:
   name: {name}

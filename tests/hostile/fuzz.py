@@ -381,3 +381,55 @@ def api_attempt(data: dict[str, Any], changes: list[tuple[str, Any]], tally: Tal
         if file_ok is not None and code in (0, 2) and (code == 0) != file_ok:
             tally.internal.append(f"{label}: the API {'ran' if code == 0 else 'refused'} what "
                                   f"a file {'accepts' if file_ok else 'refuses'}")
+
+
+# -- falsify and envelope files --------------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parents[2]
+#: the shipped search files the campaign mutates (their `base:` resolves in the sandbox's copy)
+SEARCH_FILES = [*sorted((ROOT / "scenarios" / "falsify").glob("*.yaml")),
+                *sorted((ROOT / "scenarios" / "envelope").glob("*.yaml"))]
+
+
+@st.composite
+def search_mutation(draw: st.DrawFn) -> tuple[str, Any]:
+    """One shipped falsify or envelope file with 0-2 of its values (any depth: a number, a
+    range, a whole section) replaced by a hostile one."""
+    src = draw(st.sampled_from(SEARCH_FILES))
+    data = yaml.safe_load(src.read_text(encoding="utf-8"))
+    for _ in range(draw(st.integers(0, 2))):  # 0: the file as shipped (it runs)
+        path = draw(st.sampled_from(_paths(data)))
+        value = draw(st.one_of(st.sampled_from(HOSTILE), st.floats(), st.integers(),
+                               st.floats(-10, 10), st.floats(1e-9, 1e9)))
+        data = _set(data, path, copy.deepcopy(value))
+    return f"{src.parent.name}/{src.name}", data
+
+
+def search_sandbox(sandbox: Path) -> None:
+    """The sandbox's copy of the scenario folders the search files name as their base."""
+    import shutil
+
+    for sub in ("paper", "falsify", "envelope"):
+        (sandbox / "scenarios" / sub).mkdir(parents=True, exist_ok=True)
+    for f in (ROOT / "scenarios" / "paper").glob("*.yaml"):
+        shutil.copy2(f, sandbox / "scenarios" / "paper" / f.name)
+
+
+def search_attempt(src: str, data: Any, sandbox: Path, tally: Tally, k: int,
+                   run_every: int = 10) -> None:
+    """validate one mutated falsify/envelope file; run every `run_every`-th one it accepts
+    (falsify on a budget of 2 simulations, in this process; envelope as written)."""
+    kind = src.split("/")[0]
+    f = sandbox / "scenarios" / kind / f"case{k}.yaml"
+    try:
+        f.write_text(yaml.safe_dump(data, sort_keys=False, allow_unicode=True))
+    except (ValueError, yaml.YAMLError):
+        return  # not representable as YAML
+    out = sandbox / f"out{k}"
+    label = f"{src} {k}: {json.dumps(data, default=str)[:400]}"
+    code = attempt(["validate", str(f)], sandbox, out, tally, label)
+    if code == 0 and k % run_every == 0:
+        cmd = ["falsify", str(f), "--out", str(out), "--budget", "2", "--workers", "1", "-q"] \
+            if kind == "falsify" else ["envelope", str(f), "--out", str(out), "--workers", "1",
+                                       "-q"]
+        attempt(cmd, sandbox, out, tally, label, budget_s=300)
