@@ -1,7 +1,8 @@
 """What `dpctl falsify` and `dpctl envelope` write: every counterexample kept and replayable,
 the worst file the worst over every method run, summary and falsify.json agreeing with the
 files, statements that claim no more than was searched, and tables typed like the sweep's
-(read with pyarrow, pandas and polars)."""
+(each of the three Parquet tables dpctl writes read with pyarrow, pandas, polars and
+DuckDB)."""
 
 from __future__ import annotations
 
@@ -112,7 +113,23 @@ def _check_table(path: Path, units: dict[str, str], meta_key: bytes) -> dict:
     for name, dtype in pf.schema.items():
         if pa.types.is_list(schema.field(name).type):
             assert isinstance(dtype, pl.List), name
+    _check_duckdb(path, schema, len(df))
     return json.loads(schema.metadata[meta_key])
+
+
+def _check_duckdb(path: Path, schema: pa.Schema, n_rows: int) -> None:
+    """DuckDB reads every column with a real type: lists as lists, no NULL-typed column."""
+    import duckdb
+
+    con = duckdb.connect()
+    described = con.execute("DESCRIBE SELECT * FROM read_parquet(?)", [str(path)]).fetchall()
+    types = {name: kind for name, kind, *_ in described}
+    assert list(types) == schema.names
+    for name, kind in types.items():
+        assert kind != "NULL", name
+        assert kind.endswith("[]") == pa.types.is_list(schema.field(name).type), (name, kind)
+    assert con.execute("SELECT count(*) FROM read_parquet(?)", [str(path)]).fetchone()[0] \
+        == n_rows
 
 
 def test_evaluations_table_is_typed_like_the_sweeps(tmp_path: Path) -> None:
@@ -159,3 +176,23 @@ def test_envelope_tables_record_the_axis_and_limit(tmp_path: Path) -> None:
     header = (out / "envelope.csv").read_text().splitlines()[0].split(",")
     assert header == ["current__direction_deg", "largest_pass__current__speed_mps",
                       "first_fail__current__speed_mps", "status", "non_monotone"]
+
+
+def test_sweep_results_table_follows_the_same_convention(tmp_path: Path) -> None:
+    """The sweep's results.parquet, the third table: typed, `__` names, a unit and a
+    description on every column (an axis column its scenario field's), read alike by pandas,
+    polars and DuckDB."""
+    f = tmp_path / "s.yaml"
+    f.write_text(
+        "sweep:\n  name: s\n  base:\n    current: {speed_mps: 0.1, direction_deg: 160}\n"
+        "    controller: {knows_current: false, vmax_mps: 0.1, r0_m: 0.15}\n"
+        "    initial: {x: -1.0, y: -0.5}\n    simulation: {duration_s: 4, dt_s: 0.004}\n"
+        "  combine: grid\n  vary:\n    current.direction_deg: {values: [0, 90]}\n"
+        "    initial: {values: [{x: -1.0, y: -0.5}, {x: 1.0, y: 0.5}]}\n")
+    out = tmp_path / "o"
+    assert main(["sweep", str(f), "--out", str(out), "--workers", "1", "-q"]) in (0, 1)
+    path = out / "results.parquet"
+    schema = pq.read_schema(path)
+    _check_table(path, {"current__direction_deg": "deg", "initial__x": "m", "initial__y": "m",
+                        "eps_after_entry_m": "m", "t_entry_s": "s"}, next(
+        k for k in schema.metadata if k.startswith(b"dpctl")))
