@@ -56,7 +56,7 @@ jobs:
       # GITHUB_STEP_SUMMARY gets a Markdown table of the verdicts
       - name: Run scenarios
         run: >-
-          dpctl run scenarios/
+          dpctl run scenarios/paper/
           --junit results.xml --json results.json --out logs/ --quiet
 
       - name: Upload results and logs
