@@ -346,6 +346,7 @@ def main(argv: list[str] | None = None) -> int:
                 what = f"skip: {b.skip}" if b.skip else f"exit {b.statuses}"
                 print(f"{b.where:28} {b.language or '(none)':7} {what}")
         return 0
+    t0 = time.perf_counter()
     tmp = Path(tempfile.mkdtemp(prefix="dpctl-docs-"))
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
@@ -365,6 +366,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"SKIP {line}")
     for line in result.failed:
         print(f"FAIL {line}")
+    print(f"(the documents took {time.perf_counter() - t0:.0f} s)")
     print(f"docs-check: {len(result.passed)} passed, {len(result.failed)} failed, "
           f"{len(result.skipped)} skipped")
     return 1 if result.failed else 0
