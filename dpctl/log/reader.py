@@ -45,6 +45,11 @@ from mcap.records import (
     Schema,
     Statistics,
 )
+
+# breakup_chunk: a public function of mcap.stream_reader that its __all__ leaves out (mcap.reader
+# uses it for the same job): one chunk decompressed and CRC-checked, called after dpctl has
+# checked the chunk's claimed sizes (zstd would allocate whatever a frame header claims); every
+# log read in the tests goes through it, so a release without it fails them at import
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
 from dpctl.errors import InputError, Problem
