@@ -46,6 +46,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 FENCE = re.compile(r"^```([A-Za-z0-9_+-]*)[^\n]*\n(.*?)^```[ \t]*$", re.S | re.M)
 MARKER = re.compile(r"<!--\s*docs-check:\s*(.*?)\s*-->\s*$")
+#: a Markdown link or image to a file of the repository: [text](path) or ![alt](path)
+LINK = re.compile(r"\]\(([^)\s#]+)(?:#[^)\s]*)?\)")
 LANGUAGES = {"sh", "bash", "python", "yaml", "text"}
 #: options that name an output of a dpctl command, and the default output of a command
 OUTPUT_OPTIONS = ("--out", "--json", "--junit", "--write")
@@ -237,9 +239,26 @@ def _merged(base: dict, extra: dict) -> dict:
     return out
 
 
+def broken_links(doc: Path, root: Path) -> list[str]:
+    """Links and images of a document that name a file of the repository which is not there
+    (relative to the document, as GitHub and every Markdown viewer resolve them)."""
+    text = FENCE.sub("", doc.read_text(encoding="utf-8"))
+    out = []
+    for m in LINK.finditer(text):
+        target = m.group(1)
+        if re.match(r"[a-z]+:", target):  # https:, mailto:
+            continue
+        if not (doc.parent / target).exists():
+            line = text.count("\n", 0, m.start()) + 1
+            out.append(f"{doc.relative_to(root)}: a link to {target}, which does not exist "
+                       f"(relative to the document; fenced blocks left out, line ~{line})")
+    return out
+
+
 def run_all(root: Path, copy: Path, env: dict[str, str], only: str | None) -> Outcome:
     result = Outcome()
     for doc in documents(root):
+        result.failed += broken_links(doc, root)
         blocks = blocks_of(doc, root)
         if only and only not in str(doc):
             continue
