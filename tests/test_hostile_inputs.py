@@ -156,3 +156,23 @@ def test_a_file_that_is_not_a_scenario_is_not_echoed(tmp_path: Path, capsys,
         err = capsys.readouterr().err
         assert code == 2 and "Traceback" not in err, err
         assert SECRET not in err and SECRET[:8] not in err and "root:" not in err, err
+
+
+@pytest.mark.parametrize("kind", ["falsify/fig7-adversarial-current.yaml",
+                                  "envelope/fig7-unknown-current.yaml", "sweeps/ci-small.yaml"])
+def test_a_base_path_with_a_nul_character_is_a_positioned_error(
+        tmp_path: Path, kind: str, capsys: pytest.CaptureFixture) -> None:
+    """The falsify/envelope fuzz campaign found `base: "\\x00"` exiting 3 (os.open raises
+    ValueError for it): every file kind with a base says where and why, exit 2."""
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    (tmp_path / "paper").mkdir()
+    for f in (root / "paper").glob("*.yaml"):
+        shutil.copy2(f, tmp_path / "paper" / f.name)
+    data = yaml.safe_load((root / kind).read_text())
+    data[next(iter(data))]["base"] = "fig\x007.yaml"
+    (tmp_path / "cases").mkdir()
+    target = tmp_path / "cases" / "case.yaml"
+    target.write_text(yaml.safe_dump(data))
+    assert main(["validate", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert "base: not a valid path: it holds a NUL character" in err and "\x00" not in err

@@ -34,6 +34,9 @@ def read_bytes(path: Path, max_bytes: int, what: str = "file") -> bytes:
     import os
     import stat
 
+    if "\x00" in str(path):  # os.open raises ValueError for it
+        raise InputError([Problem(str(path).replace("\x00", "\\x00"), 1, 1, "",
+                                  "not a valid path: it holds a NUL character")])
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except OSError as exc:

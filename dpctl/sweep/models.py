@@ -285,6 +285,10 @@ def resolve_base(
     """The base scenario's data (a path relative to `file`, or an inline mapping at `loc`) and
     its file, or None with the positioned problems appended (every file kind with a base)."""
     field_path = ".".join(loc)
+    if isinstance(base, str) and "\x00" in base:
+        problems.append(_problems_at(smap, loc, field_path, "not a valid path: it holds a NUL "
+                                     "character; give the base scenario's file name"))
+        return None, None
     if isinstance(base, str):
         root = base_dir if base_dir is not None else Path(file).parent
         bpath = Path(base)
