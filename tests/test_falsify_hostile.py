@@ -72,8 +72,7 @@ def _set(doc: dict[str, Any], kind: str, field: str, index: int | None, value: A
 
 
 def _yaml(doc: dict[str, Any]) -> str:
-    text = yaml.safe_dump(doc, sort_keys=False)
-    return text.replace(".nan", ".nan").replace(".inf", ".inf")
+    return yaml.safe_dump(doc, sort_keys=False)
 
 
 def _run(argv: list[str], capsys: pytest.CaptureFixture) -> tuple[int, str]:
@@ -83,21 +82,31 @@ def _run(argv: list[str], capsys: pytest.CaptureFixture) -> tuple[int, str]:
     return code, err
 
 
-@pytest.mark.parametrize("value", VALUES, ids=repr)
-@pytest.mark.parametrize("field, index", FALSIFY_FIELDS, ids=lambda v: str(v))
-def test_falsify_numeric_field_is_refused_or_runs(field: str, index: int | None, value: Any,
-                                                  tmp_path: Path,
-                                                  capsys: pytest.CaptureFixture) -> None:
-    doc = copy.deepcopy(FALSIFY)
-    _set(doc, "falsify", field, index, value)
-    f = tmp_path / "f.yaml"
+def _accepted(template: dict[str, Any], kind: str, field: str, index: int | None, value: Any,
+              tmp_path: Path, capsys: pytest.CaptureFixture) -> Path | None:
+    """The file with `value` at the field, if `dpctl validate` accepts it (None when it is
+    refused, with a position); a boolean is never accepted as a number."""
+    doc = copy.deepcopy(template)
+    _set(doc, kind, field, index, value)
+    f = tmp_path / f"{kind}.yaml"
     f.write_text(_yaml(doc))
     code, err = _run(["validate", str(f)], capsys)
     assert code in (0, 2), err
     if code == 2:
         assert f"{f}:" in err  # positioned
+        return None
+    assert not isinstance(value, bool)
+    return f
+
+
+@pytest.mark.parametrize("value", VALUES, ids=repr)
+@pytest.mark.parametrize("field, index", FALSIFY_FIELDS, ids=lambda v: str(v))
+def test_falsify_numeric_field_is_refused_or_runs(field: str, index: int | None, value: Any,
+                                                  tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture) -> None:
+    f = _accepted(FALSIFY, "falsify", field, index, value, tmp_path, capsys)
+    if f is None:
         return
-    assert not isinstance(value, bool)  # a boolean is never a number
     code, err = _run(["falsify", str(f), "--out", str(tmp_path / "o"), "--workers", "1",
                       "--budget", "2", "-q"], capsys)
     assert code in (0, 1), err
@@ -110,16 +119,9 @@ def test_falsify_numeric_field_is_refused_or_runs(field: str, index: int | None,
 def test_envelope_numeric_field_is_refused_or_runs(field: str, index: int | None, value: Any,
                                                    tmp_path: Path,
                                                    capsys: pytest.CaptureFixture) -> None:
-    doc = copy.deepcopy(ENVELOPE)
-    _set(doc, "envelope", field, index, value)
-    f = tmp_path / "e.yaml"
-    f.write_text(_yaml(doc))
-    code, err = _run(["validate", str(f)], capsys)
-    assert code in (0, 2), err
-    if code == 2:
-        assert f"{f}:" in err
+    f = _accepted(ENVELOPE, "envelope", field, index, value, tmp_path, capsys)
+    if f is None:
         return
-    assert not isinstance(value, bool)
     code, err = _run(["envelope", str(f), "--out", str(tmp_path / "o"), "--workers", "1",
                       "-q"], capsys)
     assert code == 0, err
