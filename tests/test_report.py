@@ -291,3 +291,21 @@ def test_a_genuine_log_of_an_extreme_run_agrees_with_itself(tmp_path: Path, caps
     assert main(["report", str(path), "--out", str(tmp_path / "r")]) == 1  # it failed, honestly
     out = capsys.readouterr()
     assert "MISMATCH" not in out.out and "internal error" not in out.err
+
+
+def test_the_recompute_wraps_angles_as_the_kernel_does_to_the_bit() -> None:
+    """The heading at the end of sigma=3 is recomputed with `wrap`; it must be the kernel's
+    formula, also next to the odd multiples of pi where dividing by 2 pi instead of
+    multiplying by 1/(2 pi) lands on the other side (e.g. 12563.229021705582)."""
+    import math
+
+    from dpctl.core import kernel
+    from dpctl.report.recompute import wrap
+
+    near = [12563.229021705582, 12544.379465784043, -12531.813095169686]
+    for k in range(-300, 300):
+        x = (2 * k + 1) * math.pi
+        for _ in range(4):
+            near += [x, -x]
+            x = math.nextafter(x, math.inf)
+    assert [wrap(x) for x in near] == [kernel.wrap.py_func(x) for x in near]

@@ -35,8 +35,12 @@ REL_TOL = 1e-9
 
 
 def wrap(a: float) -> float:
-    """Wrap an angle to [-pi, pi), the kernel's formula to the bit."""
-    return a - math.tau * math.floor((a + math.pi) / math.tau)
+    """Wrap an angle to [-pi, pi), the kernel's formula to the bit (it multiplies by
+    1/(2 pi) rather than dividing by 2 pi: the two can differ by an ulp at a boundary)."""
+    return a - math.tau * math.floor((a + math.pi) * _INV_TAU)
+
+
+_INV_TAU = 1.0 / math.tau
 
 
 @dataclass
