@@ -59,7 +59,7 @@ COMMANDS: dict[str, CommandSpec] = {
     "compare": CommandSpec("compare", "compare", "Compare two `dpctl run "
                            "--json` results; exit 1 if a margin regressed."),
     "validate": CommandSpec("validate", "validate", "Check scenario, sweep, "
-                            "falsify and envelope files; report every problem at once."),
+                            "falsify, envelope and tune files; report every problem at once."),
     "schema": CommandSpec("schema", "schema", "Print a JSON Schema of dpctl's "
                           "files (or write all of them to a folder)."),
     "sweep": CommandSpec("sweep", "sweep", "Run a grid or Monte Carlo sweep; "
@@ -72,6 +72,8 @@ COMMANDS: dict[str, CommandSpec] = {
                            "for a counterexample; exit 1 if one is found."),
     "envelope": CommandSpec("falsify", "envelope", "Per axis value, the largest "
                             "limit value that passes, by bracketing and bisection."),
+    "tune": CommandSpec("tune", "tune", "Tune controller parameters against the "
+                        "falsifier's worst cases; exit 1 if none hold."),
 }
 
 

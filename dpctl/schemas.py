@@ -1,6 +1,6 @@
-"""Every JSON Schema dpctl publishes under `schemas/`: scenario, sweep, falsify and envelope files
-and each MCAP message. It sits above the rooms whose models it gathers (scenario, log, sweep,
-falsify), so none of them needs to import another for it."""
+"""Every JSON Schema dpctl publishes under `schemas/`: scenario, sweep, falsify, envelope and
+tune files and each MCAP message. It sits above the rooms whose models it gathers (scenario, log,
+sweep, falsify, tune), so none of them needs to import another for it."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from dpctl.falsify.models import envelope_schema, falsify_schema
 from dpctl.log.schemas import DPCTL_TOPICS
 from dpctl.scenario.schema import scenario_schema, standardise
 from dpctl.sweep.models import sweep_schema
+from dpctl.tune.models import tune_schema
 
 #: the sweep schema's example
 SWEEP_EXAMPLE = {"sweep": {"name": "ci-small", "base": "../paper/fig7.yaml", "combine": "grid",
@@ -27,6 +28,7 @@ def all_schemas() -> dict[str, dict[str, Any]]:
     out["sweep.schema.json"] = standardise(sweep_schema(), SWEEP_EXAMPLE)
     out["falsify.schema.json"] = standardise(falsify_schema())
     out["envelope.schema.json"] = standardise(envelope_schema())
+    out["tune.schema.json"] = standardise(tune_schema())
     return out
 
 

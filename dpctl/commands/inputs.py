@@ -10,11 +10,11 @@ from dpctl.paths import expand_paths
 from dpctl.scenario.loader import parse_yaml_lenient, read_text
 
 #: files that are not scenarios, by their top-level key (each run by `dpctl <key>`)
-FILE_KINDS = ("sweep", "falsify", "envelope")
+FILE_KINDS = ("sweep", "falsify", "envelope", "tune")
 
 
 def data_kind(data: Any) -> str | None:
-    """'sweep', 'falsify' or 'envelope' for a file's parsed YAML mapping with that top-level
+    """'sweep', 'falsify', 'envelope' or 'tune' for a file's parsed YAML mapping with that top-level
     key, else None (a scenario)."""
     return next((k for k in FILE_KINDS if k in data), None) if isinstance(data, dict) else None
 

@@ -28,7 +28,7 @@ def schema(
 ) -> None:
     """Print a JSON Schema of dpctl's files (or write all of them to a folder).
 
-    Scenario, sweep, falsify and envelope files, and each MCAP log message.
+    Scenario, sweep, falsify, envelope and tune files, and each MCAP log message.
     """
     if write is not None:
         for p in write_schemas(write):

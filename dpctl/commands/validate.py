@@ -1,4 +1,5 @@
-"""`dpctl validate`: check scenario, sweep, falsify and envelope files without running them."""
+"""`dpctl validate`: check scenario, sweep, falsify, envelope and tune files without running
+them."""
 
 from __future__ import annotations
 
@@ -17,14 +18,16 @@ from dpctl.errors import InputError, Problem
 LOADERS = {"sweep": ("dpctl.sweep.load", "load_sweep"),
            "falsify": ("dpctl.falsify.load", "load_falsify"),
            "envelope": ("dpctl.falsify.load", "load_envelope"),
+           "tune": ("dpctl.tune.models", "load_tune"),
            None: ("dpctl.scenario.loader", "load_scenario")}
 
 
 def validate(
     paths: Annotated[list[str], typer.Argument(
-        help="scenario, sweep, falsify or envelope files, folders, globs", metavar="PATH...")],
+        help="scenario, sweep, falsify, envelope or tune files, folders, globs",
+        metavar="PATH...")],
 ) -> None:
-    """Check scenario, sweep, falsify and envelope files; report every problem at once.
+    """Check scenario, sweep, falsify, envelope and tune files; report every problem at once.
 
     Exit codes: 0 every file is valid, 2 a problem (each printed with its
     file, line and column).

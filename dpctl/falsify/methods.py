@@ -6,10 +6,15 @@ A method drives the search itself: it calls ``evaluate(x)`` with a whole generat
 counterexample. Every random draw derives from the search's seed alone, never from how many
 workers evaluate the batches, so the same seed gives the same search on any number of workers.
 
-- ``cmaes``: IPOP-CMA-ES (``cma.fmin2`` with ``restarts`` and ``incpopsize=2``, the ``cma``
-  package's own restart strategy): each restart starts from a fresh uniform point of the cube
-  with twice the population, not from the best point so far; bounds [0, 1] by cma's
-  BoundTransform. Restarts are seeded ``seed', seed' + 1, ...`` (cma increments its seed).
+- ``cmaes``: an initial design, then IPOP-CMA-ES. The first generation (`initial_design`) is
+  the two extreme corners of the cube (every variable at 0, every variable at 1), then random
+  corners and uniform points alternately: worst cases of bounded disturbances are often
+  bang-bang, and Breach's falsifier likewise evaluates corners before it searches. CMA-ES
+  (``cma.fmin2`` with ``restarts`` and ``incpopsize=2``, the ``cma`` package's own restart
+  strategy) starts from the design's best point; each restart starts from a fresh uniform
+  point of the cube with twice the population, not from the best point so far; bounds [0, 1]
+  by cma's BoundTransform. Restarts are seeded ``seed', seed' + 1, ...`` (cma increments its
+  seed).
 - ``bipop``: the same with cma's BIPOP regime (``bipop=True``): large-population restarts
   interleaved with small, local ones.
 - ``de``: scipy's ``differential_evolution`` (``vectorized=True``, ``updating='deferred'``:
@@ -48,6 +53,17 @@ def _seed32(seed: int, salt: int) -> int:
     return int(np.random.SeedSequence([seed, salt]).generate_state(1)[0] % (2**31 - 2**20)) + 1
 
 
+def initial_design(dim: int, n: int, seed: int) -> np.ndarray:
+    """n points of [0, 1]^dim: the corners 0 and 1, then a random corner and a uniform point
+    alternately (from ``default_rng([seed, 0])``)."""
+    rng = np.random.default_rng([seed, 0])
+    corners = (rng.random((n, dim)) < 0.5).astype(float)
+    uniform = rng.random((n, dim))
+    x = np.where((np.arange(n) % 2 == 0)[:, None], corners, uniform)
+    x[:2] = [[0.0] * dim, [1.0] * dim][: min(n, 2)]
+    return x
+
+
 class RandomSearch:
     """Uniform sampling: generation g from ``default_rng([seed, g])``."""
 
@@ -79,11 +95,16 @@ class CMAES:
         import cma
 
         n = self.dim + self.pad
+        design = initial_design(self.dim, self.population, self.seed)
+        best = design[int(np.argmin(evaluate(design)))]
+        first = [np.concatenate([np.clip(best, 0.05, 0.95), np.full(self.pad, 0.5)])]
         calls = 0
         while True:
             starts = np.random.default_rng([self.seed, 1 + calls])
 
             def x0(starts: np.random.Generator = starts) -> np.ndarray:
+                if first:  # the first start: the initial design's best point
+                    return first.pop()
                 return starts.uniform(0.05, 0.95, n)  # a fresh start for every restart
 
             def batch(xs: list[np.ndarray]) -> list[float]:

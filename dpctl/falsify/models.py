@@ -396,8 +396,7 @@ def load_kind(kind: str, model: Any, text: str, file: str, base_dir: Path | None
         try:
             Scenario.model_validate(bdata)
         except ValidationError as exc:
-            raise InputError(validation_problems(exc, smap, Scenario, prefix=(
-                kind, "criteria"))) from None
+            raise InputError(validation_problems(exc, smap, Scenario, prefix=(kind,))) from None
     return Loaded(kind, spec, file, smap, bdata, base_file, data[kind])
 
 

@@ -308,7 +308,7 @@ def resolve_base(
             else:
                 problems.extend(exc.problems)
             return None, str(bpath)
-        kind = next((k for k in ("sweep", "falsify", "envelope") if k in bdata), None)
+        kind = next((k for k in ("sweep", "falsify", "envelope", "tune") if k in bdata), None)
         if kind is not None:
             problems.append(_problems_at(smap, loc, field_path,
                                          f"{bpath} is a {kind} file; base must be a scenario"))
