@@ -230,3 +230,53 @@ def test_schema_on_disk_is_current() -> None:
     on_disk = (ROOT / "schemas" / "tune.schema.json").read_text()
     assert on_disk == dumps(all_schemas()["tune.schema.json"])
     assert textwrap.dedent(on_disk).startswith("{")
+
+
+def test_choices_parameter_is_tuned_and_written(tmp_path: Path) -> None:
+    """A {choices: [...]} parameter decodes to one of its values everywhere it is written."""
+    text = f"""\
+tune:
+  name: choice
+  base: {PAPER / 'fig7.yaml'}
+  parameters:
+    controller.gains.k1: [0.1, 0.5]
+    controller.velocity_feedback: {{choices: [relative, ground, worst_case]}}
+  against:
+    scenarios: [{PAPER / 'fig8.yaml'}]
+  search: {{budget: 5, seed: 2}}
+"""
+    out = tmp_path / "o"
+    main(["tune", str(_write(tmp_path, text)), "--out", str(out), "--workers", "1", "-q"])
+    doc = json.loads((out / "tune.json").read_text())
+    assert doc["start"]["controller.velocity_feedback"] == "relative"
+    chosen = doc["tuned"]["controller.velocity_feedback"]
+    assert chosen in ("relative", "ground", "worst_case")
+    assert run_scenario(out / "tuned.yaml", None).scenario.controller.velocity_feedback == chosen
+    tried = {r["parameters"]["controller.velocity_feedback"] for r in doc["rounds"]}
+    assert tried <= {"relative", "ground", "worst_case"}
+
+
+def test_decode_maps_the_cube_onto_ranges_and_choices() -> None:
+    import numpy as np
+
+    from dpctl.tune.models import Choices
+    from dpctl.tune.space import decode
+
+    params = {"a": (1.0, 3.0), "b": Choices(choices=["x", "y", "z"])}
+    assert decode(params, np.array([0.0, 0.0])) == {"a": 1.0, "b": "x"}
+    assert decode(params, np.array([0.5, 0.5])) == {"a": 2.0, "b": "y"}
+    assert decode(params, np.array([1.0, 1.0])) == {"a": 3.0, "b": "z"}
+    assert decode(params, np.array([2.0, 0.34])) == {"a": 3.0, "b": "y"}  # clipped
+
+
+def test_rank_counts_every_failing_case_then_the_worst_margin() -> None:
+    from dpctl.tune.loop import Score, rank
+
+    def s(*m: float) -> Score:
+        return Score({}, list(m), [x < 0 for x in m])
+
+    # one case far below is worse than two just below; any failure ranks below every pass
+    assert rank(s(-0.5, 0.3)) > rank(s(-0.1, -0.1, 0.3)) > rank(s(0.0, 0.3)) > rank(s(0.2, 0.3))
+    # the worst margin alone would prefer ten failures at -0.01 to one at -0.02
+    assert rank(s(*[-0.01] * 10)) > rank(s(-0.02, 0.5))
+    assert rank(s(1e-12, 0.3)) == pytest.approx(rank(s(-1e-12, 0.3)), abs=1e-11)  # continuous

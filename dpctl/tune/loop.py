@@ -1,8 +1,10 @@
 """Counterexample-guided tuning: tune on a hard set, falsify, add what breaks, repeat.
 
-Round r maximises the worst margin over the hard set H (the smallest normalised margin of the
-targeted criteria over every case of H) with a method of the falsifier's registry over the unit
-cube of the parameters; each generation is one kernel batch of candidates x cases. Then the
+Round r tunes the parameters on the hard set H with a method of the falsifier's registry over
+the unit cube of the parameters (each generation one kernel batch of candidates x cases): it
+minimises the total shortfall of the failing cases while any fails, then maximises the worst
+margin over H (the smallest normalised margin of the targeted criteria over every case; see
+`rank`). Then the
 falsifier searches the adversary against the round's best parameters; every counterexample it
 finds (the worst `cases_per_round` per search) joins H. The loop ends when a round's searches
 find nothing and the parameters pass every case of H (they survived), when the searches find
@@ -126,14 +128,21 @@ def score_batch(ev: Evaluator, cases: list[Case], candidates: list[dict[str, Any
     return out
 
 
-def _rank(s: Score) -> float:
-    """What the optimiser minimises: minus the worst margin."""
+def rank(s: Score) -> float:
+    """What the optimiser minimises: while some case fails, the total shortfall (the sum of
+    the failing cases' negative margins), so that every failing case pulls; once every case
+    passes, minus the worst margin. The two meet at 0, so the ranking is continuous; the
+    worst margin alone would let one case's margin hide any number of failures."""
+    shortfall = sum(-m for m in s.margins if m < 0)
+    if shortfall > 0:
+        return float(shortfall)
     return -s.worst if math.isfinite(s.worst) else 0.0
 
 
 def tune_round(loaded: LoadedTune, ev: Evaluator, cases: list[Case], incumbent: dict[str, Any],
                r: int) -> tuple[Score, int, int]:
-    """The best parameters on `cases` (the incumbent kept unless beaten), candidates, sims."""
+    """The best parameters on `cases` by `rank` (the incumbent kept unless beaten), the
+    candidates tried and the simulations run."""
     spec = loaded.spec
     best = score_batch(ev, cases, [incumbent], f"{spec.name}-r{r}")[0]
     tried = [1]
@@ -148,11 +157,11 @@ def tune_round(loaded: LoadedTune, ev: Evaluator, cases: list[Case], incumbent: 
                              f"{spec.name}-r{r}-g{tried[0]}")
         tried[0] += len(scores)
         for s in scores:
-            if s.worst > best.worst:
+            if rank(s) < rank(best):
                 best = s
         if tried[0] >= budget:
             raise Stop
-        return np.array([_rank(s) for s in scores])
+        return np.array([rank(s) for s in scores])
 
     s = spec.search
     method = make_method(s.method, len(spec.parameters), s.seed + r, s.population, s.sigma0)

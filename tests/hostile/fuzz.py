@@ -388,7 +388,8 @@ def api_attempt(data: dict[str, Any], changes: list[tuple[str, Any]], tally: Tal
 ROOT = Path(__file__).resolve().parents[2]
 #: the shipped search files the campaign mutates (their `base:` resolves in the sandbox's copy)
 SEARCH_FILES = [*sorted((ROOT / "scenarios" / "falsify").glob("*.yaml")),
-                *sorted((ROOT / "scenarios" / "envelope").glob("*.yaml"))]
+                *sorted((ROOT / "scenarios" / "envelope").glob("*.yaml")),
+                *sorted((ROOT / "scenarios" / "tune").glob("*.yaml"))]
 
 
 @st.composite
@@ -409,7 +410,7 @@ def search_sandbox(sandbox: Path) -> None:
     """The sandbox's copy of the scenario folders the search files name as their base."""
     import shutil
 
-    for sub in ("paper", "falsify", "envelope"):
+    for sub in ("paper", "falsify", "envelope", "tune"):
         (sandbox / "scenarios" / sub).mkdir(parents=True, exist_ok=True)
     for f in (ROOT / "scenarios" / "paper").glob("*.yaml"):
         shutil.copy2(f, sandbox / "scenarios" / "paper" / f.name)
@@ -417,8 +418,10 @@ def search_sandbox(sandbox: Path) -> None:
 
 def search_attempt(src: str, data: Any, sandbox: Path, tally: Tally, k: int,
                    run_every: int = 10) -> None:
-    """validate one mutated falsify/envelope file; run every `run_every`-th one it accepts
-    (falsify on a budget of 2 simulations, in this process; envelope as written)."""
+    """validate one mutated falsify/envelope/tune file; run every `run_every`-th falsify or
+    envelope file it accepts (falsify on a budget of 2 simulations, in this process; envelope as
+    written; a tuning runs hundreds of simulations per round, so tune files are validated
+    only: tests/test_tune.py runs small ones)."""
     kind = src.split("/")[0]
     f = sandbox / "scenarios" / kind / f"case{k}.yaml"
     try:
@@ -428,7 +431,7 @@ def search_attempt(src: str, data: Any, sandbox: Path, tally: Tally, k: int,
     out = sandbox / f"out{k}"
     label = f"{src} {k}: {json.dumps(data, default=str)[:400]}"
     code = attempt(["validate", str(f)], sandbox, out, tally, label)
-    if code == 0 and k % run_every == 0:
+    if code == 0 and k % run_every == 0 and kind != "tune":
         cmd = ["falsify", str(f), "--out", str(out), "--budget", "2", "--workers", "1", "-q"] \
             if kind == "falsify" else ["envelope", str(f), "--out", str(out), "--workers", "1",
                                        "-q"]

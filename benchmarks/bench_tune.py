@@ -1,0 +1,153 @@
+"""The shipped tuning example, checked the way its issue asks: a fresh falsification of the tuned
+and of the paper's gains (10 seeds at the suite's budget), every paper scenario with both, and
+the loop's simulations per second against the falsifier's on the same workers.
+
+Run: python benchmarks/bench_tune.py [--out DIR] [--seeds 10] [--seed-from 101] [--budget 1500]
+                                     [--workers N] [--json FILE]
+
+1. `dpctl tune scenarios/tune/fig7-turn45.yaml --out DIR` (skipped when DIR/tune.json exists).
+2. For the tuned gains and for the paper's (DIR/falsify-tuned.yaml, DIR/falsify-start.yaml:
+   the same adversary), the default falsifier with seeds seed-from .. seed-from + seeds - 1,
+   each search stopping at its first counterexample or the budget: falsified x/N, median
+   simulations to the first counterexample, best margin. The seeds differ from those the loop
+   used (1, 2, 1001, 1002, ...), so the search is fresh.
+3. Every scenario of scenarios/paper/ with the paper's and with the tuned gains: verdicts.
+4. Throughput, side by side in this process on the same workers: simulations per second of
+   tuning batches (candidates x the final hard set, `dpctl.tune.loop.score_batch`) against the
+   falsifier's searches of step 2. The issue's bound: within 10 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "scenarios" / "tune" / "fig7-turn45.yaml"
+
+
+def fresh_search(path: Path, ev: Any, seeds: list[int], budget: int) -> dict[str, Any]:
+    from dpctl.falsify.adversary import build_problem
+    from dpctl.falsify.load import load_falsify
+    from dpctl.falsify.search import run_search
+
+    loaded = load_falsify(path)
+    space = build_problem(loaded)
+    s = loaded.spec.search
+    firsts, best, sims, secs = [], [], 0, 0.0
+    for seed in seeds:
+        run = run_search(space, ev, method=s.method, budget=budget, seed=seed,
+                         objective=s.objective, until_first=True)
+        f = run.first_counterexample
+        firsts.append(None if f is None else f["eval"] + 1)
+        best.append(run.best["margin"] if run.best else None)
+        sims += run.sims
+        secs += run.sim_seconds
+    found = [x for x in firsts if x is not None]
+    return {"file": path.name, "seeds": seeds, "first": firsts, "falsified": len(found),
+            "median_first": statistics.median([x if x is not None else budget + 1
+                                               for x in firsts]),
+            "best_margin": min(b for b in best if b is not None), "simulations": sims,
+            "sim_seconds": secs, "sims_per_s": sims / secs if secs else None}
+
+
+def paper_verdicts(tuned: dict[str, Any]) -> list[dict[str, Any]]:
+    from dpctl.scenario.loader import load_scenario
+    from dpctl.scenario.models import Scenario
+    from dpctl.simulate import simulate
+    from dpctl.tune.space import with_values
+    from dpctl.verdict import evaluate
+
+    out = []
+    for p in sorted((ROOT / "scenarios" / "paper").glob("*.yaml")):
+        s = load_scenario(p)
+        t = Scenario.model_validate(with_values(s.model_dump(mode="json"), tuned))
+        vs = [evaluate(x, simulate(x).metrics) for x in (s, t)]
+        out.append({"scenario": p.name, "paper": vs[0].passed, "paper_margin": vs[0].margin,
+                    "tuned": vs[1].passed, "tuned_margin": vs[1].margin})
+    return out
+
+
+def tuning_throughput(out: Path, ev: Any, candidates: int) -> dict[str, Any]:
+    """Simulations per second of tuning batches on the final hard set."""
+    from dpctl.tune.loop import initial_cases, score_batch
+    from dpctl.tune.models import load_tune
+
+    loaded = load_tune(EXAMPLE)
+    cases = initial_cases(loaded)
+    rng = np.random.default_rng(0)
+    from dpctl.tune.space import decode
+
+    cands = [decode(loaded.spec.parameters, u) for u in rng.random((candidates,
+                                                                     len(loaded.spec.parameters)))]
+    t0 = time.perf_counter()
+    score_batch(ev, cases, cands, "throughput")
+    secs = time.perf_counter() - t0
+    n = candidates * len(cases)
+    return {"simulations": n, "seconds": secs, "sims_per_s": n / secs}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("bench-tune-out"))
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seed-from", type=int, default=101)
+    ap.add_argument("--budget", type=int, default=1500)
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args()
+    if not (args.out / "tune.json").is_file():
+        cmd = [sys.executable, "-m", "dpctl", "tune", str(EXAMPLE), "--out", str(args.out), "-q"]
+        if args.workers:
+            cmd += ["--workers", str(args.workers)]
+        print("running:", " ".join(cmd), flush=True)
+        code = subprocess.run(cmd, check=False).returncode
+        print(f"dpctl tune exit code {code}", flush=True)
+    doc = json.loads((args.out / "tune.json").read_text())
+    print(f"tune: survived={doc['survived']}; {doc['proved']}; tuned {doc['tuned']}; "
+          f"{doc['simulations']} simulations in {doc['seconds']:.0f} s", flush=True)
+
+    from dpctl.falsify.batch import BatchEvaluator
+    from dpctl.prepare import prepare_kernel
+
+    prepare_kernel(batch=True)
+    seeds = list(range(args.seed_from, args.seed_from + args.seeds))
+    with BatchEvaluator(args.workers) as ev:
+        searches = {which: fresh_search(args.out / f"falsify-{which}.yaml", ev, seeds,
+                                        args.budget) for which in ("start", "tuned")}
+        tput = tuning_throughput(args.out, ev, candidates=40)
+    print(f"\nfresh falsification, seeds {seeds[0]}-{seeds[-1]}, budget {args.budget}:")
+    print("| gains | falsified | median sims to 1st | best margin | sims |")
+    print("|---|---|---|---|---|")
+    for which, r in searches.items():
+        med = r["median_first"]
+        print(f"| {'paper' if which == 'start' else 'tuned'} | {r['falsified']}/{len(seeds)} | "
+              f"{'>' + str(args.budget) if med > args.budget else f'{med:g}'} | "
+              f"{r['best_margin']:+.4f} | {r['simulations']} |")
+    verdicts = paper_verdicts(doc["tuned"])
+    print("\npaper scenarios (each on its own criteria):")
+    print("| scenario | paper gains | tuned gains |")
+    print("|---|---|---|")
+    for v in verdicts:
+        print(f"| {v['scenario']} | {'PASS' if v['paper'] else 'FAIL'} {v['paper_margin']:+.3f} "
+              f"| {'PASS' if v['tuned'] else 'FAIL'} {v['tuned_margin']:+.3f} |")
+    fal = searches["tuned"]["simulations"] / max(1e-9, searches["tuned"]["sim_seconds"])
+    print(f"\nthroughput: tuning batches {tput['sims_per_s']:.1f} sims/s, falsifier {fal:.1f} "
+          f"sims/s (the tuned gains' searches): ratio {tput['sims_per_s'] / fal:.2f}")
+    if args.json is not None:
+        args.json.write_text(json.dumps({"tune": doc, "searches": searches,
+                                         "paper": verdicts, "throughput": tput,
+                                         "falsifier_sims_per_s": fal}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
