@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -88,10 +88,6 @@ class Progress:
             self.stream.flush()
 
 
-def _section_ids(rechecks: list[Any]) -> list[str]:
-    return section_ids([(rc.scenario.name, rc.log.path) for rc in rechecks])
-
-
 def section_ids(logs: list[tuple[str, Path]]) -> list[str]:
     """One id per (scenario name, log path): the name, or name-stem where names repeat."""
     from collections import Counter
@@ -136,6 +132,35 @@ def _checked_recheck(path: Path) -> Any:
     return rc
 
 
+def _rechecks(logs: list[Path], bar: Progress) -> Iterator[tuple[Path, Any]]:
+    """Each log checked and recomputed, in order; every log is read even after a bad one (to
+    report all problems at once), but none is yielded after it: InputError at the end."""
+    problems: list[Problem] = []
+    for i, p in enumerate(logs, 1):
+        bar.step(i - 1, f"reading {p.name}")
+        try:
+            rc = _checked_recheck(p)
+        except InputError as exc:
+            problems.extend(exc.problems)
+            continue
+        if not problems:
+            yield p, rc
+        del rc  # one log in memory at a time
+    if problems:
+        bar.clear()
+        raise InputError(problems)
+
+
+def _finish(echo: Callable[[str], None], n_pass: int, n: int, quiet: bool,
+            pages: list[Path]) -> int:
+    """The closing lines of a report, and its exit code."""
+    if n > 1 or quiet:
+        echo(f"{n_pass}/{n} logs pass (recomputed)")
+    if not quiet and pages:
+        echo(f"report: {', '.join(str(f) for f in pages)}")
+    return 0 if n_pass == n else 1
+
+
 @dataclass(frozen=True)
 class LogOutcome:
     """What a JSON-only report keeps of a log once its entry is written: its id and verdict."""
@@ -172,7 +197,6 @@ def _json_report(logs: list[Path], out_dir: Path, quiet: bool, echo: Callable[[s
     from dpctl.report import render
 
     bar = Progress(len(logs), progress_stream, progress)
-    problems: list[Problem] = []
     lines: list[str] = []
     done: list[tuple[str, Path, bool]] = []
     created = _missing_ancestors(out_dir)
@@ -180,23 +204,12 @@ def _json_report(logs: list[Path], out_dir: Path, quiet: bool, echo: Callable[[s
     try:
         with atomic_path(target) as tmp, open(tmp, "w", encoding="utf-8") as fh:
             fh.write('{\n  "dpctl_version": ' + json.dumps(__version__) + ',\n  "results": [')
-            for i, p in enumerate(logs, 1):
-                bar.step(i - 1, f"reading {p.name}")
-                try:
-                    rc = _checked_recheck(p)
-                except InputError as exc:
-                    problems.extend(exc.problems)
-                    continue
-                if problems:  # refused already: the rest is only checked
-                    continue
+            for p, rc in _rechecks(logs, bar):
                 entry = json.dumps(render.result_json(rc), indent=2)
                 fh.write(("," if done else "") + "\n" + textwrap.indent(entry, "    "))
                 lines += render.terminal_lines(rc, quiet=quiet)
                 done.append((rc.scenario.name, p, rc.passed))
                 del rc
-            if problems:
-                bar.clear()
-                raise InputError(problems)
             everything = all(ok for _, _, ok in done)
             fh.write(("\n  " if done else "") + '],\n  "passed": '
                      + json.dumps(everything) + "\n}\n")
@@ -213,12 +226,8 @@ def _json_report(logs: list[Path], out_dir: Path, quiet: bool, echo: Callable[[s
     ids = section_ids([(name, p) for name, p, _ in done])
     outcomes = [LogOutcome(sid, name, p, ok) for sid, (name, p, ok) in zip(ids, done,
                                                                            strict=True)]
-    n_pass = sum(o.passed for o in outcomes)
-    if len(outcomes) > 1 or quiet:
-        echo(f"{n_pass}/{len(outcomes)} logs pass (recomputed)")
-    if not quiet:
-        echo(f"report: {target}")
-    return ReportResult(outcomes, [target], 0 if n_pass == len(outcomes) else 1)
+    code = _finish(echo, sum(o.passed for o in outcomes), len(outcomes), quiet, [target])
+    return ReportResult(outcomes, [target], code)
 
 
 @dataclass
@@ -235,50 +244,28 @@ def run_report(
 ) -> ReportResult:
     """Everything `dpctl report` does. Raises InputError for bad input before writing."""
     from dpctl.atomic import write_text_atomic
-    from dpctl.log.checks import consistency_checks
     from dpctl.report import render
-    from dpctl.report.recompute import MetricCheck, recheck
 
     fmts = parse_formats(formats)
     inputs = discover(paths)
     files: list[Path] = []
-    code = 0
     for sweep_dir in inputs.sweeps:
-        try:
-            from dpctl.sweep.report import sweep_report
-        except ImportError:
-            raise InputError([Problem.in_file(str(sweep_dir), "a sweep output folder, but "
-                                      "this dpctl has no sweep reports (dpctl.sweep.report)")]
-                             ) from None
+        from dpctl.sweep.report import sweep_report
+
         sub = out_dir if not inputs.logs and len(inputs.sweeps) == 1 else out_dir / sweep_dir.name
         for line in sweep_report(sweep_dir, sub, ",".join(fmts)):
             echo(line)
     if not inputs.logs:
-        return ReportResult([], files, code)
+        return ReportResult([], files, 0)
     if fmts == ["json"]:  # no pages: one log in memory at a time
         return _json_report(inputs.logs, out_dir, quiet, echo, progress_stream, progress)
 
     bar = Progress(len(inputs.logs), progress_stream, progress)
-    logs = []
-    problems: list[Problem] = []
-    for i, p in enumerate(inputs.logs, 1):
-        bar.step(i - 1, f"reading {p.name}")
-        try:
-            logs.append(read_checked_log(p))
-        except InputError as exc:
-            problems.extend(exc.problems)
-    if problems:
-        bar.clear()
-        raise InputError(problems)
-    rechecks = [recheck(log) for log in logs]
-    for rc in rechecks:  # samples that contradict the attached scenario: a mismatch
-        rc.metric_checks.extend(MetricCheck(d.name, d.expected, d.found, "exact", "mismatch",
-                                            d.note) for d in consistency_checks(rc.log))
-    sections = [render.Section(sid, rc) for sid, rc in zip(_section_ids(rechecks), rechecks,
-                                                           strict=True)]
-    want_pages = any(f in fmts for f in ("md", "html"))
+    rechecks = [rc for _, rc in _rechecks(inputs.logs, bar)]
+    ids = section_ids([(rc.scenario.name, rc.log.path) for rc in rechecks])
+    sections = [render.Section(sid, rc) for sid, rc in zip(ids, rechecks, strict=True)]
     overlay = None
-    if want_pages:
+    if any(f in fmts for f in ("md", "html")):
         from dpctl.report import plots
 
         fig_dir = out_dir / "figures"
@@ -296,20 +283,10 @@ def run_report(
     for sec in sections:
         for line in render.terminal_lines(sec.recheck, quiet=quiet):
             echo(line)
-    if "md" in fmts:
-        files.append(write_text_atomic(out_dir / "report.md",
-                                       render.markdown_page(sections, out_dir, overlay)))
-    if "html" in fmts:
-        files.append(write_text_atomic(out_dir / "report.html",
-                                       render.html_page(sections, overlay)))
-    if "json" in fmts:
-        files.append(write_text_atomic(out_dir / "report.json", render.json_text(sections)))
-    n_pass = sum(s.recheck.passed for s in sections)
-    if len(sections) > 1 or quiet:
-        echo(f"{n_pass}/{len(sections)} logs pass (recomputed)")
-    if not quiet:
-        pages = [str(f) for f in files if f.name.startswith("report.")]
-        if pages:
-            echo(f"report: {', '.join(pages)}")
-    code = 0 if n_pass == len(sections) else 1
-    return ReportResult(sections, files, code)
+    pages = {"md": lambda: render.markdown_page(sections, out_dir, overlay),
+             "html": lambda: render.html_page(sections, overlay),
+             "json": lambda: render.json_text(sections)}
+    written = [write_text_atomic(out_dir / f"report.{f}", pages[f]()) for f in FORMATS
+               if f in fmts]
+    code = _finish(echo, sum(s.recheck.passed for s in sections), len(sections), quiet, written)
+    return ReportResult(sections, files + written, code)
