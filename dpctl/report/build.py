@@ -18,6 +18,8 @@ from dpctl.errors import InputError, Problem
 from dpctl.paths import expand_paths
 
 FORMATS = ("md", "html", "json")
+#: other names of a format that --format accepts
+FORMAT_ALIASES = {"markdown": "md", "htm": "html"}
 DEFAULT_FORMATS = "md,html"
 #: show the progress bar on a non-TTY stderr from this many logs on
 PROGRESS_MIN_LOGS = 10
@@ -27,6 +29,7 @@ def parse_formats(text: str) -> list[str]:
     """'md,html' -> ['md', 'html']; InputError on anything else."""
     out = []
     for part in (p.strip().lower() for p in text.split(",")):
+        part = FORMAT_ALIASES.get(part, part)
         if part not in FORMATS:
             raise InputError([Problem.usage("--format", f"has an unknown format '{part}'; choose "
                                       f"from {', '.join(FORMATS)} (comma-separated)")])

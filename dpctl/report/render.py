@@ -173,13 +173,14 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
 
 # -- JSON ------------------------------------------------------------------------------------
 
-def _clean(v: Any) -> Any:
+def json_safe(v: Any) -> Any:
+    """`v` with every NaN and infinity as None (strict JSON has neither), tuples as lists."""
     if isinstance(v, float) and not math.isfinite(v):
         return None
     if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
+        return {k: json_safe(x) for k, x in v.items()}
     if isinstance(v, list | tuple):
-        return [_clean(x) for x in v]
+        return [json_safe(x) for x in v]
     return v
 
 
@@ -188,7 +189,7 @@ def result_json(rc: Recheck) -> dict[str, Any]:
     two compare."""
     d = rc.verdict.to_dict()
     log = rc.log
-    return _clean({
+    return json_safe({
         "scenario": rc.scenario.name,
         "file": f"{log.path}#scenario.yaml",
         "passed": rc.passed,
@@ -390,12 +391,18 @@ def figure_html(paths: dict[str, Path], alt: str, caption: str) -> str:
             f"<figcaption>{_h(caption)}</figcaption></figure>")
 
 
+def html_document(title: str, body: list[str]) -> str:
+    """A self-contained page in the report's style: `title`, then the parts of `body`."""
+    return "\n".join([
+        "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+        '<meta name="viewport" content="width=device-width, initial-scale=1">',
+        f"<title>{_h(title)}</title><style>{CSS}</style></head><body>", f"<h1>{_h(title)}</h1>",
+        *body, "</body></html>"]) + "\n"
+
+
 def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -> str:
     """The report as one self-contained HTML page (figures embedded as SVG data)."""
-    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-             '<meta name="viewport" content="width=device-width, initial-scale=1">',
-             "<title>dpctl report</title>", f"<style>{CSS}</style></head><body>",
-             "<h1>dpctl report</h1>", f"<p>{_h(_intro(sections))}</p>"]
+    parts = [f"<p>{_h(_intro(sections))}</p>"]
     if len(sections) > 1:
         parts.append(_html_table(SUMMARY_HEAD, summary_rows(sections)))
     if overlay:
@@ -422,5 +429,4 @@ def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -
         parts += ["<h3>Metrics</h3>", _html_table(METRIC_HEAD, metric_rows(rc))]
         parts.append("<details><summary>scenario.yaml (attached to the log)</summary>"
                      f"<pre><code>{_h(rc.log.scenario_text)}</code></pre></details>")
-    parts.append("</body></html>")
-    return "\n".join(parts) + "\n"
+    return html_document("dpctl report", parts)

@@ -57,19 +57,22 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
         raise InputError([Problem.in_file(str(sweep_dir), (
             "holds no results.parquet (not a finished sweep; finish it with dpctl sweep FILE "
             "--out DIR --resume)"))])
-    _check_size(path)
     try:
-        table = pq.read_table(path)
+        with pq.ParquetFile(path) as f:
+            raw = (f.schema_arrow.metadata or {}).get(b"dpctl.sweep")
+            try:
+                meta = json.loads(raw) if raw is not None else None
+            except ValueError:
+                meta = None
+            _check_size(path, f.metadata, meta)  # before a row is read
+            table = f.read()
+    except InputError:
+        raise
     except Exception as exc:
         raise InputError([Problem.in_file(str(path), f"unreadable Parquet file: {exc}")]
                          ) from None
-    raw = (table.schema.metadata or {}).get(b"dpctl.sweep")
     if raw is None:
         raise InputError([Problem.in_file(str(path), "not a dpctl sweep table")])
-    try:
-        meta = json.loads(raw)
-    except ValueError:
-        meta = None
     if not isinstance(meta, dict) or not all(
             isinstance(a, str) for a in [*meta.get("axes", []), *meta.get("json_axes", [])]):
         raise InputError([Problem.in_file(str(path), "corrupted: its dpctl.sweep metadata "
@@ -91,25 +94,14 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
 MAX_TABLE_BYTES = 2 << 30
 
 
-def _check_size(path: Path) -> None:
-    """Refuse a table whose footer claims too many rows or bytes, before a row is read."""
-    import pyarrow.parquet as pq
-
+def _check_size(path: Path, md: Any, meta: Any) -> None:
+    """Refuse a table whose footer (`md`, Parquet file metadata) claims too many rows or bytes,
+    or other rows than its sweep's metadata."""
     from dpctl.sweep.models import MAX_ROWS
 
-    try:
-        with pq.ParquetFile(path) as f:
-            md = f.metadata
-            n_rows = md.num_rows
-            n_bytes = sum(md.row_group(g).total_byte_size for g in range(md.num_row_groups))
-            raw = (f.schema_arrow.metadata or {}).get(b"dpctl.sweep")
-    except Exception as exc:
-        raise InputError([Problem.in_file(str(path), f"unreadable Parquet file: {exc}")]
-                         ) from None
-    try:
-        claimed = json.loads(raw)["rows"] if raw is not None else None
-    except (ValueError, KeyError, TypeError):
-        claimed = None
+    n_rows = md.num_rows
+    n_bytes = sum(md.row_group(g).total_byte_size for g in range(md.num_row_groups))
+    claimed = meta.get("rows") if isinstance(meta, dict) else None
     why = None
     if n_rows > MAX_ROWS:
         why = f"holds {n_rows:,} rows, more than a sweep can have ({MAX_ROWS:,})"
@@ -503,17 +495,11 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     import matplotlib.pyplot as plt
 
     from dpctl.atomic import write_text_atomic
+    from dpctl.report.build import parse_formats
+    from dpctl.report.render import json_safe
     from dpctl.sweep.replay import worst_rows, write_replays
 
-    fmts = []
-    for part in fmt.split(","):
-        f = {"markdown": "md", "htm": "html"}.get(part.strip().lower(), part.strip().lower())
-        if f not in ("md", "html", "json"):
-            raise InputError([Problem.usage("--format", f"has an unknown format '{part}' for a "
-                                      "sweep report; choose md, html, json or several, "
-                                      "comma-separated")])
-        if f not in fmts:
-            fmts.append(f)
+    fmts = parse_formats(fmt)
     sweep_dir, out_dir = Path(sweep_dir), Path(out_dir)
     table, meta, spec = _load(sweep_dir)
     from dpctl.paths import safe_file_name
@@ -587,7 +573,7 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
 
     written = []
     for f in fmts:
-        text = (json.dumps(_no_nan(summary), indent=2) + "\n" if f == "json" else
+        text = (json.dumps(json_safe(summary), indent=2) + "\n" if f == "json" else
                 _markdown(summary, figures) if f == "md" else _html(summary, figures, fig_dir))
         written.append(write_text_atomic(out_dir / f"report.{f}", text))
 
@@ -661,16 +647,6 @@ def eps_text(w: dict[str, Any]) -> str:
     return "never entered B(0, r0)" if w["t_entry_s"] is None else "eps not measured"
 
 
-def _no_nan(o: Any) -> Any:
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, dict):
-        return {k: _no_nan(v) for k, v in o.items()}
-    if isinstance(o, list):
-        return [_no_nan(v) for v in o]
-    return o
-
-
 def _eps_cell(w: dict[str, Any]) -> str:
     eps = w["eps_after_entry_m"]
     return _f(eps) if eps is not None else eps_text(w)
@@ -716,14 +692,10 @@ def _markdown(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
 
 def _html(s: dict[str, Any], figures: list[tuple[str, str, str]], fig_dir: Path) -> str:
     """The sweep report as one self-contained page (figures embedded as SVG)."""
-    from dpctl.report.render import CSS, figure_html
+    from dpctl.report.render import figure_html, html_document
 
     e = html.escape
-    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-           '<meta name="viewport" content="width=device-width, initial-scale=1">',
-           f"<title>Sweep {e(s['sweep'])}</title><style>{CSS}</style></head><body>",
-           f"<h1>Sweep {e(s['sweep'])}</h1>",
-           f"<p>{e(passed_text(s['passed'], s['rows']))}. "
+    out = [f"<p>{e(passed_text(s['passed'], s['rows']))}. "
            f"Axes: {e(', '.join(s['axes']))}.</p>", f"<p>{e(CI_NOTE)}</p>"]
     for stem, title, caption in figures:
         out.append(figure_html({"svg": fig_dir / f"{stem}.svg"}, title, caption))
@@ -749,5 +721,4 @@ def _html(s: dict[str, Any], figures: list[tuple[str, str, str]], fig_dir: Path)
         out.append("</tbody></table>")
     else:
         out.append("<p>(none)</p>")
-    out.append("</body></html>")
-    return "\n".join(out) + "\n"
+    return html_document(f"Sweep {s['sweep']}", out)
