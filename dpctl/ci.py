@@ -98,11 +98,6 @@ def measured_vs_limit(c: Any) -> str:
     return f"measured {measured}, limit {crit.symbol} {_fmt(c.limit)}{u}"
 
 
-def failure_message(c: Any) -> str:
-    """'eps_m: measured 0.35 m, limit <= 0.3 m' (the criterion's own words go below it)."""
-    return f"{c.name}: {measured_vs_limit(c)}"
-
-
 # -- JUnit -----------------------------------------------------------------------------------
 
 _XML_BAD = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
@@ -205,7 +200,8 @@ def _result_suite(o: Outcome, ts: str, baseline: tuple[dict[str, str], list[str]
             _case(suite, c.name, cls, o.time_s / len(crit))
             continue
         line, _ = criterion_position(o.scenario, c.name)
-        _case(suite, c.name, cls, o.time_s / len(crit), "failure", failure_message(c),
+        _case(suite, c.name, cls, o.time_s / len(crit), "failure",
+              f"{c.name}: {measured_vs_limit(c)}",
               f"{c.message}\nmeasured: {_fmt(c.value)}\nlimit: {_fmt(c.limit)}\n"
               f"margin: {_fmt(c.margin)}\nmargin_normalised: {_fmt(c.margin_normalised)}\n"
               f"unit: {criteria.get(c.name).unit}\nat: {relpath(o.file)}:{line}\n",
@@ -280,8 +276,8 @@ def run_annotations(outcomes: Iterable[Outcome]) -> list[str]:
             if not c.passed:
                 line, col = criterion_position(o.scenario, c.name)
                 out.append(workflow_command(
-                    "error", f"{failure_message(c)}\n{c.message}; {margin_text(c)}", o.file,
-                    line, col, title=f"dpctl {o.name}: {c.name} failed"))
+                    "error", f"{c.name}: {measured_vs_limit(c)}\n{c.message}; {margin_text(c)}",
+                    o.file, line, col, title=f"dpctl {o.name}: {c.name} failed"))
         for n in o.result.verdict.notes:
             out.append(workflow_command("warning", n, o.file, 1, title=f"dpctl {o.name}"))
     return out

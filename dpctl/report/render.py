@@ -18,7 +18,7 @@ from typing import Any
 from dpctl import __version__, criteria
 from dpctl import metrics as MX
 from dpctl.report.recompute import Recheck
-from dpctl.summary import metric_lines
+from dpctl.summary import describe, metric_lines
 from dpctl.units import unit_from_name
 
 STATUS_WORDS = {
@@ -96,10 +96,6 @@ def margin_text(c: Any) -> str:
     return f"{c.margin:+.4g}{' ' + unit if unit else ''} ({percent(c.margin_normalised)})"
 
 
-def verdict_word(rc: Recheck) -> str:
-    return _word(rc.passed)
-
-
 def _word(passed: bool) -> str:
     return "PASS" if passed else "FAIL"
 
@@ -124,12 +120,6 @@ def agreement_text(rc: Recheck) -> str:
             "are lower bounds")
 
 
-def _current_text(rc: Recheck) -> str:
-    from dpctl.summary import describe_current, describe_options
-
-    return "; ".join([describe_current(rc.scenario), *describe_options(rc.scenario)])
-
-
 def rate_text(rc: Recheck) -> str:
     log = rc.log
     if log.full_rate:
@@ -145,15 +135,14 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
     log = rc.log
     if quiet:
         extra = "" if rc.passed else f" ({', '.join(rc.verdict.failed + rc.mismatches)})"
-        return [f"{verdict_word(rc)} {s.name}{extra} (margin {percent(rc.verdict.margin)} on "
+        return [f"{_word(rc.passed)} {s.name}{extra} (margin {percent(rc.verdict.margin)} on "
                 f"{rc.verdict.tightest})  [{log.path}]"]
     words = {"lower": " (lower bound)", "upper": " (upper bound)", "approx": " (estimate)"}
     bounds = {c.name: words.get(c.status, "") for c in rc.metric_checks}
 
     writer = log.info.get("dpctl_version", "?")
     lines = [f"{s.name}  ({log.path}; written by dpctl {writer}; {rate_text(rc)})",
-             f"  scenario: {s.description or s.name}; {_current_text(rc)}; "
-             f"{s.simulation.duration_s:g} s"]
+             f"  scenario: {s.description or s.name}; {describe(s)}"]
     lines += metric_lines(rc.metrics, lambda key: bounds.get(key, ""))
     lines += [f"  {_word(c.passed)} {c.name:<16} log {num(c.value, criterion_unit(c.name))}"
               f" | run {_run_text(c, False)} | margin {margin_text(c)} | "
@@ -166,7 +155,7 @@ def terminal_lines(rc: Recheck, quiet: bool = False) -> list[str]:
                  + (f", MISMATCH: {', '.join(bad)}" if bad else ""))
     lines += [f"  note: {n}" for n in rc.verdict.notes]
     lines += [f"  log: {n}" for n in rc.notes]
-    lines.append(f"{verdict_word(rc)} {s.name} (recomputed from the log; {agreement_text(rc)}; "
+    lines.append(f"{_word(rc.passed)} {s.name} (recomputed from the log; {agreement_text(rc)}; "
                  f"margin {percent(rc.verdict.margin)})")
     return lines
 
@@ -282,7 +271,7 @@ def _rel(p: Path, base: Path) -> str:
 
 
 def summary_rows(sections: list[Section]) -> list[list[str]]:
-    return [[sec.id, verdict_word(rc), percent(rc.verdict.margin), "yes" if rc.agrees else "NO",
+    return [[sec.id, _word(rc.passed), percent(rc.verdict.margin), "yes" if rc.agrees else "NO",
              num(rc.metrics["t_entry_s"], "s"), num(rc.metrics["eps_after_entry_m"], "m"),
              str(rc.metrics["switches"]),
              "full" if rc.log.full_rate else f"{rc.log.log_rate_hz:g} Hz"]
@@ -304,9 +293,9 @@ def _facts(rc: Recheck, code: Any, bold: Any, esc: Any) -> list[str]:
     s = rc.scenario
     return [f"log: {code(rc.log.path)} (written by dpctl "
             f"{esc(rc.log.info.get('dpctl_version', '?'))}; {esc(rate_text(rc))})",
-            f"scenario {code(s.name)}: {esc(_current_text(rc))}; "
-            f"{s.simulation.duration_s:g} s, r0 = {s.controller.r0_m:g} m, ε = {s.eps_m:g} m",
-            f"verdict recomputed from the log: {bold(verdict_word(rc))}, "
+            f"scenario {code(s.name)}: {esc(describe(s))}, r0 = {s.controller.r0_m:g} m, "
+            f"ε = {s.eps_m:g} m",
+            f"verdict recomputed from the log: {bold(_word(rc.passed))}, "
             f"{esc(agreement_text(rc))}; margin {esc(percent(rc.verdict.margin))} "
             f"(on {esc(rc.verdict.tightest)})"]
 
@@ -323,7 +312,7 @@ def markdown_page(sections: list[Section], out_dir: Path,
     for sec in sections:
         rc = sec.recheck
         s = rc.scenario
-        lines += [f"## {sec.id}: {verdict_word(rc)}", ""]
+        lines += [f"## {sec.id}: {_word(rc.passed)}", ""]
         if s.description:
             lines += [f"*{md_text(s.description)}*", ""]
         lines += [f"- {f}" for f in _facts(rc, lambda v: f"`{v}`", lambda v: f"**{v}**",
@@ -411,7 +400,7 @@ def html_page(sections: list[Section], overlay: dict[str, Path] | None = None) -
     for sec in sections:
         rc = sec.recheck
         s = rc.scenario
-        word = verdict_word(rc)
+        word = _word(rc.passed)
         parts.append(f'<h2 id="{_h(sec.id)}">{_h(sec.id)}: <span class="{word.lower()}">'
                      f"{word}</span></h2>")
         if s.description:
