@@ -50,7 +50,6 @@ PNG_DPI = 200
 MAX_POINTS = 4000
 #: heading arrows: at most this many candidate points along the path
 MAX_ARROW_CANDIDATES = 4000
-KINDS = ("path", "error", "states", "modes", "torques")
 #: largest |value| a time plot shows: matplotlib's tick computation overflows near the float
 #: maximum (a start at x = -1e308 made `dpctl report` fail)
 PLOT_LIMIT = 1e300
@@ -446,6 +445,8 @@ FIGURES = {
     "path": path_figure, "error": error_figure, "states": states_figure,
     "modes": modes_figure, "torques": torques_figure,
 }
+#: the figure kinds of a log, in the report's order
+KINDS = tuple(FIGURES)
 
 
 def write_figures(traj: Trajectory, out_dir: str | Path, prefix: str) -> dict[str, dict[str, Path]]:

@@ -191,6 +191,14 @@ def _label(v: Any) -> str:
     return str(v)
 
 
+def _groups(keys: Any) -> dict[Any, list[int]]:
+    """The row indices of each key (a cell, an axis code), in order."""
+    out: dict[Any, list[int]] = {}
+    for i, k in enumerate(keys):
+        out.setdefault(k, []).append(i)
+    return out
+
+
 def _metric_values(cols: dict[str, list[Any]], metric: str) -> list[float]:
     if metric == "pass":
         return [1.0 if p else 0.0 for p in cols["passed"]]
@@ -301,15 +309,13 @@ def _grid(cols: dict[str, list[Any]], ax_x: AxisView, ax_y: AxisView, metric: st
     """Every cell's aggregate (NaN: no value) and, per cell, its rows without a value."""
     import numpy as np
 
-    cells: dict[tuple[int, int], list[float]] = {}
-    never: dict[tuple[int, int], int] = {}
-    for cx, cy, v in zip(ax_x.codes, ax_y.codes, _metric_values(cols, metric), strict=True):
-        cells.setdefault((cy, cx), []).append(v)
-        if math.isnan(v):
-            never[(cy, cx)] = never.get((cy, cx), 0) + 1
+    vals = _metric_values(cols, metric)
     grid = np.full((ax_y.size, ax_x.size), np.nan)
-    for (cy, cx), vs in cells.items():
-        grid[cy, cx] = _agg(vs, how)
+    never: dict[tuple[int, int], int] = {}
+    for cell, idx in _groups(zip(ax_y.codes, ax_x.codes, strict=True)).items():
+        grid[cell] = _agg([vals[i] for i in idx], how)
+        if n_never := sum(math.isnan(vals[i]) for i in idx):
+            never[cell] = n_never
     return grid, never
 
 
@@ -416,19 +422,15 @@ def _line_stats(cols: dict[str, list[Any]], ax: AxisView, metric: str
     the pass rate and the share of rows without a value."""
     import numpy as np
 
-    groups: dict[int, list[float]] = {}
-    passed: dict[int, list[bool]] = {}
-    for c, v, p in zip(ax.codes, _metric_values(cols, metric), cols["passed"], strict=True):
-        groups.setdefault(c, []).append(v)
-        passed.setdefault(c, []).append(bool(p))
-    ks = sorted(groups)
+    vals = _metric_values(cols, metric)
+    groups = sorted(_groups(ax.codes).items())
     stats = []
-    for k in ks:
-        a = np.asarray([v for v in groups[k] if not math.isnan(v)])
+    for _, idx in groups:
+        a = np.asarray([vals[i] for i in idx if not math.isnan(vals[i])])
         stats.append(np.percentile(a, [0, 10, 50, 90, 100]) if a.size else np.full(5, np.nan))
-    rate = [sum(passed[k]) / len(passed[k]) for k in ks]
-    never = [sum(math.isnan(v) for v in groups[k]) / len(groups[k]) for k in ks]
-    return [ax.centers[k] for k in ks], np.asarray(stats), rate, never
+    rate = [sum(bool(cols["passed"][i]) for i in idx) / len(idx) for _, idx in groups]
+    never = [sum(math.isnan(vals[i]) for i in idx) / len(idx) for _, idx in groups]
+    return [ax.centers[k] for k, _ in groups], np.asarray(stats), rate, never
 
 
 # -- tables --------------------------------------------------------------------------------------
@@ -439,10 +441,7 @@ def per_axis_table(cols: dict[str, list[Any]], views: dict[str, AxisView]) -> li
     eps = _metric_values(cols, "eps_after_entry_m")
     ent = _metric_values(cols, "t_entry_s")
     for name, v in views.items():
-        for k in range(v.size):
-            idx = [i for i, c in enumerate(v.codes) if c == k]
-            if not idx:
-                continue
+        for k, idx in sorted(_groups(v.codes).items()):
             n_pass = sum(bool(cols["passed"][i]) for i in idx)
             out.append({
                 "axis": name, "value": v.labels[k], "rows": len(idx), "passed": n_pass,
