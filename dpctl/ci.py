@@ -234,10 +234,10 @@ def junit_xml(outcomes: Iterable[Outcome], summary: Mapping[str, list[str]] | No
         if o.result is None:
             suites.append((_unrun_suite(o, ts), ""))
             continue
-        b = by_file.get(o.file) if baseline is not None else None
         out = list((summary or {}).get(o.file, [])) or [
             f"note: {n}" for n in o.result.verdict.notes]
-        suites.append((_result_suite(o, ts, b), "\n".join(out) + "\n" if out else ""))
+        suites.append((_result_suite(o, ts, by_file.get(o.file)), "\n".join(out) + "\n" if out
+                       else ""))
     return _document(suites)
 
 

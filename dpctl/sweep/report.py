@@ -513,7 +513,7 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
 
     needed = ["passed", "eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m",
               "switches", *METRIC_LIMITS.values()]
-    cols = {c: _column(table, c)[0] for c in needed}
+    cols = {c: table[c].to_pylist() for c in needed}
     n = table.num_rows
     n_pass = sum(bool(p) for p in cols["passed"])
     views = {}
@@ -613,18 +613,13 @@ def heatmap_caption(metric: str, how: str, limit: float | None) -> str:
     return text + "; grey: no row of the cell entered B(0, r0)."
 
 
-def _column(table: Any, name: str) -> tuple[list[Any], Any]:
-    """The values and Arrow type of a results column."""
-    return table[name].to_pylist(), table.schema.field(name).type
-
-
 def _axis_column(table: Any, meta: dict[str, Any], axis: str) -> tuple[list[Any], bool]:
     """One value per row of an axis (a mapping axis: compact JSON text); numeric or not."""
     import pyarrow.types as pt
 
     cols = axis_columns(axis, meta)
     if len(cols) == 1 and cols[0] == column_name(axis):
-        values, typ = _column(table, cols[0])
+        values, typ = table[cols[0]].to_pylist(), table.schema.field(cols[0]).type
         numeric = (pt.is_integer(typ) or pt.is_floating(typ)) and axis not in set(
             meta.get("json_axes", []))
         return values, numeric
