@@ -17,6 +17,7 @@ from typing import Any
 
 from dpctl import __version__, criteria
 from dpctl import metrics as MX
+from dpctl.github import md_cell
 from dpctl.report.recompute import Recheck
 from dpctl.summary import describe, metric_lines
 from dpctl.units import unit_from_name
@@ -236,13 +237,10 @@ def md_fence(text: str) -> str:
     return "`" * max(3, max(runs, default=0) + 1)
 
 
-def _md_cell(v: Any) -> str:
-    return html.escape(str(v), quote=False).replace("|", "\\|").replace("\n", " ")
-
-
 def _md_table(head: list[str], rows: list[list[Any]]) -> list[str]:
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    out += ["| " + " | ".join(_md_cell(c) for c in r) + " |" for r in rows]
+    out += ["| " + " | ".join(md_cell(html.escape(str(c), quote=False)) for c in r) + " |"
+            for r in rows]
     return out + [""]
 
 
