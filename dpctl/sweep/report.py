@@ -57,19 +57,22 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
         raise InputError([Problem.in_file(str(sweep_dir), (
             "holds no results.parquet (not a finished sweep; finish it with dpctl sweep FILE "
             "--out DIR --resume)"))])
-    _check_size(path)
     try:
-        table = pq.read_table(path)
+        with pq.ParquetFile(path) as f:
+            raw = (f.schema_arrow.metadata or {}).get(b"dpctl.sweep")
+            try:
+                meta = json.loads(raw) if raw is not None else None
+            except ValueError:
+                meta = None
+            _check_size(path, f.metadata, meta)  # before a row is read
+            table = f.read()
+    except InputError:
+        raise
     except Exception as exc:
         raise InputError([Problem.in_file(str(path), f"unreadable Parquet file: {exc}")]
                          ) from None
-    raw = (table.schema.metadata or {}).get(b"dpctl.sweep")
     if raw is None:
         raise InputError([Problem.in_file(str(path), "not a dpctl sweep table")])
-    try:
-        meta = json.loads(raw)
-    except ValueError:
-        meta = None
     if not isinstance(meta, dict) or not all(
             isinstance(a, str) for a in [*meta.get("axes", []), *meta.get("json_axes", [])]):
         raise InputError([Problem.in_file(str(path), "corrupted: its dpctl.sweep metadata "
@@ -91,25 +94,14 @@ def _load(sweep_dir: Path) -> tuple[Any, dict[str, Any], Any]:
 MAX_TABLE_BYTES = 2 << 30
 
 
-def _check_size(path: Path) -> None:
-    """Refuse a table whose footer claims too many rows or bytes, before a row is read."""
-    import pyarrow.parquet as pq
-
+def _check_size(path: Path, md: Any, meta: Any) -> None:
+    """Refuse a table whose footer (`md`, Parquet file metadata) claims too many rows or bytes,
+    or other rows than its sweep's metadata."""
     from dpctl.sweep.models import MAX_ROWS
 
-    try:
-        with pq.ParquetFile(path) as f:
-            md = f.metadata
-            n_rows = md.num_rows
-            n_bytes = sum(md.row_group(g).total_byte_size for g in range(md.num_row_groups))
-            raw = (f.schema_arrow.metadata or {}).get(b"dpctl.sweep")
-    except Exception as exc:
-        raise InputError([Problem.in_file(str(path), f"unreadable Parquet file: {exc}")]
-                         ) from None
-    try:
-        claimed = json.loads(raw)["rows"] if raw is not None else None
-    except (ValueError, KeyError, TypeError):
-        claimed = None
+    n_rows = md.num_rows
+    n_bytes = sum(md.row_group(g).total_byte_size for g in range(md.num_row_groups))
+    claimed = meta.get("rows") if isinstance(meta, dict) else None
     why = None
     if n_rows > MAX_ROWS:
         why = f"holds {n_rows:,} rows, more than a sweep can have ({MAX_ROWS:,})"
@@ -197,6 +189,14 @@ def _label(v: Any) -> str:
         except ValueError:
             return v
     return str(v)
+
+
+def _groups(keys: Any) -> dict[Any, list[int]]:
+    """The row indices of each key (a cell, an axis code), in order."""
+    out: dict[Any, list[int]] = {}
+    for i, k in enumerate(keys):
+        out.setdefault(k, []).append(i)
+    return out
 
 
 def _metric_values(cols: dict[str, list[Any]], metric: str) -> list[float]:
@@ -309,15 +309,13 @@ def _grid(cols: dict[str, list[Any]], ax_x: AxisView, ax_y: AxisView, metric: st
     """Every cell's aggregate (NaN: no value) and, per cell, its rows without a value."""
     import numpy as np
 
-    cells: dict[tuple[int, int], list[float]] = {}
-    never: dict[tuple[int, int], int] = {}
-    for cx, cy, v in zip(ax_x.codes, ax_y.codes, _metric_values(cols, metric), strict=True):
-        cells.setdefault((cy, cx), []).append(v)
-        if math.isnan(v):
-            never[(cy, cx)] = never.get((cy, cx), 0) + 1
+    vals = _metric_values(cols, metric)
     grid = np.full((ax_y.size, ax_x.size), np.nan)
-    for (cy, cx), vs in cells.items():
-        grid[cy, cx] = _agg(vs, how)
+    never: dict[tuple[int, int], int] = {}
+    for cell, idx in _groups(zip(ax_y.codes, ax_x.codes, strict=True)).items():
+        grid[cell] = _agg([vals[i] for i in idx], how)
+        if n_never := sum(math.isnan(vals[i]) for i in idx):
+            never[cell] = n_never
     return grid, never
 
 
@@ -424,19 +422,15 @@ def _line_stats(cols: dict[str, list[Any]], ax: AxisView, metric: str
     the pass rate and the share of rows without a value."""
     import numpy as np
 
-    groups: dict[int, list[float]] = {}
-    passed: dict[int, list[bool]] = {}
-    for c, v, p in zip(ax.codes, _metric_values(cols, metric), cols["passed"], strict=True):
-        groups.setdefault(c, []).append(v)
-        passed.setdefault(c, []).append(bool(p))
-    ks = sorted(groups)
+    vals = _metric_values(cols, metric)
+    groups = sorted(_groups(ax.codes).items())
     stats = []
-    for k in ks:
-        a = np.asarray([v for v in groups[k] if not math.isnan(v)])
+    for _, idx in groups:
+        a = np.asarray([vals[i] for i in idx if not math.isnan(vals[i])])
         stats.append(np.percentile(a, [0, 10, 50, 90, 100]) if a.size else np.full(5, np.nan))
-    rate = [sum(passed[k]) / len(passed[k]) for k in ks]
-    never = [sum(math.isnan(v) for v in groups[k]) / len(groups[k]) for k in ks]
-    return [ax.centers[k] for k in ks], np.asarray(stats), rate, never
+    rate = [sum(bool(cols["passed"][i]) for i in idx) / len(idx) for _, idx in groups]
+    never = [sum(math.isnan(vals[i]) for i in idx) / len(idx) for _, idx in groups]
+    return [ax.centers[k] for k, _ in groups], np.asarray(stats), rate, never
 
 
 # -- tables --------------------------------------------------------------------------------------
@@ -447,10 +441,7 @@ def per_axis_table(cols: dict[str, list[Any]], views: dict[str, AxisView]) -> li
     eps = _metric_values(cols, "eps_after_entry_m")
     ent = _metric_values(cols, "t_entry_s")
     for name, v in views.items():
-        for k in range(v.size):
-            idx = [i for i, c in enumerate(v.codes) if c == k]
-            if not idx:
-                continue
+        for k, idx in sorted(_groups(v.codes).items()):
             n_pass = sum(bool(cols["passed"][i]) for i in idx)
             out.append({
                 "axis": name, "value": v.labels[k], "rows": len(idx), "passed": n_pass,
@@ -503,17 +494,11 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
     import matplotlib.pyplot as plt
 
     from dpctl.atomic import write_text_atomic
+    from dpctl.report.build import parse_formats
+    from dpctl.report.render import json_safe
     from dpctl.sweep.replay import worst_rows, write_replays
 
-    fmts = []
-    for part in fmt.split(","):
-        f = {"markdown": "md", "htm": "html"}.get(part.strip().lower(), part.strip().lower())
-        if f not in ("md", "html", "json"):
-            raise InputError([Problem.usage("--format", f"has an unknown format '{part}' for a "
-                                      "sweep report; choose md, html, json or several, "
-                                      "comma-separated")])
-        if f not in fmts:
-            fmts.append(f)
+    fmts = parse_formats(fmt)
     sweep_dir, out_dir = Path(sweep_dir), Path(out_dir)
     table, meta, spec = _load(sweep_dir)
     from dpctl.paths import safe_file_name
@@ -528,7 +513,7 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
 
     needed = ["passed", "eps_after_entry_m", "t_entry_s", "final_error_m", "max_error_m",
               "switches", *METRIC_LIMITS.values()]
-    cols = {c: _column(table, c)[0] for c in needed}
+    cols = {c: table[c].to_pylist() for c in needed}
     n = table.num_rows
     n_pass = sum(bool(p) for p in cols["passed"])
     views = {}
@@ -587,7 +572,7 @@ def sweep_report(sweep_dir: Path, out_dir: Path, fmt: str) -> list[str]:
 
     written = []
     for f in fmts:
-        text = (json.dumps(_no_nan(summary), indent=2) + "\n" if f == "json" else
+        text = (json.dumps(json_safe(summary), indent=2) + "\n" if f == "json" else
                 _markdown(summary, figures) if f == "md" else _html(summary, figures, fig_dir))
         written.append(write_text_atomic(out_dir / f"report.{f}", text))
 
@@ -628,18 +613,13 @@ def heatmap_caption(metric: str, how: str, limit: float | None) -> str:
     return text + "; grey: no row of the cell entered B(0, r0)."
 
 
-def _column(table: Any, name: str) -> tuple[list[Any], Any]:
-    """The values and Arrow type of a results column."""
-    return table[name].to_pylist(), table.schema.field(name).type
-
-
 def _axis_column(table: Any, meta: dict[str, Any], axis: str) -> tuple[list[Any], bool]:
     """One value per row of an axis (a mapping axis: compact JSON text); numeric or not."""
     import pyarrow.types as pt
 
     cols = axis_columns(axis, meta)
     if len(cols) == 1 and cols[0] == column_name(axis):
-        values, typ = _column(table, cols[0])
+        values, typ = table[cols[0]].to_pylist(), table.schema.field(cols[0]).type
         numeric = (pt.is_integer(typ) or pt.is_floating(typ)) and axis not in set(
             meta.get("json_axes", []))
         return values, numeric
@@ -659,16 +639,6 @@ def eps_text(w: dict[str, Any]) -> str:
     if eps is not None and math.isfinite(eps):
         return f"eps {eps:.4g} m"
     return "never entered B(0, r0)" if w["t_entry_s"] is None else "eps not measured"
-
-
-def _no_nan(o: Any) -> Any:
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, dict):
-        return {k: _no_nan(v) for k, v in o.items()}
-    if isinstance(o, list):
-        return [_no_nan(v) for v in o]
-    return o
 
 
 def _eps_cell(w: dict[str, Any]) -> str:
@@ -716,14 +686,10 @@ def _markdown(s: dict[str, Any], figures: list[tuple[str, str, str]]) -> str:
 
 def _html(s: dict[str, Any], figures: list[tuple[str, str, str]], fig_dir: Path) -> str:
     """The sweep report as one self-contained page (figures embedded as SVG)."""
-    from dpctl.report.render import CSS, figure_html
+    from dpctl.report.render import figure_html, html_document
 
     e = html.escape
-    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-           '<meta name="viewport" content="width=device-width, initial-scale=1">',
-           f"<title>Sweep {e(s['sweep'])}</title><style>{CSS}</style></head><body>",
-           f"<h1>Sweep {e(s['sweep'])}</h1>",
-           f"<p>{e(passed_text(s['passed'], s['rows']))}. "
+    out = [f"<p>{e(passed_text(s['passed'], s['rows']))}. "
            f"Axes: {e(', '.join(s['axes']))}.</p>", f"<p>{e(CI_NOTE)}</p>"]
     for stem, title, caption in figures:
         out.append(figure_html({"svg": fig_dir / f"{stem}.svg"}, title, caption))
@@ -749,5 +715,4 @@ def _html(s: dict[str, Any], figures: list[tuple[str, str, str]], fig_dir: Path)
         out.append("</tbody></table>")
     else:
         out.append("<p>(none)</p>")
-    out.append("</body></html>")
-    return "\n".join(out) + "\n"
+    return html_document(f"Sweep {s['sweep']}", out)
