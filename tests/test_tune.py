@@ -172,6 +172,11 @@ def _line_of(text: str, needle: str) -> int:
      "must be > 0"),
     ("  criteria: {eps_m: 0.25}", "  criteria: {eps_m: 0.1}", "criteria:",
      "must be at least controller.r0_m"),
+    ("controller.gains.k4: [1.0, 8.0]",
+     "controller.velocity_feedback: {choices: [relative, bogus, ground, worst_case]}",
+     "velocity_feedback", "velocity_feedback = 'bogus'"),
+    ("controller.gains.k4: [1.0, 8.0]", "controller.r0_m: [0.1, 0.4]", "r0_m",
+     "every parameter at 1 of its range, the base is not a valid scenario"),
 ])
 def test_bad_file_is_a_positioned_problem(tmp_path: Path, old: str, new: str, needle: str,
                                           message: str) -> None:
@@ -189,6 +194,17 @@ def test_adversary_and_parameter_overlap_is_refused(tmp_path: Path) -> None:
       current:""")
     problems = _problems(text, tmp_path)
     assert any("also chosen by the adversary" in p.message for p in problems)
+
+
+def test_a_must_pass_scenario_invalid_at_a_bound_is_refused(tmp_path: Path) -> None:
+    """fig4 judges eps 0.2 m, which r0 = 0.22 m would make invalid (eps >= r0): the range
+    is refused at load time, naming that scenario, not met by the kernel at run time."""
+    text = SMALL.replace("controller.gains.k4: [1.0, 8.0]", "controller.r0_m: [0.1, 0.22]"
+                         ).replace("    adversary:", f"    scenarios: [{PAPER / 'fig4.yaml'}]\n"
+                                   "    adversary:")
+    problems = _problems(text, tmp_path)
+    hit = next(p for p in problems if "fig4.yaml is not a valid scenario" in p.message)
+    assert hit.line == _line_of(text, "r0_m") and hit.field == "tune.parameters.controller.r0_m"
 
 
 def test_missing_scenario_path_points_at_its_item(tmp_path: Path) -> None:

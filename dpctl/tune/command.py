@@ -205,7 +205,7 @@ def tune_command(
 ) -> int:
     """Run the tune command; return the exit code (InputError for bad input)."""
     from dpctl.atomic import write_text_atomic
-    from dpctl.falsify.batch import BatchEvaluator
+    from dpctl.falsify.batch import BatchEvaluator, InvalidCandidateError
     from dpctl.falsify.command import _out_dir, _prepare_kernel
     from dpctl.falsify.output import prepare_out, write_definition, write_figure, write_json
     from dpctl.tune.plots import rounds_figure
@@ -219,7 +219,13 @@ def tune_command(
     t0 = time.perf_counter()
     _prepare_kernel(backend, address, scheduler_file)
     with BatchEvaluator(workers, backend, address, scheduler_file) as ev:
-        res = run_tuning(loaded, ev, progress=not quiet)
+        try:
+            res = run_tuning(loaded, ev, progress=not quiet)
+        except InvalidCandidateError as exc:  # the load-time checks cover the known cases
+            line, col = loaded.smap.position(("tune", "parameters"), key=True)
+            raise InputError([Problem(loaded.file, line, col, "tune.parameters", (
+                f"a candidate made an invalid scenario: {exc.message}; narrow the ranges"))]
+            ) from None
         last = res.rounds[-1]
         check = (falsify(loaded, ev, res.start, round_seeds(loaded, last.index))
                  if res.survived and last.searches else [])

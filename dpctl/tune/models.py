@@ -290,7 +290,7 @@ def tune_from_text(text: str, file: str = "<string>", base_dir: Path | None = No
         raise InputError(sorted(problems, key=lambda p: (p.file != file, p.line, p.col)))
     raw = data["tune"]
     loaded = LoadedTune("tune", spec, file, smap, bdata, base_file, raw, fixed=fixed)
-    check_parameters(loaded)
+    check_parameters(loaded, [(f"{origin}", data) for _, origin, data, _ in fixed])
     if adv is not None:
         loaded.adversary = _adversary_loaded(spec, file, smap, bdata, base_file, raw)
         try:

@@ -53,24 +53,58 @@ def with_values(data: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
     return apply_values(data, values)
 
 
-def check_parameters(loaded: Any) -> None:
-    """Every corner of the parameters (all at lo, mid, hi) must make the base a valid
-    scenario; else positioned problems."""
+def check_points(parameters: dict[str, Any]) -> list[tuple[str, np.ndarray]]:
+    """Where the parameters are checked: every range at lo, mid and hi together, and each
+    choice of each choices parameter (the others at mid)."""
+    n = len(parameters)
+    points = [(f"every parameter at {c:g} of its range", np.full(n, c)) for c in (0.0, 0.5, 1.0)]
+    for i, (path, rng) in enumerate(parameters.items()):
+        if not _is_range(rng):
+            k = len(rng.choices)
+            for j, value in enumerate(rng.choices):
+                u = np.full(n, 0.5)
+                u[i] = (j + 0.5) / k
+                points.append((f"{path} = {value!r}", u))
+    return points
+
+
+def _invalid(data: dict[str, Any], values: dict[str, Any]) -> ValidationError | None:
+    try:
+        Scenario.model_validate(with_values(data, values))
+    except ValidationError as exc:
+        return exc
+    return None
+
+
+def _blame(params: dict[str, Any], data: dict[str, Any], values: dict[str, Any],
+           err: Any) -> str | None:
+    """The parameter an error belongs to: the one its location names, else the first that
+    alone (the others at the scenario's own values) makes the scenario invalid."""
+    where = ".".join(str(p) for p in err["loc"] if "[" not in str(p))
+    hit = next((p for p in params if where.startswith(p) or p.startswith(where)), None)
+    if hit is not None:
+        return hit
+    own = current_values(params, data)
+    return next((p for p in params if _invalid(data, {**own, p: values[p]}) is not None), None)
+
+
+def check_parameters(loaded: Any, cases: list[tuple[str, dict[str, Any]]]) -> None:
+    """The base and every fixed case (label, mapping) must stay valid scenarios at every
+    `check_points` point; else positioned problems, at the parameter to blame."""
     params = loaded.spec.parameters
-    smap = loaded.smap
-    for corner in (0.0, 0.5, 1.0):
-        values = decode(params, np.full(len(params), corner))
-        try:
-            Scenario.model_validate(with_values(loaded.base_data, values))
-        except ValidationError as exc:
-            problems = []
+    for what, u in check_points(params):
+        values = decode(params, u)
+        for label, data in [("the base", loaded.base_data), *cases]:
+            exc = _invalid(data, values)
+            if exc is None:
+                continue
+            problems = set()
             for e in exc.errors(include_url=False):
-                where = ".".join(str(p) for p in e["loc"] if "[" not in str(p))
-                hit = next((p for p in params if where.startswith(p) or p.startswith(where)),
-                           None)
+                hit = _blame(params, data, values, e)
                 loc = ("tune", "parameters", hit) if hit else ("tune", "parameters")
-                line, col = smap.position(loc, key=True)
-                problems.append(Problem(loaded.file, line, col, ".".join(loc), (
-                    f"with every parameter at {corner:g} of its range the scenario is invalid: "
-                    f"{where}: {error_message(dict(e))}")))
-            raise InputError(sorted(set(problems), key=lambda p: (p.line, p.col))) from None
+                line, col = loaded.smap.position(loc, key=True)
+                where = ".".join(str(p) for p in e["loc"] if "[" not in str(p))
+                problems.add(Problem(loaded.file, line, col, ".".join(loc), (
+                    f"with {what}, {label} is not a valid scenario: {where}: "
+                    f"{error_message(dict(e))}; narrow the range")))
+            raise InputError(sorted(problems, key=lambda p: (p.line, p.col)))
