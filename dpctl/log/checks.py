@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import os
-import stat
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,6 +33,7 @@ from dpctl.log.schemas import (
     STATE_FIELDS,
     STATUS_NAMES,
 )
+from dpctl.scenario.files import open_regular
 
 #: a log larger than this is refused before it is read (bytes)
 MAX_LOG_BYTES = 2 * 2**30
@@ -59,31 +60,7 @@ def _bad(path: Any, message: str) -> InputError:
 def check_log_file(path: Path, max_bytes: int = MAX_LOG_BYTES) -> None:
     """A log must be a regular file of at most max_bytes (checked without blocking on a FIFO
     and before anything is read); InputError naming it otherwise."""
-    from dpctl.paths import link_problem
-
-    path = Path(path)
-    why = link_problem(path)
-    if why:
-        raise _bad(path, why)
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except FileNotFoundError:
-        raise _bad(path, "no such file") from None
-    except IsADirectoryError:
-        raise _bad(path, "is a directory, not an MCAP log") from None
-    except OSError as exc:
-        raise _bad(path, f"cannot read: {exc.strerror}") from None
-    try:
-        st = os.fstat(fd)
-    finally:
-        os.close(fd)
-    if stat.S_ISDIR(st.st_mode):
-        raise _bad(path, "is a directory, not an MCAP log")
-    if not stat.S_ISREG(st.st_mode):
-        kind = "a named pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a device or socket"
-        raise _bad(path, f"is {kind}; a log must be a regular file")
-    if st.st_size > max_bytes:
-        raise _bad(path, f"{st.st_size} bytes, more than the {max_bytes} a dpctl log may hold")
+    os.close(open_regular(Path(path), max_bytes, "dpctl log", "an MCAP log"))
 
 
 # -- types, finiteness, ranges ---------------------------------------------------------------
@@ -165,23 +142,23 @@ def _check_info(log: Any) -> None:
         raise _bad(path, f"corrupted: metadata dpctl.log_every_steps = {every} is out of range")
 
 
+#: the stored metrics of each kind, what their values must pass, and what they are then
+_METRIC_KINDS: tuple[tuple[tuple[str, ...], Callable[[Any], bool], str], ...] = (
+    (COUNT_METRICS, lambda v: _is_num(v) and math.isfinite(v) and 0 <= v < 2**63
+     and v == int(v), "a count"),
+    (NUMBER_METRICS, lambda v: _is_num(v) and math.isfinite(v), "a finite number or null"),
+    (FLAG_METRICS, lambda v: isinstance(v, bool), "true/false"),
+)
+
+
 def _check_metrics(path: Any, m: Any) -> None:
     if not isinstance(m, dict):
         raise _bad(path, "corrupted: the stored metrics are not a mapping")
-    for k in COUNT_METRICS:
-        v = m.get(k)
-        if v is not None and not (_is_num(v) and math.isfinite(v) and v >= 0 and v == int(v)
-                                  and v < 2**63):
-            raise _bad(path, f"corrupted: stored metric {k} = {_short(v)} is not a count")
-    for k in NUMBER_METRICS:
-        v = m.get(k)
-        if v is not None and not (_is_num(v) and math.isfinite(v)):
-            raise _bad(path, f"corrupted: stored metric {k} = {_short(v)} is not a finite "
-                             "number or null")
-    for k in FLAG_METRICS:
-        v = m.get(k)
-        if v is not None and not isinstance(v, bool):
-            raise _bad(path, f"corrupted: stored metric {k} = {_short(v)} is not true/false")
+    for names, valid, what in _METRIC_KINDS:
+        for k in names:
+            v = m.get(k)
+            if v is not None and not valid(v):
+                raise _bad(path, f"corrupted: stored metric {k} = {_short(v)} is not {what}")
     for k in ("transitions", "time_in_mode_s"):
         v = m.get(k)
         if v is None:

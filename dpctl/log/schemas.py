@@ -67,7 +67,6 @@ def event_message(row: Sequence[float]) -> tuple[str, dict[str, Any]]:
     return ("/dpctl/mode" if mode else "/dpctl/flip"), msg
 
 
-
 _TORQUES = {
     "tau_u": {"type": "number", "description": "applied surge force just after the jump, N"},
     "tau_r": {"type": "number", "description": "applied yaw moment just after the jump, N m"},
@@ -76,25 +75,25 @@ _TORQUES = {
 }
 
 
+def _message_schema(title: str, description: str, properties: dict[str, Any],
+                    fields: tuple[str, ...]) -> dict[str, Any]:
+    """A dpctl message's JSON Schema: these properties, every one of `fields` required, no
+    other."""
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title,
+            "description": description, "type": "object", "properties": properties,
+            "required": list(fields), "additionalProperties": False}
+
+
 def state_schema() -> dict[str, Any]:
-    return {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "dpctl.State",
-        "description": "Vehicle and controller state at one log instant (flat, numeric).",
-        "type": "object",
-        "properties": {f: {"type": "number", "description": _UNITS[f]} for f in STATE_FIELDS},
-        "required": list(STATE_FIELDS),
-        "additionalProperties": False,
-    }
+    return _message_schema(
+        "dpctl.State", "Vehicle and controller state at one log instant (flat, numeric).",
+        {f: {"type": "number", "description": _UNITS[f]} for f in STATE_FIELDS}, STATE_FIELDS)
 
 
 def mode_schema() -> dict[str, Any]:
-    return {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "dpctl.ModeSwitch",
-        "description": "A switch of the active control law, at the exact (located) switch time.",
-        "type": "object",
-        "properties": {
+    return _message_schema(
+        "dpctl.ModeSwitch", "A switch of the active control law, at the exact (located) switch "
+        "time.", {
             "t": {"type": "number", "description": "switch time, s"},
             "from": {"type": "integer", "enum": list(NUMBERS)},
             "to": {"type": "integer", "enum": list(NUMBERS)},
@@ -106,19 +105,12 @@ def mode_schema() -> dict[str, Any]:
                         "description": "true: located on the switching surface; false: applied "
                         "at a step end (Zeno guard) or at a control sample (sampled control)"},
             **_TORQUES,
-        },
-        "required": list(MODE_FIELDS),
-        "additionalProperties": False,
-    }
+        }, MODE_FIELDS)
 
 
 def flip_schema() -> dict[str, Any]:
-    return {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "dpctl.SignFlip",
-        "description": "A flip of one of gamma1's sgn() factors (a jump of u_rd).",
-        "type": "object",
-        "properties": {
+    return _message_schema(
+        "dpctl.SignFlip", "A flip of one of gamma1's sgn() factors (a jump of u_rd).", {
             "t": {"type": "number"},
             "which": {"type": "string", "enum": ["heading", "dipole"],
                       "description": "heading: sgn(r . [cos psi, sin psi]); dipole: sgn(p . r)"},
@@ -127,10 +119,7 @@ def flip_schema() -> dict[str, Any]:
             "x": {"type": "number"}, "y": {"type": "number"},
             "located": {"type": "boolean"},
             **_TORQUES,
-        },
-        "required": list(FLIP_FIELDS),
-        "additionalProperties": False,
-    }
+        }, FLIP_FIELDS)
 
 
 #: topic -> (schema name, schema factory)

@@ -10,7 +10,7 @@ from dpctl.errors import InputError, Problem
 #: a YAML file (scenario or sweep) larger than this is refused before it is parsed (bytes)
 MAX_YAML_BYTES = 2**20
 
-__all__ = ["MAX_YAML_BYTES", "read_bytes", "read_text"]
+__all__ = ["MAX_YAML_BYTES", "open_regular", "read_bytes", "read_text"]
 
 
 def _open_problem(path: Path, exc: OSError) -> Problem:
@@ -28,9 +28,11 @@ def _open_problem(path: Path, exc: OSError) -> Problem:
     return Problem(str(path), 1, 1, "", f"cannot read: {exc.strerror}")
 
 
-def read_bytes(path: Path, max_bytes: int, what: str = "file") -> bytes:
-    """The bytes of a regular file of at most max_bytes, or InputError naming it. FIFOs,
-    devices and sockets are refused without blocking; nothing beyond the cap is read."""
+def open_regular(path: Path, max_bytes: int, what: str = "file", directory: str = "a file"
+                 ) -> int:
+    """A descriptor of `path`, a regular file of at most max_bytes (the caller closes it), or
+    InputError naming it (`directory`: what a folder is not). FIFOs, devices and sockets are
+    refused without blocking."""
     import os
     import stat
 
@@ -43,17 +45,32 @@ def read_bytes(path: Path, max_bytes: int, what: str = "file") -> bytes:
         raise InputError([_open_problem(path, exc)]) from None
     try:
         st = os.fstat(fd)
-        if stat.S_ISDIR(st.st_mode):
-            raise InputError([Problem(str(path), 1, 1, "", "is a directory, not a file")])
-        if not stat.S_ISREG(st.st_mode):
-            kind = ("a named pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a device"
-                    if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "a socket"
-                    if stat.S_ISSOCK(st.st_mode) else "not a regular file")
-            raise InputError([Problem(str(path), 1, 1, "", f"is {kind}; a {what} must be a "
-                                      "regular file")])
-        if st.st_size > max_bytes:
-            raise InputError([Problem(str(path), 1, 1, "", f"{st.st_size} bytes, more than the "
-                                      f"{max_bytes} a {what} may hold")])
+    except OSError as exc:
+        os.close(fd)
+        raise InputError([_open_problem(path, exc)]) from None
+    why = None
+    if stat.S_ISDIR(st.st_mode):
+        why = f"is a directory, not {directory}"
+    elif not stat.S_ISREG(st.st_mode):
+        kind = ("a named pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a device"
+                if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "a socket"
+                if stat.S_ISSOCK(st.st_mode) else "not a regular file")
+        why = f"is {kind}; a {what} must be a regular file"
+    elif st.st_size > max_bytes:
+        why = f"{st.st_size} bytes, more than the {max_bytes} a {what} may hold"
+    if why is not None:
+        os.close(fd)
+        raise InputError([Problem(str(path), 1, 1, "", why)])
+    return fd
+
+
+def read_bytes(path: Path, max_bytes: int, what: str = "file") -> bytes:
+    """The bytes of a regular file of at most max_bytes (`open_regular`), or InputError naming
+    it; nothing beyond the cap is read."""
+    import os
+
+    fd = open_regular(path, max_bytes, what)
+    try:
         chunks, total = [], 0
         while total <= max_bytes:
             block = os.read(fd, min(1 << 20, max_bytes + 1 - total))
