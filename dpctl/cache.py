@@ -478,12 +478,6 @@ def cache_files(folder: Path) -> list[Path]:
     return sorted({*numba, *old, *built})
 
 
-def cache_size(folder: Path) -> tuple[int, int]:
-    """(number of cache files, total bytes) under `folder`."""
-    files = cache_files(folder)
-    return len(files), sum(p.lstat().st_size for p in files)
-
-
 def clear(folder: Path) -> tuple[int, int]:
     """Delete the kernel's cache files under `folder` and the folders they leave empty.
 
@@ -524,11 +518,12 @@ def describe(sizes: bool = True) -> list[str]:
     elif loc.problem is not None:
         lines.append(f"  not usable: {loc.problem}; runs compile into a temporary folder")
     if sizes:
-        n, size = cache_size(folder)
-        lines.append(f"size: {format_bytes(size)} in {n} file(s)" if n else "empty")
+        files = cache_files(folder)
+        size = sum(p.lstat().st_size for p in files)
+        lines.append(f"size: {format_bytes(size)} in {len(files)} file(s)" if files else "empty")
         if not loc.own:
             lines.append(f"kernel: numba's JIT, cached in {loc.kernel_dir}")
-        elif loc.problem is None and any(p.suffix == ".nbi" for p in cache_files(folder)):
+        elif loc.problem is None and any(p.suffix == ".nbi" for p in files):
             lines.append("kernel: compiled (numba's JIT cache, loaded by every run)")
         else:
             lines.append("kernel: not compiled yet (the next run compiles it)")

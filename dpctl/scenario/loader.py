@@ -190,36 +190,35 @@ def parse_yaml_lenient(text: str, file: str) -> tuple[Any, SourceMap, list[Probl
     """Parse YAML text into plain data, a source map and the problems that still let it be read
     (duplicate keys: the last one kept); InputError on anything worse."""
     smap = SourceMap(file)
+
+    def whole_file(message: str) -> InputError:
+        return InputError([Problem(file, 1, 1, "", message)])
+
     if len(text) > MAX_YAML_BYTES:
-        raise InputError([Problem(file, 1, 1, "", f"{len(text)} characters, more than the "
-                                  f"{MAX_YAML_BYTES} a dpctl YAML file may hold")])
+        raise whole_file(f"{len(text)} characters, more than the {MAX_YAML_BYTES} a dpctl YAML "
+                         "file may hold")
+    problems: list[Problem] = []
+    budget = [MAX_NODES]
     try:
         node = yaml.compose(text, Loader=_GuardedLoader)
+        if node is None:
+            raise whole_file("the file holds no YAML data (it is empty or only comments); "
+                             "expected a mapping (key: value lines)")
+        _walk(node, (), smap, problems, budget, set())
+        if budget[0] < 0:
+            raise whole_file(f"the document expands to more than {MAX_NODES} nodes "
+                             "(aliases?); write it out plainly")
+        data = yaml.SafeLoader("").construct_document(node)
     except _LimitError as exc:
         m = exc.mark
         raise InputError([Problem(file, m.line + 1, m.column + 1, "", exc.message)]) from None
     except RecursionError:
-        raise InputError([Problem(file, 1, 1, "", f"nested too deeply (more than {MAX_DEPTH} "
-                                  "levels); flatten it")]) from None
+        raise whole_file(f"nested too deeply (more than {MAX_DEPTH} levels); flatten it"
+                         ) from None
     except yaml.MarkedYAMLError as exc:
         raise InputError([_yaml_problem(exc, file)]) from None
     except yaml.YAMLError as exc:
-        raise InputError([Problem(file, 1, 1, "", f"YAML error: {exc}")]) from None
-    if node is None:
-        raise InputError([Problem(file, 1, 1, "", "the file holds no YAML data (it is empty or "
-                                  "only comments); expected a mapping (key: value lines)")])
-    problems: list[Problem] = []
-    budget = [MAX_NODES]
-    _walk(node, (), smap, problems, budget, set())
-    if budget[0] < 0:
-        raise InputError([Problem(file, 1, 1, "", f"the document expands to more than "
-                                  f"{MAX_NODES} nodes (aliases?); write it out plainly")])
-    try:
-        data = yaml.SafeLoader("").construct_document(node)
-    except yaml.MarkedYAMLError as exc:
-        raise InputError([_yaml_problem(exc, file)]) from None
-    except (yaml.YAMLError, RecursionError) as exc:
-        raise InputError([Problem(file, 1, 1, "", f"YAML error: {exc}")]) from None
+        raise whole_file(f"YAML error: {exc}") from None
     if not isinstance(data, dict):
         line, col = _mark(node)
         kind = {list: "a list", str: "a single text value"}.get(
@@ -392,11 +391,8 @@ def validation_problems(
 ) -> list[Problem]:
     """Pydantic errors as Problems positioned on their YAML nodes (`prefix`: where the data
     sits in the document, e.g. ('sweep', 'base'))."""
-    errors = exc.errors(include_url=False)
-    located = []
-    for err in errors:
-        loc, branched = _yaml_loc(err["loc"], smap, prefix, model)
-        located.append((loc, branched, err))
+    located = [(*_yaml_loc(err["loc"], smap, prefix, model), err)
+               for err in exc.errors(include_url=False)]
     # a union reports every branch; keep the branch that got furthest, merge ties
     branched_at = {loc for loc, b, _ in located if b}
     deeper = {pt for pt in branched_at

@@ -314,12 +314,10 @@ def run_sweep(
                     raise _no_space(out, exc) from None
                 raise
     finally:
-        if own_client is not None:
-            with contextlib.suppress(Exception):
-                own_client.close()
-        if cluster is not None:
-            with contextlib.suppress(Exception):
-                cluster.close()
+        for opened in (own_client, cluster):
+            if opened is not None:
+                with contextlib.suppress(Exception):
+                    opened.close()
 
 
 def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str, client: Any,

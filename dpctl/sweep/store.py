@@ -48,7 +48,6 @@ def footer_fits(path: Path, n_rows: int, fingerprint: str) -> bool:
                 and isinstance(meta, dict) and meta.get("fingerprint") == fingerprint)
 
 
-
 def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
     """Column type of an axis (None does not decide it) and whether its cells are JSON text."""
     import pyarrow as pa
@@ -109,13 +108,6 @@ def _axis_fields(sweep: Sweep) -> tuple[list[Any], AxisLayout, dict[str, list[st
         fields.append(_field(column_name(p), typ, *_axis_doc(p, as_json)))
         axis_columns[p] = [column_name(p)]
     return fields, AxisLayout(leaves, json_axes), axis_columns
-
-
-def _arrow_of(v: Any) -> Any:
-    import pyarrow as pa
-
-    return (pa.bool_() if isinstance(v, bool) else pa.int64() if isinstance(v, int)
-            else pa.float64() if isinstance(v, float) else pa.string())
 
 
 def _pandas_metadata(fields: list[Any]) -> bytes:
@@ -179,7 +171,7 @@ def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
     for k, v in flat_metrics(sample).items():
         base = next((m for m in U.METRICS if k == m or k.startswith(m + "_")), None)
         desc = U.METRICS[base][1] if base else f"metric {k}"
-        fields.append(_field(k, _arrow_of(v), units.get(k) or None, desc))
+        fields.append(_field(k, _arrow_type([v])[0], units.get(k) or None, desc))
     fields += [_field("notes", pa.list_(pa.string()), None, "why the paper's guarantees may "
                       "not apply"),
                _field("scenario_json", pa.string(), None, "the row's full scenario (JSON)")]
