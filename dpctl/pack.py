@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from dpctl.core import layout as L
-from dpctl.scenario.models import Scenario
+from dpctl.scenario.models import Scenario, Simulation
 from dpctl.scenario.options import SENSOR_CHANNELS, SENSOR_TO_SI, GaussMarkov
 
 
@@ -147,6 +147,11 @@ def pack(scenario: Scenario) -> KernelInputs:
         raise InputError([Problem.usage("current.variation.schedule", str(exc))]) from None
 
 
+def log_every(sim: Simulation) -> int:
+    """Integration steps between two logged samples (a scenario's log decimation)."""
+    return max(1, round(1.0 / (sim.log_rate_hz * sim.dt_s)))
+
+
 def _pack(scenario: Scenario) -> KernelInputs:
     v = scenario.vehicle
     plant = np.full(L.N_PLANT, math.inf)
@@ -193,7 +198,7 @@ def _pack(scenario: Scenario) -> KernelInputs:
     settings = np.zeros(L.N_SETTINGS)
     settings[L.S_DT] = sim.dt_s
     settings[L.S_T_END] = sim.duration_s
-    settings[L.S_LOG_EVERY] = max(1, round(1.0 / (sim.log_rate_hz * sim.dt_s)))
+    settings[L.S_LOG_EVERY] = log_every(sim)
     settings[L.S_MAX_EVENTS_PER_S] = sim.max_events_per_s
     settings[L.S_SANITY_RADIUS] = sim.sanity_radius_m
     settings[L.S_EVENT_TOL] = sim.event_tolerance_s

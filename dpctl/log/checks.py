@@ -205,12 +205,6 @@ def _short(v: Any, width: int = 24) -> str:
 
 # -- the samples against the attached scenario ------------------------------------------------
 
-def expected_log_every(scenario: Any) -> int:
-    """The decimation `dpctl.pack` gives a scenario's log (steps between two samples)."""
-    sim = scenario.simulation
-    return max(1, round(1.0 / (sim.log_rate_hz * sim.dt_s)))
-
-
 @dataclass(frozen=True)
 class Disagreement:
     """A way the samples contradict the attached scenario: what the scenario implies, what
@@ -225,6 +219,8 @@ class Disagreement:
 def consistency_checks(log: Any) -> list[Disagreement]:
     """The samples against the attached scenario: one Disagreement each, none when they
     agree."""
+    from dpctl.pack import log_every
+
     out: list[Disagreement] = []
     s = log.scenario
     sim = s.simulation
@@ -235,7 +231,7 @@ def consistency_checks(log: Any) -> list[Disagreement]:
     dt_log = float(log.info.get("dt_s"))
     if not math.isclose(dt_log, sim.dt_s, rel_tol=TIME_RTOL):
         bad("log.dt_s", sim.dt_s, dt_log, "the log's dt_s differs from the attached scenario's")
-    every = expected_log_every(s)
+    every = log_every(sim)
     every_log = int(log.info.get("log_every_steps"))
     t = log.samples[:, COL_T]
     if every_log != every and len(t) > 1:

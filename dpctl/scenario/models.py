@@ -307,7 +307,7 @@ class Controller(Strict):
     def _rule_model_or_error(v: Any) -> Iterator[tuple[Loc, str]]:
         if v.model is None or v.model_error_pct is None:
             return
-        for name in ("m11", "m22", "m33", "Xu", "Xuu", "Nr", "Nrr"):
+        for name in ControllerModel.model_fields:
             if (getattr(v.model, name, None) is not None
                     and getattr(v.model_error_pct, name, None) is not None):
                 yield ("model_error_pct", name), (

@@ -8,9 +8,9 @@ import io
 import math
 import re
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import BeforeValidator, Field, PrivateAttr, model_validator
+from pydantic import BeforeValidator, Field, PrivateAttr, create_model, model_validator
 from pydantic_core import PydanticCustomError
 
 from dpctl.scenario.types import Closed as _Strict
@@ -31,35 +31,30 @@ class Actuators(_Strict):
 
 # -- sensors ----------------------------------------------------------------------------------
 
-class SensorNoise(_Strict):
-    """White-noise standard deviation per measured channel (drawn at each control sample)."""
-
-    x_m: NonNegative = 0.0
-    y_m: NonNegative = 0.0
-    psi_deg: NonNegative = 0.0
-    u_r_mps: NonNegative = 0.0
-    v_r_mps: NonNegative = 0.0
-    r_degps: NonNegative = 0.0
-    u_mps: NonNegative = Field(0.0, description="surge velocity over ground (body frame)")
-    v_mps: NonNegative = Field(0.0, description="sway velocity over ground (body frame)")
+#: sensor channels in kernel order (see dpctl.core.layout, S_SENSOR_STD) -> factor to SI units
+SENSOR_SI = {"x_m": 1.0, "y_m": 1.0, "psi_deg": math.pi / 180, "u_r_mps": 1.0, "v_r_mps": 1.0,
+             "r_degps": math.pi / 180, "u_mps": 1.0, "v_mps": 1.0}
+SENSOR_CHANNELS = tuple(SENSOR_SI)
+SENSOR_TO_SI = tuple(SENSOR_SI.values())
 
 
-class SensorBias(_Strict):
-    """Constant bias per measured channel."""
-
-    x_m: Finite = 0.0
-    y_m: Finite = 0.0
-    psi_deg: Finite = 0.0
-    u_r_mps: Finite = 0.0
-    v_r_mps: Finite = 0.0
-    r_degps: Finite = 0.0
-    u_mps: Finite = 0.0
-    v_mps: Finite = 0.0
+def _per_channel(name: str, doc: str, number: Any, descriptions: dict[str, str]
+                 ) -> type[_Strict]:
+    """A model of one `number` per sensor channel, 0 by default."""
+    fields: dict[str, Any] = {ch: (number, Field(0.0, description=descriptions.get(ch)))
+                              for ch in SENSOR_CHANNELS}
+    return create_model(name, __base__=_Strict, __doc__=doc, __module__=__name__, **fields)
 
 
-#: sensor channel names in kernel order (see dpctl.core.layout, S_SENSOR_STD), and SI factors
-SENSOR_CHANNELS = ("x_m", "y_m", "psi_deg", "u_r_mps", "v_r_mps", "r_degps", "u_mps", "v_mps")
-SENSOR_TO_SI = (1.0, 1.0, math.pi / 180, 1.0, 1.0, math.pi / 180, 1.0, 1.0)
+if TYPE_CHECKING:
+    SensorNoise = _Strict
+    SensorBias = _Strict
+else:
+    SensorNoise = _per_channel(
+        "SensorNoise", "White-noise standard deviation per measured channel (drawn at each "
+        "control sample).", NonNegative, {"u_mps": "surge velocity over ground (body frame)",
+                                          "v_mps": "sway velocity over ground (body frame)"})
+    SensorBias = _per_channel("SensorBias", "Constant bias per measured channel.", Finite, {})
 
 
 class Sensors(_Strict):
