@@ -574,19 +574,9 @@ def run_with_notice(
         Seconds `work` took if the notice was shown, else None.
     """
     tty = stream.isatty() if tty is None else tty
-    failure: list[BaseException] = []
-
-    def target() -> None:
-        try:
-            work()
-        except BaseException as exc:  # re-raised in the calling thread
-            failure.append(exc)
-
     t0 = time.perf_counter()
-    worker = threading.Thread(target=target, name="dpctl-kernel-load", daemon=True)
-    worker.start()
-    worker.join(after_s)
-    shown = worker.is_alive()
+    job = Background("dpctl-kernel-load", work)
+    shown = not job.wait(after_s)
     if shown:
         stream.write(notice + "\n")
         stream.flush()
@@ -594,14 +584,40 @@ def run_with_notice(
             for frame in itertools.cycle("|/-\\"):
                 stream.write(f"\r{frame} {time.perf_counter() - t0:.0f} s\x1b[K")
                 stream.flush()
-                worker.join(0.1)
-                if not worker.is_alive():
+                if job.wait(0.1):
                     break
             stream.write("\r" + done.format(time.perf_counter() - t0) + "\x1b[K\n")
         else:
-            worker.join()
+            job.wait()
             stream.write(done.format(time.perf_counter() - t0) + "\n")
         stream.flush()
-    if failure:
-        raise failure[0]
+    job.result()
     return time.perf_counter() - t0 if shown else None
+
+
+class Background:
+    """``fn(*args)`` running in a daemon thread: `wait` for it, then `result` gives its value
+    or raises its exception in the caller's thread."""
+
+    def __init__(self, name: str, fn: Callable[..., Any], *args: Any) -> None:
+        self._box: dict[str, Any] = {}
+        self._thread = threading.Thread(target=self._run, args=(fn, args), name=name,
+                                        daemon=True)
+        self._thread.start()
+
+    def _run(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+        try:
+            self._box["value"] = fn(*args)
+        except BaseException as exc:  # re-raised by `result`, in the caller's thread
+            self._box["error"] = exc
+
+    def wait(self, timeout_s: float | None = None) -> bool:
+        """Wait at most `timeout_s` (None: until it returns); True when it has returned."""
+        self._thread.join(timeout_s)
+        return not self._thread.is_alive()
+
+    def result(self) -> Any:
+        """What ``fn`` returned (it must have returned: `wait`); its exception, raised."""
+        if "error" in self._box:
+            raise self._box["error"]
+        return self._box["value"]

@@ -39,11 +39,9 @@ def expand_paths(
                 continue
             found = sorted({q for pat in patterns for q in p.rglob(pat)
                             if not q.name.startswith(".")}, key=natural_key)
-            for q in found:
-                why = link_problem(q)
-                if why:
-                    problems.append(Problem.in_file(str(q), why))
-            found = [q for q in found if not link_problem(q)]
+            links = {q: why for q in found if (why := link_problem(q))}
+            problems += [Problem.in_file(str(q), why) for q, why in links.items()]
+            found = [q for q in found if q not in links]
             if not found and not problems:
                 problems.append(Problem.in_file(raw, f"folder holds no {what}"))
             out.extend(found)

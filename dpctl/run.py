@@ -6,9 +6,10 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 from dpctl import __version__
+from dpctl.cache import Background
 from dpctl.errors import OutputError, Problem
 from dpctl.log.writer import write_log
 from dpctl.paths import output_under
@@ -63,21 +64,10 @@ def interruptible(fn: Callable[..., T], *args: Any) -> T:
     signal handler runs (and its exception propagates) during a long nogil kernel call."""
     if threading.current_thread() is not threading.main_thread():
         return fn(*args)
-    box: dict[str, Any] = {}
-
-    def target() -> None:
-        try:
-            box["value"] = fn(*args)
-        except BaseException as exc:  # re-raised in the caller's thread
-            box["error"] = exc
-
-    worker = threading.Thread(target=target, name="dpctl-kernel", daemon=True)
-    worker.start()
-    while worker.is_alive():
-        worker.join(POLL_S)
-    if "error" in box:
-        raise box["error"]
-    return box["value"]
+    job = Background("dpctl-kernel", fn, *args)
+    while not job.wait(POLL_S):
+        pass
+    return cast(T, job.result())
 
 
 def log_path(scenario: Scenario, out_dir: str | Path, log_name: str | None = None) -> Path:

@@ -12,6 +12,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
+from dpctl.cache import Background
 from dpctl.errors import InputError, Problem
 from dpctl.sweep.chunk import ChunkResult, ChunkTask, run_chunk
 from dpctl.sweep.columns import AxisLayout
@@ -102,14 +103,14 @@ def check_environment() -> None:
             f"choose {', '.join(choices)}, or unset it")))
     try:
         dask_timeout_s()
-    except ValueError as exc:
-        problems.append(Problem.usage(DASK_TIMEOUT_ENV, f"(environment variable) {exc}"))
+    except InputError as exc:
+        problems += exc.problems
     if problems:
         raise InputError(problems)
 
 
 def dask_timeout_s() -> float:
-    """DPCTL_DASK_TIMEOUT in seconds ("20", "20s", "1.5min"; default 20 s); ValueError."""
+    """DPCTL_DASK_TIMEOUT in seconds ("20", "20s", "1.5min"; default 20 s); InputError."""
     raw = os.environ.get(DASK_TIMEOUT_ENV)
     if raw is None:
         return DASK_TIMEOUT_DEFAULT_S
@@ -121,8 +122,9 @@ def dask_timeout_s() -> float:
     except ValueError:
         value = float("nan")
     if not 0 < value <= 3600:
-        raise ValueError(f"= {raw[:40]!r} is not a timeout; give seconds in (0, 3600], e.g. "
-                         "20 or 20s, or unset it")
+        raise InputError([Problem.usage(DASK_TIMEOUT_ENV, (
+            f"(environment variable) = {raw[:40]!r} is not a timeout; give seconds in "
+            "(0, 3600], e.g. 20 or 20s, or unset it"))])
     return value
 
 
@@ -257,22 +259,10 @@ def scheduler_file_address(path: str) -> str:
 def _connect(make: Callable[[], Any], deadline_s: float) -> Any:
     """`make()` in a thread, given up after `deadline_s` (a silent server holds Dask's
     handshake without end)."""
-    box: dict[str, Any] = {}
-
-    def target() -> None:
-        try:
-            box["client"] = make()
-        except BaseException as exc:  # handed to the caller's thread
-            box["error"] = exc
-
-    th = threading.Thread(target=target, name="dpctl-dask-connect", daemon=True)
-    th.start()
-    th.join(deadline_s)
-    if th.is_alive():
+    job = Background("dpctl-dask-connect", make)
+    if not job.wait(deadline_s):
         raise TimeoutError(f"no answer within {deadline_s:g} s")
-    if "error" in box:
-        raise box["error"]
-    return box["client"]
+    return job.result()
 
 
 def dask_client(address: str | None, scheduler_file: str | None, workers: int) -> tuple[Any, Any]:
@@ -286,11 +276,7 @@ def dask_client(address: str | None, scheduler_file: str | None, workers: int) -
     if address and scheduler_file:
         raise InputError([Problem.usage("--address", "and --scheduler-file exclude each "
                                         "other; give one")])
-    try:
-        timeout_s = dask_timeout_s()
-    except ValueError as exc:
-        raise InputError([Problem.usage(DASK_TIMEOUT_ENV, f"(environment variable) {exc}")]
-                         ) from None
+    timeout_s = dask_timeout_s()
     if scheduler_file:
         target, opt = scheduler_file_address(scheduler_file), "--scheduler-file"
         what = f"{scheduler_file} (scheduler {target[:200]})"
