@@ -58,9 +58,6 @@ EVENTS: dict[str, tuple[str, str]] = {
     "tau_r_cmd": ("N m", "commanded yaw moment just after the jump"),
 }
 
-#: metric -> (unit, meaning); the keys of `Trajectory.metrics` (the table is `dpctl.metrics`)
-METRICS: dict[str, tuple[str, str]] = {m.name: (m.unit, m.description) for m in _MX.METRICS}
-
 assert tuple(SAMPLES) == LOG_FIELDS and tuple(EVENTS) == EVENT_FIELDS
 
 

@@ -33,6 +33,7 @@ from dpctl.log.schemas import (
     STATE_FIELDS,
     STATUS_NAMES,
 )
+from dpctl.modes import NUMBERS
 from dpctl.scenario.files import open_regular
 
 #: a log larger than this is refused before it is read (bytes)
@@ -104,13 +105,15 @@ def validate_log(log: Any) -> None:
     if t[0] < 0 or (len(t) > 1 and np.any(np.diff(t) <= 0)):
         raise _bad(path, "corrupted: /dpctl/state sample times are not increasing from 0")
     sigma = S[:, COL_SIGMA]
-    if not np.all(np.isin(sigma, [1.0, 2.0, 3.0])):
-        raise _bad(path, "corrupted: a /dpctl/state sample has a mode sigma outside 1, 2, 3")
+    if not np.all(np.isin(sigma, NUMBERS)):
+        raise _bad(path, "corrupted: a /dpctl/state sample has a mode sigma outside "
+                         f"{', '.join(map(str, NUMBERS))}")
     t_last = float(t[-1])
     span = t_last * (1 + TIME_RTOL) + 1e-12
     if stopped(log.stored_metrics):  # it stopped between two logged samples, at its last event
         span += int(log.info["log_every_steps"]) * float(log.info["dt_s"])
-    modes3 = {"from": {1.0, 2.0, 3.0}, "to": {1.0, 2.0, 3.0},
+    sigmas = {float(n) for n in NUMBERS}
+    modes3 = {"from": sigmas, "to": sigmas,
               "region": {float(i) for i in range(len(REGION_NAMES))}, "located": {0.0, 1.0}}
     _check_array(path, "/dpctl/mode", log.modes, MODE_FIELDS, span, modes3)
     if len(log.modes) and np.any(log.modes[:, 1] == log.modes[:, 2]):

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from dpctl.log.schemas import EVENT_COLUMN, FLIP_HEADING, KIND_MODE, REGION_NAMES, STATE_COLUMN
-from dpctl.modes import APPROACH, MODES
+from dpctl.modes import APPROACH, BY_NUMBER
 
 #: columns of a state row, by name (`dpctl.log.schemas.STATE_FIELDS`)
 COL_T, COL_X, COL_Y, COL_PSI, COL_SIGMA = (
@@ -45,10 +45,6 @@ PATH_MAX_POSES = 500
 PATH_MAX_MESSAGES = 100
 #: /vehicle/pose and /tf at most this often (a full-rate log keeps every step on /dpctl/state)
 POSE_MAX_RATE_HZ = 50.0
-
-#: sigma -> 'gamma1 (approach)' (dpctl.modes)
-SIGMA_NAMES = {m.number: m.name for m in MODES}
-
 
 def log_time_ns(t: float) -> int:
     """Simulation time in seconds to integer nanoseconds: the log's time base."""
@@ -165,7 +161,7 @@ def goal_scene(t_ns: int, r0: float, eps: float, current: tuple[float, float] | 
 def _switch_text(t: float, ev: np.ndarray) -> tuple[int, str]:
     a, b = int(ev[EV_FROM]), int(ev[EV_TO])
     region = REGION_NAMES[int(ev[EV_REGION])]
-    text = (f"sigma {a} -> {b} at t = {t:.6f} s in region {region}: now {SIGMA_NAMES[b]}; "
+    text = (f"sigma {a} -> {b} at t = {t:.6f} s in region {region}: now {BY_NUMBER[b].name}; "
             f"|r| = {ev[EV_POS_ERR]:.4f} m, psi = {math.degrees(ev[EV_PSI]):.2f} deg")
     if ev[EV_LOCATED] < 0.5:
         return WARNING, text + " (not located: Zeno guard, applied at the step end)"
@@ -290,7 +286,7 @@ def _start_messages(traj: Any) -> list[Message]:
     return [_json(0, "/goal", goal_scene(0, s.controller.r0_m, s.eps_m, cur)),
             _json(0, "/controller/log", log_message(
                 0, INFO, f"start: scenario {s.name}, {known} current, sigma = {sigma0} "
-                f"({SIGMA_NAMES[sigma0]}), r0 = {s.controller.r0_m:g} m, eps = {s.eps_m:g} m"))]
+                f"({BY_NUMBER[sigma0].name}), r0 = {s.controller.r0_m:g} m, eps = {s.eps_m:g} m"))]
 
 
 def event_order(events: np.ndarray) -> list[int]:

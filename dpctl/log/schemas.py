@@ -97,7 +97,7 @@ def mode_schema() -> dict[str, Any]:
             "t": {"type": "number", "description": "switch time, s"},
             "from": {"type": "integer", "enum": list(NUMBERS)},
             "to": {"type": "integer", "enum": list(NUMBERS)},
-            "region": {"type": "string", "enum": ["A", "B", "G1", "G2"],
+            "region": {"type": "string", "enum": list(REGION_NAMES),
                        "description": "region of the state at the switch"},
             "x": {"type": "number"}, "y": {"type": "number"}, "psi": {"type": "number"},
             "pos_err": {"type": "number", "description": "|r| at the switch, m"},
@@ -112,7 +112,7 @@ def flip_schema() -> dict[str, Any]:
     return _message_schema(
         "dpctl.SignFlip", "A flip of one of gamma1's sgn() factors (a jump of u_rd).", {
             "t": {"type": "number"},
-            "which": {"type": "string", "enum": ["heading", "dipole"],
+            "which": {"type": "string", "enum": list(FLIP_WHICH.values()),
                       "description": "heading: sgn(r . [cos psi, sin psi]); dipole: sgn(p . r)"},
             "from": {"type": "integer", "enum": [-1, 1]},
             "to": {"type": "integer", "enum": [-1, 1]},

@@ -147,6 +147,7 @@ def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
     import numpy as np
     import pyarrow as pa
 
+    from dpctl import metrics as MX
     from dpctl import units as U
     from dpctl.simulate import N_METRICS, metrics_from_vector
 
@@ -169,8 +170,8 @@ def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
     units = U.flat_metric_units()
     sample = metrics_from_vector(np.zeros(N_METRICS))
     for k, v in flat_metrics(sample).items():
-        base = next((m for m in U.METRICS if k == m or k.startswith(m + "_")), None)
-        desc = U.METRICS[base][1] if base else f"metric {k}"
+        base = next((m for m in MX.BY_NAME if k == m or k.startswith(m + "_")), None)
+        desc = MX.BY_NAME[base].description if base else f"metric {k}"
         fields.append(_field(k, _arrow_type([v])[0], units.get(k) or None, desc))
     fields += [_field("notes", pa.list_(pa.string()), None, "why the paper's guarantees may "
                       "not apply"),
