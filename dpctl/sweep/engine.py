@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Any
 
 from dpctl import __version__
-from dpctl.atomic import is_no_space, write_text_atomic
+from dpctl.atomic import LockedError, exclusive_lock, is_no_space, write_text_atomic
 from dpctl.errors import InputError, OutputError, Problem
-from dpctl.paths import output_under
+from dpctl.paths import check_output_dir, output_under
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.backends import (
     InvalidRows,
@@ -173,9 +173,6 @@ def _refuse_foreign_folder(out: Path) -> None:
 def _locked_out(out: Path) -> Iterator[None]:
     """Check OUT and hold its lock file for the whole sweep: a second sweep into OUT stops at
     once instead of mixing its rows into this one's table."""
-    from dpctl.atomic import LockedError, exclusive_lock
-    from dpctl.paths import check_output_dir
-
     unusable = check_output_dir(out, "--out")
     if unusable:
         raise InputError(unusable)

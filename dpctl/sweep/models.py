@@ -19,6 +19,7 @@ from dpctl.scenario.loader import (
     SourceMap,
     parse_yaml,
     read_text,
+    scenario_from_text,
     validation_problems,
 )
 from dpctl.scenario.models import Criteria, Scenario, first_model
@@ -295,8 +296,6 @@ def resolve_base(
         if not bpath.is_absolute():
             bpath = root / bpath
         try:
-            from dpctl.scenario.loader import scenario_from_text
-
             btext = read_text(bpath)
             bdata, _ = parse_yaml(btext, str(bpath))
             if not isinstance(bdata, dict) or "sweep" not in bdata:

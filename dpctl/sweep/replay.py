@@ -8,6 +8,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from dpctl.atomic import write_text_atomic
+from dpctl.errors import InputError, Problem
+from dpctl.paths import output_under
 from dpctl.scenario.models import Scenario
 
 
@@ -101,10 +104,6 @@ def write_replays(out: Path, sweep_name: str, recs: list[dict[str, Any]], axes: 
     """Scenario files of table rows `recs` under OUT/`folder` (`meta`: the table's
     ``dpctl.sweep`` metadata), named after the row (made safe, kept under out)."""
     from pydantic import ValidationError
-
-    from dpctl.atomic import write_text_atomic
-    from dpctl.errors import InputError, Problem
-    from dpctl.paths import output_under
 
     paths = []
     for rec in recs:

@@ -10,6 +10,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from dpctl.atomic import atomic_path
 from dpctl.criteria import CRITERIA as CRITERIA_DEFS
 from dpctl.criteria import NAMES as CRITERIA
 from dpctl.sweep.columns import AxisLayout, column_name, leaf_paths, lookup, mapping_leaves
@@ -221,8 +222,6 @@ class Store:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        from dpctl.atomic import atomic_path
-
         table = pa.Table.from_pylist(records, schema=self.schema)
         path = self.chunk_path(k)
         with atomic_path(path) as tmp:
@@ -285,8 +284,6 @@ class Store:
         """Stream the chunk files, in order, into results.parquet (a row group per chunk);
         `visit` sees each chunk's table on the way. Returns the number of rows."""
         import pyarrow.parquet as pq
-
-        from dpctl.atomic import atomic_path
 
         n = 0
         with atomic_path(self.out / RESULTS) as tmp, pq.ParquetWriter(
