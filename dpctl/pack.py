@@ -8,6 +8,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from dpctl.core import layout as L
+from dpctl.errors import InputError, Problem
+from dpctl.scenario.loader import checked_scenario
 from dpctl.scenario.models import Scenario, Simulation
 from dpctl.scenario.options import SENSOR_CHANNELS, SENSOR_TO_SI, GaussMarkov
 
@@ -136,14 +138,10 @@ def pack(scenario: Scenario) -> KernelInputs:
     InputError
         The scenario, as it is now, is not valid (what its file would get).
     """
-    from dpctl.scenario.loader import checked_scenario
-
     scenario = checked_scenario(scenario)
     try:
         return _pack(scenario)
     except ValueError as exc:  # a schedule whose file: was never read
-        from dpctl.errors import InputError, Problem
-
         raise InputError([Problem.usage("current.variation.schedule", str(exc))]) from None
 
 

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from dpctl.atomic import write_text_atomic
 from dpctl.falsify.models import envelope_schema, falsify_schema
 from dpctl.log.schemas import DPCTL_TOPICS
 from dpctl.scenario.schema import scenario_schema, standardise
@@ -37,7 +38,5 @@ def dumps(schema: dict[str, Any]) -> str:
 
 def write_schemas(directory: str | Path) -> list[Path]:
     """(Re)generate every schema file in `directory`."""
-    from dpctl.atomic import write_text_atomic
-
     d = Path(directory)
     return [write_text_atomic(d / name, dumps(s)) for name, s in all_schemas().items()]

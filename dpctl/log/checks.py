@@ -34,6 +34,7 @@ from dpctl.log.schemas import (
     STATUS_NAMES,
 )
 from dpctl.modes import NUMBERS
+from dpctl.pack import current_schedule, log_every
 from dpctl.scenario.files import open_regular
 
 #: a log larger than this is refused before it is read (bytes)
@@ -222,8 +223,6 @@ class Disagreement:
 def consistency_checks(log: Any) -> list[Disagreement]:
     """The samples against the attached scenario: one Disagreement each, none when they
     agree."""
-    from dpctl.pack import log_every
-
     out: list[Disagreement] = []
     s = log.scenario
     sim = s.simulation
@@ -290,8 +289,6 @@ def _pos_err_mismatch(arr: np.ndarray, ix: int, iy: int, ip: int
 
 def _current_mismatch(log: Any) -> tuple[Any, Any, str] | None:
     """The logged current speed and direction against the attached scenario's current."""
-    from dpctl.pack import current_schedule
-
     S = log.samples
     ok = np.isfinite(S[:, COL_X]) & np.isfinite(S[:, COL_Y])  # rows of a non-finite run
     t = S[ok, COL_T]

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from dpctl.core import layout as L
+from dpctl.log.foxglove import FOXGLOVE_TOPICS
 from dpctl.log.schemas import FLIP_FIELDS, MODE_FIELDS
 from dpctl.scenario.models import Scenario
 from dpctl.trajectory import Metrics, Trajectory
@@ -104,6 +105,4 @@ class LogData(Trajectory):
 
     @property
     def has_foxglove_topics(self) -> bool:
-        from dpctl.log.foxglove import FOXGLOVE_TOPICS
-
         return all(t in self.topics for t in FOXGLOVE_TOPICS)

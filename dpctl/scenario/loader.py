@@ -19,6 +19,7 @@ from pydantic import BaseModel, ValidationError
 from dpctl.errors import InputError, Problem
 from dpctl.scenario.files import MAX_YAML_BYTES, read_text
 from dpctl.scenario.models import RULE_ERROR, Scenario
+from dpctl.scenario.options import read_schedule_csv
 
 Loc = tuple[str | int, ...]
 
@@ -503,8 +504,6 @@ def scenario_from_parsed(text: str, file: str,
 
 def _read_schedule_file(scenario: Scenario, file: str, smap: SourceMap) -> None:
     """Replace a current schedule's `file:` by the rows it holds (path relative to `file`)."""
-    from dpctl.scenario.options import read_schedule_csv
-
     cur = scenario.current
     sch = cur.variation.schedule if cur is not None else None
     if sch is None or sch.file is None:

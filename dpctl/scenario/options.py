@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 from pydantic import BeforeValidator, Field, PrivateAttr, create_model, model_validator
 from pydantic_core import PydanticCustomError
 
+from dpctl.scenario.files import read_text
 from dpctl.scenario.types import Closed as _Strict
 from dpctl.scenario.types import Finite, NonNegative, Positive, no_bool
 
@@ -186,8 +187,6 @@ def read_schedule_csv(path: Path, max_rows: int | None = None
                       ) -> list[tuple[float, float, float]]:
     """Rows of a schedule CSV (at most MAX_SCHEDULE_BYTES, `max_rows` rows); ValueError naming
     the line that is wrong."""
-    from dpctl.scenario.files import read_text
-
     text = read_text(path, max_bytes=MAX_SCHEDULE_BYTES, what="schedule CSV")
     reader = csv.reader(io.StringIO(text))
     rows: list[tuple[float, float, float]] = []

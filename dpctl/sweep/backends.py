@@ -16,6 +16,7 @@ from dpctl.cache import Background
 from dpctl.errors import InputError, Problem
 from dpctl.sweep.chunk import ChunkResult, ChunkTask, run_chunk
 from dpctl.sweep.columns import AxisLayout
+from dpctl.sweep.expand import build_rows
 
 #: chunks in flight per worker: enough to keep it busy, few enough that a kill loses little
 IN_FLIGHT_PER_WORKER = 2
@@ -49,8 +50,6 @@ Result = ChunkResult | InvalidRows
 def run_task(task: Task, layout: AxisLayout | None = None) -> Result:
     """Run one chunk (in a worker): make its rows if needed, then one batch kernel call."""
     if isinstance(task, RowsTask):
-        from dpctl.sweep.expand import build_rows
-
         rows, invalid = build_rows(task.base, task.sweep_name, task.n_rows,
                                    enumerate(task.values, task.start))
         if invalid:

@@ -22,6 +22,7 @@ from typing import Any
 
 from dpctl import __version__
 from dpctl.atomic import LockedError, exclusive_lock, is_no_space, write_text_atomic
+from dpctl.criteria import NAMES
 from dpctl.errors import InputError, OutputError, Problem
 from dpctl.paths import check_output_dir, output_under
 from dpctl.scenario.models import Scenario
@@ -39,6 +40,7 @@ from dpctl.sweep.backends import (
 )
 from dpctl.sweep.chunk import ChunkTask, failure_log_bytes
 from dpctl.sweep.columns import axis_columns
+from dpctl.sweep.expand import row_base, row_problems
 from dpctl.sweep.models import Sweep
 from dpctl.sweep.progress import Progress
 from dpctl.sweep.replay import WORST_COLUMNS, WorstRows, write_replays
@@ -107,8 +109,6 @@ def make_tasks(sweep: Sweep, chunk_size: int, todo: Iterable[int], log_failures:
     """The tasks of the chunks in `todo`, made lazily: in this process the validated rows
     (`ChunkTask`); for workers only the rows' values (`RowsTask`), since pickling validated
     scenarios halved a 2-worker pool's speed (`benchmarks/bench_sweep.py`)."""
-    from dpctl.sweep.expand import row_base
-
     rows = sweep.rows
     n = len(rows)
     base = row_base(sweep) if not (in_process and isinstance(rows, list)) else None
@@ -202,8 +202,6 @@ def chunk_passes(path: Path, schema: Any, sweep: Sweep, lo: int, n_rows: int) ->
     """How many rows of a finished chunk file passed, or None when it is not what this sweep
     computes for rows lo .. lo + n_rows (schema, indices, names and ids, consistent verdicts)."""
     import pyarrow.parquet as pq
-
-    from dpctl.criteria import NAMES
 
     try:
         table = pq.read_table(path, columns=["index", "name", "scenario_id", "passed",
@@ -361,8 +359,6 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     try:
         for res in results:
             if isinstance(res, InvalidRows):
-                from dpctl.sweep.expand import row_problems
-
                 raise InputError(row_problems(sweep, res.invalid))
             if res.dpctl_version != __version__:
                 raise InputError([Problem.usage("--backend", (

@@ -12,6 +12,7 @@ from dpctl.atomic import write_text_atomic
 from dpctl.errors import InputError, Problem
 from dpctl.paths import output_under
 from dpctl.scenario.models import Scenario
+from dpctl.sweep.columns import axis_label, record_axis_value
 
 
 def scenario_yaml(scenario_json: str, header: str = "") -> str:
@@ -34,8 +35,6 @@ def replay_header(sweep_name: str, rec: dict[str, Any], axes: list[str],
 def _axis_value(rec: dict[str, Any], axis: str, meta: dict[str, Any] | None) -> Any:
     if meta is None:
         return rec.get(axis)
-    from dpctl.sweep.columns import axis_label, record_axis_value
-
     return axis_label(record_axis_value(rec, axis, meta))
 
 

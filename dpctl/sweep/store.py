@@ -13,9 +13,12 @@ from typing import Any
 from dpctl.atomic import atomic_path
 from dpctl.criteria import CRITERIA as CRITERIA_DEFS
 from dpctl.criteria import NAMES as CRITERIA
+from dpctl.scenario.models import Scenario
+from dpctl.scenario.schema import field_doc
 from dpctl.sweep.columns import AxisLayout, column_name, leaf_paths, lookup, mapping_leaves
 from dpctl.sweep.models import Sweep
 from dpctl.trajectory import flat_metrics
+from dpctl.units import unit_from_name
 
 FORMAT = "dpctl-sweep/1"
 RESULTS = "results.parquet"
@@ -76,9 +79,6 @@ def _field(name: str, typ: Any, unit: str | None, description: str,
 
 def _axis_doc(path: str, as_json: bool = False) -> tuple[str | None, str]:
     """Unit and description of an axis column: the scenario field's own."""
-    from dpctl.scenario.schema import field_doc
-    from dpctl.units import unit_from_name
-
     unit, desc = field_doc(path)
     what = f"varied: {path}" + (" (JSON text)" if as_json else "")
     return (None if as_json else unit or unit_from_name(path)), (
@@ -132,8 +132,6 @@ def _pandas_metadata(fields: list[Any]) -> bytes:
 
 def base_json(sweep: Sweep) -> str:
     """The base scenario with every default filled in, as JSON (the fixed parameters)."""
-    from dpctl.scenario.models import Scenario
-
     data = {"name": sweep.name, **sweep.base_data}
     try:
         return Scenario.model_validate(data).model_dump_json()
