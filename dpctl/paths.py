@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import glob
+import hashlib
+import os
 import re
+import secrets
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -67,8 +71,6 @@ def link_problem(p: Path) -> str | None:
     p = Path(p)
     if not p.is_symlink() or p.exists():
         return None
-    import errno
-
     try:
         p.resolve(strict=True)
     except (RuntimeError, OSError) as exc:
@@ -114,8 +116,6 @@ def name_problem(name: str) -> str | None:
 def safe_file_name(name: Any, fallback: str = "unnamed") -> str:
     """`name` made safe as a file name: unsafe runs as '_', no leading '.', at most MAX_NAME_LEN
     characters (a long name keeps a hash of the whole)."""
-    import hashlib
-
     text = str(name) if name is not None else ""
     clean = _UNSAFE_RUN.sub("_", text).lstrip(".") or fallback
     if len(clean) > MAX_NAME_LEN:
@@ -146,9 +146,6 @@ def _first_existing(p: Path) -> Path:
 
 def _writable_dir_problem(d: Path) -> str | None:
     """Why files cannot be created in folder d (None if a probe file can be)."""
-    import os
-    import secrets
-
     if d.is_symlink() and not d.exists():
         return f"{d} is a dangling symbolic link"
     if not d.is_dir():

@@ -3,6 +3,9 @@ anything is read, broken links named; every problem an InputError naming the fil
 
 from __future__ import annotations
 
+import errno
+import os
+import stat
 from pathlib import Path
 
 from dpctl.errors import InputError, Problem
@@ -14,8 +17,6 @@ __all__ = ["MAX_YAML_BYTES", "open_regular", "read_bytes", "read_text"]
 
 
 def _open_problem(path: Path, exc: OSError) -> Problem:
-    import errno
-
     from dpctl.paths import LINK_LOOP, link_problem
 
     if exc.errno == errno.ELOOP:
@@ -33,9 +34,6 @@ def open_regular(path: Path, max_bytes: int, what: str = "file", directory: str 
     """A descriptor of `path`, a regular file of at most max_bytes (the caller closes it), or
     InputError naming it (`directory`: what a folder is not). FIFOs, devices and sockets are
     refused without blocking."""
-    import os
-    import stat
-
     if "\x00" in str(path):  # os.open raises ValueError for it
         raise InputError([Problem(str(path).replace("\x00", "\\x00"), 1, 1, "",
                                   "not a valid path: it holds a NUL character")])
@@ -67,8 +65,6 @@ def open_regular(path: Path, max_bytes: int, what: str = "file", directory: str 
 def read_bytes(path: Path, max_bytes: int, what: str = "file") -> bytes:
     """The bytes of a regular file of at most max_bytes (`open_regular`), or InputError naming
     it; nothing beyond the cap is read."""
-    import os
-
     fd = open_regular(path, max_bytes, what)
     try:
         chunks, total = [], 0

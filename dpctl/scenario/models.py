@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import math
+import typing
 from collections.abc import Callable, Iterable, Iterator
 from typing import TYPE_CHECKING, Any, Literal, Optional
 
@@ -71,8 +72,6 @@ def flag(v: Any) -> bool:
 
 def first_model(annotation: Any) -> type[BaseModel] | None:
     """The pydantic model class inside an annotation (e.g. `Current | None`), if any."""
-    import typing
-
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
         return annotation
     for arg in typing.get_args(annotation):

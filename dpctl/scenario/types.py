@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from decimal import Decimal, InvalidOperation
 from typing import Annotated, Any
 
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field
@@ -19,8 +20,6 @@ def whole(v: Any) -> Any:
     """A whole number written as 1e6 (YAML text), 1.0e18 or 2000.0 as that integer."""
     no_bool(v)
     if isinstance(v, str | float):
-        from decimal import Decimal, InvalidOperation
-
         try:
             d = Decimal(v.strip() if isinstance(v, str) else repr(v))
         except (InvalidOperation, ValueError):

@@ -5,11 +5,16 @@ rows from) as it has room (a few per worker in flight) and yields results as chu
 from __future__ import annotations
 
 import contextlib
+import json
+import multiprocessing as mp
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from dpctl.cache import Background
@@ -75,8 +80,6 @@ def _watch_parent(main_pid: int, ppid: int) -> None:
 
 def _worker_init(main_pid: int) -> None:
     """Per worker process, once: load the compiled kernel from numba's cache, watch the parent."""
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
     import dpctl.sweep._warm  # noqa: F401  (no-op when preloaded by the forkserver)
 
@@ -91,8 +94,6 @@ DASK_TIMEOUT_DEFAULT_S = 20.0
 
 def check_environment() -> None:
     """The sweep's environment variables, checked before anything is written (exit 2)."""
-    import multiprocessing as mp
-
     problems = []
     method = os.environ.get(START_METHOD_ENV)
     choices = mp.get_all_start_methods()
@@ -129,8 +130,6 @@ def dask_timeout_s() -> float:
 
 def mp_context() -> Any:
     """forkserver with the kernel preloaded (workers start warm, fork-safe); spawn elsewhere."""
-    import multiprocessing as mp
-
     check_environment()
     method = os.environ.get(START_METHOD_ENV)
     if method is None:
@@ -159,8 +158,6 @@ def run_inline(tasks: Iterable[Task], layout: AxisLayout) -> Iterator[Result]:
 def run_pool(tasks: Iterable[Task], layout: AxisLayout, workers: int
              ) -> Iterator[Result]:
     """A local process pool; results as chunks finish."""
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp_context(),
                              initializer=_worker_init, initargs=(os.getpid(),))
     pending: set[Any] = set()
@@ -203,8 +200,6 @@ def _sigint_deferred() -> Iterator[None]:
     blocked in this thread, as the standard library does for its resource tracker, so the
     processes started here inherit the mask and their start-up cannot be interrupted either.
     """
-    import signal
-
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -229,9 +224,6 @@ MAX_SCHEDULER_FILE_BYTES = 1 << 20
 def scheduler_file_address(path: str) -> str:
     """The address in a Dask scheduler file (``{"address": "tcp://..."}``), checked before any
     connection; InputError, without echoing the content, otherwise."""
-    import json
-    from pathlib import Path
-
     p = Path(path)
     opt = "--scheduler-file"
     if not p.is_file():

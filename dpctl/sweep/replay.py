@@ -3,6 +3,7 @@ for bit, for the worst rows (OUT/replay) and failing rows (OUT/failures)."""
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -61,8 +62,6 @@ class WorstRows:
 
     def add(self, table: Any) -> None:
         """Consider one chunk's table (all columns, or WORST_COLUMNS only: `rows` fetches)."""
-        import heapq
-
         if self.k == 0 or table.num_rows == 0:
             return
         keys = [(_badness(r), r["index"]) for r in table.select(WORST_COLUMNS).to_pylist()]
