@@ -19,6 +19,7 @@ from operator import itemgetter
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from dpctl import __version__
@@ -63,8 +64,6 @@ def state_messages(samples: Any) -> list[bytes]:
     finite float is its repr: valid JSON that round-trips exactly), split into messages; a
     non-finite value becomes null, through json.dumps, row by row.
     """
-    import numpy as np
-
     if len(samples) == 0:
         return []
     if np.isfinite(samples).all():

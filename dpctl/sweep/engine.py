@@ -20,6 +20,8 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from dpctl import __version__
 from dpctl.atomic import LockedError, exclusive_lock, is_no_space, write_text_atomic
 from dpctl.criteria import NAMES
@@ -144,8 +146,6 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
                 f"{len(sweep.rows)} rows, {sweep.fingerprint}); choose another --out"))])
         return _resumed_chunk_size(meta_path, meta, len(sweep.rows))
     cs = chunk_size or chunk_size_for(len(sweep.rows), workers)
-    import yaml
-
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / DEFINITION, (
         f"# {sweep.name}: the sweep run into this folder, self-contained (base inlined).\n"

@@ -15,6 +15,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, overload
 
+import numpy as np
 from pydantic import ValidationError
 
 from dpctl.errors import InputError, Problem
@@ -83,8 +84,6 @@ class RowSpace:
     def values(self, i: int) -> dict[str, Any]:
         """Row i's value of every axis, in the order of `vary`."""
         if self.combine == "random":
-            import numpy as np
-
             assert self.seed is not None
             rng = np.random.default_rng([self.seed, i])
             return {p: self._draw(rng, p) for p in self.axes}

@@ -9,6 +9,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import yaml
+from pydantic import ValidationError
+
 from dpctl.atomic import write_text_atomic
 from dpctl.errors import InputError, Problem
 from dpctl.paths import output_under
@@ -18,8 +21,6 @@ from dpctl.sweep.columns import axis_label, record_axis_value
 
 def scenario_yaml(scenario_json: str, header: str = "") -> str:
     """A row's scenario as a scenario file (`dpctl run` replays it bit for bit)."""
-    import yaml
-
     data = Scenario.model_validate_json(scenario_json).model_dump(mode="json")
     return header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
 
@@ -101,8 +102,6 @@ def write_replays(out: Path, sweep_name: str, recs: list[dict[str, Any]], axes: 
                   meta: dict[str, Any], folder: str = "replay") -> list[Path]:
     """Scenario files of table rows `recs` under OUT/`folder` (`meta`: the table's
     ``dpctl.sweep`` metadata), named after the row (made safe, kept under out)."""
-    from pydantic import ValidationError
-
     paths = []
     for rec in recs:
         p = output_under(out, rec["name"], ".yaml", folder)

@@ -10,6 +10,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from dpctl.atomic import atomic_path
 from dpctl.criteria import CRITERIA as CRITERIA_DEFS
 from dpctl.criteria import NAMES as CRITERIA
@@ -143,7 +145,6 @@ def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
     """The results table's schema (fixed for the sweep, every field with its unit) and the
     axes' column layout; the schema's metadata holds ``dpctl.sweep`` (axes, columns) and
     ``dpctl.base`` (the parameters no axis varies: `base_parameters`)."""
-    import numpy as np
     import pyarrow as pa
 
     from dpctl import metrics as MX
