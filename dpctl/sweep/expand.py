@@ -20,7 +20,7 @@ from pydantic import ValidationError
 
 from dpctl.errors import InputError, Problem
 from dpctl.scenario.models import Scenario, clean_loc
-from dpctl.sweep.models import MAX_ROWS, Axis, Range, Row, Sweep
+from dpctl.sweep.models import MAX_ROWS, Axis, Range, Row, Sweep, _problems_at
 
 Loc = tuple[Any, ...]
 #: sweeps with at most this many rows are expanded and validated whole at load time
@@ -148,11 +148,10 @@ def _zip_length(sweep: Sweep, lists: dict[str, list[Any]]) -> int:
     problems = []
     for p in paths[1:]:
         if lengths[p] != lengths[first]:
-            line, col = sweep.smap.position(("sweep", "vary", p), key=True)
-            problems.append(Problem(
-                sweep.smap.file, line, col, f"sweep.vary.{p}",
+            problems.append(_problems_at(
+                sweep.smap, ("sweep", "vary", p), f"sweep.vary.{p}",
                 f"combine: zip needs axes of equal length: {p} has {lengths[p]} values, "
-                f"{first} has {lengths[first]}"))
+                f"{first} has {lengths[first]}", key=True))
     if problems:
         raise InputError(problems)
     return lengths[first]
@@ -161,11 +160,10 @@ def _zip_length(sweep: Sweep, lists: dict[str, list[Any]]) -> int:
 def check_size(sweep: Sweep, space: RowSpace) -> None:
     """Refuse, at once, a sweep of more than MAX_ROWS rows, saying how many it has."""
     if space.n > MAX_ROWS:
-        line, col = sweep.smap.position(("sweep", "vary"), key=True)
         what = "grid" if space.combine == "grid" else "sweep"
-        raise InputError([Problem(sweep.smap.file, line, col, "sweep.vary",
-                                  f"the {what} has {space.n:,} rows (limit {MAX_ROWS:,}); use "
-                                  "fewer values or combine: random")])
+        raise InputError([_problems_at(sweep.smap, ("sweep", "vary"), "sweep.vary",
+                                       f"the {what} has {space.n:,} rows (limit {MAX_ROWS:,});"
+                                       " use fewer values or combine: random", key=True)])
 
 
 def _copy(v: Any) -> Any:
