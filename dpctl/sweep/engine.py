@@ -50,6 +50,7 @@ from dpctl.sweep.store import (
     FORMAT,
     RESULTS,
     Store,
+    footer_fits,
     read_parquet,
     sweep_meta,
     table_schema,
@@ -330,7 +331,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     todo = []
     for k in range(n_chunks):
         passed = None
-        if store.valid_chunk(k, sizes[k], sweep.fingerprint):
+        if footer_fits(store.chunk_path(k), sizes[k], sweep.fingerprint):
             passed = chunk_passes(store.chunk_path(k), schema, sweep, k * cs, sizes[k])
         if passed is None:
             todo.append(k)  # missing, unreadable or not what this sweep computes: again

@@ -232,20 +232,16 @@ class Sweep:
 
 # -- paths -----------------------------------------------------------------------------------
 
-def _model_fields(model: type[BaseModel], prefix: str = "") -> list[str]:
+def scenario_paths(model: type[BaseModel] = Scenario, prefix: str = "") -> list[str]:
+    """Every dotted path into a scenario (leaves and sub-mappings), or into `model`."""
     out = []
     for name, info in model.model_fields.items():
         path = f"{prefix}{name}"
         out.append(path)
         sub = first_model(info.annotation)
         if sub is not None:
-            out.extend(_model_fields(sub, path + "."))
+            out.extend(scenario_paths(sub, path + "."))
     return out
-
-
-def scenario_paths() -> list[str]:
-    """Every dotted path into a scenario (leaves and sub-mappings)."""
-    return _model_fields(Scenario)
 
 
 def check_path(path: str) -> str | None:

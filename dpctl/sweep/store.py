@@ -227,9 +227,6 @@ class Store:
             pq.write_table(table, tmp, compression="zstd")
         return path
 
-    def valid_chunk(self, k: int, n_rows: int, fingerprint: str) -> bool:
-        return footer_fits(self.chunk_path(k), n_rows, fingerprint)
-
     def clean_temporaries(self) -> None:
         for d in (self.out / CHUNKS, self.out, self.out / "replay", self.out / "failures"):
             if d.is_dir():
