@@ -362,10 +362,6 @@ def _pose_schema(desc: str = "Pose in 3D space") -> dict[str, Any]:
                                 "space", "xyzw")}, "required": ["position", "orientation"]}
 
 
-def _color_schema() -> dict[str, Any]:
-    return _num_obj("foxglove.Color", "A color in RGBA format", "rgba")
-
-
 def _top(title: str, desc: str, props: dict[str, Any]) -> dict[str, Any]:
     return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title,
             "description": desc, "type": "object", "properties": props,
@@ -413,7 +409,7 @@ def scene_update_schema() -> dict[str, Any]:
         return {"title": title, "type": "object", "properties": props, "required": list(props)}
 
     point = _num_obj("foxglove.Point3", "A point representing a position in 3D space", "xyz")
-    color = _color_schema()
+    color = _num_obj("foxglove.Color", "A color in RGBA format", "rgba")
     pose = _pose_schema()
     num = {"type": "number"}
     boolean = {"type": "boolean"}

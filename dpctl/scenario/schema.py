@@ -131,11 +131,6 @@ def title_of(name: str, description: str | None) -> str:
     return f"{words} ({unit})" if unit and not words.endswith(f"({unit})") else words
 
 
-def _pydantic_title(name: str) -> str:
-    """The title pydantic generates ('dt_s' -> 'Dt S')."""
-    return name.replace("_", " ").title()
-
-
 def _model_title(name: str) -> str:
     """'GaussMarkovSpeed' -> 'Gauss-Markov speed'."""
     words = re.sub(r"(?<=[a-z])(?=[A-Z])", " ", name).split()
@@ -195,7 +190,7 @@ def annotate(schema: dict[str, Any]) -> None:
             desc = prop.get("description")
             unit = _unit(name)
             prop.setdefault("title", title_of(name, desc))
-            if prop["title"] == _pydantic_title(name):
+            if prop["title"] == name.replace("_", " ").title():  # pydantic's: 'dt_s' -> 'Dt S'
                 prop["title"] = title_of(name, desc)
             if desc and unit and not re.search(rf"(^|[ ,(]){re.escape(unit)}([ ,;)]|$)", desc):
                 prop["description"] = f"{desc}, {unit}"
