@@ -247,15 +247,6 @@ def scheduler_file_address(path: str) -> str:
     return address
 
 
-def _connect(make: Callable[[], Any], deadline_s: float) -> Any:
-    """`make()` in a thread, given up after `deadline_s` (a silent server holds Dask's
-    handshake without end)."""
-    job = Background("dpctl-dask-connect", make)
-    if not job.wait(deadline_s):
-        raise TimeoutError(f"no answer within {deadline_s:g} s")
-    return job.result()
-
-
 def dask_client(address: str | None, scheduler_file: str | None, workers: int) -> tuple[Any, Any]:
     """A distributed Client and the LocalCluster it started (None for an address); a scheduler
     that does not answer within DPCTL_DASK_TIMEOUT is an InputError naming the address."""
@@ -277,9 +268,13 @@ def dask_client(address: str | None, scheduler_file: str | None, workers: int) -
         cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
                                            processes=True, dashboard_address=None)
         return distributed.Client(cluster), cluster
+    # in a thread, given up after a deadline: a silent server holds Dask's handshake without end
+    job = Background("dpctl-dask-connect",
+                     lambda: distributed.Client(target, timeout=f"{timeout_s}s"))
     try:
-        client = _connect(lambda: distributed.Client(target, timeout=f"{timeout_s}s"),
-                          timeout_s + 5)
+        if not job.wait(timeout_s + 5):
+            raise TimeoutError(f"no answer within {timeout_s + 5:g} s")
+        client = job.result()
     except (OSError, TimeoutError) as exc:
         raise InputError([Problem.usage(opt, f"{what} is unreachable: cannot reach the Dask "
                                         f"scheduler ({str(exc)[:200]})")]) from None
