@@ -478,12 +478,6 @@ def cache_files(folder: Path) -> list[Path]:
     return sorted({*numba, *old, *built})
 
 
-def cache_size(folder: Path) -> tuple[int, int]:
-    """(number of cache files, total bytes) under `folder`."""
-    files = cache_files(folder)
-    return len(files), sum(p.lstat().st_size for p in files)
-
-
 def clear(folder: Path) -> tuple[int, int]:
     """Delete the kernel's cache files under `folder` and the folders they leave empty.
 
@@ -524,11 +518,12 @@ def describe(sizes: bool = True) -> list[str]:
     elif loc.problem is not None:
         lines.append(f"  not usable: {loc.problem}; runs compile into a temporary folder")
     if sizes:
-        n, size = cache_size(folder)
-        lines.append(f"size: {format_bytes(size)} in {n} file(s)" if n else "empty")
+        files = cache_files(folder)
+        size = sum(p.lstat().st_size for p in files)
+        lines.append(f"size: {format_bytes(size)} in {len(files)} file(s)" if files else "empty")
         if not loc.own:
             lines.append(f"kernel: numba's JIT, cached in {loc.kernel_dir}")
-        elif loc.problem is None and any(p.suffix == ".nbi" for p in cache_files(folder)):
+        elif loc.problem is None and any(p.suffix == ".nbi" for p in files):
             lines.append("kernel: compiled (numba's JIT cache, loaded by every run)")
         else:
             lines.append("kernel: not compiled yet (the next run compiles it)")
@@ -579,19 +574,9 @@ def run_with_notice(
         Seconds `work` took if the notice was shown, else None.
     """
     tty = stream.isatty() if tty is None else tty
-    failure: list[BaseException] = []
-
-    def target() -> None:
-        try:
-            work()
-        except BaseException as exc:  # re-raised in the calling thread
-            failure.append(exc)
-
     t0 = time.perf_counter()
-    worker = threading.Thread(target=target, name="dpctl-kernel-load", daemon=True)
-    worker.start()
-    worker.join(after_s)
-    shown = worker.is_alive()
+    job = Background("dpctl-kernel-load", work)
+    shown = not job.wait(after_s)
     if shown:
         stream.write(notice + "\n")
         stream.flush()
@@ -599,14 +584,40 @@ def run_with_notice(
             for frame in itertools.cycle("|/-\\"):
                 stream.write(f"\r{frame} {time.perf_counter() - t0:.0f} s\x1b[K")
                 stream.flush()
-                worker.join(0.1)
-                if not worker.is_alive():
+                if job.wait(0.1):
                     break
             stream.write("\r" + done.format(time.perf_counter() - t0) + "\x1b[K\n")
         else:
-            worker.join()
+            job.wait()
             stream.write(done.format(time.perf_counter() - t0) + "\n")
         stream.flush()
-    if failure:
-        raise failure[0]
+    job.result()
     return time.perf_counter() - t0 if shown else None
+
+
+class Background:
+    """``fn(*args)`` running in a daemon thread: `wait` for it, then `result` gives its value
+    or raises its exception in the caller's thread."""
+
+    def __init__(self, name: str, fn: Callable[..., Any], *args: Any) -> None:
+        self._box: dict[str, Any] = {}
+        self._thread = threading.Thread(target=self._run, args=(fn, args), name=name,
+                                        daemon=True)
+        self._thread.start()
+
+    def _run(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+        try:
+            self._box["value"] = fn(*args)
+        except BaseException as exc:  # re-raised by `result`, in the caller's thread
+            self._box["error"] = exc
+
+    def wait(self, timeout_s: float | None = None) -> bool:
+        """Wait at most `timeout_s` (None: until it returns); True when it has returned."""
+        self._thread.join(timeout_s)
+        return not self._thread.is_alive()
+
+    def result(self) -> Any:
+        """What ``fn`` returned (it must have returned: `wait`); its exception, raised."""
+        if "error" in self._box:
+            raise self._box["error"]
+        return self._box["value"]

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import os
-import stat
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,6 +33,9 @@ from dpctl.log.schemas import (
     STATE_FIELDS,
     STATUS_NAMES,
 )
+from dpctl.modes import NUMBERS
+from dpctl.pack import current_schedule, log_every
+from dpctl.scenario.files import open_regular
 
 #: a log larger than this is refused before it is read (bytes)
 MAX_LOG_BYTES = 2 * 2**30
@@ -59,31 +62,7 @@ def _bad(path: Any, message: str) -> InputError:
 def check_log_file(path: Path, max_bytes: int = MAX_LOG_BYTES) -> None:
     """A log must be a regular file of at most max_bytes (checked without blocking on a FIFO
     and before anything is read); InputError naming it otherwise."""
-    from dpctl.paths import link_problem
-
-    path = Path(path)
-    why = link_problem(path)
-    if why:
-        raise _bad(path, why)
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except FileNotFoundError:
-        raise _bad(path, "no such file") from None
-    except IsADirectoryError:
-        raise _bad(path, "is a directory, not an MCAP log") from None
-    except OSError as exc:
-        raise _bad(path, f"cannot read: {exc.strerror}") from None
-    try:
-        st = os.fstat(fd)
-    finally:
-        os.close(fd)
-    if stat.S_ISDIR(st.st_mode):
-        raise _bad(path, "is a directory, not an MCAP log")
-    if not stat.S_ISREG(st.st_mode):
-        kind = "a named pipe (FIFO)" if stat.S_ISFIFO(st.st_mode) else "a device or socket"
-        raise _bad(path, f"is {kind}; a log must be a regular file")
-    if st.st_size > max_bytes:
-        raise _bad(path, f"{st.st_size} bytes, more than the {max_bytes} a dpctl log may hold")
+    os.close(open_regular(Path(path), max_bytes, "dpctl log", "an MCAP log"))
 
 
 # -- types, finiteness, ranges ---------------------------------------------------------------
@@ -127,13 +106,15 @@ def validate_log(log: Any) -> None:
     if t[0] < 0 or (len(t) > 1 and np.any(np.diff(t) <= 0)):
         raise _bad(path, "corrupted: /dpctl/state sample times are not increasing from 0")
     sigma = S[:, COL_SIGMA]
-    if not np.all(np.isin(sigma, [1.0, 2.0, 3.0])):
-        raise _bad(path, "corrupted: a /dpctl/state sample has a mode sigma outside 1, 2, 3")
+    if not np.all(np.isin(sigma, NUMBERS)):
+        raise _bad(path, "corrupted: a /dpctl/state sample has a mode sigma outside "
+                         f"{', '.join(map(str, NUMBERS))}")
     t_last = float(t[-1])
     span = t_last * (1 + TIME_RTOL) + 1e-12
     if stopped(log.stored_metrics):  # it stopped between two logged samples, at its last event
         span += int(log.info["log_every_steps"]) * float(log.info["dt_s"])
-    modes3 = {"from": {1.0, 2.0, 3.0}, "to": {1.0, 2.0, 3.0},
+    sigmas = {float(n) for n in NUMBERS}
+    modes3 = {"from": sigmas, "to": sigmas,
               "region": {float(i) for i in range(len(REGION_NAMES))}, "located": {0.0, 1.0}}
     _check_array(path, "/dpctl/mode", log.modes, MODE_FIELDS, span, modes3)
     if len(log.modes) and np.any(log.modes[:, 1] == log.modes[:, 2]):
@@ -165,23 +146,23 @@ def _check_info(log: Any) -> None:
         raise _bad(path, f"corrupted: metadata dpctl.log_every_steps = {every} is out of range")
 
 
+#: the stored metrics of each kind, what their values must pass, and what they are then
+_METRIC_KINDS: tuple[tuple[tuple[str, ...], Callable[[Any], bool], str], ...] = (
+    (COUNT_METRICS, lambda v: _is_num(v) and math.isfinite(v) and 0 <= v < 2**63
+     and v == int(v), "a count"),
+    (NUMBER_METRICS, lambda v: _is_num(v) and math.isfinite(v), "a finite number or null"),
+    (FLAG_METRICS, lambda v: isinstance(v, bool), "true/false"),
+)
+
+
 def _check_metrics(path: Any, m: Any) -> None:
     if not isinstance(m, dict):
         raise _bad(path, "corrupted: the stored metrics are not a mapping")
-    for k in COUNT_METRICS:
-        v = m.get(k)
-        if v is not None and not (_is_num(v) and math.isfinite(v) and v >= 0 and v == int(v)
-                                  and v < 2**63):
-            raise _bad(path, f"corrupted: stored metric {k} = {_short(v)} is not a count")
-    for k in NUMBER_METRICS:
-        v = m.get(k)
-        if v is not None and not (_is_num(v) and math.isfinite(v)):
-            raise _bad(path, f"corrupted: stored metric {k} = {_short(v)} is not a finite "
-                             "number or null")
-    for k in FLAG_METRICS:
-        v = m.get(k)
-        if v is not None and not isinstance(v, bool):
-            raise _bad(path, f"corrupted: stored metric {k} = {_short(v)} is not true/false")
+    for names, valid, what in _METRIC_KINDS:
+        for k in names:
+            v = m.get(k)
+            if v is not None and not valid(v):
+                raise _bad(path, f"corrupted: stored metric {k} = {_short(v)} is not {what}")
     for k in ("transitions", "time_in_mode_s"):
         v = m.get(k)
         if v is None:
@@ -228,12 +209,6 @@ def _short(v: Any, width: int = 24) -> str:
 
 # -- the samples against the attached scenario ------------------------------------------------
 
-def expected_log_every(scenario: Any) -> int:
-    """The decimation `dpctl.pack` gives a scenario's log (steps between two samples)."""
-    sim = scenario.simulation
-    return max(1, round(1.0 / (sim.log_rate_hz * sim.dt_s)))
-
-
 @dataclass(frozen=True)
 class Disagreement:
     """A way the samples contradict the attached scenario: what the scenario implies, what
@@ -258,7 +233,7 @@ def consistency_checks(log: Any) -> list[Disagreement]:
     dt_log = float(log.info.get("dt_s"))
     if not math.isclose(dt_log, sim.dt_s, rel_tol=TIME_RTOL):
         bad("log.dt_s", sim.dt_s, dt_log, "the log's dt_s differs from the attached scenario's")
-    every = expected_log_every(s)
+    every = log_every(sim)
     every_log = int(log.info.get("log_every_steps"))
     t = log.samples[:, COL_T]
     if every_log != every and len(t) > 1:
@@ -314,8 +289,6 @@ def _pos_err_mismatch(arr: np.ndarray, ix: int, iy: int, ip: int
 
 def _current_mismatch(log: Any) -> tuple[Any, Any, str] | None:
     """The logged current speed and direction against the attached scenario's current."""
-    from dpctl.pack import current_schedule
-
     S = log.samples
     ok = np.isfinite(S[:, COL_X]) & np.isfinite(S[:, COL_Y])  # rows of a non-finite run
     t = S[ok, COL_T]

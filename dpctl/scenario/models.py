@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import math
+import typing
 from collections.abc import Callable, Iterable, Iterator
 from typing import TYPE_CHECKING, Any, Literal, Optional
 
@@ -71,8 +72,6 @@ def flag(v: Any) -> bool:
 
 def first_model(annotation: Any) -> type[BaseModel] | None:
     """The pydantic model class inside an annotation (e.g. `Current | None`), if any."""
-    import typing
-
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
         return annotation
     for arg in typing.get_args(annotation):
@@ -307,7 +306,7 @@ class Controller(Strict):
     def _rule_model_or_error(v: Any) -> Iterator[tuple[Loc, str]]:
         if v.model is None or v.model_error_pct is None:
             return
-        for name in ("m11", "m22", "m33", "Xu", "Xuu", "Nr", "Nrr"):
+        for name in ControllerModel.model_fields:
             if (getattr(v.model, name, None) is not None
                     and getattr(v.model_error_pct, name, None) is not None):
                 yield ("model_error_pct", name), (

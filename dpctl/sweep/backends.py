@@ -5,16 +5,23 @@ rows from) as it has room (a few per worker in flight) and yields results as chu
 from __future__ import annotations
 
 import contextlib
+import json
+import multiprocessing as mp
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+from dpctl.cache import Background
 from dpctl.errors import InputError, Problem
 from dpctl.sweep.chunk import ChunkResult, ChunkTask, run_chunk
 from dpctl.sweep.columns import AxisLayout
+from dpctl.sweep.expand import build_rows
 
 #: chunks in flight per worker: enough to keep it busy, few enough that a kill loses little
 IN_FLIGHT_PER_WORKER = 2
@@ -48,8 +55,6 @@ Result = ChunkResult | InvalidRows
 def run_task(task: Task, layout: AxisLayout | None = None) -> Result:
     """Run one chunk (in a worker): make its rows if needed, then one batch kernel call."""
     if isinstance(task, RowsTask):
-        from dpctl.sweep.expand import build_rows
-
         rows, invalid = build_rows(task.base, task.sweep_name, task.n_rows,
                                    enumerate(task.values, task.start))
         if invalid:
@@ -75,8 +80,6 @@ def _watch_parent(main_pid: int, ppid: int) -> None:
 
 def _worker_init(main_pid: int) -> None:
     """Per worker process, once: load the compiled kernel from numba's cache, watch the parent."""
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
     import dpctl.sweep._warm  # noqa: F401  (no-op when preloaded by the forkserver)
 
@@ -91,8 +94,6 @@ DASK_TIMEOUT_DEFAULT_S = 20.0
 
 def check_environment() -> None:
     """The sweep's environment variables, checked before anything is written (exit 2)."""
-    import multiprocessing as mp
-
     problems = []
     method = os.environ.get(START_METHOD_ENV)
     choices = mp.get_all_start_methods()
@@ -102,14 +103,14 @@ def check_environment() -> None:
             f"choose {', '.join(choices)}, or unset it")))
     try:
         dask_timeout_s()
-    except ValueError as exc:
-        problems.append(Problem.usage(DASK_TIMEOUT_ENV, f"(environment variable) {exc}"))
+    except InputError as exc:
+        problems += exc.problems
     if problems:
         raise InputError(problems)
 
 
 def dask_timeout_s() -> float:
-    """DPCTL_DASK_TIMEOUT in seconds ("20", "20s", "1.5min"; default 20 s); ValueError."""
+    """DPCTL_DASK_TIMEOUT in seconds ("20", "20s", "1.5min"; default 20 s); InputError."""
     raw = os.environ.get(DASK_TIMEOUT_ENV)
     if raw is None:
         return DASK_TIMEOUT_DEFAULT_S
@@ -121,15 +122,14 @@ def dask_timeout_s() -> float:
     except ValueError:
         value = float("nan")
     if not 0 < value <= 3600:
-        raise ValueError(f"= {raw[:40]!r} is not a timeout; give seconds in (0, 3600], e.g. "
-                         "20 or 20s, or unset it")
+        raise InputError([Problem.usage(DASK_TIMEOUT_ENV, (
+            f"(environment variable) = {raw[:40]!r} is not a timeout; give seconds in "
+            "(0, 3600], e.g. 20 or 20s, or unset it"))])
     return value
 
 
 def mp_context() -> Any:
     """forkserver with the kernel preloaded (workers start warm, fork-safe); spawn elsewhere."""
-    import multiprocessing as mp
-
     check_environment()
     method = os.environ.get(START_METHOD_ENV)
     if method is None:
@@ -158,8 +158,6 @@ def run_inline(tasks: Iterable[Task], layout: AxisLayout) -> Iterator[Result]:
 def run_pool(tasks: Iterable[Task], layout: AxisLayout, workers: int
              ) -> Iterator[Result]:
     """A local process pool; results as chunks finish."""
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp_context(),
                              initializer=_worker_init, initargs=(os.getpid(),))
     pending: set[Any] = set()
@@ -202,8 +200,6 @@ def _sigint_deferred() -> Iterator[None]:
     blocked in this thread, as the standard library does for its resource tracker, so the
     processes started here inherit the mask and their start-up cannot be interrupted either.
     """
-    import signal
-
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -228,9 +224,6 @@ MAX_SCHEDULER_FILE_BYTES = 1 << 20
 def scheduler_file_address(path: str) -> str:
     """The address in a Dask scheduler file (``{"address": "tcp://..."}``), checked before any
     connection; InputError, without echoing the content, otherwise."""
-    import json
-    from pathlib import Path
-
     p = Path(path)
     opt = "--scheduler-file"
     if not p.is_file():
@@ -254,27 +247,6 @@ def scheduler_file_address(path: str) -> str:
     return address
 
 
-def _connect(make: Callable[[], Any], deadline_s: float) -> Any:
-    """`make()` in a thread, given up after `deadline_s` (a silent server holds Dask's
-    handshake without end)."""
-    box: dict[str, Any] = {}
-
-    def target() -> None:
-        try:
-            box["client"] = make()
-        except BaseException as exc:  # handed to the caller's thread
-            box["error"] = exc
-
-    th = threading.Thread(target=target, name="dpctl-dask-connect", daemon=True)
-    th.start()
-    th.join(deadline_s)
-    if th.is_alive():
-        raise TimeoutError(f"no answer within {deadline_s:g} s")
-    if "error" in box:
-        raise box["error"]
-    return box["client"]
-
-
 def dask_client(address: str | None, scheduler_file: str | None, workers: int) -> tuple[Any, Any]:
     """A distributed Client and the LocalCluster it started (None for an address); a scheduler
     that does not answer within DPCTL_DASK_TIMEOUT is an InputError naming the address."""
@@ -286,11 +258,7 @@ def dask_client(address: str | None, scheduler_file: str | None, workers: int) -
     if address and scheduler_file:
         raise InputError([Problem.usage("--address", "and --scheduler-file exclude each "
                                         "other; give one")])
-    try:
-        timeout_s = dask_timeout_s()
-    except ValueError as exc:
-        raise InputError([Problem.usage(DASK_TIMEOUT_ENV, f"(environment variable) {exc}")]
-                         ) from None
+    timeout_s = dask_timeout_s()
     if scheduler_file:
         target, opt = scheduler_file_address(scheduler_file), "--scheduler-file"
         what = f"{scheduler_file} (scheduler {target[:200]})"
@@ -300,9 +268,13 @@ def dask_client(address: str | None, scheduler_file: str | None, workers: int) -
         cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
                                            processes=True, dashboard_address=None)
         return distributed.Client(cluster), cluster
+    # in a thread, given up after a deadline: a silent server holds Dask's handshake without end
+    job = Background("dpctl-dask-connect",
+                     lambda: distributed.Client(target, timeout=f"{timeout_s}s"))
     try:
-        client = _connect(lambda: distributed.Client(target, timeout=f"{timeout_s}s"),
-                          timeout_s + 5)
+        if not job.wait(timeout_s + 5):
+            raise TimeoutError(f"no answer within {timeout_s + 5:g} s")
+        client = job.result()
     except (OSError, TimeoutError) as exc:
         raise InputError([Problem.usage(opt, f"{what} is unreachable: cannot reach the Dask "
                                         f"scheduler ({str(exc)[:200]})")]) from None

@@ -20,10 +20,13 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from dpctl import __version__
-from dpctl.atomic import is_no_space, write_text_atomic
+from dpctl.atomic import LockedError, exclusive_lock, is_no_space, write_text_atomic
+from dpctl.criteria import NAMES
 from dpctl.errors import InputError, OutputError, Problem
-from dpctl.paths import output_under
+from dpctl.paths import check_output_dir, output_under
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.backends import (
     InvalidRows,
@@ -39,6 +42,7 @@ from dpctl.sweep.backends import (
 )
 from dpctl.sweep.chunk import ChunkTask, failure_log_bytes
 from dpctl.sweep.columns import axis_columns
+from dpctl.sweep.expand import row_base, row_problems
 from dpctl.sweep.models import Sweep
 from dpctl.sweep.progress import Progress
 from dpctl.sweep.replay import WORST_COLUMNS, WorstRows, write_replays
@@ -46,6 +50,7 @@ from dpctl.sweep.store import (
     FORMAT,
     RESULTS,
     Store,
+    footer_fits,
     read_parquet,
     sweep_meta,
     table_schema,
@@ -107,8 +112,6 @@ def make_tasks(sweep: Sweep, chunk_size: int, todo: Iterable[int], log_failures:
     """The tasks of the chunks in `todo`, made lazily: in this process the validated rows
     (`ChunkTask`); for workers only the rows' values (`RowsTask`), since pickling validated
     scenarios halved a 2-worker pool's speed (`benchmarks/bench_sweep.py`)."""
-    from dpctl.sweep.expand import row_base
-
     rows = sweep.rows
     n = len(rows)
     base = row_base(sweep) if not (in_process and isinstance(rows, list)) else None
@@ -144,8 +147,6 @@ def _prepare_out(sweep: Sweep, out: Path, resume: bool, chunk_size: int | None, 
                 f"{len(sweep.rows)} rows, {sweep.fingerprint}); choose another --out"))])
         return _resumed_chunk_size(meta_path, meta, len(sweep.rows))
     cs = chunk_size or chunk_size_for(len(sweep.rows), workers)
-    import yaml
-
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / DEFINITION, (
         f"# {sweep.name}: the sweep run into this folder, self-contained (base inlined).\n"
@@ -173,9 +174,6 @@ def _refuse_foreign_folder(out: Path) -> None:
 def _locked_out(out: Path) -> Iterator[None]:
     """Check OUT and hold its lock file for the whole sweep: a second sweep into OUT stops at
     once instead of mixing its rows into this one's table."""
-    from dpctl.atomic import LockedError, exclusive_lock
-    from dpctl.paths import check_output_dir
-
     unusable = check_output_dir(out, "--out")
     if unusable:
         raise InputError(unusable)
@@ -205,8 +203,6 @@ def chunk_passes(path: Path, schema: Any, sweep: Sweep, lo: int, n_rows: int) ->
     """How many rows of a finished chunk file passed, or None when it is not what this sweep
     computes for rows lo .. lo + n_rows (schema, indices, names and ids, consistent verdicts)."""
     import pyarrow.parquet as pq
-
-    from dpctl.criteria import NAMES
 
     try:
         table = pq.read_table(path, columns=["index", "name", "scenario_id", "passed",
@@ -314,12 +310,10 @@ def run_sweep(
                     raise _no_space(out, exc) from None
                 raise
     finally:
-        if own_client is not None:
-            with contextlib.suppress(Exception):
-                own_client.close()
-        if cluster is not None:
-            with contextlib.suppress(Exception):
-                cluster.close()
+        for opened in (own_client, cluster):
+            if opened is not None:
+                with contextlib.suppress(Exception):
+                    opened.close()
 
 
 def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str, client: Any,
@@ -337,7 +331,7 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     todo = []
     for k in range(n_chunks):
         passed = None
-        if store.valid_chunk(k, sizes[k], sweep.fingerprint):
+        if footer_fits(store.chunk_path(k), sizes[k], sweep.fingerprint):
             passed = chunk_passes(store.chunk_path(k), schema, sweep, k * cs, sizes[k])
         if passed is None:
             todo.append(k)  # missing, unreadable or not what this sweep computes: again
@@ -366,8 +360,6 @@ def _run_prepared(sweep: Sweep, out: Path, cs: int, n_workers: int, backend: str
     try:
         for res in results:
             if isinstance(res, InvalidRows):
-                from dpctl.sweep.expand import row_problems
-
                 raise InputError(row_problems(sweep, res.invalid))
             if res.dpctl_version != __version__:
                 raise InputError([Problem.usage("--backend", (

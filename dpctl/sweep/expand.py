@@ -15,11 +15,12 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, overload
 
+import numpy as np
 from pydantic import ValidationError
 
 from dpctl.errors import InputError, Problem
 from dpctl.scenario.models import Scenario, clean_loc
-from dpctl.sweep.models import MAX_ROWS, Axis, Range, Row, Sweep
+from dpctl.sweep.models import MAX_ROWS, Axis, Range, Row, Sweep, _problems_at
 
 Loc = tuple[Any, ...]
 #: sweeps with at most this many rows are expanded and validated whole at load time
@@ -83,8 +84,6 @@ class RowSpace:
     def values(self, i: int) -> dict[str, Any]:
         """Row i's value of every axis, in the order of `vary`."""
         if self.combine == "random":
-            import numpy as np
-
             assert self.seed is not None
             rng = np.random.default_rng([self.seed, i])
             return {p: self._draw(rng, p) for p in self.axes}
@@ -149,11 +148,10 @@ def _zip_length(sweep: Sweep, lists: dict[str, list[Any]]) -> int:
     problems = []
     for p in paths[1:]:
         if lengths[p] != lengths[first]:
-            line, col = sweep.smap.position(("sweep", "vary", p), key=True)
-            problems.append(Problem(
-                sweep.smap.file, line, col, f"sweep.vary.{p}",
+            problems.append(_problems_at(
+                sweep.smap, ("sweep", "vary", p), f"sweep.vary.{p}",
                 f"combine: zip needs axes of equal length: {p} has {lengths[p]} values, "
-                f"{first} has {lengths[first]}"))
+                f"{first} has {lengths[first]}", key=True))
     if problems:
         raise InputError(problems)
     return lengths[first]
@@ -162,11 +160,10 @@ def _zip_length(sweep: Sweep, lists: dict[str, list[Any]]) -> int:
 def check_size(sweep: Sweep, space: RowSpace) -> None:
     """Refuse, at once, a sweep of more than MAX_ROWS rows, saying how many it has."""
     if space.n > MAX_ROWS:
-        line, col = sweep.smap.position(("sweep", "vary"), key=True)
         what = "grid" if space.combine == "grid" else "sweep"
-        raise InputError([Problem(sweep.smap.file, line, col, "sweep.vary",
-                                  f"the {what} has {space.n:,} rows (limit {MAX_ROWS:,}); use "
-                                  "fewer values or combine: random")])
+        raise InputError([_problems_at(sweep.smap, ("sweep", "vary"), "sweep.vary",
+                                       f"the {what} has {space.n:,} rows (limit {MAX_ROWS:,});"
+                                       " use fewer values or combine: random", key=True)])
 
 
 def _copy(v: Any) -> Any:

@@ -3,18 +3,24 @@ for bit, for the worst rows (OUT/replay) and failing rows (OUT/failures)."""
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import yaml
+from pydantic import ValidationError
+
+from dpctl.atomic import write_text_atomic
+from dpctl.errors import InputError, Problem
+from dpctl.paths import output_under
 from dpctl.scenario.models import Scenario
+from dpctl.sweep.columns import axis_label, record_axis_value
 
 
 def scenario_yaml(scenario_json: str, header: str = "") -> str:
     """A row's scenario as a scenario file (`dpctl run` replays it bit for bit)."""
-    import yaml
-
     data = Scenario.model_validate_json(scenario_json).model_dump(mode="json")
     return header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
 
@@ -31,8 +37,6 @@ def replay_header(sweep_name: str, rec: dict[str, Any], axes: list[str],
 def _axis_value(rec: dict[str, Any], axis: str, meta: dict[str, Any] | None) -> Any:
     if meta is None:
         return rec.get(axis)
-    from dpctl.sweep.columns import axis_label, record_axis_value
-
     return axis_label(record_axis_value(rec, axis, meta))
 
 
@@ -59,8 +63,6 @@ class WorstRows:
 
     def add(self, table: Any) -> None:
         """Consider one chunk's table (all columns, or WORST_COLUMNS only: `rows` fetches)."""
-        import heapq
-
         if self.k == 0 or table.num_rows == 0:
             return
         keys = [(_badness(r), r["index"]) for r in table.select(WORST_COLUMNS).to_pylist()]
@@ -100,12 +102,6 @@ def write_replays(out: Path, sweep_name: str, recs: list[dict[str, Any]], axes: 
                   meta: dict[str, Any], folder: str = "replay") -> list[Path]:
     """Scenario files of table rows `recs` under OUT/`folder` (`meta`: the table's
     ``dpctl.sweep`` metadata), named after the row (made safe, kept under out)."""
-    from pydantic import ValidationError
-
-    from dpctl.atomic import write_text_atomic
-    from dpctl.errors import InputError, Problem
-    from dpctl.paths import output_under
-
     paths = []
     for rec in recs:
         p = output_under(out, rec["name"], ".yaml", folder)

@@ -10,11 +10,17 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from dpctl.atomic import atomic_path
 from dpctl.criteria import CRITERIA as CRITERIA_DEFS
 from dpctl.criteria import NAMES as CRITERIA
+from dpctl.scenario.models import Scenario
+from dpctl.scenario.schema import field_doc
 from dpctl.sweep.columns import AxisLayout, column_name, leaf_paths, lookup, mapping_leaves
 from dpctl.sweep.models import Sweep
 from dpctl.trajectory import flat_metrics
+from dpctl.units import unit_from_name
 
 FORMAT = "dpctl-sweep/1"
 RESULTS = "results.parquet"
@@ -48,7 +54,6 @@ def footer_fits(path: Path, n_rows: int, fingerprint: str) -> bool:
                 and isinstance(meta, dict) and meta.get("fingerprint") == fingerprint)
 
 
-
 def _arrow_type(values: list[Any]) -> tuple[Any, bool]:
     """Column type of an axis (None does not decide it) and whether its cells are JSON text."""
     import pyarrow as pa
@@ -76,9 +81,6 @@ def _field(name: str, typ: Any, unit: str | None, description: str,
 
 def _axis_doc(path: str, as_json: bool = False) -> tuple[str | None, str]:
     """Unit and description of an axis column: the scenario field's own."""
-    from dpctl.scenario.schema import field_doc
-    from dpctl.units import unit_from_name
-
     unit, desc = field_doc(path)
     what = f"varied: {path}" + (" (JSON text)" if as_json else "")
     return (None if as_json else unit or unit_from_name(path)), (
@@ -111,13 +113,6 @@ def _axis_fields(sweep: Sweep) -> tuple[list[Any], AxisLayout, dict[str, list[st
     return fields, AxisLayout(leaves, json_axes), axis_columns
 
 
-def _arrow_of(v: Any) -> Any:
-    import pyarrow as pa
-
-    return (pa.bool_() if isinstance(v, bool) else pa.int64() if isinstance(v, int)
-            else pa.float64() if isinstance(v, float) else pa.string())
-
-
 def _pandas_metadata(fields: list[Any]) -> bytes:
     """pandas' schema metadata, so that `pandas.read_parquet` gives a nullable column a nullable
     dtype (``boolean``, ``Int64``) even when every cell is null."""
@@ -139,8 +134,6 @@ def _pandas_metadata(fields: list[Any]) -> bytes:
 
 def base_json(sweep: Sweep) -> str:
     """The base scenario with every default filled in, as JSON (the fixed parameters)."""
-    from dpctl.scenario.models import Scenario
-
     data = {"name": sweep.name, **sweep.base_data}
     try:
         return Scenario.model_validate(data).model_dump_json()
@@ -152,9 +145,9 @@ def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
     """The results table's schema (fixed for the sweep, every field with its unit) and the
     axes' column layout; the schema's metadata holds ``dpctl.sweep`` (axes, columns) and
     ``dpctl.base`` (the parameters no axis varies: `base_parameters`)."""
-    import numpy as np
     import pyarrow as pa
 
+    from dpctl import metrics as MX
     from dpctl import units as U
     from dpctl.simulate import N_METRICS, metrics_from_vector
 
@@ -177,9 +170,9 @@ def table_schema(sweep: Sweep) -> tuple[Any, AxisLayout]:
     units = U.flat_metric_units()
     sample = metrics_from_vector(np.zeros(N_METRICS))
     for k, v in flat_metrics(sample).items():
-        base = next((m for m in U.METRICS if k == m or k.startswith(m + "_")), None)
-        desc = U.METRICS[base][1] if base else f"metric {k}"
-        fields.append(_field(k, _arrow_of(v), units.get(k) or None, desc))
+        base = next((m for m in MX.BY_NAME if k == m or k.startswith(m + "_")), None)
+        desc = MX.BY_NAME[base].description if base else f"metric {k}"
+        fields.append(_field(k, _arrow_type([v])[0], units.get(k) or None, desc))
     fields += [_field("notes", pa.list_(pa.string()), None, "why the paper's guarantees may "
                       "not apply"),
                _field("scenario_json", pa.string(), None, "the row's full scenario (JSON)")]
@@ -228,16 +221,11 @@ class Store:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        from dpctl.atomic import atomic_path
-
         table = pa.Table.from_pylist(records, schema=self.schema)
         path = self.chunk_path(k)
         with atomic_path(path) as tmp:
             pq.write_table(table, tmp, compression="zstd")
         return path
-
-    def valid_chunk(self, k: int, n_rows: int, fingerprint: str) -> bool:
-        return footer_fits(self.chunk_path(k), n_rows, fingerprint)
 
     def clean_temporaries(self) -> None:
         for d in (self.out / CHUNKS, self.out, self.out / "replay", self.out / "failures"):
@@ -292,8 +280,6 @@ class Store:
         """Stream the chunk files, in order, into results.parquet (a row group per chunk);
         `visit` sees each chunk's table on the way. Returns the number of rows."""
         import pyarrow.parquet as pq
-
-        from dpctl.atomic import atomic_path
 
         n = 0
         with atomic_path(self.out / RESULTS) as tmp, pq.ParquetWriter(
