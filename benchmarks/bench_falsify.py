@@ -262,6 +262,11 @@ def merged(docs: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+#: one colour per method in every panel
+METHOD_COLOURS = {"cmaes": "tab:blue", "random": "tab:orange", "taliro-uniform": "tab:green",
+                  "taliro-annealing": "tab:red", "bipop": "tab:purple", "de": "tab:brown"}
+
+
 def figure(doc: dict[str, Any], path: Path) -> None:
     """Best margin so far against simulations: median and interquartile band over seeds."""
     import matplotlib
@@ -286,7 +291,8 @@ def figure(doc: dict[str, Any], path: Path) -> None:
                 m[i, len(t):] = t[-1]
             x = np.arange(1, budget + 1)
             q1, med, q3 = np.nanpercentile(m, [25, 50, 75], axis=0)
-            (line,) = ax.plot(x, med, label=method, linewidth=1.2)
+            colour = METHOD_COLOURS.get(method)
+            (line,) = ax.plot(x, med, label=method, linewidth=1.2, color=colour)
             ax.fill_between(x, q1, q3, color=line.get_color(), alpha=0.2)
         ax.axhline(0.0, color="k", linewidth=0.6, linestyle="--")
         ax.set_xscale("log")
