@@ -12,9 +12,10 @@ Run: python benchmarks/bench_tune.py [--out DIR] [--seeds 10] [--seed-from 101] 
    simulations to the first counterexample, best margin. The seeds differ from those the loop
    used (1, 2, 1001, 1002, ...), so the search is fresh.
 3. Every scenario of scenarios/paper/ with the paper's and with the tuned gains: verdicts.
-4. Throughput, side by side in this process on the same workers: simulations per second of
-   tuning batches (candidates x the final hard set, `dpctl.tune.loop.score_batch`) against the
-   falsifier's searches of step 2. The issue's bound: within 10 %.
+4. Throughput, alternated in this process on the same workers: simulations per second of
+   tuning batches (40 random candidates x the first hard set, `dpctl.tune.loop.score_batch`)
+   against a falsifier search of as many simulations on the tuned gains. The issue's bound:
+   within 10 %.
 """
 
 from __future__ import annotations
@@ -76,23 +77,36 @@ def paper_verdicts(tuned: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-def tuning_throughput(out: Path, ev: Any, candidates: int) -> dict[str, Any]:
-    """Simulations per second of tuning batches on the final hard set."""
+def throughput(out: Path, ev: Any, candidates: int, rounds: int = 2) -> dict[str, Any]:
+    """Simulations per second of tuning batches (`candidates` random parameter sets x the first
+    hard set, `dpctl.tune.loop.score_batch`) and of the falsifier (a search of as many
+    simulations against the tuned gains, not stopping at a counterexample), alternated
+    `rounds` times so that both meet the same machine."""
+    from dpctl.falsify.adversary import build_problem
+    from dpctl.falsify.load import load_falsify
+    from dpctl.falsify.search import run_search
     from dpctl.tune.loop import initial_cases, score_batch
     from dpctl.tune.models import load_tune
+    from dpctl.tune.space import decode
 
     loaded = load_tune(EXAMPLE)
     cases = initial_cases(loaded)
-    rng = np.random.default_rng(0)
-    from dpctl.tune.space import decode
-
-    cands = [decode(loaded.spec.parameters, u) for u in rng.random((candidates,
-                                                                     len(loaded.spec.parameters)))]
-    t0 = time.perf_counter()
-    score_batch(ev, cases, cands, "throughput")
-    secs = time.perf_counter() - t0
+    fal = load_falsify(out / "falsify-tuned.yaml")
+    space = build_problem(fal)
     n = candidates * len(cases)
-    return {"simulations": n, "seconds": secs, "sims_per_s": n / secs}
+    rng = np.random.default_rng(0)
+    tune_s = fal_s = 0.0
+    for r in range(rounds):
+        cands = [decode(loaded.spec.parameters, u)
+                 for u in rng.random((candidates, len(loaded.spec.parameters)))]
+        t0 = time.perf_counter()
+        score_batch(ev, cases, cands, f"throughput-{r}")
+        tune_s += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        run_search(space, ev, method=fal.spec.search.method, budget=n, seed=900 + r)
+        fal_s += time.perf_counter() - t0
+    return {"simulations_each": n * rounds, "tuning_s": tune_s, "falsifier_s": fal_s,
+            "tuning_sims_per_s": n * rounds / tune_s, "falsifier_sims_per_s": n * rounds / fal_s}
 
 
 def main() -> int:
@@ -123,7 +137,7 @@ def main() -> int:
     with BatchEvaluator(args.workers) as ev:
         searches = {which: fresh_search(args.out / f"falsify-{which}.yaml", ev, seeds,
                                         args.budget) for which in ("start", "tuned")}
-        tput = tuning_throughput(args.out, ev, candidates=40)
+        tput = throughput(args.out, ev, candidates=40)
     print(f"\nfresh falsification, seeds {seeds[0]}-{seeds[-1]}, budget {args.budget}:")
     print("| gains | falsified | median sims to 1st | best margin | sims |")
     print("|---|---|---|---|---|")
@@ -139,13 +153,13 @@ def main() -> int:
     for v in verdicts:
         print(f"| {v['scenario']} | {'PASS' if v['paper'] else 'FAIL'} {v['paper_margin']:+.3f} "
               f"| {'PASS' if v['tuned'] else 'FAIL'} {v['tuned_margin']:+.3f} |")
-    fal = searches["tuned"]["simulations"] / max(1e-9, searches["tuned"]["sim_seconds"])
-    print(f"\nthroughput: tuning batches {tput['sims_per_s']:.1f} sims/s, falsifier {fal:.1f} "
-          f"sims/s (the tuned gains' searches): ratio {tput['sims_per_s'] / fal:.2f}")
+    print(f"\nthroughput, alternated on the same workers: tuning batches "
+          f"{tput['tuning_sims_per_s']:.1f} sims/s, falsifier {tput['falsifier_sims_per_s']:.1f} "
+          f"sims/s ({tput['simulations_each']} each): ratio "
+          f"{tput['tuning_sims_per_s'] / tput['falsifier_sims_per_s']:.2f}")
     if args.json is not None:
         args.json.write_text(json.dumps({"tune": doc, "searches": searches,
-                                         "paper": verdicts, "throughput": tput,
-                                         "falsifier_sims_per_s": fal}, indent=2))
+                                         "paper": verdicts, "throughput": tput}, indent=2))
     return 0
 
 

@@ -389,15 +389,23 @@ def load_kind(kind: str, model: Any, text: str, file: str, base_dir: Path | None
     if problems or bdata is None:
         problems.sort(key=lambda p: (p.file != file, p.file, p.line, p.col))
         raise InputError(problems)
-    if spec.criteria is not None:
-        over = spec.criteria.model_dump(mode="json", exclude_unset=True)
-        crit = bdata.get("criteria")
-        bdata["criteria"] = {**(crit if isinstance(crit, dict) else {}), **over}
-        try:
-            Scenario.model_validate(bdata)
-        except ValidationError as exc:
-            raise InputError(validation_problems(exc, smap, Scenario, prefix=(kind,))) from None
+    apply_criteria(spec.criteria, bdata, smap, kind)
     return Loaded(kind, spec, file, smap, bdata, base_file, data[kind])
+
+
+def apply_criteria(criteria: Criteria | None, bdata: dict[str, Any], smap: SourceMap,
+                   kind: str) -> None:
+    """A file's criteria overrides merged into its base's (only the keys given); InputError,
+    at the override, if the base is then invalid (e.g. eps below r0)."""
+    if criteria is None:
+        return
+    over = criteria.model_dump(mode="json", exclude_unset=True)
+    crit = bdata.get("criteria")
+    bdata["criteria"] = {**(crit if isinstance(crit, dict) else {}), **over}
+    try:
+        Scenario.model_validate(bdata)
+    except ValidationError as exc:
+        raise InputError(validation_problems(exc, smap, Scenario, prefix=(kind,))) from None
 
 
 def _file_schema(model: Any, kind: str, spec_name: str) -> dict[str, Any]:

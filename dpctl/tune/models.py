@@ -30,9 +30,10 @@ from dpctl.falsify.models import (
     _file_schema,
     _NamedSearch,
     _overlaps,
+    apply_criteria,
 )
 from dpctl.scenario.loader import SourceMap, parse_yaml, read_text, validation_problems
-from dpctl.scenario.models import Criteria, Scenario
+from dpctl.scenario.models import Criteria
 from dpctl.scenario.types import Finite, Int
 from dpctl.sweep.models import Strict, check_path, resolve_base
 
@@ -269,14 +270,7 @@ def tune_from_text(text: str, file: str = "<string>", base_dir: Path | None = No
                                     spec.name, problems)
     if bdata is None:
         raise InputError(problems)
-    if spec.criteria is not None:
-        over = spec.criteria.model_dump(mode="json", exclude_unset=True)
-        crit = bdata.get("criteria")
-        bdata["criteria"] = {**(crit if isinstance(crit, dict) else {}), **over}
-        try:
-            Scenario.model_validate(bdata)
-        except ValidationError as exc:
-            raise InputError(validation_problems(exc, smap, Scenario, prefix=("tune",))) from None
+    apply_criteria(spec.criteria, bdata, smap, "tune")
     problems += _parameter_problems(spec, smap, bdata)
     adv = spec.against.adversary
     if adv is not None:
