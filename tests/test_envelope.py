@@ -125,3 +125,16 @@ def test_bad_envelope_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture
     err = capsys.readouterr().err
     assert f"{f}:9:9" in err and "not a distribution" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_too_many_axis_values_is_refused_quickly(tmp_path: Path) -> None:
+    """A step that makes 33,001 directions (each one a bisection) is a positioned error before
+    any of them is validated, not minutes of validating and hours of running (the fuzz
+    campaign's validate of such a file passed its 20 s watchdog)."""
+    src = ROOT / "scenarios" / "envelope" / "fig6-known-current.yaml"
+    text = src.read_text().replace("step: 30}", "step: 0.01}")
+    with pytest.raises(InputError) as exc:
+        envelope_from_text(text, str(src))
+    (p,) = exc.value.problems
+    assert p.field == "envelope.axis" and "33,001 axis values" in p.message
+    assert p.line == next(i for i, line in enumerate(text.splitlines(), 1) if "range:" in line)

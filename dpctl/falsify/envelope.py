@@ -45,11 +45,22 @@ def envelope_data(loaded: Loaded, a: Any, b: float, name: str) -> dict[str, Any]
     return data
 
 
+#: most axis values an envelope may have (each is a bracketing and a bisection of its own)
+MAX_AXIS_VALUES = 1000
+
+
 def check_envelope(loaded: Loaded) -> None:
-    """Every axis value with the limit at lo and at hi must be a valid scenario."""
+    """At most `MAX_AXIS_VALUES` axis values, and every one with the limit at lo and at hi
+    must be a valid scenario."""
     spec: EnvelopeSpec = loaded.spec
+    values = axis_values(spec)
+    if len(values) > MAX_AXIS_VALUES:
+        line, col = loaded.smap.position(("envelope", "axis", "range"))
+        raise InputError([Problem(loaded.file, line, col, "envelope.axis", (
+            f"{len(values):,} axis values; an envelope takes at most {MAX_AXIS_VALUES:,} (each "
+            "is searched by bisection of its own): use a larger step or fewer values"))])
     problems = []
-    for a in axis_values(spec):
+    for a in values:
         for b in spec.limit.range:
             try:
                 Scenario.model_validate(envelope_data(loaded, a, b, loaded.name))

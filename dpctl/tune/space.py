@@ -89,12 +89,16 @@ def _blame(params: dict[str, Any], data: dict[str, Any], values: dict[str, Any],
 
 
 def check_parameters(loaded: Any, cases: list[tuple[str, dict[str, Any]]]) -> None:
-    """The base and every fixed case (label, mapping) must stay valid scenarios at every
-    `check_points` point; else positioned problems, at the parameter to blame."""
+    """The base and every fixed case (label, mapping) must stay valid scenarios with every
+    range at lo, mid and hi, and the base with each choice; else positioned problems, at the
+    parameter to blame."""
     params = loaded.spec.parameters
-    for what, u in check_points(params):
+    for k, (what, u) in enumerate(check_points(params)):
         values = decode(params, u)
-        for label, data in [("the base", loaded.base_data), *cases]:
+        # the corners on every case; each choice on the base only (at most 64 x 64 choices
+        # on 2,000 cases would be minutes of checking; a run-time failure is still an
+        # input error, positioned at the parameters)
+        for label, data in [("the base", loaded.base_data), *(cases if k < 3 else [])]:
             exc = _invalid(data, values)
             if exc is None:
                 continue
