@@ -296,3 +296,19 @@ def test_rank_counts_every_failing_case_then_the_worst_margin() -> None:
     # the worst margin alone would prefer ten failures at -0.01 to one at -0.02
     assert rank(s(*[-0.01] * 10)) > rank(s(-0.02, 0.5))
     assert rank(s(1e-12, 0.3)) == pytest.approx(rank(s(-1e-12, 0.3)), abs=1e-11)  # continuous
+
+
+def test_dask_backend_gives_the_local_result(tmp_path: Path) -> None:
+    """The same tuning through a Dask LocalCluster: the same rounds, cases and gains."""
+    import distributed  # noqa: F401  (in the test extra: a missing Dask fails, it does not skip)
+
+    f = _write(tmp_path, SMALL)
+    docs = []
+    for backend in ("local", "dask"):
+        out = tmp_path / backend
+        assert main(["tune", str(f), "--out", str(out), "--workers", "1", "--backend", backend,
+                     "-q"]) in (0, 1)
+        doc = _stable(json.loads((out / "tune.json").read_text()))
+        assert doc.pop("backend") == backend
+        docs.append(doc)
+    assert docs[0] == docs[1]
