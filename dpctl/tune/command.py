@@ -17,7 +17,7 @@ from dpctl.falsify.command import random_bound
 from dpctl.falsify.models import MAX_SEED
 from dpctl.falsify.search import SearchRun
 from dpctl.tune.loop import Case, Score, TuneResult, falsify, round_seeds, run_tuning
-from dpctl.tune.models import LoadedTune, load_tune
+from dpctl.tune.models import MAX_ROUNDS, ROUND_SEEDS, LoadedTune, load_tune
 from dpctl.tune.space import with_values
 
 EXIT_SURVIVED, EXIT_NOT_FOUND = 0, 1
@@ -28,12 +28,13 @@ def _override(loaded: LoadedTune, rounds: int | None, budget: int | None, seed: 
     """--rounds / --budget (the falsifier's) / --seed (the tuning's and falsifier's)."""
     spec = loaded.spec
     problems = []
-    if rounds is not None and not 1 <= rounds <= 100:
-        problems.append(Problem.usage("--rounds", f"must be between 1 and 100 (got {rounds})"))
+    if rounds is not None and not 1 <= rounds <= MAX_ROUNDS:
+        problems.append(Problem.usage("--rounds", f"must be between 1 and {MAX_ROUNDS} (got "
+                                      f"{rounds})"))
     if budget is not None and not 1 <= budget <= 1_000_000:
         problems.append(Problem.usage("--budget", f"must be between 1 and 1,000,000 (got "
                                       f"{budget:,})"))
-    if seed is not None and not 0 <= seed <= MAX_SEED - 100_000:
+    if seed is not None and not 0 <= seed <= MAX_SEED - ROUND_SEEDS:
         problems.append(Problem.usage("--seed", f"must be between 0 and 2**63 - 100,001 (got "
                                       f"{seed})"))
     if problems:

@@ -31,12 +31,10 @@ from dpctl.criteria import NAMES
 from dpctl.falsify.margins import counterexample, objective
 from dpctl.falsify.methods import Stop, make_method
 from dpctl.falsify.search import SearchRun, run_search
-from dpctl.tune.models import LoadedTune
+from dpctl.tune.models import ROUND_SEED_STRIDE, LoadedTune
 from dpctl.tune.space import current_values, decode, with_values
 
 Evaluator = Callable[[list[dict[str, Any]], list[str] | None], list[dict[str, Any]]]
-#: a round's falsifier seeds are seed + ROUND_SEED_STRIDE * round + i
-ROUND_SEED_STRIDE = 1000
 
 
 @dataclass

@@ -41,6 +41,12 @@ from dpctl.sweep.models import Strict, check_path, resolve_base
 GAIN_FLOORS = {"k1": 0.0, "k2": 0.0, "k3": 1.0, "k4": 0.0, "k5": 0.0, "ku": 0.0, "kr": 0.0}
 #: the most scenarios a tuning set may start with (each candidate runs them all)
 MAX_SET = 2_000
+#: most rounds a tuning may run
+MAX_ROUNDS = 100
+#: round r's falsifier seeds are seed + ROUND_SEED_STRIDE * r + i (i < seeds <= 100)
+ROUND_SEED_STRIDE = 1000
+#: room above a falsifier seed for every round's seeds
+ROUND_SEEDS = ROUND_SEED_STRIDE * MAX_ROUNDS
 
 
 class Choices(Strict):
@@ -75,6 +81,8 @@ class Falsifier(Search):
     """The falsifier run against each round's parameters (the falsify file's `search`)."""
 
     budget: Int = Field(1500, ge=1, le=MAX_BUDGET, description="simulations per search")
+    seed: Int = Field(0, ge=0, le=MAX_SEED - ROUND_SEEDS, description="seed of round 0's first "
+                      "search (round r's searches use seed + 1000 r, seed + 1000 r + 1, ...)")
     seeds: Int = Field(1, ge=1, le=100, description="searches per round, seeds seed, seed + 1, "
                        "... (a round's seeds differ from every other round's)")
 
@@ -87,7 +95,8 @@ class TuneSearch(Strict):
         "the parameters")
     budget: Int = Field(60, ge=1, le=100_000, description="candidate parameter sets per round "
                         "(each is simulated on every scenario of the hard set)")
-    seed: Int = Field(0, ge=0, le=MAX_SEED, description="seed (round r uses seed + r)")
+    seed: Int = Field(0, ge=0, le=MAX_SEED - ROUND_SEEDS, description="seed (round r uses "
+                      "seed + r)")
     population: Int | None = Field(None, ge=2, le=10_000,
                                    description="candidates per generation (default: the method's)")
     sigma0: Finite = Field(0.3, gt=0, le=1, description="cmaes, bipop: initial step size in "
@@ -113,7 +122,7 @@ class TuneSpec(_NamedSearch):
     against: Against
     samples: Int = Field(8, ge=0, le=MAX_SET, description="adversary draws (uniform, from the "
                          "tuning seed) in the first hard set, beside the base")
-    rounds: Int = Field(6, ge=1, le=100, description="tune-then-falsify rounds at most")
+    rounds: Int = Field(6, ge=1, le=MAX_ROUNDS, description="tune-then-falsify rounds at most")
     cases_per_round: Int = Field(5, ge=1, le=1000, description="counterexamples added to the "
                                  "hard set per falsifier search at most (the worst first)")
     search: TuneSearch = Field(default_factory=TuneSearch)
