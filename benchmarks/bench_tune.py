@@ -2,10 +2,12 @@
 and of the paper's gains (10 seeds at the suite's budget), every paper scenario with both, and
 the loop's simulations per second against the falsifier's on the same workers.
 
-Run: python benchmarks/bench_tune.py [--out DIR] [--seeds 10] [--seed-from 101] [--budget 1500]
-                                     [--workers N] [--json FILE]
+Run: python benchmarks/bench_tune.py [--example FILE] [--out DIR] [--seeds 10]
+                                     [--seed-from 101] [--budget 1500] [--workers N]
+                                     [--json FILE]
 
-1. `dpctl tune scenarios/tune/fig7-turn45.yaml --out DIR` (skipped when DIR/tune.json exists).
+1. `dpctl tune EXAMPLE --out DIR` (default EXAMPLE: scenarios/tune/fig7-turn45.yaml; skipped
+   when DIR/tune.json exists).
 2. For the tuned gains and for the paper's (DIR/falsify-tuned.yaml, DIR/falsify-start.yaml:
    the same adversary), the default falsifier with seeds seed-from .. seed-from + seeds - 1,
    each search stopping at its first counterexample or the budget: falsified x/N, median
@@ -77,7 +79,8 @@ def paper_verdicts(tuned: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-def throughput(out: Path, ev: Any, candidates: int, rounds: int = 2) -> dict[str, Any]:
+def throughput(example: Path, out: Path, ev: Any, candidates: int, rounds: int = 2
+               ) -> dict[str, Any]:
     """Simulations per second of tuning batches (`candidates` random parameter sets x the first
     hard set, `dpctl.tune.loop.score_batch`) and of the falsifier (a search of as many
     simulations against the tuned gains, not stopping at a counterexample), alternated
@@ -89,7 +92,7 @@ def throughput(out: Path, ev: Any, candidates: int, rounds: int = 2) -> dict[str
     from dpctl.tune.models import load_tune
     from dpctl.tune.space import decode
 
-    loaded = load_tune(EXAMPLE)
+    loaded = load_tune(example)
     cases = initial_cases(loaded)
     fal = load_falsify(out / "falsify-tuned.yaml")
     space = build_problem(fal)
@@ -111,6 +114,8 @@ def throughput(out: Path, ev: Any, candidates: int, rounds: int = 2) -> dict[str
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--example", type=Path, default=EXAMPLE,
+                    help="the tuning file (default: scenarios/tune/fig7-turn45.yaml)")
     ap.add_argument("--out", type=Path, default=Path("bench-tune-out"))
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--seed-from", type=int, default=101)
@@ -119,7 +124,8 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     if not (args.out / "tune.json").is_file():
-        cmd = [sys.executable, "-m", "dpctl", "tune", str(EXAMPLE), "--out", str(args.out), "-q"]
+        cmd = [sys.executable, "-m", "dpctl", "tune", str(args.example), "--out", str(args.out),
+               "-q"]
         if args.workers:
             cmd += ["--workers", str(args.workers)]
         print("running:", " ".join(cmd), flush=True)
@@ -137,7 +143,7 @@ def main() -> int:
     with BatchEvaluator(args.workers) as ev:
         searches = {which: fresh_search(args.out / f"falsify-{which}.yaml", ev, seeds,
                                         args.budget) for which in ("start", "tuned")}
-        tput = throughput(args.out, ev, candidates=40)
+        tput = throughput(args.example, args.out, ev, candidates=40)
     print(f"\nfresh falsification, seeds {seeds[0]}-{seeds[-1]}, budget {args.budget}:")
     print("| gains | falsified | median sims to 1st | best margin | sims |")
     print("|---|---|---|---|---|")

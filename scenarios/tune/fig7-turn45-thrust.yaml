@@ -6,8 +6,10 @@
 # scenario of the paper (scenarios/paper/, each on its own criteria)?
 #   dpctl tune scenarios/tune/fig7-turn45-thrust.yaml --out tune-fig7-thrust
 # Exit 0: the tuned gains survived the final search; 1: no gains were found that do.
-# This variant also limits the thrust (peak |tau_u| <= 20 N, |tau_r| <= 5 N m): with it, six
-# rounds of 60 candidates found no gains that survive (exit 1); see the README.
+# This variant also limits the thrust (peak |tau_u| <= 20 N, |tau_r| <= 5 N m), which the
+# unlimited tuning of fig7-turn45.yaml exceeds (51 N). The margin left is thin: the tuning
+# needs 200 candidates per round (60 found no gains in six rounds) and five falsifier searches
+# per round (with two it stopped at gains a fresh 10-seed search broke). See the README.
 tune:
   name: fig7-turn45-thrust
   description: "Fig. 7 gains within thrust limits against a current turning at up to 45 deg/s"
@@ -32,5 +34,5 @@ tune:
     scenarios: [../paper]
   samples: 8
   rounds: 6
-  search: {method: cmaes, budget: 60, seed: 1}
-  falsifier: {method: cmaes, budget: 1500, seeds: 2, seed: 1}
+  search: {method: cmaes, budget: 200, seed: 1}
+  falsifier: {method: cmaes, budget: 1500, seeds: 5, seed: 1}
