@@ -312,3 +312,16 @@ def test_dask_backend_gives_the_local_result(tmp_path: Path) -> None:
         assert doc.pop("backend") == backend
         docs.append(doc)
     assert docs[0] == docs[1]
+
+
+def test_falsify_files_carry_the_search_that_ran(tmp_path: Path) -> None:
+    """--budget and --seed reach the written falsify files (a fresh search repeats that one)."""
+    import yaml
+
+    out = tmp_path / "o"
+    main(["tune", str(_write(tmp_path, SMALL)), "--out", str(out), "--workers", "1", "-q",
+          "--budget", "8", "--seed", "11", "--rounds", "1"])
+    for which in ("tuned", "start"):
+        search = yaml.safe_load((out / f"falsify-{which}.yaml").read_text())["falsify"]["search"]
+        assert (search["budget"], search["seed"], search["method"]) == (8, 11, "cmaes")
+        assert "seeds" not in search

@@ -16,7 +16,7 @@ from pydantic import ValidationError
 
 from dpctl.errors import InputError, Problem
 from dpctl.falsify.models import MAX_PIECES, CurrentAdversary, FalsifySpec, Loaded
-from dpctl.scenario.loader import error_message
+from dpctl.scenario.loader import error_message, error_path
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.expand import apply_values
 
@@ -245,7 +245,7 @@ def check_adversary(loaded: Loaded) -> None:
             prob.scenario(u, loaded.name)
         except ValidationError as exc:
             for e in exc.errors(include_url=False):
-                where = ".".join(str(p) for p in e["loc"] if "[" not in str(p))
+                where = error_path(e)
                 top = where.split(".")[0]
                 loc: tuple[Any, ...] = ("falsify", "adversary")
                 params = [p for p in loaded.spec.adversary.parameters

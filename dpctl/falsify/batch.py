@@ -21,7 +21,7 @@ from pydantic import ValidationError
 
 from dpctl.errors import InputError, Problem
 from dpctl.falsify.margins import counterexample, judged_of_row, objective
-from dpctl.scenario.loader import error_message
+from dpctl.scenario.loader import error_message, error_path
 from dpctl.scenario.models import Scenario
 from dpctl.sweep import backends
 from dpctl.sweep.chunk import ChunkTask, run_chunk
@@ -47,7 +47,7 @@ def evaluate_chunk(chunk: int, start: int, datas: list[dict[str, Any]],
             scens.append(Scenario.model_validate(d))
         except ValidationError as exc:
             e = exc.errors(include_url=False)[0]
-            where = ".".join(str(p) for p in e["loc"] if "[" not in str(p))
+            where = error_path(e)
             raise InvalidCandidateError(start + i, f"{where}: {error_message(dict(e))}") from None
     n = len(scens)
     task = ChunkTask(chunk, list(range(start, start + n)), [""] * n, [{}] * n, scens,

@@ -21,7 +21,7 @@ from dpctl.errors import InputError, Problem
 from dpctl.falsify.batch import InvalidCandidateError
 from dpctl.falsify.models import EnvelopeSpec, Loaded
 from dpctl.falsify.search import Evaluator
-from dpctl.scenario.loader import error_message
+from dpctl.scenario.loader import error_message, error_path
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.expand import apply_values, axis_list
 
@@ -66,7 +66,7 @@ def check_envelope(loaded: Loaded) -> None:
                 Scenario.model_validate(envelope_data(loaded, a, b, loaded.name))
             except ValidationError as exc:
                 e = exc.errors(include_url=False)[0]
-                where = ".".join(str(p) for p in e["loc"] if "[" not in str(p))
+                where = error_path(e)
                 sec = "axis" if where.startswith(spec.axis.path) else "limit"
                 line, col = loaded.smap.position(("envelope", sec, "range") if sec == "limit"
                                                  else ("envelope", sec))

@@ -331,6 +331,11 @@ _PLAIN = {"int_parsing": "must be a whole number", "int_type": "must be a whole 
           "tuple_type": "must be a list [...]", "invalid_key": "keys must be text"}
 
 
+def error_path(err: Any) -> str:
+    """The dotted field path of a pydantic error, without the union-branch tags (``[...]``)."""
+    return ".".join(str(p) for p in err["loc"] if "[" not in str(p))
+
+
 def error_message(err: Any) -> str:
     """The words dpctl uses for one pydantic error (an item of `ValidationError.errors()`), the
     value shown as YAML writes it."""

@@ -14,7 +14,7 @@ from typing import Any
 
 from dpctl.errors import InputError, Problem
 from dpctl.falsify.command import random_bound
-from dpctl.falsify.models import MAX_SEED
+from dpctl.falsify.models import MAX_BUDGET, MAX_SEED, _at
 from dpctl.falsify.search import SearchRun
 from dpctl.tune.loop import Case, Score, TuneResult, falsify, round_seeds, run_tuning
 from dpctl.tune.models import MAX_ROUNDS, ROUND_SEEDS, LoadedTune, load_tune
@@ -31,12 +31,12 @@ def _override(loaded: LoadedTune, rounds: int | None, budget: int | None, seed: 
     if rounds is not None and not 1 <= rounds <= MAX_ROUNDS:
         problems.append(Problem.usage("--rounds", f"must be between 1 and {MAX_ROUNDS} (got "
                                       f"{rounds})"))
-    if budget is not None and not 1 <= budget <= 1_000_000:
-        problems.append(Problem.usage("--budget", f"must be between 1 and 1,000,000 (got "
+    if budget is not None and not 1 <= budget <= MAX_BUDGET:
+        problems.append(Problem.usage("--budget", f"must be between 1 and {MAX_BUDGET:,} (got "
                                       f"{budget:,})"))
     if seed is not None and not 0 <= seed <= MAX_SEED - ROUND_SEEDS:
-        problems.append(Problem.usage("--seed", f"must be between 0 and 2**63 - 100,001 (got "
-                                      f"{seed})"))
+        problems.append(Problem.usage("--seed", f"must be between 0 and 2**63 - "
+                                      f"{ROUND_SEEDS + 1:,} (got {seed})"))
     if problems:
         raise InputError(problems)
     if rounds is not None:
@@ -46,10 +46,6 @@ def _override(loaded: LoadedTune, rounds: int | None, budget: int | None, seed: 
     if seed is not None:
         spec.search = spec.search.model_copy(update={"seed": seed})
         spec.falsifier = spec.falsifier.model_copy(update={"seed": seed})
-    if loaded.adversary is not None:
-        f = spec.falsifier
-        loaded.adversary.spec.search = loaded.adversary.spec.search.model_copy(
-            update={"budget": f.budget, "seed": f.seed})
 
 
 def search_statement(runs: list[SearchRun]) -> str:
@@ -95,46 +91,46 @@ ROUND_HEAD = ["round", "parameters", "cases", "worst margin", "failing", "falsif
 CASE_HEAD = ["case", "origin", "targets", "start parameters", "tuned parameters"]
 
 
-def _write_cases(out: Path, loaded: LoadedTune, res: TuneResult) -> list[str]:
-    """Every case of the hard set as two replayable scenarios: start and tuned parameters."""
+def _write_scenario(out: Path, name: str, data: dict[str, Any], what: str | None = None
+                    ) -> str:
+    """`data` (named and described) validated and written as OUT/name, a replayable YAML whose
+    first comment line is `what` (default: its description)."""
     from dpctl.atomic import write_text_atomic
     from dpctl.falsify.batch import scenario_yaml
     from dpctl.scenario.models import Scenario
 
+    scen = Scenario.model_validate(data)
+    write_text_atomic(out / name, scenario_yaml(json.dumps(scen.model_dump(mode="json")), (
+        f"# {what or scen.description}.\n# Replay: dpctl run {name}\n")))
+    return name
+
+
+def _write_cases(out: Path, loaded: LoadedTune, res: TuneResult) -> list[str]:
+    """Every case of the hard set as two replayable scenarios: start and tuned parameters."""
     files = []
     for c in res.cases:
         for which, values in (("start", res.start), ("tuned", res.final.values)):
             data = with_values(c.data, values)
             data["name"] = f"{loaded.name}-{c.label}-{which}"
             data["description"] = f"{c.origin}; {which} parameters ({_fmt_values(values)})"
-            scen = Scenario.model_validate(data)
-            name = f"case-{c.label}-{which}.yaml"
-            write_text_atomic(out / name, scenario_yaml(json.dumps(scen.model_dump(
-                mode="json")), f"# {scen.description}.\n# Replay: dpctl run {name}\n"))
-            files.append(name)
+            files.append(_write_scenario(out, f"case-{c.label}-{which}.yaml", data))
     return files
 
 
 def _write_start_counterexamples(out: Path, loaded: LoadedTune, check: list[SearchRun]
                                  ) -> list[str]:
     """The first counterexample of the final search against the start parameters, per seed."""
-    from dpctl.atomic import write_text_atomic
-    from dpctl.falsify.batch import scenario_yaml
-
     files = []
     for run in check:
         rec = run.first_counterexample
         if rec is None:
             continue
         data = json.loads(rec["scenario_json"])
-        name = f"counterexample-start-seed{run.seed}.yaml"
         data["name"] = f"{loaded.name}-start-counterexample-seed{run.seed}"
         data["description"] = (f"counterexample of the start parameters found by the final "
                                f"search of tuning {loaded.name}: {run.method} (seed {run.seed}),"
                                f" evaluation {rec['eval']}, margin {rec['margin']:+.6g}")
-        write_text_atomic(out / name, scenario_yaml(json.dumps(data), (
-            f"# {data['description']}.\n# Replay: dpctl run {name}\n")))
-        files.append(name)
+        files.append(_write_scenario(out, f"counterexample-start-seed{run.seed}.yaml", data))
     return files
 
 
@@ -144,7 +140,8 @@ def _falsify_file(loaded: LoadedTune, values: dict[str, Any], which: str) -> dic
     base = with_values(loaded.base_data, values)
     base["name"] = f"{loaded.name}-{which}"
     raw = dict(loaded.adversary.raw)
-    raw.update(name=f"{loaded.name}-{which}", base=base,
+    raw.update(name=f"{loaded.name}-{which}",
+               search=loaded.falsifier_search().model_dump(mode="json"), base=base,
                description=f"the adversary of tuning {loaded.name} against the {which} "
                f"parameters ({_fmt_values(values)})")
     return {"falsify": raw}
@@ -187,7 +184,7 @@ def _summary(loaded: LoadedTune, res: TuneResult, check: list[SearchRun], fig: P
     return md, html, proved
 
 
-def _check_json(json_file: Path | None, out: Path) -> None:
+def _check_json(json_file: Path | None) -> None:
     from dpctl.paths import check_output_file
 
     if json_file is None:
@@ -212,7 +209,7 @@ def tune_command(
     from dpctl.tune.plots import rounds_figure
 
     out = _out_dir(out)
-    _check_json(json_file, out)
+    _check_json(json_file)
     loaded = load_tune(file)
     _override(loaded, rounds, budget, seed)
     prepare_out(out, "tune", force)
@@ -223,10 +220,9 @@ def tune_command(
         try:
             res = run_tuning(loaded, ev, progress=not quiet)
         except InvalidCandidateError as exc:  # the load-time checks cover the known cases
-            line, col = loaded.smap.position(("tune", "parameters"), key=True)
-            raise InputError([Problem(loaded.file, line, col, "tune.parameters", (
-                f"a candidate made an invalid scenario: {exc.message}; narrow the ranges"))]
-            ) from None
+            raise InputError([_at(loaded.smap, ("tune", "parameters"), (
+                f"a candidate made an invalid scenario: {exc.message}; narrow the ranges"),
+                key=True)]) from None
         last = res.rounds[-1]
         check = (falsify(loaded, ev, res.start, round_seeds(loaded, last.index))
                  if res.survived and last.searches else [])
@@ -265,17 +261,13 @@ def _write_tuned(out: Path, loaded: LoadedTune, res: TuneResult) -> list[str]:
     import yaml
 
     from dpctl.atomic import write_text_atomic
-    from dpctl.falsify.batch import scenario_yaml
-    from dpctl.scenario.models import Scenario
 
     data = with_values(loaded.base_data, res.final.values)
     data["name"] = f"{loaded.name}-tuned"
     data["description"] = (f"{loaded.base_data.get('description', '')} -- tuned by dpctl tune "
                            f"{loaded.name}: {_fmt_values(res.final.values)}").strip(" -")
-    scen = Scenario.model_validate(data)
-    write_text_atomic(out / "tuned.yaml", scenario_yaml(json.dumps(scen.model_dump(
-        mode="json")), f"# The base scenario of tuning {loaded.name} with the tuned "
-        f"parameters.\n# Replay: dpctl run tuned.yaml\n"))
+    _write_scenario(out, "tuned.yaml", data, f"The base scenario of tuning {loaded.name} with "
+                    "the tuned parameters")
     files = ["tuned.yaml"]
     if loaded.adversary is not None:
         for which, values in (("tuned", res.final.values), ("start", res.start)):

@@ -27,6 +27,7 @@ from dpctl.falsify.models import (
     Interval,
     Loaded,
     Search,
+    _at,
     _file_schema,
     _NamedSearch,
     _overlaps,
@@ -148,13 +149,9 @@ class LoadedTune(Loaded):
     fixed: list[tuple[str, str, dict[str, Any], list[str] | None]] = field(default_factory=list)
     adversary: Loaded | None = None  # the adversary as a falsify file (base: the tune base)
 
-    def parameter_paths(self) -> list[str]:
-        return list(self.spec.parameters)
-
-
-def _at(smap: SourceMap, loc: tuple[Any, ...], msg: str, key: bool = False) -> Problem:
-    line, col = smap.position(loc, key=key)
-    return Problem(smap.file, line, col, ".".join(map(str, loc)), msg)
+    def falsifier_search(self) -> Search:
+        """The falsifier's settings as a falsify file's `search` (`seeds` is tune's own)."""
+        return Search(**self.spec.falsifier.model_dump(exclude={"seeds"}))
 
 
 def _parameter_problems(spec: TuneSpec, smap: SourceMap, base: dict[str, Any]
@@ -193,15 +190,11 @@ def _adversary_loaded(spec: TuneSpec, file: str, smap: SourceMap, base: dict[str
     moved = SourceMap(file, *({("falsify", "adversary", *k[3:]): v for k, v in table.items()
                                if k[:3] == prefix} for table in (smap.values, smap.keys)))
     moved.values.setdefault((), smap.position(prefix))
-    f = spec.falsifier
     fspec = FalsifySpec(name=spec.name, description=spec.description, base="<tune base>",
-                        targets=spec.targets, adversary=spec.against.adversary,
-                        search=Search(method=f.method, objective=f.objective, budget=f.budget,
-                                      seed=f.seed, population=f.population, sigma0=f.sigma0))
+                        targets=spec.targets, adversary=spec.against.adversary)
     adv_raw = (raw.get("against") or {}).get("adversary")
     fraw = {"name": spec.name, "description": spec.description, "targets": spec.targets,
-            "adversary": copy.deepcopy(adv_raw),
-            "search": fspec.search.model_dump(mode="json")}
+            "adversary": copy.deepcopy(adv_raw)}
     return Loaded("falsify", fspec, file, moved, base, base_file, fraw)
 
 

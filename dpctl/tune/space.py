@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from dpctl.errors import InputError, Problem
-from dpctl.scenario.loader import error_message
+from dpctl.errors import InputError
+from dpctl.falsify.models import _at
+from dpctl.scenario.loader import error_message, error_path
 from dpctl.scenario.models import Scenario
 from dpctl.sweep.expand import apply_values
 
@@ -80,7 +81,7 @@ def _blame(params: dict[str, Any], data: dict[str, Any], values: dict[str, Any],
            err: Any) -> str | None:
     """The parameter an error belongs to: the one its location names, else the first that
     alone (the others at the scenario's own values) makes the scenario invalid."""
-    where = ".".join(str(p) for p in err["loc"] if "[" not in str(p))
+    where = error_path(err)
     hit = next((p for p in params if where.startswith(p) or p.startswith(where)), None)
     if hit is not None:
         return hit
@@ -106,9 +107,7 @@ def check_parameters(loaded: Any, cases: list[tuple[str, dict[str, Any]]]) -> No
             for e in exc.errors(include_url=False):
                 hit = _blame(params, data, values, e)
                 loc = ("tune", "parameters", hit) if hit else ("tune", "parameters")
-                line, col = loaded.smap.position(loc, key=True)
-                where = ".".join(str(p) for p in e["loc"] if "[" not in str(p))
-                problems.add(Problem(loaded.file, line, col, ".".join(loc), (
-                    f"with {what}, {label} is not a valid scenario: {where}: "
-                    f"{error_message(dict(e))}; narrow the range")))
+                problems.add(_at(loaded.smap, loc, (
+                    f"with {what}, {label} is not a valid scenario: {error_path(e)}: "
+                    f"{error_message(dict(e))}; narrow the range"), key=True))
             raise InputError(sorted(problems, key=lambda p: (p.line, p.col)))
