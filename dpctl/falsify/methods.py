@@ -6,15 +6,21 @@ A method drives the search itself: it calls ``evaluate(x)`` with a whole generat
 counterexample. Every random draw derives from the search's seed alone, never from how many
 workers evaluate the batches, so the same seed gives the same search on any number of workers.
 
-- ``cmaes``: an initial design, then IPOP-CMA-ES. The first generation (`initial_design`) is
-  the two extreme corners of the cube (every variable at 0, every variable at 1), then random
-  corners and uniform points alternately: worst cases of bounded disturbances are often
-  bang-bang, and Breach's falsifier likewise evaluates corners before it searches. CMA-ES
-  (``cma.fmin2`` with ``restarts`` and ``incpopsize=2``, the ``cma`` package's own restart
-  strategy) starts from the design's best point; each restart starts from a fresh uniform
-  point of the cube with twice the population, not from the best point so far; bounds [0, 1]
-  by cma's BoundTransform. Restarts are seeded ``seed', seed' + 1, ...`` (cma increments its
-  seed).
+- ``cmaes``: an initial design, then IPOP-CMA-ES. The design (`initial_design`) is
+  `DESIGN_GENERATIONS` generations of points drawn coordinate-wise from Beta(a, a) with
+  a = `DESIGN_BETA` (mass near both bounds, every interior value possible), the first
+  generation opening with the corner where every variable is at its upper bound, then the
+  lower one. Bounded disturbances tend to be worst near their bounds, and exact corners
+  collapse the search (on fig7's adversary every corner has the same first direction):
+  per simulation, such points failed 3 times as often as uniform ones at 45 deg/s (2.4 %
+  against 0.8 %) and were the only ones of the two to fail at 30-35 deg/s (see
+  docs/falsify.md). The upper corner comes first because an adversary's ranges are mostly
+  magnitudes (speeds, distances, errors) whose upper bound is the stronger disturbance.
+  CMA-ES (``cma.fmin2`` with ``restarts`` and ``incpopsize=2``, the ``cma`` package's own
+  restart strategy) starts from the design's best point; each restart starts from a fresh
+  uniform point of the cube with twice the population, not from the best point so far;
+  bounds [0, 1] by cma's BoundTransform. Restarts are seeded ``seed', seed' + 1, ...`` (cma
+  increments its seed).
 - ``bipop``: the same with cma's BIPOP regime (``bipop=True``): large-population restarts
   interleaved with small, local ones.
 - ``de``: scipy's ``differential_evolution`` (``vectorized=True``, ``updating='deferred'``:
@@ -53,14 +59,19 @@ def _seed32(seed: int, salt: int) -> int:
     return int(np.random.SeedSequence([seed, salt]).generate_state(1)[0] % (2**31 - 2**20)) + 1
 
 
-def initial_design(dim: int, n: int, seed: int) -> np.ndarray:
-    """n points of [0, 1]^dim: the corners 0 and 1, then a random corner and a uniform point
-    alternately (from ``default_rng([seed, 0])``)."""
-    rng = np.random.default_rng([seed, 0])
-    corners = (rng.random((n, dim)) < 0.5).astype(float)
-    uniform = rng.random((n, dim))
-    x = np.where((np.arange(n) % 2 == 0)[:, None], corners, uniform)
-    x[:2] = [[0.0] * dim, [1.0] * dim][: min(n, 2)]
+#: generations of the initial design before CMA-ES starts
+DESIGN_GENERATIONS = 2
+#: the design's Beta(a, a) shape: a < 1 puts the mass near both bounds
+DESIGN_BETA = 0.2
+
+
+def initial_design(dim: int, n: int, seed: int, generation: int = 0) -> np.ndarray:
+    """Generation `generation` of the initial design: n points of [0, 1]^dim drawn from
+    Beta(`DESIGN_BETA`, `DESIGN_BETA`) (``default_rng([seed, 0, generation])``); generation 0
+    opens with the upper corner (every variable 1), then the lower one (every variable 0)."""
+    x = np.random.default_rng([seed, 0, generation]).beta(DESIGN_BETA, DESIGN_BETA, (n, dim))
+    if generation == 0:
+        x[:2] = [[1.0] * dim, [0.0] * dim][: min(n, 2)]
     return x
 
 
@@ -91,12 +102,19 @@ class CMAES:
         n = dim + self.pad
         self.population = population or 4 + int(3 * math.log(n))
 
+    def _design_best(self, evaluate: BatchObjective) -> np.ndarray:
+        """Evaluate the initial design; its best point (the first of equals)."""
+        points = [initial_design(self.dim, self.population, self.seed, g)
+                  for g in range(DESIGN_GENERATIONS)]
+        values = [evaluate(x) for x in points]
+        best = int(np.argmin(np.concatenate(values)))
+        return np.concatenate(points)[best]
+
     def run(self, evaluate: BatchObjective) -> None:
         import cma
 
         n = self.dim + self.pad
-        design = initial_design(self.dim, self.population, self.seed)
-        best = design[int(np.argmin(evaluate(design)))]
+        best = self._design_best(evaluate)
         first = [np.concatenate([np.clip(best, 0.05, 0.95), np.full(self.pad, 0.5)])]
         calls = 0
         while True:
