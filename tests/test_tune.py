@@ -314,6 +314,28 @@ def test_dask_backend_gives_the_local_result(tmp_path: Path) -> None:
     assert docs[0] == docs[1]
 
 
+def test_force_replaces_an_earlier_and_an_interrupted_tune_output(tmp_path: Path) -> None:
+    """--force over a finished tune output, and over one interrupted before tune.json: the old
+    files go, the new ones are written, a file of the user's stays; without --force, exit 2."""
+    text = SMALL.replace("rounds: 2", "rounds: 1")
+    file, out = _write(tmp_path, text), tmp_path / "o"
+    args = ["tune", str(file), "--out", str(out), "--workers", "1", "-q"]
+    assert main(args) in (0, 1)
+    first = json.loads((out / "tune.json").read_text())["files"]
+    (out / "notes.txt").write_text("mine")
+    (out / "case-stale-tuned.yaml").write_text("old: case\n")
+    assert main(args) == 2  # an earlier output, no --force
+    assert main([*args, "--force"]) in (0, 1)
+    assert sorted(p.name for p in out.iterdir()) == sorted([*first, "notes.txt"])
+    for p in out.iterdir():  # interrupted: only the definition was written
+        if p.name not in ("tune.yaml", "notes.txt"):
+            p.unlink()
+    (out / "case-stale-start.yaml").write_text("old: case\n")
+    assert main([*args, "--force"]) in (0, 1)
+    assert sorted(p.name for p in out.iterdir()) == sorted([*first, "notes.txt"])
+    assert (out / "notes.txt").read_text() == "mine"
+
+
 def test_falsify_files_carry_the_search_that_ran(tmp_path: Path) -> None:
     """--budget and --seed reach the written falsify files (a fresh search repeats that one)."""
     import yaml

@@ -39,13 +39,18 @@ OUTPUTS = {
                 "summary.html", "falsify.yaml"),
     "envelope": ("points.parquet", "envelope.csv", "envelope.png", "envelope.svg",
                  "summary.md", "summary.html", "envelope.yaml"),
+    "tune": ("tuned.yaml", "falsify-tuned.yaml", "falsify-start.yaml", "rounds.csv",
+             "cases.csv", "rounds.png", "rounds.svg", "summary.md", "summary.html", "tune.yaml"),
 }
+#: scenario files an output of `kind` writes under generated names (globs)
+GENERATED = {"tune": ("case-*-start.yaml", "case-*-tuned.yaml",
+                      "counterexample-start-seed*.yaml")}
 
 
 def _earlier_files(out: Path, kind: str) -> list[Path]:
     """The files an earlier output of `kind` in `out` wrote (its JSON lists them; older ones
-    and an interrupted one that has no JSON yet: the fixed names and, for falsify, the
-    ``*.yaml``/``*.mcap`` scenario files named after the definition's name)."""
+    and an interrupted one that has no JSON yet: the fixed names, the `GENERATED` ones and, for
+    falsify, the ``*.yaml``/``*.mcap`` scenario files named after the definition's name)."""
     marker = out / f"{kind}.json"
     names: set[str] = set(OUTPUTS[kind])
     with contextlib.suppress(OSError, ValueError, TypeError, AttributeError):
@@ -58,6 +63,8 @@ def _earlier_files(out: Path, kind: str) -> list[Path]:
         if kind == "falsify" and isinstance(name, str):
             names.update(p.name for p in out.glob(f"{glob_escape(name)}-*")
                          if p.suffix in (".yaml", ".mcap"))
+    for pattern in GENERATED.get(kind, ()):
+        names.update(p.name for p in out.glob(pattern))
     files = [out / n for n in sorted(names) if "/" not in n and "\\" not in n
              and n not in ("", ".", "..")]
     return [p for p in files if p.is_file() or p.is_symlink()]
