@@ -22,6 +22,10 @@ Suite (`--problems`, comma-separated; default all):
   fig7-start-pose        scenarios/falsify/fig7-start-pose.yaml
   fig7-rare-excursion    scenarios/falsify/fig7-rare-excursion.yaml (eps 0.3 m at 30 deg/s)
 
+`--sampling N`: instead of searches, N independent draws per problem from each of the
+distributions the default method's initial design was chosen among (`SAMPLINGS`: uniform, random
+corners, Beta(0.5, 0.5), Beta(0.2, 0.2)), and the fraction of each that is a counterexample.
+
 Throughput: simulations per second of a falsification (random search, all workers) against
 scenarios per second of a sweep of the very same scenarios (same workers); the ratio.
 
@@ -214,6 +218,39 @@ def rate_envelope(summary: dict[str, dict[str, dict[str, Any]]]) -> str | None:
             "rate without one means only that these searches found none")
 
 
+#: the distributions of `--sampling`: name -> n points of [0, 1]^dim from a generator
+SAMPLINGS = {
+    "uniform": lambda rng, n, dim: rng.random((n, dim)),
+    "random corners": lambda rng, n, dim: (rng.random((n, dim)) < 0.5).astype(float),
+    "Beta(0.5, 0.5)": lambda rng, n, dim: rng.beta(0.5, 0.5, (n, dim)),
+    "Beta(0.2, 0.2)": lambda rng, n, dim: rng.beta(0.2, 0.2, (n, dim)),
+}
+
+
+def sampling_rates(problems: list[str], n: int, workers: int) -> dict[str, dict[str, float]]:
+    """problem -> distribution -> fraction of n draws (``default_rng([0, k])``) that fail."""
+    from dpctl.falsify.batch import BatchEvaluator
+
+    out: dict[str, dict[str, float]] = {}
+    print(f"\n| problem | {' | '.join(SAMPLINGS)} |\n|---|" + "---|" * len(SAMPLINGS))
+    with BatchEvaluator(workers=workers) as ev:
+        for problem in problems:
+            space = space_of(problem)
+            out[problem] = {}
+            for k, (name, draw) in enumerate(SAMPLINGS.items()):
+                x = draw(np.random.default_rng([0, k]), n, space.dim)
+                found = 0
+                for i in range(0, n, 200):
+                    rows = ev([space.data_of(space.physical(u), f"s{i + j}", "")
+                               for j, u in enumerate(x[i:i + 200])], space.spec.targets)
+                    found += sum(bool(r["counterexample"]) for r in rows)
+                out[problem][name] = found / n
+            print(f"| {problem} | " + " | ".join(f"{100 * v:.2f} % ({round(v * n)}/{n})"
+                                                for v in out[problem].values()) + " |",
+                  flush=True)
+    return out
+
+
 def throughput(workers: int, n: int) -> dict[str, Any]:
     from dpctl.falsify.batch import BatchEvaluator
     from dpctl.falsify.search import run_search
@@ -327,6 +364,9 @@ def main() -> int:
                     help="scenarios in the throughput comparison (the sweep file holds them "
                     "all, 40 schedule rows each: under the 50,000 values a dpctl file may hold)")
     ap.add_argument("--json", type=Path, default=None, help="write every number here")
+    ap.add_argument("--sampling", type=int, default=None, metavar="N",
+                    help="only measure the failure rate of N draws from each distribution of "
+                    "SAMPLINGS, per problem")
     ap.add_argument("--figure", type=Path, default=None,
                     help="convergence figure (PNG) from this run, or from --from-json")
     ap.add_argument("--from-json", type=Path, nargs="+", default=None,
@@ -360,6 +400,11 @@ def main() -> int:
           f"budget {args.budget}, stop at the first counterexample, {workers} workers",
           flush=True)
     t0 = time.perf_counter()
+    if args.sampling is not None:
+        doc["sampling"] = sampling_rates(problems, args.sampling, workers)
+        if args.json is not None:
+            args.json.write_text(json.dumps(doc) + "\n")
+        return 0
     if not args.skip_suite:
         with BatchEvaluator(workers=workers) as ev:
             for problem in problems:

@@ -200,6 +200,26 @@ def test_cmaes_restarts_from_fresh_points_with_a_growing_population() -> None:
         gens[first_big].std(axis=0).min() > 0.05
 
 
+
+def test_cmaes_opens_with_its_bound_biased_design_then_starts_cma_from_its_best() -> None:
+    """The design's generations come first: the upper corner, the lower one, then Beta(0.2,
+    0.2) points (most coordinates near a bound); CMA-ES's first generation is centred on the
+    design's best point."""
+    from dpctl.falsify.methods import DESIGN_GENERATIONS
+
+    target = np.r_[np.full(4, 0.9), np.full(4, 0.1)]
+    gens = drive("cmaes", 8, 5, 30, lambda x: np.abs(x - target).sum(axis=1), 120)
+    design = np.concatenate(gens[:DESIGN_GENERATIONS])
+    assert [len(g) for g in gens[:DESIGN_GENERATIONS]] == [30] * DESIGN_GENERATIONS
+    assert np.array_equal(design[0], np.ones(8)) and np.array_equal(design[1], np.zeros(8))
+    inner = design[2:]
+    near_bound = np.minimum(inner, 1.0 - inner) < 0.1
+    assert near_bound.mean() > 0.6  # uniform points: 0.2
+    assert inner.min() > 0.0 and inner.max() < 1.0  # not corners: interior values too
+    best = np.clip(design[int(np.argmin(np.abs(design - target).sum(axis=1)))], 0.05, 0.95)
+    cma_mean = gens[DESIGN_GENERATIONS].mean(axis=0)
+    assert np.abs(cma_mean - best).sum() < np.abs(cma_mean - (1.0 - best)).sum() / 2
+
 @pytest.mark.parametrize("method", ["cmaes", "de"])
 def test_same_seed_same_result_on_one_and_two_workers(method: str) -> None:
     space = build_problem(falsify_from_text(falsify_text()))
