@@ -143,11 +143,11 @@ def test_candidates_are_admissible_by_construction() -> None:
     assert np.allclose(np.diff(dirs)[:6], 15.0)
 
 
-def drive(method: str, dim: int, seed: int, population: int | None, f: Any, budget: int
-          ) -> list[np.ndarray]:
+def drive(method: str, dim: int, seed: int, population: int | None, f: Any, budget: int,
+          purpose: str = "falsify") -> list[np.ndarray]:
     """Run a method on the batch objective f (x -> values) for `budget` evaluations; its
     generations in order."""
-    opt = make_method(method, dim, seed, population)
+    opt = make_method(method, dim, seed, population, purpose=purpose)
     gens: list[np.ndarray] = []
 
     def evaluate(x: np.ndarray) -> np.ndarray:
@@ -180,12 +180,15 @@ def test_methods_depend_on_their_seed_only(method: str) -> None:
 def test_cmaes_beats_random_on_a_smooth_problem() -> None:
     """The optimiser plumbing works (values reach cma and scipy): a quadratic in 10 dims."""
     best = {}
-    for m in ("cmaes", "bipop", "random", "de"):
-        gens = drive(m, 10, 1, 12, lambda x: ((x - 0.2) ** 2).sum(axis=1), 600)
-        best[m] = min(float(((g - 0.2) ** 2).sum(axis=1).min()) for g in gens)
-    assert best["cmaes"] < best["random"] / 10
-    assert best["bipop"] < best["random"] / 10
-    assert best["de"] < best["random"] / 5
+    for m, purpose in (("cmaes", "tune"), ("bipop", "tune"), ("cmaes", "falsify"),
+                       ("random", "falsify"), ("de", "falsify")):
+        gens = drive(m, 10, 1, 12, lambda x: ((x - 0.2) ** 2).sum(axis=1), 600, purpose)
+        best[m, purpose] = min(float(((g - 0.2) ** 2).sum(axis=1).min()) for g in gens)
+    random = best["random", "falsify"]
+    assert best["cmaes", "tune"] < random / 10
+    assert best["bipop", "tune"] < random / 10
+    assert best["cmaes", "falsify"] < random / 3  # half its budget explores
+    assert best["de", "falsify"] < random / 5
 
 
 def test_cmaes_restarts_from_fresh_points_with_a_growing_population() -> None:
@@ -205,20 +208,75 @@ def test_cmaes_opens_with_its_bound_biased_design_then_starts_cma_from_its_best(
     """The design's generations come first: the upper corner, the lower one, then Beta(0.2,
     0.2) points (most coordinates near a bound); CMA-ES's first generation is centred on the
     design's best point."""
-    from dpctl.falsify.methods import DESIGN_GENERATIONS
+    from dpctl.falsify.methods import FALSIFY
 
+    n_design = FALSIFY.design_generations
     target = np.r_[np.full(4, 0.9), np.full(4, 0.1)]
     gens = drive("cmaes", 8, 5, 30, lambda x: np.abs(x - target).sum(axis=1), 120)
-    design = np.concatenate(gens[:DESIGN_GENERATIONS])
-    assert [len(g) for g in gens[:DESIGN_GENERATIONS]] == [30] * DESIGN_GENERATIONS
+    design = np.concatenate(gens[:n_design])
+    assert [len(g) for g in gens[:n_design]] == [30] * n_design
     assert np.array_equal(design[0], np.ones(8)) and np.array_equal(design[1], np.zeros(8))
     inner = design[2:]
     near_bound = np.minimum(inner, 1.0 - inner) < 0.1
     assert near_bound.mean() > 0.6  # uniform points: 0.2
     assert inner.min() > 0.0 and inner.max() < 1.0  # not corners: interior values too
     best = np.clip(design[int(np.argmin(np.abs(design - target).sum(axis=1)))], 0.05, 0.95)
-    cma_mean = gens[DESIGN_GENERATIONS].mean(axis=0)
+    cma_mean = gens[n_design].mean(axis=0)
     assert np.abs(cma_mean - best).sum() < np.abs(cma_mean - (1.0 - best)).sum() / 2
+
+
+def test_cmaes_explores_and_restarts_locally_from_a_better_exploration_point() -> None:
+    """After every CMA-ES generation an exploration generation; when one of its points beats
+    every point so far, the next CMA-ES generation is a local search around it."""
+    from dpctl.falsify.methods import FALSIFY, LOCAL_SIGMA
+
+    n_design = FALSIFY.design_generations
+    opt = make_method("cmaes", 6, 2, 10)
+    gens: list[np.ndarray] = []
+
+    def evaluate(x: np.ndarray) -> np.ndarray:
+        gens.append(np.asarray(x).copy())
+        if len(gens) == n_design + 3:
+            raise Stop
+        values = np.ones(len(x))
+        if len(gens) == n_design + 2:  # the first exploration: its 4th point beats all
+            values[3] = 0.0
+        return values
+
+    with contextlib.suppress(Stop):
+        opt.run(evaluate)
+    explore, after = gens[n_design + 1], gens[n_design + 2]
+    assert len(explore) == 10 and np.minimum(explore, 1 - explore).mean() < 0.2  # near bounds
+    point = np.clip(explore[3], 0.05, 0.95)
+    assert np.abs(after.mean(axis=0) - point).max() < 2 * LOCAL_SIGMA
+    assert after.std(axis=0).mean() < 2 * LOCAL_SIGMA
+    assert gens[n_design].std(axis=0).mean() > 2 * LOCAL_SIGMA  # the first start: sigma0 0.5
+
+
+def test_tuning_cmaes_keeps_its_corner_design_and_does_not_explore() -> None:
+    from dpctl.falsify.methods import corner_design
+
+    opt = make_method("cmaes", 5, 4, 8, purpose="tune")
+    gens: list[np.ndarray] = []
+
+    def evaluate(x: np.ndarray) -> np.ndarray:
+        gens.append(np.asarray(x).copy())
+        if len(gens) == 6:
+            raise Stop
+        return ((np.asarray(x) - 0.3) ** 2).sum(axis=1)
+
+    with contextlib.suppress(Stop):
+        opt.run(evaluate)
+    assert np.array_equal(gens[0], corner_design(5, 8, 4, 0))
+    assert np.array_equal(gens[0][0], np.zeros(5)) and np.array_equal(gens[0][1], np.ones(5))
+    # no exploration: every generation after the one of the design is CMA-ES's
+    assert opt.generations == len(gens) - 2 == 4  # the sixth raised Stop
+    explorer = make_method("cmaes", 5, 4, 8)
+    gens.clear()
+    with contextlib.suppress(Stop):
+        explorer.run(evaluate)
+    assert explorer.generations == 2  # design, design, CMA, exploration, CMA, exploration
+
 
 @pytest.mark.parametrize("method", ["cmaes", "de"])
 def test_same_seed_same_result_on_one_and_two_workers(method: str) -> None:

@@ -6,21 +6,23 @@ A method drives the search itself: it calls ``evaluate(x)`` with a whole generat
 counterexample. Every random draw derives from the search's seed alone, never from how many
 workers evaluate the batches, so the same seed gives the same search on any number of workers.
 
-- ``cmaes``: an initial design, then IPOP-CMA-ES. The design (`initial_design`) is
-  `DESIGN_GENERATIONS` generations of points drawn coordinate-wise from Beta(a, a) with
-  a = `DESIGN_BETA` (mass near both bounds, every interior value possible), the first
-  generation opening with the corner where every variable is at its upper bound, then the
-  lower one. Bounded disturbances tend to be worst near their bounds, and exact corners
-  collapse the search (on fig7's adversary every corner has the same first direction):
-  per simulation, such points failed 3 times as often as uniform ones at 45 deg/s (2.4 %
-  against 0.8 %) and were the only ones of the two to fail at 30-35 deg/s (see
-  docs/falsify.md). The upper corner comes first because an adversary's ranges are mostly
-  magnitudes (speeds, distances, errors) whose upper bound is the stronger disturbance.
-  CMA-ES (``cma.fmin2`` with ``restarts`` and ``incpopsize=2``, the ``cma`` package's own
-  restart strategy) starts from the design's best point; each restart starts from a fresh
-  uniform point of the cube with twice the population, not from the best point so far;
-  bounds [0, 1] by cma's BoundTransform. Restarts are seeded ``seed', seed' + 1, ...`` (cma
-  increments its seed).
+- ``cmaes``: an initial design, then IPOP-CMA-ES with exploration (`FALSIFY`). The design
+  (`bound_design`) is two generations of points drawn coordinate-wise from Beta(0.2, 0.2)
+  (mass near both bounds, every interior value possible), the first generation opening with
+  the corner where every variable is at its upper bound, then the lower one: bounded
+  disturbances tend to be worst near their bounds (exact corners collapse the search: on
+  fig7's adversary every corner has the same first direction), and an adversary's ranges
+  are mostly magnitudes whose upper bound is the stronger disturbance. CMA-ES (``cma.fmin2``
+  with ``restarts`` and ``incpopsize=2``, the ``cma`` package's own restart strategy) starts
+  from the design's best point; each restart starts from a fresh uniform point of the cube
+  with twice the population, not from the best point so far; bounds [0, 1] by cma's
+  BoundTransform; restarts are seeded ``seed', seed' + 1, ...`` (cma increments its seed).
+  After every CMA-ES generation one exploration generation of design points (the first
+  population's size) is evaluated too; when it holds a point better than any so far, the
+  running ``fmin2`` call is abandoned and a new one starts from that point with step
+  `LOCAL_SIGMA` (its own restarts too). CMA-ES converges on plateaus where the rare
+  counterexample lies elsewhere; the exploration finds the basin, the local start climbs it.
+  Measured on the suite in docs/falsify.md.
 - ``bipop``: the same with cma's BIPOP regime (``bipop=True``): large-population restarts
   interleaved with small, local ones.
 - ``de``: scipy's ``differential_evolution`` (``vectorized=True``, ``updating='deferred'``:
@@ -33,6 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -59,20 +62,53 @@ def _seed32(seed: int, salt: int) -> int:
     return int(np.random.SeedSequence([seed, salt]).generate_state(1)[0] % (2**31 - 2**20)) + 1
 
 
-#: generations of the initial design before CMA-ES starts
-DESIGN_GENERATIONS = 2
-#: the design's Beta(a, a) shape: a < 1 puts the mass near both bounds
+#: Beta(a, a) shape of the falsifier's design and exploration points (a < 1: near the bounds)
 DESIGN_BETA = 0.2
+#: step of a CMA-ES call started from an exploration point
+LOCAL_SIGMA = 0.1
 
 
-def initial_design(dim: int, n: int, seed: int, generation: int = 0) -> np.ndarray:
-    """Generation `generation` of the initial design: n points of [0, 1]^dim drawn from
-    Beta(`DESIGN_BETA`, `DESIGN_BETA`) (``default_rng([seed, 0, generation])``); generation 0
-    opens with the upper corner (every variable 1), then the lower one (every variable 0)."""
+def bound_design(dim: int, n: int, seed: int, generation: int) -> np.ndarray:
+    """The falsifier's design generation: n points of [0, 1]^dim from Beta(`DESIGN_BETA`,
+    `DESIGN_BETA`) (``default_rng([seed, 0, generation])``); generation 0 opens with the
+    upper corner (every variable 1), then the lower one (every variable 0)."""
     x = np.random.default_rng([seed, 0, generation]).beta(DESIGN_BETA, DESIGN_BETA, (n, dim))
     if generation == 0:
         x[:2] = [[1.0] * dim, [0.0] * dim][: min(n, 2)]
     return x
+
+
+def exploration(dim: int, n: int, seed: int, generation: int) -> np.ndarray:
+    """The exploration generation after CMA-ES generation `generation` (1, 2, ...): n points
+    from Beta(`DESIGN_BETA`, `DESIGN_BETA`) (``default_rng([seed, 2, generation])``)."""
+    return np.random.default_rng([seed, 2, generation]).beta(DESIGN_BETA, DESIGN_BETA, (n, dim))
+
+
+def corner_design(dim: int, n: int, seed: int, generation: int) -> np.ndarray:
+    """The tuner's design (one generation): the corners 0 and 1, then a random corner and a
+    uniform point alternately (``default_rng([seed, 0])``)."""
+    rng = np.random.default_rng([seed, 0])
+    corners = (rng.random((n, dim)) < 0.5).astype(float)
+    uniform = rng.random((n, dim))
+    x = np.where((np.arange(n) % 2 == 0)[:, None], corners, uniform)
+    x[:2] = [[0.0] * dim, [1.0] * dim][: min(n, 2)]
+    return x
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """How `CMAES` opens and whether it explores: what a purpose needs of it."""
+
+    design: Callable[[int, int, int, int], np.ndarray]
+    design_generations: int
+    explore: bool
+
+
+#: falsification: rare failures near the bounds, past plateaus
+FALSIFY = Strategy(bound_design, 2, explore=True)
+#: tuning (`dpctl tune`): a smooth search for good parameters, inside the bounds as often
+TUNE = Strategy(corner_design, 1, explore=False)
+STRATEGIES = {"falsify": FALSIFY, "tune": TUNE}
 
 
 class RandomSearch:
@@ -89,6 +125,22 @@ class RandomSearch:
             g += 1
 
 
+class _BetterPoint(Exception):  # noqa: N818 - a control-flow signal, not an error
+    """An exploration point beat the running CMA-ES call: restart from it."""
+
+    def __init__(self, x: np.ndarray, value: float):
+        self.x, self.value = x, value
+
+
+@dataclass
+class _Start:
+    """Where a ``cma.fmin2`` call starts, its step, and the value it has to beat."""
+
+    x: np.ndarray
+    sigma: float
+    value: float = math.inf
+
+
 class CMAES:
     """IPOP-CMA-ES (or BIPOP with ``bipop=True``) through ``cma.fmin2``'s restarts."""
 
@@ -96,45 +148,70 @@ class CMAES:
     #: cma.fmin2 restarts per call (a call that ends before the budget is called again)
     RESTARTS = 9
 
-    def __init__(self, dim: int, seed: int, population: int | None, sigma0: float):
-        self.dim, self.seed, self.sigma0 = dim, seed, sigma0
+    def __init__(self, dim: int, seed: int, population: int | None, sigma0: float,
+                 strategy: Strategy = FALSIFY):
+        self.dim, self.seed, self.sigma0, self.strategy = dim, seed, sigma0, strategy
         self.pad = max(0, 2 - dim)  # cma needs at least two dimensions
         n = dim + self.pad
         self.population = population or 4 + int(3 * math.log(n))
+        self.generations = 0  # CMA-ES generations so far
+        self.call_best = math.inf  # the running fmin2 call's best value
 
     def _design_best(self, evaluate: BatchObjective) -> np.ndarray:
         """Evaluate the initial design; its best point (the first of equals)."""
-        points = [initial_design(self.dim, self.population, self.seed, g)
-                  for g in range(DESIGN_GENERATIONS)]
+        s = self.strategy
+        points = [s.design(self.dim, self.population, self.seed, g)
+                  for g in range(s.design_generations)]
         values = [evaluate(x) for x in points]
-        best = int(np.argmin(np.concatenate(values)))
-        return np.concatenate(points)[best]
+        return np.concatenate(points)[int(np.argmin(np.concatenate(values)))]
+
+    def _explore(self, evaluate: BatchObjective) -> None:
+        """One exploration generation; `_BetterPoint` if it beat the running call."""
+        x = exploration(self.dim, self.population, self.seed, self.generations)
+        values = evaluate(x)
+        if values.min() < self.call_best:
+            raise _BetterPoint(x[int(np.argmin(values))], float(values.min()))
+
+    def _padded(self, x: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.clip(x, 0.05, 0.95), np.full(self.pad, 0.5)])
+
+    def _batch(self, evaluate: BatchObjective, xs: list[np.ndarray]) -> list[float]:
+        """One CMA-ES generation, then (exploring) one exploration generation."""
+        values = evaluate(np.clip(np.array(xs, dtype=float)[:, : self.dim], 0.0, 1.0))
+        self.call_best = min(self.call_best, float(values.min()))
+        self.generations += 1
+        if self.strategy.explore:
+            self._explore(evaluate)
+        return [float(v) for v in values]
 
     def run(self, evaluate: BatchObjective) -> None:
         import cma
 
         n = self.dim + self.pad
-        best = self._design_best(evaluate)
-        first = [np.concatenate([np.clip(best, 0.05, 0.95), np.full(self.pad, 0.5)])]
+        start: _Start | None = _Start(self._padded(self._design_best(evaluate)), self.sigma0)
         calls = 0
         while True:
             starts = np.random.default_rng([self.seed, 1 + calls])
+            first = [start] if start is not None else []
+            sigma = start.sigma if start is not None else self.sigma0
+            self.call_best = start.value if start is not None else math.inf
 
-            def x0(starts: np.random.Generator = starts) -> np.ndarray:
-                if first:  # the first start: the initial design's best point
-                    return first.pop()
+            def x0(starts: np.random.Generator = starts, first: list = first) -> np.ndarray:
+                if first:  # the call's start: the design's best or an exploration point
+                    return first.pop().x
                 return starts.uniform(0.05, 0.95, n)  # a fresh start for every restart
-
-            def batch(xs: list[np.ndarray]) -> list[float]:
-                x = np.clip(np.array(xs, dtype=float)[:, : self.dim], 0.0, 1.0)
-                return [float(v) for v in evaluate(x)]
 
             opts: dict[str, Any] = {
                 "bounds": [0.0, 1.0], "popsize": self.population, "verbose": -9,
                 "verb_log": 0, "verb_disp": 0, "tolx": 1e-4,
                 "seed": _seed32(self.seed, 1000 + calls * (self.RESTARTS + 2))}
-            cma.fmin2(None, x0, self.sigma0, opts, parallel_objective=batch,
-                      restarts=self.RESTARTS, incpopsize=2, bipop=self.BIPOP)
+            start = None
+            try:
+                cma.fmin2(None, x0, sigma, opts,
+                          parallel_objective=lambda xs: self._batch(evaluate, xs),
+                          restarts=self.RESTARTS, incpopsize=2, bipop=self.BIPOP)
+            except _BetterPoint as better:
+                start = _Start(self._padded(better.x), LOCAL_SIGMA, better.value)
             calls += 1
 
 
@@ -174,6 +251,10 @@ METHODS: dict[str, Callable[[int, int, int | None, float], Method]] = {
 
 
 def make_method(name: str, dim: int, seed: int, population: int | None = None,
-                sigma0: float = 0.5) -> Method:
-    """An optimiser from the registry (names: `METHODS`)."""
-    return METHODS[name](dim, seed, population, sigma0)
+                sigma0: float = 0.5, purpose: str = "falsify") -> Method:
+    """An optimiser from the registry (names: `METHODS`); `purpose` (`STRATEGIES`: falsify,
+    tune) sets how ``cmaes`` and ``bipop`` open and whether they explore."""
+    cls = METHODS[name]
+    if isinstance(cls, type) and issubclass(cls, CMAES):
+        return cls(dim, seed, population, sigma0, STRATEGIES[purpose])
+    return cls(dim, seed, population, sigma0)

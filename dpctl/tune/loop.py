@@ -162,7 +162,8 @@ def tune_round(loaded: LoadedTune, ev: Evaluator, cases: list[Case], incumbent: 
         return np.array([rank(s) for s in scores])
 
     s = spec.search
-    method = make_method(s.method, len(spec.parameters), s.seed + r, s.population, s.sigma0)
+    method = make_method(s.method, len(spec.parameters), s.seed + r, s.population, s.sigma0,
+                         purpose="tune")
     with contextlib.suppress(Stop):
         method.run(evaluate)
     return best, tried[0], tried[0] * len(cases)
