@@ -395,16 +395,17 @@ def main() -> int:
     doc: dict[str, Any] = {"workers": workers, "budget": args.budget, "seeds": args.seeds,
                            "problems": problems, "methods": methods, "runs": [],
                            "summary": {}}
+    if args.sampling is not None:
+        print(f"sampling: {args.sampling} draws per problem and distribution, {workers} workers")
+        doc["sampling"] = sampling_rates(problems, args.sampling, workers)
+        if args.json is not None:
+            args.json.write_text(json.dumps(doc) + "\n")
+        return 0
     seeds = f"{args.seed_from}..{args.seed_from + args.seeds - 1}"
     print(f"suite: {len(problems)} problems x {len(methods)} methods x seeds {seeds}, "
           f"budget {args.budget}, stop at the first counterexample, {workers} workers",
           flush=True)
     t0 = time.perf_counter()
-    if args.sampling is not None:
-        doc["sampling"] = sampling_rates(problems, args.sampling, workers)
-        if args.json is not None:
-            args.json.write_text(json.dumps(doc) + "\n")
-        return 0
     if not args.skip_suite:
         with BatchEvaluator(workers=workers) as ev:
             for problem in problems:

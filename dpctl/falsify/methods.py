@@ -17,12 +17,14 @@ workers evaluate the batches, so the same seed gives the same search on any numb
   from the design's best point; each restart starts from a fresh uniform point of the cube
   with twice the population, not from the best point so far; bounds [0, 1] by cma's
   BoundTransform; restarts are seeded ``seed', seed' + 1, ...`` (cma increments its seed).
-  After every CMA-ES generation one exploration generation of design points (the first
-  population's size) is evaluated too; when it holds a point better than any so far, the
-  running ``fmin2`` call is abandoned and a new one starts from that point with step
+  After every CMA-ES generation one exploration generation of Beta points (`exploration`,
+  the first population's size) is evaluated too; when it holds a point better than every
+  point the running ``fmin2`` call has evaluated (and than the point it started from, if an
+  exploration point), that call is abandoned and a new one starts from the point with step
   `LOCAL_SIGMA` (its own restarts too). CMA-ES converges on plateaus where the rare
   counterexample lies elsewhere; the exploration finds the basin, the local start climbs it.
-  Measured on the suite in docs/falsify.md.
+  Measured on the suite in docs/falsify.md. ``dpctl tune`` uses `TUNE` instead: the
+  corner design (`corner_design`), no exploration.
 - ``bipop``: the same with cma's BIPOP regime (``bipop=True``): large-population restarts
   interleaved with small, local ones.
 - ``de``: scipy's ``differential_evolution`` (``vectorized=True``, ``updating='deferred'``:
