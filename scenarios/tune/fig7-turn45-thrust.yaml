@@ -7,9 +7,9 @@
 #   dpctl tune scenarios/tune/fig7-turn45-thrust.yaml --out tune-fig7-thrust
 # Exit 0: the tuned gains survived the final search; 1: no gains were found that do.
 # This variant also limits the thrust (peak |tau_u| <= 20 N, |tau_r| <= 5 N m), which the
-# unlimited tuning of fig7-turn45.yaml exceeds (51 N). The margin left is thin: the tuning
-# needs 200 candidates per round (60 found no gains in six rounds) and five falsifier searches
-# per round (with two it stopped at gains a fresh 10-seed search broke). See the README.
+# unlimited tuning of fig7-turn45.yaml exceeds (51 N). The margin left is thin: against the
+# current falsifier this tuning does not survive its six rounds (exit 1; every round's gains are
+# broken by the round's searches). See the README.
 tune:
   name: fig7-turn45-thrust
   description: "Fig. 7 gains within thrust limits against a current turning at up to 45 deg/s"
