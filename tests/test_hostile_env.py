@@ -78,6 +78,7 @@ def test_big_yaml_is_refused_before_parsing(tmp_path: Path, capsys) -> None:
     assert time.perf_counter() - t0 < 2
 
 
+@pytest.mark.slow  # several seconds: the suite's time budget
 def test_many_nodes_are_refused_while_parsing(tmp_path: Path, capsys) -> None:
     f = tmp_path / "many.yaml"
     f.write_text("name: x\nlist: [" + ",".join(["1"] * 60_000) + "]\n")

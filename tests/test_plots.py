@@ -315,6 +315,7 @@ def test_sweep_line_plot_legend_covers_no_data(sweep_dir: Path) -> None:
         plt.close(fig)
 
 
+@pytest.mark.slow  # several seconds: the suite's time budget
 def test_figures_take_a_simulated_trajectory_as_a_log(tmp_path: Path, fig8_log) -> None:
     """One result type: the figures of a simulated run and of its log read back are the same
     drawing (the log's Trajectory carries the same samples, switches and peaks)."""

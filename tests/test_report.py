@@ -193,6 +193,7 @@ def test_json_carries_the_fields_of_run_json(tmp_path: Path, capsys) -> None:
     assert not list((tmp_path / "r").glob("figures/*"))  # JSON only: no figures
 
 
+@pytest.mark.slow  # several seconds: the suite's time budget
 def test_several_logs_get_a_section_each_and_an_overlay(logs, tmp_path: Path, capsys) -> None:
     out = tmp_path / "many"
     code = main(["report", str(logs["fig7"]), str(logs["fig8"]), "--out", str(out),

@@ -247,6 +247,8 @@ class DifferentialEvolution:
             calls += 1
 
 
+#: the methods a `Strategy` applies to
+CMA_METHODS: dict[str, type[CMAES]] = {"cmaes": CMAES, "bipop": BIPOP}
 METHODS: dict[str, Callable[[int, int, int | None, float], Method]] = {
     "cmaes": CMAES, "bipop": BIPOP, "de": DifferentialEvolution, "random": RandomSearch,
 }
@@ -256,7 +258,6 @@ def make_method(name: str, dim: int, seed: int, population: int | None = None,
                 sigma0: float = 0.5, purpose: str = "falsify") -> Method:
     """An optimiser from the registry (names: `METHODS`); `purpose` (`STRATEGIES`: falsify,
     tune) sets how ``cmaes`` and ``bipop`` open and whether they explore."""
-    cls = METHODS[name]
-    if isinstance(cls, type) and issubclass(cls, CMAES):
-        return cls(dim, seed, population, sigma0, STRATEGIES[purpose])
-    return cls(dim, seed, population, sigma0)
+    if name in CMA_METHODS:
+        return CMA_METHODS[name](dim, seed, population, sigma0, STRATEGIES[purpose])
+    return METHODS[name](dim, seed, population, sigma0)
