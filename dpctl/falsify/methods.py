@@ -70,11 +70,16 @@ DESIGN_BETA = 0.2
 LOCAL_SIGMA = 0.1
 
 
+def _beta_points(key: list[int], n: int, dim: int) -> np.ndarray:
+    """n points of [0, 1]^dim from Beta(`DESIGN_BETA`, `DESIGN_BETA`), ``default_rng(key)``."""
+    return np.random.default_rng(key).beta(DESIGN_BETA, DESIGN_BETA, (n, dim))
+
+
 def bound_design(dim: int, n: int, seed: int, generation: int) -> np.ndarray:
     """The falsifier's design generation: n points of [0, 1]^dim from Beta(`DESIGN_BETA`,
     `DESIGN_BETA`) (``default_rng([seed, 0, generation])``); generation 0 opens with the
     upper corner (every variable 1), then the lower one (every variable 0)."""
-    x = np.random.default_rng([seed, 0, generation]).beta(DESIGN_BETA, DESIGN_BETA, (n, dim))
+    x = _beta_points([seed, 0, generation], n, dim)
     if generation == 0:
         x[:2] = [[1.0] * dim, [0.0] * dim][: min(n, 2)]
     return x
@@ -83,7 +88,7 @@ def bound_design(dim: int, n: int, seed: int, generation: int) -> np.ndarray:
 def exploration(dim: int, n: int, seed: int, generation: int) -> np.ndarray:
     """The exploration generation after CMA-ES generation `generation` (1, 2, ...): n points
     from Beta(`DESIGN_BETA`, `DESIGN_BETA`) (``default_rng([seed, 2, generation])``)."""
-    return np.random.default_rng([seed, 2, generation]).beta(DESIGN_BETA, DESIGN_BETA, (n, dim))
+    return _beta_points([seed, 2, generation], n, dim)
 
 
 def corner_design(dim: int, n: int, seed: int, generation: int) -> np.ndarray:
@@ -250,7 +255,7 @@ class DifferentialEvolution:
 #: the methods a `Strategy` applies to
 CMA_METHODS: dict[str, type[CMAES]] = {"cmaes": CMAES, "bipop": BIPOP}
 METHODS: dict[str, Callable[[int, int, int | None, float], Method]] = {
-    "cmaes": CMAES, "bipop": BIPOP, "de": DifferentialEvolution, "random": RandomSearch,
+    **CMA_METHODS, "de": DifferentialEvolution, "random": RandomSearch,
 }
 
 
